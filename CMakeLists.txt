@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.18)
+project(lcollision VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Release builds: -O3, never -march=native (binaries must run on any x86-64).
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
+
+option(LCOL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(LCOL_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(LCOL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+if(LCOL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(GMPXX REQUIRED IMPORTED_TARGET gmpxx gmp)
+find_package(fcl REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# --- geometry core: meshes and exact collision (no libtorch, no FCL) ---
+add_library(lcol_core
+  src/mesh/errors.cpp
+  src/mesh/io.cpp
+  src/mesh/family.cpp
+  src/mesh/adjacency.cpp
+  src/collision/predicates.cpp
+  src/collision/tri_tri.cpp
+  src/collision/penetration.cpp
+  src/collision/self_collision.cpp
+)
+target_include_directories(lcol_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::GMPXX)
+
+# --- FCL baselines (paper's Table 3 and the benchmarks) ---
+add_library(lcol_fcl src/collision/fcl_baseline.cpp)
+target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
+
+# --- command-line tool ---
+add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp)
+target_link_libraries(lcollision PRIVATE lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+
+if(LCOL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(LCOL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

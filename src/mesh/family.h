@@ -1,0 +1,29 @@
+// Mesh families: many poses of one topology (same #V, same face list).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "mesh/mesh.h"
+
+namespace lcol {
+
+struct MeshFamily {
+  Faces F;                          // #F x 3, shared by every pose
+  std::vector<Vertices> poses;      // N poses, each #V x 3
+  std::vector<std::string> files;   // N source paths, same order as poses
+  int num_vertices() const { return poses.empty() ? 0 : int(poses[0].rows()); }
+};
+
+// Lists the mesh files (.obj, .ply, .off) of a folder in natural order ("2.obj" before
+// "10.obj", "mesh_0002" before "mesh_0010"). Throws IoError if the folder cannot be read
+// and Error if it holds no mesh file.
+std::vector<std::string> list_mesh_files(const std::string& folder);
+
+// Loads every file; the first file's face list is the family's. Throws TopologyError naming
+// the first file whose vertex count or face list differs from the first file's (and the
+// first differing face), ParseError/IoError from the readers. Files are parsed in parallel.
+MeshFamily load_family(const std::vector<std::string>& files);
+// A folder (all its mesh files, natural order) or a single mesh file.
+MeshFamily load_family(const std::string& folder_or_file);
+
+}  // namespace lcol

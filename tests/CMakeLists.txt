@@ -1,0 +1,22 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Real data lives beside the project (never copied into it).
+set(LCOL_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with scape/ and vlasic-samba/")
+set(LCOL_TEST_DATA "${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+# One test executable per pipeline stage (tests/<stage>/*.cpp).
+function(lcol_stage_tests stage)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(test_${stage} ${srcs})
+  target_link_libraries(test_${stage} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${stage} PRIVATE
+    LCOL_SHARED_DATA="${LCOL_SHARED_DATA}" LCOL_TEST_DATA="${LCOL_TEST_DATA}")
+  gtest_discover_tests(test_${stage} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${stage})
+endfunction()
+
+lcol_stage_tests(mesh lcol_core)
+lcol_stage_tests(collision lcol_core lcol_fcl)
