@@ -1,5 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+# CGAL's exact kernel is the independent reference of the collision tests (tests only).
+find_package(CGAL REQUIRED)
 
 # Real data lives beside the project (never copied into it).
 set(LCOL_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with scape/ and vlasic-samba/")
@@ -19,4 +21,4 @@ function(lcol_stage_tests stage)
 endfunction()
 
 lcol_stage_tests(mesh lcol_core)
-lcol_stage_tests(collision lcol_core lcol_fcl)
+lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)

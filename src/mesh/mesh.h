@@ -5,6 +5,7 @@
 // Both are row-major so that a pose can be handed over as one contiguous double[3*#V].
 #pragma once
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <string>
 #include <vector>
 
