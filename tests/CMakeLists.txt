@@ -22,3 +22,11 @@ endfunction()
 
 lcol_stage_tests(mesh lcol_core)
 lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)
+
+# The command-line tool as a user runs it.
+add_executable(test_apps apps/test_cli_check.cpp)
+target_link_libraries(test_apps PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+target_compile_definitions(test_apps PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>"
+  LCOL_SHARED_DATA="${LCOL_SHARED_DATA}" LCOL_TEST_DATA="${LCOL_TEST_DATA}")
+add_dependencies(test_apps lcollision)
+gtest_discover_tests(test_apps DISCOVERY_TIMEOUT 60 PROPERTIES LABELS apps)

@@ -1,0 +1,10 @@
+// Subcommands of the lcollision tool. Each register_* adds its CLI11 subcommand; the
+// callback runs the command and throws lcol::Error on bad input.
+#pragma once
+#include <CLI/CLI.hpp>
+
+namespace lcol::cli {
+
+void register_check(CLI::App& app);
+
+}  // namespace lcol::cli

@@ -1,0 +1,129 @@
+// The lcollision executable as a user runs it: `check` output, known collision counts on the
+// real families, and a one-line error with a non-zero exit for every malformed input.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CmdResult {
+  int status = -1;
+  std::string out;  // stdout and stderr
+};
+
+CmdResult run(const std::string& args) {
+  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
+  CmdResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return r;
+}
+
+std::vector<nlohmann::json> json_lines(const std::string& s) {
+  std::vector<nlohmann::json> v;
+  std::istringstream in(s);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] == '{') v.push_back(nlohmann::json::parse(line));
+  return v;
+}
+
+const std::string kData = LCOL_SHARED_DATA;
+bool have(const std::string& sub) { return fs::exists(kData + "/" + sub); }
+
+void expect_one_line_error(const std::string& args, const std::string& what) {
+  const CmdResult r = run(args);
+  EXPECT_NE(r.status, 0) << what << ": " << r.out;
+  EXPECT_LT(r.status, 128) << what << " crashed: " << r.out;
+  // Exactly one line of output, starting with the tool's prefix.
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << what << ": " << r.out;
+  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << what << ": " << r.out;
+}
+
+}  // namespace
+
+TEST(CliCheck, HelpOnEveryCommand) {
+  for (const std::string args : {"--help", "check --help"}) {
+    const CmdResult r = run(args);
+    EXPECT_EQ(r.status, 0) << args;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << args;
+  }
+}
+
+TEST(CliCheck, ScapeFamilyHasTwoCollidingPoses) {
+  if (!have("scape")) GTEST_SKIP() << "no " << kData << "/scape";
+  const CmdResult r = run("check --json " + kData + "/scape");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto rows = json_lines(r.out);
+  ASSERT_EQ(rows.size(), 71u);
+  int colliding = 0;
+  for (const auto& j : rows) {
+    EXPECT_EQ(j["vertices"], 2161);
+    EXPECT_EQ(j["faces"], 4318);
+    EXPECT_EQ(j["colliding"].template get<bool>(), j["pairs"].get<int>() > 0);
+    EXPECT_EQ(j["colliding"].template get<bool>(), j["energy"].get<double>() > 0);
+    EXPECT_GT(j["ms"].get<double>(), 0.0);
+    colliding += j["colliding"].template get<bool>();
+  }
+  EXPECT_EQ(colliding, 2);
+}
+
+TEST(CliCheck, SambaFamilyHas84CollidingFrames) {
+  if (!have("vlasic-samba")) GTEST_SKIP() << "no " << kData << "/vlasic-samba";
+  const CmdResult r = run("check --json " + kData + "/vlasic-samba");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto rows = json_lines(r.out);
+  ASSERT_EQ(rows.size(), 150u);
+  int colliding = 0;
+  for (const auto& j : rows) colliding += j["colliding"].template get<bool>();
+  EXPECT_EQ(colliding, 84);
+}
+
+TEST(CliCheck, ColourWritesAPlyWithRedTriangles) {
+  if (!have("vlasic-samba")) GTEST_SKIP();
+  const std::string out = ::testing::TempDir() + "/lcol_colour.ply";
+  const CmdResult r = run("check " + kData + "/vlasic-samba/mesh_0101.obj --colour " + out);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("self-colliding"), std::string::npos) << r.out;
+  std::ifstream f(out, std::ios::binary);
+  std::string header, line;
+  while (std::getline(f, line) && line != "end_header") header += line + "\n";
+  EXPECT_NE(header.find("property uchar red"), std::string::npos) << header;
+  EXPECT_NE(header.find("element face 19938"), std::string::npos) << header;
+}
+
+TEST(CliCheck, MalformedInputsGiveOneLineErrors) {
+  const std::string dir = std::string(LCOL_TEST_DATA) + "/malformed";
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string ext = e.path().extension().string();
+    if (ext != ".obj" && ext != ".ply" && ext != ".off") continue;
+    expect_one_line_error("check " + e.path().string(), e.path().filename().string());
+    ++n;
+  }
+  EXPECT_GE(n, 15);
+  expect_one_line_error("check " + dir + "/family_mismatch", "family_mismatch");
+  expect_one_line_error("check /no/such/file.obj", "missing file");
+  expect_one_line_error("check " + dir + "/make_corpus.py", "unknown extension");
+  // A 5 MB single line.
+  const std::string big = ::testing::TempDir() + "/lcol_bigline.obj";
+  {
+    std::ofstream f(big);
+    f << "v ";
+    for (int i = 0; i < 5 * 1024 * 1024 / 8; ++i) f << "1.000000 ";
+    f << "\n";
+  }
+  expect_one_line_error("check " + big, "5 MB line");
+}
