@@ -5,7 +5,7 @@
 //   FclPaper    - FCL 0.7 as the LCollision paper used it: BVHModel<OBBRSS> built per pose,
 //                 collided with itself through fcl::collide, adjacent pairs filtered after.
 //   FclSelf     - FCL BVHModel<AABB> built per pose, adjacency-filtering self-traversal.
-// Each iteration checks the next pose of the family; the counter median_ms is the median
+// Iteration k checks pose 7k mod N (7 is coprime to 71 and 150); the counter median_ms is the median
 // per-pose time. After the run, the speed-ups of Ours against both FCL variants are printed.
 //
 //   build/bench/bench_self_collision [--benchmark_filter=scape]
@@ -48,7 +48,7 @@ void run_poses(benchmark::State& state, const MeshFamily& fam, Fn&& fn) {
     pairs += fn(fam.poses[i]);
     ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
-    i = (i + 1) % fam.poses.size();
+    i = (i + 7) % fam.poses.size();  // stride 7: early iterations sample the whole family
   }
   std::sort(ms.begin(), ms.end());
   state.counters["median_ms"] = ms.empty() ? 0 : ms[ms.size() / 2];
@@ -78,7 +78,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
     ConsoleReporter::ReportRuns(runs);
     for (const Run& r : runs) {
       auto it = r.counters.find("median_ms");
-      if (it != r.counters.end()) median_[r.benchmark_name()] = it->second.value;
+      if (it != r.counters.end()) median_[r.run_name.function_name] = it->second.value;
     }
   }
   void Finalize() override {
