@@ -2,16 +2,20 @@
 //
 // Readers return a TriMesh (V: #V x 3 double, F: #F x 3 int, 0-based). Polygons with more
 // than 3 corners are split into a fan (v0, vi, vi+1). OBJ: `v` and `f` are read, `f` corners
-// may be `i`, `i/j`, `i//k` or `i/j/k`, negative indices count back from the last vertex
-// defined so far; `vn`, `vt`, `g`, `o`, `s`, `usemtl`, `mtllib` and comments are ignored.
-// PLY: element `vertex` with float/double properties x, y, z (other properties skipped) and
-// element `face` with a list property `vertex_indices` or `vertex_index`.
+// may be `i`, `i/j`, `i//k` or `i/j/k` (empty j or k, as in `i//`, are accepted), negative
+// indices count back from the last vertex defined so far; `vn`, `vt`, `g`, `o`, `s`,
+// `usemtl`, `mtllib`, other statements without triangles and comments are ignored.
+// PLY (ascii or binary_little_endian; big-endian is rejected): element `vertex` with scalar
+// properties x, y, z of any PLY type and element `face` with an integer list property
+// `vertex_indices` or `vertex_index`; other properties and elements are skipped.
+// OFF: `OFF` (also `COFF`, `NOFF`, `STOFF`... whose extra per-vertex values are ignored),
+// optional `#` comments, one vertex or face per line, optional face colours ignored.
 //
 // Every malformed input throws ParseError naming the file, the line (ASCII formats) and what
 // was expected against what was found: empty files, garbage, indices 0 or out of range,
 // NaN/Inf coordinates, truncated data, lines longer than 1 MiB, counts in a header that the
 // file size cannot hold (checked before any allocation). A file that cannot be opened
-// throws IoError.
+// throws IoError. Lines may end in "\n" or "\r\n".
 #pragma once
 #include <array>
 #include <string>
