@@ -44,6 +44,10 @@ add_library(lcol_core
 target_include_directories(lcol_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::GMPXX)
 
+# --- pose space: ACAP features and reconstruction (no libtorch) ---
+add_library(lcol_acap src/acap/deformation.cpp src/acap/features.cpp)
+target_link_libraries(lcol_acap PUBLIC lcol_core)
+
 # --- FCL baselines (paper's Table 3 and the benchmarks) ---
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
 target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)

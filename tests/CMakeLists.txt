@@ -21,6 +21,7 @@ function(lcol_stage_tests stage)
 endfunction()
 
 lcol_stage_tests(mesh lcol_core)
+lcol_stage_tests(acap lcol_acap lcol_core)
 lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)
 
 # The command-line tool as a user runs it.

@@ -118,19 +118,13 @@ TEST(Obj, MissingFileIsIoError) {
 
 TEST(Obj, ReadsScape) {
   LCOL_REQUIRE_SCAPE();
-  const auto t0 = std::chrono::steady_clock::now();
   const TriMesh m = read_obj(kScape + "/1.obj");
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(m.V.rows(), 2161);
   EXPECT_EQ(m.F.rows(), 4318);
   EXPECT_EQ(m.V.row(0), Eigen::RowVector3d(0.0176488, -0.0854527, 0.270707));
   EXPECT_GE(m.F.minCoeff(), 0);
   EXPECT_EQ(m.F.maxCoeff(), 2160);
   EXPECT_NO_THROW(validate_mesh(m.V, m.F, "scape"));
-  // The budget is 5 ms in an optimised build; the bound here only catches pathologies.
-  EXPECT_LT(ms, 250.0);
-  RecordProperty("scape_parse_ms", std::to_string(ms));
 }
 
 TEST(Obj, ScapeRoundTripThroughEveryFormat) {

@@ -1,0 +1,178 @@
+#include "acap/deformation.h"
+
+#include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
+#include <chrono>
+#include <cmath>
+
+#include "mesh/adjacency.h"
+#include "mesh/errors.h"
+
+namespace lcol {
+
+
+struct DeformationModel::Impl {
+  Faces F;
+  Vertices ref;
+  Vec3 ref_centroid;
+  int nv = 0;
+  DeformationOptions options;
+  // 1-ring CSR and, per directed ring edge (i, j), the coefficient vector
+  // c_ij = w_ij M_i (q_i - q_j), so that T_i(p) = sum_j (p_i - p_j) c_ij^T + lambda_i M_i.
+  std::vector<int> offsets, nbrs;
+  std::vector<Eigen::Vector3d> coef;
+  std::vector<Eigen::Matrix3d> bias;  // lambda_i M_i
+  // Reconstruction: G (3#V x #V) maps one coordinate of p to the matching rows of all T_i.
+  Eigen::SparseMatrix<double> G, Gt;  // G without the pinned column 0
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  Eigen::SparseMatrix<double> K;  // normal matrix (for refinement)
+  double factor_s = 0;
+};
+
+namespace {
+
+// Cotangent weights of the undirected edges, per directed ring edge in CSR order.
+std::vector<double> cotangent_weights(const Faces& F, const Vertices& q, const std::vector<int>& off,
+                                      const std::vector<int>& nb) {
+  std::vector<double> w(nb.size(), 0.0);
+  auto slot = [&](int i, int j) {
+    const auto b = nb.begin() + off[i], e = nb.begin() + off[i + 1];
+    return int(std::lower_bound(b, e, j) - nb.begin());
+  };
+  for (int f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int o = F(f, k), i = F(f, (k + 1) % 3), j = F(f, (k + 2) % 3);
+      const Vec3 a = q.row(i) - q.row(o), b = q.row(j) - q.row(o);
+      const double s = a.cross(b).norm();
+      if (!(s > 0)) continue;
+      const double cot = a.dot(b) / s;
+      w[slot(i, j)] += 0.5 * cot;
+      w[slot(j, i)] += 0.5 * cot;
+    }
+  return w;
+}
+
+}  // namespace
+
+DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
+                                   DeformationOptions options)
+    : impl_(std::make_unique<Impl>()) {
+  const auto t0 = std::chrono::steady_clock::now();
+  validate_mesh(reference, F, "DeformationModel reference");
+  Impl& m = *impl_;
+  m.F = F;
+  m.ref = reference;
+  m.nv = int(reference.rows());
+  m.options = options;
+  m.ref_centroid = reference.colwise().mean().transpose();
+  for (int f = 0; f < F.rows(); ++f) {
+    const Vec3 a = reference.row(F(f, 1)) - reference.row(F(f, 0));
+    const Vec3 b = reference.row(F(f, 2)) - reference.row(F(f, 0));
+    if (!(a.cross(b).norm() > 0))
+      throw InvalidArgument("DeformationModel reference: triangle " + std::to_string(f) +
+                            " has zero area");
+  }
+  const VertexAdjacency adj = vertex_vertex_adjacency(F, m.nv);
+  m.offsets = adj.offsets;
+  m.nbrs = adj.vertices;
+  std::vector<double> w = cotangent_weights(F, reference, m.offsets, m.nbrs);
+  double mean = 0;
+  for (double x : w) mean += std::fabs(x);
+  mean /= std::max<size_t>(1, w.size());
+  for (double& x : w) x = std::max(x, options.min_weight_ratio * mean);
+
+  m.coef.resize(m.nbrs.size());
+  m.bias.resize(m.nv);
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(m.nbrs.size() * 6);
+  for (int i = 0; i < m.nv; ++i) {
+    if (m.offsets[i + 1] == m.offsets[i])
+      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) +
+                            " is in no triangle");
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s) {
+      const Vec3 e = reference.row(i) - reference.row(m.nbrs[s]);
+      A += w[s] * e * e.transpose();
+    }
+    const double lambda = 1e-12 * A.trace();
+    const Eigen::Matrix3d M = (A + lambda * Eigen::Matrix3d::Identity()).inverse();
+    m.bias[i] = lambda * M;
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s) {
+      const int j = m.nbrs[s];
+      const Vec3 e = reference.row(i) - reference.row(j);
+      const Eigen::Vector3d c = w[s] * (M * e);
+      m.coef[s] = c;
+      // Row 3i+c of G: coefficient of p_i is +c, of p_j is -c.
+      for (int r = 0; r < 3; ++r) {
+        if (i != 0) trip.emplace_back(3 * i + r, i - 1, c[r]);
+        if (j != 0) trip.emplace_back(3 * i + r, j - 1, -c[r]);
+      }
+    }
+  }
+  // Vertex 0 is pinned at the origin (its column removed); the centroid is set afterwards.
+  m.G.resize(3 * m.nv, m.nv - 1);
+  m.G.setFromTriplets(trip.begin(), trip.end());
+  m.Gt = m.G.transpose();
+  m.K = m.Gt * m.G;
+  m.solver.compute(m.K);
+  if (m.solver.info() != Eigen::Success)
+    throw InvalidArgument("DeformationModel: the reconstruction system is singular (is the "
+                          "mesh connected?)");
+  m.factor_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+DeformationModel::~DeformationModel() = default;
+DeformationModel::DeformationModel(DeformationModel&&) noexcept = default;
+DeformationModel& DeformationModel::operator=(DeformationModel&&) noexcept = default;
+
+int DeformationModel::num_vertices() const { return impl_->nv; }
+const Faces& DeformationModel::faces() const { return impl_->F; }
+const Vertices& DeformationModel::reference() const { return impl_->ref; }
+const std::vector<int>& DeformationModel::ring_offsets() const { return impl_->offsets; }
+const std::vector<int>& DeformationModel::ring_neighbours() const { return impl_->nbrs; }
+double DeformationModel::factor_seconds() const { return impl_->factor_s; }
+
+Gradients DeformationModel::gradients(const Vertices& V) const {
+  const Impl& m = *impl_;
+  if (V.rows() != m.nv)
+    throw TopologyError("DeformationModel::gradients: pose has " + std::to_string(V.rows()) +
+                        " vertices, expected " + std::to_string(m.nv));
+  Gradients T(m.nv, 9);
+  for (int i = 0; i < m.nv; ++i) {
+    Eigen::Matrix3d Ti = m.bias[i];
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s) {
+      const Vec3 d = V.row(i) - V.row(m.nbrs[s]);
+      Ti.noalias() += d * m.coef[s].transpose();
+    }
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) T(i, 3 * r + c) = Ti(r, c);
+  }
+  return T;
+}
+
+Vertices DeformationModel::reconstruct(const Gradients& T) const {
+  return reconstruct(T, impl_->ref_centroid);
+}
+
+Vertices DeformationModel::reconstruct(const Gradients& T, const Vec3& centroid) const {
+  const Impl& m = *impl_;
+  if (T.rows() != m.nv)
+    throw InvalidArgument("DeformationModel::reconstruct: gradients have " +
+                          std::to_string(T.rows()) + " rows, expected " + std::to_string(m.nv));
+  // Right-hand sides: for coordinate k, rows 3i+c hold T_i(k, c) - bias_i(k, c).
+  Eigen::MatrixXd B(3 * m.nv, 3);
+  for (int i = 0; i < m.nv; ++i)
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k) B(3 * i + c, k) = T(i, 3 * k + c) - m.bias[i](k, c);
+  const Eigen::MatrixXd rhs = m.Gt * B;
+  Eigen::MatrixXd x = m.solver.solve(rhs);
+  for (int s = 0; s < m.options.refinement_steps; ++s) x += m.solver.solve(rhs - m.K * x);
+  Vertices P(m.nv, 3);
+  P.row(0).setZero();
+  for (int i = 1; i < m.nv; ++i) P.row(i) = x.row(i - 1);
+  const Eigen::RowVector3d shift = centroid.transpose() - P.colwise().mean();
+  P.rowwise() += shift;
+  return P;
+}
+
+}  // namespace lcol

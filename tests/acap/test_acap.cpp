@@ -1,0 +1,177 @@
+// ACAP features and reconstruction: known values, exact round trips, consistency of large
+// twists, scaling, bad input.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <filesystem>
+
+#include "acap/features.h"
+#include "mesh/errors.h"
+#include "mesh/family.h"
+
+using namespace lcol;
+
+namespace {
+
+// Closed-ish tube: `rings` rings of `seg` vertices along z in [0, length], radius 1, capped
+// by two fan centres so that every vertex has a full 1-ring.
+TriMesh tube(int rings, int seg, double length) {
+  TriMesh m;
+  m.V.resize(rings * seg + 2, 3);
+  for (int r = 0; r < rings; ++r)
+    for (int s = 0; s < seg; ++s) {
+      const double a = 2 * M_PI * s / seg;
+      m.V.row(r * seg + s) << std::cos(a), std::sin(a), length * r / (rings - 1);
+    }
+  const int b = rings * seg, t = b + 1;
+  m.V.row(b) << 0, 0, -0.3;
+  m.V.row(t) << 0, 0, length + 0.3;
+  std::vector<Eigen::Vector3i> f;
+  for (int r = 0; r + 1 < rings; ++r)
+    for (int s = 0; s < seg; ++s) {
+      const int a0 = r * seg + s, a1 = r * seg + (s + 1) % seg, b0 = a0 + seg, b1 = a1 + seg;
+      f.emplace_back(a0, a1, b1);
+      f.emplace_back(a0, b1, b0);
+    }
+  for (int s = 0; s < seg; ++s) {
+    f.emplace_back(b, (s + 1) % seg, s);
+    f.emplace_back(t, (rings - 1) * seg + s, (rings - 1) * seg + (s + 1) % seg);
+  }
+  m.F.resize(int(f.size()), 3);
+  for (size_t i = 0; i < f.size(); ++i) m.F.row(int(i)) = f[i].transpose();
+  return m;
+}
+
+Vertices twist(const Vertices& V, double total, double length) {
+  Vertices W = V;
+  for (int i = 0; i < V.rows(); ++i) {
+    const double a = total * std::clamp(V(i, 2) / length, 0.0, 1.0);
+    W(i, 0) = std::cos(a) * V(i, 0) - std::sin(a) * V(i, 1);
+    W(i, 1) = std::sin(a) * V(i, 0) + std::cos(a) * V(i, 1);
+  }
+  return W;
+}
+
+double rel_rms(const Vertices& a, const Vertices& b) {
+  const double diag = (a.colwise().maxCoeff() - a.colwise().minCoeff()).norm();
+  return std::sqrt((a - b).rowwise().squaredNorm().mean()) / diag;
+}
+
+}  // namespace
+
+TEST(Deformation, ReferenceHasIdentityAndRigidMotionHasItsRotation) {
+  const TriMesh m = tube(8, 12, 4.0);
+  const DeformationModel model(m.F, m.V);
+  const Gradients T0 = model.gradients(m.V);
+  for (int i = 0; i < T0.rows(); ++i)
+    for (int k = 0; k < 9; ++k) EXPECT_NEAR(T0(i, k), k % 4 == 0 ? 1.0 : 0.0, 1e-12);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(2.5, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Vertices W = ((m.V * R.transpose()).rowwise() + Eigen::RowVector3d(5, -1, 2)).eval();
+  const AcapFeatures X = acap_from_gradients_principal(model.gradients(W));
+  const Eigen::Vector3d expect = 2.5 * Eigen::Vector3d(1, 2, 3).normalized();
+  for (int i = 0; i < X.rows(); ++i) {
+    EXPECT_NEAR((X.row(i).head<3>().transpose() - expect).norm(), 0, 1e-9);
+    // S = I
+    EXPECT_NEAR(X(i, 3), 1, 1e-9);
+    EXPECT_NEAR(X(i, 4), 0, 1e-9);
+    EXPECT_NEAR(X(i, 8), 1, 1e-9);
+  }
+  // Uniform scaling: S = 2 I, no rotation.
+  const AcapFeatures Y = acap_from_gradients_principal(model.gradients(2.0 * m.V));
+  for (int i = 0; i < Y.rows(); ++i) {
+    EXPECT_NEAR(Y.row(i).head<3>().norm(), 0, 1e-9);
+    EXPECT_NEAR(Y(i, 3), 2, 1e-9);
+    EXPECT_NEAR(Y(i, 6), 2, 1e-9);
+    EXPECT_NEAR(Y(i, 8), 2, 1e-9);
+  }
+}
+
+TEST(Acap, TwistedCylinderVariesSmoothlyAndReconstructsExactly) {
+  const double length = 6.0, total = 1.6 * M_PI;  // more than pi along the tube
+  const TriMesh m = tube(40, 16, length);
+  const DeformationModel model(m.F, m.V);
+  const std::vector<Vertices> poses = {twist(m.V, total * 0.5, length), twist(m.V, total, length)};
+  const auto X = acap_features(model, poses);
+  ASSERT_EQ(X.size(), 2u);
+  // Rotation about z: r = (0, 0, angle) with the angle growing along the tube past pi.
+  const AcapFeatures& x = X[1];
+  // Ring means of the z component grow monotonically with the twist, past pi (the polar
+  // rotation also carries the shear of the twist, so single values deviate a little).
+  double max_z = 0, prev = -1;
+  for (int r = 0; r < 40; ++r) {
+    double mean = 0;
+    for (int s = 0; s < 16; ++s) mean += x(r * 16 + s, 2) / 16;
+    EXPECT_NEAR(mean, total * m.V(r * 16, 2) / length, 0.3) << "ring " << r;
+    EXPECT_GT(mean, prev) << "ring " << r;
+    prev = mean;
+    max_z = std::max(max_z, mean);
+  }
+  EXPECT_GT(max_z, M_PI + 1.0);
+  // Neighbours agree: no representation jump (one would differ by about 2 pi; the real
+  // rotations of neighbours differ by far less than pi, also at the clamped end ring).
+  const auto& off = model.ring_offsets();
+  const auto& nb = model.ring_neighbours();
+  for (int i = 0; i < x.rows(); ++i)
+    for (int s = off[i]; s < off[i + 1]; ++s)
+      EXPECT_LT((x.row(i).head<3>() - x.row(nb[s]).head<3>()).norm(), 2.0)
+          << i << " " << nb[s] << " " << x.row(i) << " | " << x.row(nb[s]);
+  // The principal logarithm alone flips past pi: the consistency step is what prevents it.
+  const AcapFeatures principal = acap_from_gradients_principal(model.gradients(poses[1]));
+  double worst_jump = 0;
+  for (int i = 0; i < principal.rows(); ++i)
+    for (int s = off[i]; s < off[i + 1]; ++s)
+      worst_jump = std::max(worst_jump, (principal.row(i).head<3>() - principal.row(nb[s]).head<3>()).norm());
+  EXPECT_GT(worst_jump, 4.0);
+  // Exact reconstruction from the features (centroid of the input).
+  for (size_t p = 0; p < poses.size(); ++p) {
+    const Vec3 c = poses[p].colwise().mean().transpose();
+    EXPECT_LT(rel_rms(poses[p], model.reconstruct(gradients_from_acap(X[p]), c)), 1e-10);
+  }
+}
+
+TEST(Acap, RealFamiliesRoundTripBelow1e9) {
+  for (const std::string name : {"scape", "vlasic-samba"}) {
+    const std::string dir = std::string(LCOL_SHARED_DATA) + "/" + name;
+    if (!std::filesystem::exists(dir)) continue;
+    MeshFamily fam = load_family(dir);
+    if (name == "vlasic-samba") fam.poses.resize(30);  // keep the suite fast
+    const DeformationModel model(fam.F, fam.poses[0]);
+    const auto X = acap_features(model, fam.poses);
+    double worst = 0;
+    for (size_t p = 0; p < fam.poses.size(); ++p) {
+      const Vec3 c = fam.poses[p].colwise().mean().transpose();
+      worst = std::max(worst, rel_rms(fam.poses[p], model.reconstruct(gradients_from_acap(X[p]), c)));
+    }
+    EXPECT_LT(worst, 1e-9) << name;
+  }
+}
+
+TEST(Acap, ScalingMapsDataIntoRangeAndBack) {
+  const TriMesh m = tube(10, 10, 3.0);
+  const DeformationModel model(m.F, m.V);
+  std::vector<Vertices> poses;
+  for (int k = 0; k < 5; ++k) poses.push_back(twist(m.V, 0.3 * k, 3.0) * (1.0 + 0.1 * k));
+  const auto X = acap_features(model, poses);
+  const FeatureScaling s = FeatureScaling::fit(X);
+  for (const auto& x : X) {
+    const Eigen::VectorXf y = s.scale(x);
+    EXPECT_LE(y.maxCoeff(), 0.95f + 1e-6f);
+    EXPECT_GE(y.minCoeff(), -0.95f - 1e-6f);
+    const AcapFeatures back = s.unscale(y);
+    EXPECT_LT((back - x).cwiseAbs().maxCoeff(), 1e-5);
+  }
+  EXPECT_THROW(s.unscale(Eigen::VectorXf::Zero(7)), InvalidArgument);
+}
+
+TEST(Acap, BadInputIsRejected) {
+  TriMesh m = tube(6, 8, 2.0);
+  const DeformationModel model(m.F, m.V);
+  EXPECT_THROW(model.gradients(Vertices::Zero(5, 3)), TopologyError);
+  EXPECT_THROW(model.reconstruct(Gradients::Zero(5, 9)), InvalidArgument);
+  Vertices degenerate = m.V;
+  degenerate.row(m.F(0, 1)) = degenerate.row(m.F(0, 0));
+  EXPECT_THROW(DeformationModel(m.F, degenerate), InvalidArgument);
+  Gradients nan = model.gradients(m.V);
+  nan(3, 4) = std::nan("");
+  EXPECT_THROW(acap_from_gradients_principal(nan), InvalidArgument);
+}
