@@ -52,9 +52,27 @@ target_link_libraries(lcol_acap PUBLIC lcol_core)
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
 target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
 
+# --- built-in rigged MakeHuman body (skeleton, skinning, BVH limits, sampler, decimation) ---
+# No libtorch; CGAL (header-only) is used by src/body/decimate.cpp only.
+find_package(CGAL REQUIRED)
+add_library(lcol_body
+  src/body/util.cpp
+  src/body/skeleton.cpp
+  src/body/skinning.cpp
+  src/body/bvh.cpp
+  src/body/limits.cpp
+  src/body/sampler.cpp
+  src/body/decimate.cpp
+  src/body/body.cpp
+)
+target_link_libraries(lcol_body PUBLIC lcol_core PRIVATE nlohmann_json::nlohmann_json CGAL::CGAL)
+target_compile_definitions(lcol_body PRIVATE LCOL_ASSET_DIR="${CMAKE_SOURCE_DIR}/assets")
+
 # --- command-line tool ---
 add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp)
 target_link_libraries(lcollision PRIVATE lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+target_sources(lcollision PRIVATE apps/cmd_acap.cpp)
+target_link_libraries(lcollision PRIVATE lcol_acap)
 
 if(LCOL_BUILD_TESTS)
   enable_testing()

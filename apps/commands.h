@@ -6,5 +6,6 @@
 namespace lcol::cli {
 
 void register_check(CLI::App& app);
+void register_acap(CLI::App& app);
 
 }  // namespace lcol::cli

@@ -22,10 +22,16 @@ struct DeformationModel::Impl {
   std::vector<int> offsets, nbrs;
   std::vector<Eigen::Vector3d> coef;
   std::vector<Eigen::Matrix3d> bias;  // lambda_i M_i
-  // Reconstruction: G (3#V x #V) maps one coordinate of p to the matching rows of all T_i.
-  Eigen::SparseMatrix<double> G, Gt;  // G without the pinned column 0
+  // Reconstruction: G (3#V x #V-1, vertex 0 pinned) maps one coordinate of p to the
+  // matching rows of all T_i; K = G^T G is factored.
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
   Eigen::SparseMatrix<double> K;  // normal matrix (for refinement)
+  // The factor P K P^T = L D L^T unpacked for a solve of the x, y, z columns in one pass.
+  std::vector<int> l_start, l_row;
+  std::vector<double> l_val, d_inv;
+  std::vector<int> perm;  // row i of b goes to row perm[i]
+  using Block = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+  void solve3(Block& x) const;
   double factor_s = 0;
 };
 
@@ -110,14 +116,27 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
     }
   }
   // Vertex 0 is pinned at the origin (its column removed); the centroid is set afterwards.
-  m.G.resize(3 * m.nv, m.nv - 1);
-  m.G.setFromTriplets(trip.begin(), trip.end());
-  m.Gt = m.G.transpose();
-  m.K = m.Gt * m.G;
+  Eigen::SparseMatrix<double> G(3 * m.nv, m.nv - 1);
+  G.setFromTriplets(trip.begin(), trip.end());
+  m.K = Eigen::SparseMatrix<double>(G.transpose()) * G;
   m.solver.compute(m.K);
   if (m.solver.info() != Eigen::Success)
     throw InvalidArgument("DeformationModel: the reconstruction system is singular (is the "
                           "mesh connected?)");
+  {
+    const auto& L = m.solver.matrixL().nestedExpression();
+    const int n = int(L.cols());
+    m.l_start.assign(1, 0);
+    for (int j = 0; j < n; ++j) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, j); it; ++it)
+        if (it.row() > j) m.l_row.push_back(int(it.row())), m.l_val.push_back(it.value());
+      m.l_start.push_back(int(m.l_row.size()));
+    }
+    m.d_inv.resize(n);
+    for (int j = 0; j < n; ++j) m.d_inv[j] = 1.0 / m.solver.vectorD()[j];
+    m.perm.resize(n);
+    for (int i = 0; i < n; ++i) m.perm[i] = m.solver.permutationP().indices()[i];
+  }
   m.factor_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -150,6 +169,24 @@ Gradients DeformationModel::gradients(const Vertices& V) const {
   return T;
 }
 
+// x <- K^{-1} x for the three columns together (one pass over the factor, not three).
+void DeformationModel::Impl::solve3(Block& x) const {
+  const int n = int(perm.size());
+  Block y(n, 3);
+  for (int i = 0; i < n; ++i) y.row(perm[i]) = x.row(i);
+  for (int j = 0; j < n; ++j) {
+    const Eigen::RowVector3d yj = y.row(j);
+    for (int k = l_start[j]; k < l_start[j + 1]; ++k) y.row(l_row[k]) -= l_val[k] * yj;
+  }
+  for (int j = 0; j < n; ++j) y.row(j) *= d_inv[j];
+  for (int j = n - 1; j >= 0; --j) {
+    Eigen::RowVector3d acc = y.row(j);
+    for (int k = l_start[j]; k < l_start[j + 1]; ++k) acc -= l_val[k] * y.row(l_row[k]);
+    y.row(j) = acc;
+  }
+  for (int i = 0; i < n; ++i) x.row(i) = y.row(perm[i]);
+}
+
 Vertices DeformationModel::reconstruct(const Gradients& T) const {
   return reconstruct(T, impl_->ref_centroid);
 }
@@ -159,14 +196,28 @@ Vertices DeformationModel::reconstruct(const Gradients& T, const Vec3& centroid)
   if (T.rows() != m.nv)
     throw InvalidArgument("DeformationModel::reconstruct: gradients have " +
                           std::to_string(T.rows()) + " rows, expected " + std::to_string(m.nv));
-  // Right-hand sides: for coordinate k, rows 3i+c hold T_i(k, c) - bias_i(k, c).
-  Eigen::MatrixXd B(3 * m.nv, 3);
-  for (int i = 0; i < m.nv; ++i)
-    for (int c = 0; c < 3; ++c)
-      for (int k = 0; k < 3; ++k) B(3 * i + c, k) = T(i, 3 * k + c) - m.bias[i](k, c);
-  const Eigen::MatrixXd rhs = m.Gt * B;
-  Eigen::MatrixXd x = m.solver.solve(rhs);
-  for (int s = 0; s < m.options.refinement_steps; ++s) x += m.solver.solve(rhs - m.K * x);
+  // Right-hand side G^T b, assembled per ring edge: row block i of G holds +c_ij at column
+  // i and -c_ij at column j, and b_i = T_i - bias_i, so (T_i - bias_i) c_ij goes to i and j.
+  Impl::Block rhs = Impl::Block::Zero(m.nv, 3);
+  for (int i = 0; i < m.nv; ++i) {
+    Eigen::Matrix3d Ti;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Ti(r, c) = T(i, 3 * r + c) - m.bias[i](r, c);
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s) {
+      const Eigen::Vector3d g = Ti * m.coef[s];
+      rhs.row(i) += g.transpose();
+      rhs.row(m.nbrs[s]) -= g.transpose();
+    }
+  }
+  // Vertex 0 is pinned: drop its row.
+  const Impl::Block b = rhs.bottomRows(m.nv - 1);
+  Impl::Block x = b;
+  m.solve3(x);
+  for (int s = 0; s < m.options.refinement_steps; ++s) {
+    Impl::Block r = b - m.K * x;
+    m.solve3(r);
+    x += r;
+  }
   Vertices P(m.nv, 3);
   P.row(0).setZero();
   for (int i = 1; i < m.nv; ++i) P.row(i) = x.row(i - 1);
