@@ -1,17 +1,50 @@
 // Exact self-collision detection: a bounding-volume hierarchy over surface patches, built
-// once per topology, refitted per pose, with exact normal-cone culling of patches.
+// once per topology, refitted per pose, with exact normal-cone culling of patches and of
+// adjacent patch pairs.
+//
+// Hierarchy (build, reference pose). Bottom-up clustering of edge-adjacent triangles in
+// matching rounds (like multilevel graph coarsening): in each round every pair of clusters
+// sharing an edge gets a cost = compactness (perimeter^2 / (4 pi area)) + 4 (1 - min_t n_t.a)
+// (a = merged mean normal) + penalties when the merged normal cone exceeds ~75 degrees or
+// when the shared boundary is not one arc (V - E of the shared part != 1, i.e. the union of
+// two disks would not be a disk); clusters are then matched greedily by ascending cost
+// (ties by index), each matched pair becoming an internal node. A round roughly halves the
+// cluster count, so the depth stays O(log F) (samba: depth 16). Clusters that are not
+// edge-connected (components, soups) are joined by a top-down median split of centroids.
+// Nodes keep contiguous triangle ranges in a permuted order, preorder layout.
 //
 // Culling criterion (Volino & Magnenat-Thalmann 1994, made exact): a patch that is a
-// topological disk (connected, edge-manifold, consistently oriented, one boundary loop,
-// Euler characteristic 1) cannot intersect itself if, for some axis a,
+// topological disk cannot intersect itself if, for some axis a,
 //   (1) every triangle normal n_t has n_t . a > 0, so the projection along a maps each
-//       triangle with positive orientation (a local homeomorphism of the patch), and
+//       triangle with positive orientation, and
 //   (2) the projected boundary loop is a simple polygon.
-// Then the projection is a degree-one covering of the region the boundary encloses, i.e.
-// injective, so no two points of the patch coincide in 3D. (2) is checked as strict
-// star-shapedness around the centroid of the projected loop with winding number one.
-// Both tests use relative margins far above the rounding error, so a patch is culled only
-// when the exact geometry satisfies them; otherwise the patch is simply traversed.
+// Then for every regular value the number of preimages equals the winding number of the
+// boundary (0 or 1), so the projection is injective and no two points of the patch coincide
+// in 3D (touching included; adjacent triangles meet only in their shared vertices/edges).
+// (1) is checked with per-node normal cones refitted bottom-up (axis = normalised normal
+// sum, half-angle bound merged with cos/sin of angle sums; each triangle's cone includes the
+// rounding of its computed normal, kNormalSlack * |e0||e1| / |n|, and a cone must keep
+// cos > kConeMargin = 1e-9). (2) is first checked as strict star-shapedness around the loop
+// centroid (winding one = exactly one edge crossing the horizontal line through the centre
+// upwards; no atan2), and when that fails by a sweep that certifies every pair of
+// non-adjacent edges disjoint and consecutive edges non-overlapping. All sign decisions use
+// relative margins far above the rounding error, so a patch is culled only when the exact
+// geometry satisfies (1) and (2); otherwise it is simply traversed.
+//
+// Disk patches: internal nodes (>= kMinPatch triangles) whose triangles form an oriented,
+// edge-manifold, edge-connected patch with one boundary loop and Euler characteristic 1;
+// their loops are stored at build time. (A pinched closed piece would keep chi = 1 but its
+// normals sum to zero, so (1) rejects it.)
+//
+// Adjacent pairs: pair(left, right) of a non-culled node descends along the seam where the
+// children share vertices; those node pairs always overlap and only depend on topology and
+// the descent rule, so they are enumerated at build time as records (with their sub-pair
+// records). When the union of a record's two nodes is a disk (>= kMinUnion triangles, with
+// normals in a half-space on the reference pose) its loop is stored, and the pair is skipped
+// when the union passes (1) and (2) for the axis of the union's normal sum.
+//
+// With normal_cone_culling off the detector is a plain box hierarchy (no cones, records or
+// loops). Results are identical either way, and identical to brute force.
 #include "collision/self_collision.h"
 
 #include <tbb/parallel_for.h>
@@ -19,7 +52,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <unordered_map>
 
 #include "collision/penetration.h"
 #include "collision/tri_tri.h"
@@ -30,7 +62,12 @@ namespace lcol {
 
 namespace {
 
-constexpr int kLeafSize = 1;
+constexpr int kMinPatch = 3;  // smallest patch given a loop
+constexpr int kMinUnion = 8;  // smallest adjacent pair union given a loop
+// Merge cost weights of the bottom-up clustering.
+constexpr double kFlatWeight = 4.0;
+constexpr double kConePenalty = 10.0;
+constexpr double kDiskPenalty = 20.0;
 
 struct Node {
   int begin = 0, end = 0;  // triangle range in the permuted order
@@ -38,11 +75,6 @@ struct Node {
   int right = -1;
   int patch = -1;  // index into the boundary-loop table when the patch is a disk
 };
-
-inline bool boxes_overlap(const double* a, const double* b) {
-  return a[0] <= b[3] && b[0] <= a[3] && a[1] <= b[4] && b[1] <= a[4] && a[2] <= b[5] &&
-         b[2] <= a[5];
-}
 
 void check_pose(const Vertices& V, int nv, const char* what) {
   if (V.rows() != nv)
@@ -55,6 +87,124 @@ void check_pose(const Vertices& V, int nv, const char* what) {
                             " has a non-finite coordinate");
 }
 
+// A pair of nodes that share at least one vertex, as reached by the descent of the sibling
+// pair (left, right) of some node. Such pairs always overlap (the shared vertex lies in both
+// boxes), so the set of them depends on topology only and is enumerated at build time.
+struct AdjPair {
+  int a = -1, b = -1;
+  int loop = -1;            // boundary loop of a u b when it is a disk worth testing, else -1
+  int child[2] = {-1, -1};  // records of the two sub-pairs of the descent; -1: share no vertex
+};
+
+// Per-pose geometry of a node: box, and a normal cone around the unit axis c (the
+// normalised sum of the unnormalised triangle normals, whose length is len): every triangle
+// normal makes an angle < theta with c, cos(theta) >= cs, with sin(theta) = sn. cs <= 0 means
+// "no cone below 90 degrees" (never culled).
+struct Geo {
+  double lo[3], hi[3];
+  double c[3];
+  double len, cs, sn;
+};
+
+inline bool boxes_overlap(const Geo& a, const Geo& b) {
+  return a.lo[0] <= b.hi[0] && b.lo[0] <= a.hi[0] && a.lo[1] <= b.hi[1] && b.lo[1] <= a.hi[1] &&
+         a.lo[2] <= b.hi[2] && b.lo[2] <= a.hi[2];
+}
+
+// Cone margins. A triangle's computed normal differs from the exact one by at most a few
+// ulps of |e0||e1|; kNormalSlack * |e0||e1| / |n| bounds the sine of the angle between them
+// (with a factor of ~90 over the worst case). kConeMargin is the cosine a cone must keep
+// above zero; the rounding of every cone merge (~1e-15 per level) is far below it.
+constexpr double kNormalSlack = 1e-14;
+constexpr double kConeMargin = 1e-9;
+
+inline void triangle_geo(const double* a, const double* b, const double* c, Geo& g) {
+  for (int d = 0; d < 3; ++d) {
+    g.lo[d] = std::min(a[d], std::min(b[d], c[d]));
+    g.hi[d] = std::max(a[d], std::max(b[d], c[d]));
+  }
+  const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+  const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+  const double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2],
+                       e0[0] * e1[1] - e0[1] * e1[0]};
+  const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  const double scale = std::sqrt((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) *
+                                 (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
+  g.len = len;
+  if (len > 0) {
+    const double inv = 1.0 / len;
+    g.c[0] = n[0] * inv;
+    g.c[1] = n[1] * inv;
+    g.c[2] = n[2] * inv;
+    const double s = kNormalSlack * scale * inv;
+    if (s < 0.5) {
+      g.sn = s;
+      g.cs = 1 - s;  // <= sqrt(1 - s^2)
+    } else {
+      g.sn = 0;
+      g.cs = -1;
+    }
+  } else {
+    g.c[0] = g.c[1] = g.c[2] = 0;
+    g.sn = 0;
+    g.cs = -1;
+  }
+}
+
+// Lower bound of cos(angle(axis, X's normals)) for a unit axis: cos(phi + theta_X).
+inline double cone_cos(const double* ax, const Geo& x) {
+  const double cp = ax[0] * x.c[0] + ax[1] * x.c[1] + ax[2] * x.c[2];
+  const double cr[3] = {ax[1] * x.c[2] - ax[2] * x.c[1], ax[2] * x.c[0] - ax[0] * x.c[2],
+                        ax[0] * x.c[1] - ax[1] * x.c[0]};
+  const double sp = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
+  return cp * x.cs - sp * x.sn;
+}
+
+inline void merge_geo(const Geo& l, const Geo& r, Geo& g) {
+  for (int d = 0; d < 3; ++d) {
+    g.lo[d] = std::min(l.lo[d], r.lo[d]);
+    g.hi[d] = std::max(l.hi[d], r.hi[d]);
+  }
+  const double S[3] = {l.len * l.c[0] + r.len * r.c[0], l.len * l.c[1] + r.len * r.c[1],
+                       l.len * l.c[2] + r.len * r.c[2]};
+  const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+  g.len = len;
+  if (!(len > 0)) {
+    g.c[0] = g.c[1] = g.c[2] = 0;
+    g.cs = -1;
+    g.sn = 0;
+    return;
+  }
+  const double inv = 1.0 / len;
+  g.c[0] = S[0] * inv;
+  g.c[1] = S[1] * inv;
+  g.c[2] = S[2] * inv;
+  if (!(l.cs > 0 && r.cs > 0)) {
+    g.cs = -1;
+    g.sn = 0;
+    return;
+  }
+  double cs = 2, sn = 0;
+  for (const Geo* x : {&l, &r}) {
+    const double cp = g.c[0] * x->c[0] + g.c[1] * x->c[1] + g.c[2] * x->c[2];
+    const double cr[3] = {g.c[1] * x->c[2] - g.c[2] * x->c[1], g.c[2] * x->c[0] - g.c[0] * x->c[2],
+                          g.c[0] * x->c[1] - g.c[1] * x->c[0]};
+    const double sp = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
+    const double ct = cp * x->cs - sp * x->sn;
+    if (ct < cs) {
+      cs = ct;
+      sn = sp * x->cs + cp * x->sn;
+    }
+  }
+  if (cs > 0) {
+    g.cs = cs;
+    g.sn = sn;
+  } else {
+    g.cs = -1;
+    g.sn = 0;
+  }
+}
+
 }  // namespace
 
 struct SelfCollisionDetector::Impl {
@@ -64,25 +214,48 @@ struct SelfCollisionDetector::Impl {
   int nv = 0;
   DetectorOptions options;
   std::vector<Node> nodes;  // preorder: children after parents
-  // Boundary loops of disk patches, CSR.
+  // Boundary loops of disk patches and of adjacent pair unions, CSR.
   std::vector<int> loop_offsets{0};
   std::vector<int> loop_vertices;
+  int max_loop = 0;
+  std::vector<AdjPair> adj;    // adjacent pair records
+  std::vector<int> node_adj;   // per node: record of (left, right), -1 if they share no vertex
 
   void build(const Vertices& ref);
-  void classify_patches();
+
+  // Build-time helpers (topology of hierarchy-order triangle ranges).
+  struct Topo {
+    std::vector<int> twin;         // half-edge 3p+k -> opposite half-edge, -1 on a border
+    std::vector<char> irregular;   // degenerate, duplicated or non-manifold half-edge
+    std::vector<int> vstamp, vnext, tstamp;
+    int stamp = 0;
+    VertexFaceAdjacency vf;        // of Fp
+    std::vector<Vec3> refn;        // reference normals of Fp rows (unnormalised)
+    std::vector<int> loop, shared, tmp;
+  };
+  bool disk_loop(int b1, int e1, int b2, int e2, Topo& tp) const;
+  int store_loop(const std::vector<int>& loop);
+  void classify_patches(const Vertices& ref);
+  int make_record(int a, int b, std::vector<int> shared, Topo& tp);
 
   // Per-pose scratch, one per thread.
   struct Scratch {
-    std::vector<double> boxes;    // 6 per node: min xyz, max xyz
-    std::vector<double> normals;  // 3 per triangle (hierarchy order), unnormalised
-    std::vector<double> scale;    // |e0| |e1| per triangle
-    std::vector<double> area;     // 3 per node: sum of normals
+    std::vector<Geo> geo;
+    std::vector<double> px, py;
     std::vector<std::array<int, 2>> stack;
   };
   void refit(const Vertices& V, Scratch& s) const;
-  bool patch_is_flat(int node, const Vertices& V, const Scratch& s) const;
+  bool loop_is_simple(int loop, const double* ax, const double* X, Scratch& s) const;
+  bool patch_is_flat(int node, const double* X, Scratch& s) const;
+  bool union_is_flat(const AdjPair& r, const double* X, Scratch& s) const;
+  // The descent rule of pair(a, b): split the larger node (a on ties, unless a is a leaf).
+  bool split_first(int a, int b) const {
+    const Node& na = nodes[a];
+    const Node& nb = nodes[b];
+    return nb.left < 0 || (na.left >= 0 && na.end - na.begin >= nb.end - nb.begin);
+  }
   template <class OnPair>
-  void traverse(const Vertices& V, Scratch& s, bool adjacent, DetectorStats& st,
+  void traverse(const double* X, Scratch& s, bool adjacent, DetectorStats& st,
                 OnPair&& on_pair) const;
 };
 
@@ -91,128 +264,429 @@ struct SelfCollisionDetector::Impl {
 
 void SelfCollisionDetector::Impl::build(const Vertices& ref) {
   const int nf = int(F.rows());
-  std::vector<Vec3> centroid(nf);
-  for (int f = 0; f < nf; ++f)
-    centroid[f] = (ref.row(F(f, 0)) + ref.row(F(f, 1)) + ref.row(F(f, 2))).transpose() / 3.0;
-  perm.resize(nf);
-  std::iota(perm.begin(), perm.end(), 0);
   nodes.clear();
-  nodes.reserve(2 * std::max(nf, 1));
-  // Top-down median split along the longest axis of the centroids (preorder, explicit stack).
-  nodes.push_back(Node{0, nf, -1, -1, -1});
-  std::vector<int> todo{0};
-  while (!todo.empty()) {
-    const int n = todo.back();
-    todo.pop_back();
-    const int b = nodes[n].begin, e = nodes[n].end;
-    if (e - b <= kLeafSize) continue;
-    Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
-    for (int i = b; i < e; ++i) {
-      lo = lo.cwiseMin(centroid[perm[i]]);
-      hi = hi.cwiseMax(centroid[perm[i]]);
-    }
-    int axis;
-    (hi - lo).maxCoeff(&axis);
-    const int mid = b + (e - b) / 2;
-    std::nth_element(perm.begin() + b, perm.begin() + mid, perm.begin() + e, [&](int x, int y) {
-      if (centroid[x][axis] != centroid[y][axis]) return centroid[x][axis] < centroid[y][axis];
-      return x < y;  // deterministic on ties
-    });
-    const int l = int(nodes.size());
-    nodes.push_back(Node{b, mid, -1, -1, -1});
-    const int r = int(nodes.size());
-    nodes.push_back(Node{mid, e, -1, -1, -1});
-    nodes[n].left = l;
-    nodes[n].right = r;
-    todo.push_back(r);
-    todo.push_back(l);
+  perm.clear();
+  if (nf == 0) {
+    nodes.push_back(Node{0, 0, -1, -1, -1});
+    Fp.resize(0, 3);
+    return;
   }
+  // Reference-pose geometry of the triangles.
+  std::vector<Vec3> nrm(nf), cen(nf);
+  std::vector<double> area(nf), tperim(nf);
+  for (int t = 0; t < nf; ++t) {
+    const Vec3 a = ref.row(F(t, 0)).transpose(), b = ref.row(F(t, 1)).transpose(),
+               c = ref.row(F(t, 2)).transpose();
+    const Vec3 n = (b - a).cross(c - a);
+    const double len = n.norm();
+    area[t] = 0.5 * len;
+    nrm[t] = len > 0 ? Vec3(n / len) : Vec3::Zero();
+    cen[t] = (a + b + c) / 3.0;
+    tperim[t] = (b - a).norm() + (c - b).norm() + (a - c).norm();
+  }
+  // Dual graph: triangles sharing an (undirected) edge.
+  std::vector<std::array<int, 3>> he;
+  he.reserve(3 * size_t(nf));
+  for (int t = 0; t < nf; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int u = F(t, k), v = F(t, (k + 1) % 3);
+      if (u != v) he.push_back({std::min(u, v), std::max(u, v), t});
+    }
+  std::sort(he.begin(), he.end());
+  struct Dual {
+    int t1, t2;
+    double len;
+  };
+  std::vector<Dual> dual;
+  for (size_t i = 0; i < he.size();) {
+    size_t j = i;
+    while (j < he.size() && he[j][0] == he[i][0] && he[j][1] == he[i][1]) ++j;
+    const double len = (ref.row(he[i][0]) - ref.row(he[i][1])).norm();
+    for (size_t x = i; x < j; ++x)
+      for (size_t y = x + 1; y < j; ++y)
+        if (he[x][2] != he[y][2]) dual.push_back({he[x][2], he[y][2], len});
+    i = j;
+  }
+  const VertexFaceAdjacency vf = vertex_face_adjacency(F, nv);
+
+  // Temporary binary tree; leaves hold one triangle each.
+  struct TNode {
+    int left = -1, right = -1, tri = -1;
+  };
+  std::vector<TNode> tn(nf);
+  for (int t = 0; t < nf; ++t) tn[t].tri = t;
+  struct Cluster {
+    int node;
+    std::vector<int> tris;
+    Vec3 nsum;  // area-weighted normal sum
+    Vec3 csum;  // sum of triangle centroids
+    double area, perim;
+  };
+  std::vector<Cluster> cl(nf);
+  std::vector<int> label(nf);
+  for (int t = 0; t < nf; ++t) {
+    cl[t] = Cluster{t, {t}, area[t] * nrm[t], cen[t], area[t], tperim[t]};
+    label[t] = t;
+  }
+  auto key_of = [](int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); };
+  struct Cand {
+    std::uint64_t key;
+    int e = 0, v = 0;
+    double len = 0, cost = 0;
+  };
+  std::vector<std::pair<std::uint64_t, double>> eent;
+  std::vector<std::uint64_t> vent;
+  std::vector<Cand> cands;
+  std::vector<int> order, labs;
+  while (cl.size() > 1) {
+    eent.clear();
+    for (const Dual& d : dual) {
+      const int A = label[d.t1], B = label[d.t2];
+      if (A != B) eent.push_back({key_of(std::min(A, B), std::max(A, B)), d.len});
+    }
+    if (eent.empty()) break;
+    std::sort(eent.begin(), eent.end());
+    cands.clear();
+    for (const auto& [k, len] : eent) {
+      if (cands.empty() || cands.back().key != k) cands.push_back(Cand{k});
+      ++cands.back().e;
+      cands.back().len += len;
+    }
+    vent.clear();
+    for (int v = 0; v < nv; ++v) {
+      labs.clear();
+      for (int i = vf.offsets[v]; i < vf.offsets[v + 1]; ++i) labs.push_back(label[vf.faces[i]]);
+      std::sort(labs.begin(), labs.end());
+      labs.erase(std::unique(labs.begin(), labs.end()), labs.end());
+      for (size_t x = 0; x < labs.size(); ++x)
+        for (size_t y = x + 1; y < labs.size(); ++y) vent.push_back(key_of(labs[x], labs[y]));
+    }
+    std::sort(vent.begin(), vent.end());
+    {
+      size_t c = 0;
+      for (std::uint64_t k : vent) {
+        while (c < cands.size() && cands[c].key < k) ++c;
+        if (c < cands.size() && cands[c].key == k) ++cands[c].v;
+      }
+    }
+    for (Cand& c : cands) {
+      const Cluster& A = cl[c.key >> 32];
+      const Cluster& B = cl[c.key & 0xffffffffu];
+      const Vec3 S = A.nsum + B.nsum;
+      const double slen = S.norm();
+      double mindot = -1;
+      if (slen > 0) {
+        mindot = 1;
+        const Vec3 ax = S / slen;
+        for (const Cluster* X : {&A, &B})
+          for (int t : X->tris)
+            if (area[t] > 0) mindot = std::min(mindot, nrm[t].dot(ax));
+      }
+      const double ar = A.area + B.area;
+      const double per = std::max(0.0, A.perim + B.perim - 2 * c.len);
+      const double compact = ar > 0 ? per * per / (4 * M_PI * ar) : 100.0;
+      const bool disk = c.v - c.e == 1;
+      c.cost = compact + kFlatWeight * (1 - mindot) + (mindot < 0.25 ? kConePenalty : 0.0) +
+               (disk ? 0.0 : kDiskPenalty);
+    }
+    order.resize(cands.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int x, int y) {
+      if (cands[x].cost != cands[y].cost) return cands[x].cost < cands[y].cost;
+      return cands[x].key < cands[y].key;
+    });
+    std::vector<char> matched(cl.size(), 0);
+    std::vector<Cluster> next;
+    next.reserve(cl.size());
+    for (int i : order) {
+      const int a = int(cands[i].key >> 32), b = int(cands[i].key & 0xffffffffu);
+      if (matched[a] || matched[b]) continue;
+      matched[a] = matched[b] = 1;
+      Cluster& A = cl[a];
+      Cluster& B = cl[b];
+      TNode node;
+      node.left = A.node;
+      node.right = B.node;
+      tn.push_back(node);
+      Cluster m{int(tn.size()) - 1, std::move(A.tris), A.nsum + B.nsum, A.csum + B.csum,
+                A.area + B.area, std::max(0.0, A.perim + B.perim - 2 * cands[i].len)};
+      m.tris.insert(m.tris.end(), B.tris.begin(), B.tris.end());
+      next.push_back(std::move(m));
+    }
+    for (size_t i = 0; i < cl.size(); ++i)
+      if (!matched[i]) next.push_back(std::move(cl[i]));
+    cl = std::move(next);
+    for (size_t i = 0; i < cl.size(); ++i)
+      for (int t : cl[i].tris) label[t] = int(i);
+  }
+  // Whatever is not edge-connected (components, soups): top-down median split of the
+  // cluster centroids.
+  int root;
+  {
+    std::vector<Vec3> cc(cl.size());
+    std::vector<int> ids(cl.size());
+    for (size_t i = 0; i < cl.size(); ++i) {
+      cc[i] = cl[i].csum / double(cl[i].tris.size());
+      ids[i] = int(i);
+    }
+    // (range begin, range end, tmp node to fill or -1 for the root)
+    struct Job {
+      int b, e, slot, side;
+    };
+    std::vector<Job> jobs{{0, int(ids.size()), -1, 0}};
+    root = -1;
+    while (!jobs.empty()) {
+      const Job j = jobs.back();
+      jobs.pop_back();
+      int id;
+      if (j.e - j.b == 1) {
+        id = cl[ids[j.b]].node;
+      } else {
+        Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
+        for (int i = j.b; i < j.e; ++i) {
+          lo = lo.cwiseMin(cc[ids[i]]);
+          hi = hi.cwiseMax(cc[ids[i]]);
+        }
+        int axis;
+        (hi - lo).maxCoeff(&axis);
+        const int mid = j.b + (j.e - j.b) / 2;
+        std::nth_element(ids.begin() + j.b, ids.begin() + mid, ids.begin() + j.e, [&](int x, int y) {
+          if (cc[x][axis] != cc[y][axis]) return cc[x][axis] < cc[y][axis];
+          return x < y;
+        });
+        tn.push_back(TNode{});
+        id = int(tn.size()) - 1;
+        jobs.push_back({j.b, mid, id, 0});
+        jobs.push_back({mid, j.e, id, 1});
+      }
+      if (j.slot < 0)
+        root = id;
+      else
+        (j.side == 0 ? tn[j.slot].left : tn[j.slot].right) = id;
+    }
+  }
+  // Preorder layout: children after parents, leaves left to right give the permutation.
+  nodes.reserve(tn.size());
+  nodes.push_back(Node{});
+  std::vector<std::array<int, 2>> todo{{root, 0}};
+  while (!todo.empty()) {
+    const auto [t, n] = todo.back();
+    todo.pop_back();
+    if (tn[t].left < 0) {
+      nodes[n].begin = int(perm.size());
+      perm.push_back(tn[t].tri);
+      nodes[n].end = int(perm.size());
+      continue;
+    }
+    const int l = int(nodes.size());
+    nodes.push_back(Node{});
+    nodes.push_back(Node{});
+    nodes[n].left = l;
+    nodes[n].right = l + 1;
+    todo.push_back({tn[t].right, l + 1});
+    todo.push_back({tn[t].left, l});
+  }
+  for (int n = int(nodes.size()) - 1; n >= 0; --n)
+    if (nodes[n].left >= 0) {
+      nodes[n].begin = nodes[nodes[n].left].begin;
+      nodes[n].end = nodes[nodes[n].right].end;
+    }
   Fp.resize(nf, 3);
   for (int r = 0; r < nf; ++r) Fp.row(r) = F.row(perm[r]);
-  classify_patches();
+  if (options.normal_cone_culling) classify_patches(ref);
+}
+
+// Is the union of hierarchy-order triangle ranges [b1, e1) and [b2, e2) an oriented
+// topological disk? If so its boundary loop (counter-clockwise seen from the normals' side)
+// is left in tp.loop. Checks: no degenerate, duplicated or non-manifold half-edge, at most
+// one boundary edge leaving each vertex, Euler characteristic 1, all boundary edges on one
+// loop, edge-connected. (An edge-connected, oriented, edge-manifold patch with one boundary
+// loop and chi = 1 is a disk, or a disk with closed pieces pinched on at vertices; a closed
+// piece has normals summing to zero, so it never passes the normal-cone test.)
+bool SelfCollisionDetector::Impl::disk_loop(int b1, int e1, int b2, int e2, Topo& tp) const {
+  const int stamp = ++tp.stamp;
+  auto in = [&](int p) { return (p >= b1 && p < e1) || (p >= b2 && p < e2); };
+  long long nV = 0, nE = 0, nB = 0;
+  int start = -1;
+  const int range[2][2] = {{b1, e1}, {b2, e2}};
+  for (const auto& r : range)
+    for (int p = r[0]; p < r[1]; ++p)
+      for (int k = 0; k < 3; ++k) {
+        const int h = 3 * p + k;
+        if (tp.irregular[h]) return false;
+        const int u = Fp(p, k), v = Fp(p, (k + 1) % 3);
+        if (tp.vstamp[u] != stamp) {
+          tp.vstamp[u] = stamp;
+          tp.vnext[u] = -1;
+          ++nV;
+        }
+        const int tw = tp.twin[h];
+        if (tw >= 0 && in(tw / 3)) {
+          if (u < v) ++nE;
+        } else {
+          ++nE;
+          ++nB;
+          if (tp.vnext[u] != -1) return false;  // two boundary edges leave u: pinch
+          tp.vnext[u] = v;
+          start = u;
+        }
+      }
+  const long long nT = (e1 - b1) + (e2 - b2);
+  if (nB == 0 || nV - nE + nT != 1) return false;
+  auto& loop = tp.loop;
+  loop.clear();
+  int cur = start;
+  do {
+    loop.push_back(cur);
+    if ((long long)loop.size() > nB) return false;
+    const int nx = tp.vnext[cur];
+    if (nx < 0 || tp.vstamp[nx] != stamp) return false;
+    cur = nx;
+  } while (cur != start);
+  if ((long long)loop.size() != nB) return false;
+  // Edge-connected?
+  auto& q = tp.tmp;
+  q.clear();
+  const int first = e1 > b1 ? b1 : b2;
+  q.push_back(first);
+  tp.tstamp[first] = stamp;
+  long long cnt = 1;
+  while (!q.empty()) {
+    const int p = q.back();
+    q.pop_back();
+    for (int k = 0; k < 3; ++k) {
+      const int tw = tp.twin[3 * p + k];
+      if (tw < 0) continue;
+      const int o = tw / 3;
+      if (in(o) && tp.tstamp[o] != stamp) {
+        tp.tstamp[o] = stamp;
+        ++cnt;
+        q.push_back(o);
+      }
+    }
+  }
+  return cnt == nT;
+}
+
+int SelfCollisionDetector::Impl::store_loop(const std::vector<int>& loop) {
+  loop_vertices.insert(loop_vertices.end(), loop.begin(), loop.end());
+  loop_offsets.push_back(int(loop_vertices.size()));
+  max_loop = std::max(max_loop, int(loop.size()));
+  return int(loop_offsets.size()) - 2;
+}
+
+// Record of the adjacent pair (a, b) with shared vertices `shared`, and recursively of the
+// adjacent sub-pairs its descent reaches.
+int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shared, Topo& tp) {
+  const int idx = int(adj.size());
+  adj.emplace_back();
+  adj[idx].a = a;
+  adj[idx].b = b;
+  const Node& na = nodes[a];
+  const Node& nb = nodes[b];
+  const int size = (na.end - na.begin) + (nb.end - nb.begin);
+  if (size >= kMinUnion) {
+    // Only unions whose normals lie in an open half-space on the reference pose are given a
+    // loop (a heuristic to save memory; exactness does not depend on it).
+    Vec3 S = Vec3::Zero();
+    for (int p = na.begin; p < na.end; ++p) S += tp.refn[p];
+    for (int p = nb.begin; p < nb.end; ++p) S += tp.refn[p];
+    bool flat = true;
+    for (int p = na.begin; p < na.end && flat; ++p) flat = tp.refn[p].dot(S) > 0;
+    for (int p = nb.begin; p < nb.end && flat; ++p) flat = tp.refn[p].dot(S) > 0;
+    if (flat && disk_loop(na.begin, na.end, nb.begin, nb.end, tp)) adj[idx].loop = store_loop(tp.loop);
+  }
+  if (na.left < 0 && nb.left < 0) return idx;
+  int c[2][2];
+  if (split_first(a, b)) {
+    c[0][0] = na.left, c[0][1] = b, c[1][0] = na.right, c[1][1] = b;
+  } else {
+    c[0][0] = a, c[0][1] = nb.left, c[1][0] = a, c[1][1] = nb.right;
+  }
+  for (int i = 0; i < 2; ++i) {
+    // The shared vertices of the sub-pair: those of `shared` that lie in both sub-nodes.
+    std::vector<int> sub;
+    const Node& x = nodes[c[i][0]];
+    const Node& y = nodes[c[i][1]];
+    for (int v : shared) {
+      auto inside = [&](const Node& n) {
+        auto lo = tp.vf.faces.begin() + tp.vf.offsets[v], hi = tp.vf.faces.begin() + tp.vf.offsets[v + 1];
+        auto it = std::lower_bound(lo, hi, n.begin);
+        return it != hi && *it < n.end;
+      };
+      if (inside(x) && inside(y)) sub.push_back(v);
+    }
+    if (!sub.empty()) {
+      const int r = make_record(c[i][0], c[i][1], std::move(sub), tp);
+      adj[idx].child[i] = r;
+    }
+  }
+  return idx;
 }
 
 // Marks the internal nodes whose patch is an oriented topological disk and stores its
-// boundary loop (counter-clockwise seen from the normals' side).
-void SelfCollisionDetector::Impl::classify_patches() {
-  std::unordered_map<long long, int> half;  // directed edge -> count
-  std::unordered_map<int, int> next;        // boundary: from -> to
+// boundary loop; enumerates the adjacent pairs of the sibling descents with their union loops.
+void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
+  const int nf = int(Fp.rows());
+  Topo tp;
+  tp.twin.assign(3 * size_t(nf), -1);
+  tp.irregular.assign(3 * size_t(nf), 0);
+  tp.vstamp.assign(nv, 0);
+  tp.vnext.assign(nv, -1);
+  tp.tstamp.assign(nf, 0);
+  tp.vf = vertex_face_adjacency(Fp, nv);
+  tp.refn.resize(nf);
+  for (int p = 0; p < nf; ++p) {
+    const Vec3 a = ref.row(Fp(p, 0)).transpose(), b = ref.row(Fp(p, 1)).transpose(),
+               c = ref.row(Fp(p, 2)).transpose();
+    tp.refn[p] = (b - a).cross(c - a);
+  }
+  {
+    std::vector<std::array<int, 3>> he;  // (u, v, half-edge)
+    he.reserve(3 * size_t(nf));
+    for (int p = 0; p < nf; ++p)
+      for (int k = 0; k < 3; ++k) he.push_back({Fp(p, k), Fp(p, (k + 1) % 3), 3 * p + k});
+    std::sort(he.begin(), he.end());
+    auto range_of = [&](int u, int v) {
+      auto lo = std::lower_bound(he.begin(), he.end(), std::array<int, 3>{u, v, -1});
+      auto hi = lo;
+      while (hi != he.end() && (*hi)[0] == u && (*hi)[1] == v) ++hi;
+      return std::make_pair(lo, hi);
+    };
+    for (size_t i = 0; i < he.size();) {
+      const int u = he[i][0], v = he[i][1];
+      size_t j = i;
+      while (j < he.size() && he[j][0] == u && he[j][1] == v) ++j;
+      const auto [tlo, thi] = range_of(v, u);
+      const bool bad = u == v || j - i > 1 || thi - tlo > 1;
+      for (size_t x = i; x < j; ++x) {
+        tp.irregular[he[x][2]] = bad;
+        if (!bad && thi - tlo == 1) tp.twin[he[x][2]] = (*tlo)[2];
+      }
+      i = j;
+    }
+  }
+  node_adj.assign(nodes.size(), -1);
   for (size_t n = 0; n < nodes.size(); ++n) {
     Node& node = nodes[n];
     if (node.left < 0) continue;  // leaves are tested directly
-    const int b = node.begin, e = node.end;
-    half.clear();
-    auto key = [&](int u, int v) { return (long long)u * nv + v; };
-    bool ok = true;
-    for (int t = b; t < e && ok; ++t)
+    if (node.end - node.begin >= kMinPatch && disk_loop(node.begin, node.end, 0, 0, tp))
+      node.patch = store_loop(tp.loop);
+    // Vertices shared by the two children.
+    const Node& l = nodes[node.left];
+    const Node& r = nodes[node.right];
+    const int stamp = ++tp.stamp;
+    std::vector<int> shared;
+    for (int p = l.begin; p < l.end; ++p)
       for (int k = 0; k < 3; ++k) {
-        const int u = Fp(t, k), v = Fp(t, (k + 1) % 3);
-        if (u == v) ok = false;
-        if (++half[key(u, v)] > 1) ok = false;  // inconsistent orientation or non-manifold
+        const int v = Fp(p, k);
+        if (tp.vstamp[v] == stamp) continue;
+        tp.vstamp[v] = stamp;
+        auto lo = tp.vf.faces.begin() + tp.vf.offsets[v], hi = tp.vf.faces.begin() + tp.vf.offsets[v + 1];
+        auto it = std::lower_bound(lo, hi, r.begin);
+        if (it != hi && *it < r.end) shared.push_back(v);
       }
-    if (!ok) continue;
-    next.clear();
-    long long edges = 0;
-    std::unordered_map<int, int> verts;
-    for (int t = b; t < e && ok; ++t)
-      for (int k = 0; k < 3; ++k) {
-        const int u = Fp(t, k), v = Fp(t, (k + 1) % 3);
-        verts[u];
-        const bool interior = half.count(key(v, u)) > 0;
-        if (interior) {
-          if (u < v) ++edges;
-        } else {
-          ++edges;
-          if (!next.emplace(u, v).second) ok = false;  // two boundary edges leave u: pinch
-        }
-      }
-    if (!ok || next.empty()) continue;
-    const long long chi = (long long)verts.size() - edges + (e - b);
-    if (chi != 1) continue;
-    // One loop through every boundary vertex?
-    std::vector<int> loop;
-    int start = next.begin()->first, cur = start;
-    do {
-      loop.push_back(cur);
-      auto it = next.find(cur);
-      if (it == next.end() || loop.size() > next.size()) {
-        ok = false;
-        break;
-      }
-      cur = it->second;
-    } while (cur != start);
-    if (!ok || loop.size() != next.size()) continue;
-    // Edge-connectivity and one fan per vertex: with chi == 1, one boundary loop and a
-    // manifold edge structure, a connected patch is a disk. Check connectivity by a flood
-    // fill over shared edges; a disconnected patch (e.g. a disk plus a closed piece) fails.
-    {
-      std::unordered_map<long long, int> edge_tri;
-      for (int t = b; t < e; ++t)
-        for (int k = 0; k < 3; ++k) edge_tri[key(Fp(t, k), Fp(t, (k + 1) % 3))] = t;
-      std::vector<char> seen(e - b, 0);
-      std::vector<int> q{b};
-      seen[0] = 1;
-      size_t cnt = 1;
-      while (!q.empty()) {
-        const int t = q.back();
-        q.pop_back();
-        for (int k = 0; k < 3; ++k) {
-          auto it = edge_tri.find(key(Fp(t, (k + 1) % 3), Fp(t, k)));
-          if (it != edge_tri.end() && !seen[it->second - b]) {
-            seen[it->second - b] = 1;
-            ++cnt;
-            q.push_back(it->second);
-          }
-        }
-      }
-      if (cnt != size_t(e - b)) continue;
-      // Vertex fans: each vertex's incident triangles must be one edge-connected fan. For a
-      // connected, oriented, edge-manifold patch with one simple boundary loop and chi == 1
-      // a pinched vertex would need a second boundary loop or raise chi, so none remain.
-    }
-    node.patch = int(loop_offsets.size()) - 1;
-    loop_vertices.insert(loop_vertices.end(), loop.begin(), loop.end());
-    loop_offsets.push_back(int(loop_vertices.size()));
+    if (!shared.empty()) node_adj[n] = make_record(node.left, node.right, std::move(shared), tp);
   }
 }
 
@@ -220,120 +694,207 @@ void SelfCollisionDetector::Impl::classify_patches() {
 // Per pose
 
 void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
-  const int nf = int(Fp.rows());
   const int nn = int(nodes.size());
-  s.boxes.resize(6 * size_t(nn));
-  s.normals.resize(3 * size_t(nf));
-  s.scale.resize(nf);
-  s.area.resize(3 * size_t(nn));
-  const double* X = V.data();
-  for (int t = 0; t < nf; ++t) {
-    const double* a = X + 3 * Fp(t, 0);
-    const double* b = X + 3 * Fp(t, 1);
-    const double* c = X + 3 * Fp(t, 2);
-    const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double* n = &s.normals[3 * size_t(t)];
-    n[0] = e0[1] * e1[2] - e0[2] * e1[1];
-    n[1] = e0[2] * e1[0] - e0[0] * e1[2];
-    n[2] = e0[0] * e1[1] - e0[1] * e1[0];
-    s.scale[t] = std::sqrt((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) *
-                           (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
+  s.geo.resize(nn);
+  if (int(s.px.size()) < max_loop) {
+    s.px.resize(max_loop);
+    s.py.resize(max_loop);
   }
+  const double* X = V.data();
+  Geo* geo = s.geo.data();
+  const bool cones = options.normal_cone_culling;  // the cones only serve the culling
   for (int n = nn - 1; n >= 0; --n) {
     const Node& node = nodes[n];
-    double* box = &s.boxes[6 * size_t(n)];
-    double* ar = &s.area[3 * size_t(n)];
+    Geo& g = geo[n];
     if (node.left < 0) {
-      box[0] = box[1] = box[2] = INFINITY;
-      box[3] = box[4] = box[5] = -INFINITY;
-      ar[0] = ar[1] = ar[2] = 0;
-      for (int t = node.begin; t < node.end; ++t) {
-        for (int k = 0; k < 3; ++k) {
-          const double* p = X + 3 * Fp(t, k);
-          for (int d = 0; d < 3; ++d) {
-            box[d] = std::min(box[d], p[d]);
-            box[3 + d] = std::max(box[3 + d], p[d]);
+      if (node.end == node.begin) {
+        g = Geo{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}, {0, 0, 0}, 0, -1, 0};
+        continue;
+      }
+      const int t = node.begin;
+      if (!cones) {
+        for (int d = 0; d < 3; ++d) g.lo[d] = INFINITY, g.hi[d] = -INFINITY;
+        for (int t2 = t; t2 < node.end; ++t2)
+          for (int k = 0; k < 3; ++k) {
+            const double* p = X + 3 * Fp(t2, k);
+            for (int d = 0; d < 3; ++d) g.lo[d] = std::min(g.lo[d], p[d]), g.hi[d] = std::max(g.hi[d], p[d]);
           }
-        }
-        for (int d = 0; d < 3; ++d) ar[d] += s.normals[3 * size_t(t) + d];
+        continue;
       }
+      triangle_geo(X + 3 * Fp(t, 0), X + 3 * Fp(t, 1), X + 3 * Fp(t, 2), g);
+      for (int t2 = t + 1; t2 < node.end; ++t2) {
+        Geo a = g, b;
+        triangle_geo(X + 3 * Fp(t2, 0), X + 3 * Fp(t2, 1), X + 3 * Fp(t2, 2), b);
+        merge_geo(a, b, g);
+      }
+    } else if (!cones) {
+      const Geo& l = geo[node.left];
+      const Geo& r = geo[node.right];
+      for (int d = 0; d < 3; ++d) g.lo[d] = std::min(l.lo[d], r.lo[d]), g.hi[d] = std::max(l.hi[d], r.hi[d]);
     } else {
-      const double* bl = &s.boxes[6 * size_t(node.left)];
-      const double* br = &s.boxes[6 * size_t(node.right)];
-      const double* al = &s.area[3 * size_t(node.left)];
-      const double* arr = &s.area[3 * size_t(node.right)];
-      for (int d = 0; d < 3; ++d) {
-        box[d] = std::min(bl[d], br[d]);
-        box[3 + d] = std::max(bl[3 + d], br[3 + d]);
-        ar[d] = al[d] + arr[d];
-      }
+      merge_geo(geo[node.left], geo[node.right], g);
     }
   }
 }
 
-bool SelfCollisionDetector::Impl::patch_is_flat(int n, const Vertices& V, const Scratch& s) const {
-  const Node& node = nodes[n];
-  if (node.patch < 0) return false;
-  const double* a = &s.area[3 * size_t(n)];
-  const double alen = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-  if (!(alen > 0)) return false;
-  // (1) every normal strictly on the positive side of a, with a margin far above rounding.
-  for (int t = node.begin; t < node.end; ++t) {
-    const double* nt = &s.normals[3 * size_t(t)];
-    const double dot = nt[0] * a[0] + nt[1] * a[1] + nt[2] * a[2];
-    if (!(dot > 1e-12 * s.scale[t] * alen)) return false;
+// Is the closed polygon (px, py) certainly simple? Every two non-adjacent edges must be
+// certified disjoint (boxes apart, or one edge strictly on one side of the other's line) and
+// every two consecutive edges must not fold back onto each other. Orientation signs are only
+// trusted above a relative margin far above the rounding error of the projected coordinates
+// (whose absolute error is a few ulps of `extent`), so a certified polygon is simple for the
+// exact projection too. O(m^2) with box rejection; only used when the star test fails.
+static bool polygon_is_simple(const double* px, const double* py, int m, double extent) {
+  if (m < 3) return false;
+  const double tol = 1e-10 * extent;
+  auto orient_sign = [&](int a, int b, int c) {
+    const double bx = px[b] - px[a], by = py[b] - py[a], cx = px[c] - px[a], cy = py[c] - py[a];
+    const double o = bx * cy - by * cx;
+    const double lb = std::fabs(bx) + std::fabs(by), lc = std::fabs(cx) + std::fabs(cy);
+    const double thr = tol * (lb + lc) + 1e-12 * lb * lc;
+    return o > thr ? 1 : (o < -thr ? -1 : 0);
+  };
+  // Consecutive edges (i-1, i), (i, i+1): not collinear, or pointing apart.
+  for (int i = 0; i < m; ++i) {
+    const int a = i == 0 ? m - 1 : i - 1, c = i + 1 == m ? 0 : i + 1;
+    if (orient_sign(a, i, c) != 0) continue;
+    const double ax = px[a] - px[i], ay = py[a] - py[i], cx = px[c] - px[i], cy = py[c] - py[i];
+    const double la = std::fabs(ax) + std::fabs(ay), lc = std::fabs(cx) + std::fabs(cy);
+    if (!(ax * cx + ay * cy < -(tol * (la + lc) + 1e-12 * la * lc))) return false;
   }
-  // (2) projected boundary strictly star-shaped around its centroid, winding once.
-  const Vec3 ax(a[0] / alen, a[1] / alen, a[2] / alen);
-  Vec3 helper = std::fabs(ax[0]) < 0.6 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
-  const Vec3 u = ax.cross(helper).normalized();
-  const Vec3 v = ax.cross(u);  // (u, v, ax) right-handed: ccw seen from +ax
-  const int lb = loop_offsets[node.patch], le = loop_offsets[node.patch + 1];
+  // Sweep over the edges sorted by their left end; only edges whose x-ranges overlap meet.
+  thread_local std::vector<double> ex;
+  thread_local std::vector<int> order;
+  ex.resize(4 * size_t(m));
+  order.resize(m);
+  for (int i = 0; i < m; ++i) {
+    const int i1 = i + 1 == m ? 0 : i + 1;
+    ex[4 * i + 0] = std::min(px[i], px[i1]) - tol;
+    ex[4 * i + 1] = std::max(px[i], px[i1]) + tol;
+    ex[4 * i + 2] = std::min(py[i], py[i1]) - tol;
+    ex[4 * i + 3] = std::max(py[i], py[i1]) + tol;
+    order[i] = i;
+  }
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return ex[4 * a] < ex[4 * b]; });
+  for (int k = 0; k < m; ++k) {
+    const int i = order[k];
+    const int i1 = i + 1 == m ? 0 : i + 1;
+    const double xhi = ex[4 * i + 1], ylo = ex[4 * i + 2], yhi = ex[4 * i + 3];
+    for (int k2 = k + 1; k2 < m; ++k2) {
+      const int j = order[k2];
+      if (ex[4 * j] > xhi) break;
+      if (ex[4 * j + 3] < ylo || ex[4 * j + 2] > yhi) continue;
+      const int j1 = j + 1 == m ? 0 : j + 1;
+      if (j == i1 || i == j1) continue;  // consecutive: checked above
+      const int s1 = orient_sign(i, i1, j), s2 = orient_sign(i, i1, j1);
+      if (s1 != 0 && s1 == s2) continue;
+      const int s3 = orient_sign(j, j1, i), s4 = orient_sign(j, j1, i1);
+      if (s3 != 0 && s3 == s4) continue;
+      return false;
+    }
+  }
+  return true;
+}
+
+// (2): the loop projected along the unit axis `ax` is strictly star-shaped around its
+// centroid and winds once. Every edge must turn strictly counter-clockwise around the centre
+// (cross product above a relative margin far above the rounding error); then the winding
+// number is the number of edges that cross the horizontal line through the centre upwards
+// (such an edge crosses it on the positive side, at x = cross / (wy - uy) > 0).
+bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, const double* X,
+                                               Scratch& s) const {
+  const double h[3] = {std::fabs(ax[0]) < 0.6 ? 1.0 : 0.0, std::fabs(ax[0]) < 0.6 ? 0.0 : 1.0, 0.0};
+  double u[3] = {ax[1] * h[2] - ax[2] * h[1], ax[2] * h[0] - ax[0] * h[2], ax[0] * h[1] - ax[1] * h[0]};
+  const double ul = 1.0 / std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+  u[0] *= ul, u[1] *= ul, u[2] *= ul;
+  const double v[3] = {ax[1] * u[2] - ax[2] * u[1], ax[2] * u[0] - ax[0] * u[2], ax[0] * u[1] - ax[1] * u[0]};
+  const int lb = loop_offsets[loop], le = loop_offsets[loop + 1];
   const int m = le - lb;
-  thread_local std::vector<double> px, py;
-  px.resize(m);
-  py.resize(m);
-  const Vec3 origin = V.row(loop_vertices[lb]).transpose();
+  const int* lv = loop_vertices.data() + lb;
+  double* px = s.px.data();
+  double* py = s.py.data();
+  const double* o = X + 3 * lv[0];
   double cx = 0, cy = 0, extent = 0;
   for (int i = 0; i < m; ++i) {
-    const Vec3 d = V.row(loop_vertices[lb + i]).transpose() - origin;
-    px[i] = u.dot(d);
-    py[i] = v.dot(d);
+    const double* p = X + 3 * lv[i];
+    const double d[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
+    px[i] = u[0] * d[0] + u[1] * d[1] + u[2] * d[2];
+    py[i] = v[0] * d[0] + v[1] * d[1] + v[2] * d[2];
     cx += px[i];
     cy += py[i];
-    extent = std::max(extent, d.cwiseAbs().maxCoeff());
+    extent = std::max(extent, std::max(std::fabs(d[0]), std::max(std::fabs(d[1]), std::fabs(d[2]))));
   }
   cx /= m;
   cy /= m;
-  double total = 0;
-  for (int i = 0; i < m; ++i) {
-    const int j = (i + 1 == m) ? 0 : i + 1;
-    const double ux = px[i] - cx, uy = py[i] - cy, wx = px[j] - cx, wy = py[j] - cy;
-    const double cr = ux * wy - uy * wx;
-    const double ru = std::sqrt(ux * ux + uy * uy), rw = std::sqrt(wx * wx + wy * wy);
-    if (!(cr > 1e-10 * extent * (ru + rw) + 1e-12 * ru * rw)) return false;
-    total += std::atan2(cr, ux * wx + uy * wy);
+  {
+    int crossings = 0;
+    double ux = px[m - 1] - cx, uy = py[m - 1] - cy;
+    double ru = std::sqrt(ux * ux + uy * uy);
+    bool star = true;
+    for (int j = 0; j < m; ++j) {
+      const double wx = px[j] - cx, wy = py[j] - cy;
+      const double cr = ux * wy - uy * wx;
+      const double rw = std::sqrt(wx * wx + wy * wy);
+      if (!(cr > 1e-10 * extent * (ru + rw) + 1e-12 * ru * rw)) {
+        star = false;
+        break;
+      }
+      crossings += (uy < 0) & (wy >= 0);
+      ux = wx, uy = wy, ru = rw;
+    }
+    if (star) return crossings == 1;
   }
-  return total < 3 * M_PI;  // 2*pi: one turn (each edge contributes in (0, pi))
+  return polygon_is_simple(px, py, m, extent);
+}
+
+// (1) via the node's normal cone, (2) via its loop.
+bool SelfCollisionDetector::Impl::patch_is_flat(int n, const double* X, Scratch& s) const {
+  const Node& node = nodes[n];
+  if (node.patch < 0) return false;
+  const Geo& g = s.geo[n];
+  if (!(g.cs > kConeMargin)) return false;
+  return loop_is_simple(node.patch, g.c, X, s);
+}
+
+bool SelfCollisionDetector::Impl::union_is_flat(const AdjPair& r, const double* X, Scratch& s) const {
+  const Geo& a = s.geo[r.a];
+  const Geo& b = s.geo[r.b];
+  if (!(a.cs > kConeMargin && b.cs > kConeMargin)) return false;
+  const double S[3] = {a.len * a.c[0] + b.len * b.c[0], a.len * a.c[1] + b.len * b.c[1],
+                       a.len * a.c[2] + b.len * b.c[2]};
+  const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+  if (!(len > 0)) return false;
+  const double ax[3] = {S[0] / len, S[1] / len, S[2] / len};
+  if (!(cone_cos(ax, a) > kConeMargin && cone_cos(ax, b) > kConeMargin)) return false;
+  return loop_is_simple(r.loop, ax, X, s);
 }
 
 // Visits every pair of triangles (hierarchy order indices) whose boxes overlap and that are
-// not inside a culled patch; calls on_pair(s, t, shared) where `shared` is the number of
-// common vertices. on_pair returns true to stop the traversal.
+// not inside a culled patch or culled adjacent pair; calls on_pair(s, t, shared) where
+// `shared` is the number of common vertices. on_pair returns true to stop the traversal.
 template <class OnPair>
-void SelfCollisionDetector::Impl::traverse(const Vertices& V, Scratch& s, bool adjacent,
+void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adjacent,
                                            DetectorStats& st, OnPair&& on_pair) const {
   if (nodes.empty()) return;
   auto& stack = s.stack;
   stack.clear();
-  // (n, -1) = self test of node n; (a, b) = pair test.
+  const bool cull = options.normal_cone_culling;
+  // (n, -1) = self test of node n; (a, b) = pair test; (r, -2) = adjacent pair record r.
   stack.push_back({0, -1});
-  const double* boxes = s.boxes.data();
+  const Geo* geo = s.geo.data();
+  auto leaf_pairs = [&](const Node& na, const Node& nb) {
+    for (int s1 = na.begin; s1 < na.end; ++s1)
+      for (int s2 = nb.begin; s2 < nb.end; ++s2) {
+        const int sh = shared_vertex_count(Fp, s1, s2);
+        if (sh && !adjacent) continue;
+        ++st.triangle_tests;
+        if (on_pair(s1, s2, sh)) return true;
+      }
+    return false;
+  };
   while (!stack.empty()) {
     const auto [a, b] = stack.back();
     stack.pop_back();
-    if (b < 0) {
+    if (b == -1) {
       const Node& na = nodes[a];
       if (na.left < 0) {
         for (int s1 = na.begin; s1 < na.end; ++s1)
@@ -345,32 +906,51 @@ void SelfCollisionDetector::Impl::traverse(const Vertices& V, Scratch& s, bool a
           }
         continue;
       }
-      if (options.normal_cone_culling && patch_is_flat(a, V, s)) {
+      if (cull && patch_is_flat(a, X, s)) {
         ++st.culled_patches;
         continue;
       }
       stack.push_back({na.left, -1});
       stack.push_back({na.right, -1});
-      stack.push_back({na.left, na.right});
+      if (cull && node_adj[a] >= 0)
+        stack.push_back({node_adj[a], -2});
+      else
+        stack.push_back({na.left, na.right});
+      continue;
+    }
+    if (b == -2) {
+      ++st.node_pairs;
+      const AdjPair& r = adj[a];
+      if (cull && r.loop >= 0 && union_is_flat(r, X, s)) {
+        ++st.culled_patches;
+        continue;
+      }
+      const Node& na = nodes[r.a];
+      const Node& nb = nodes[r.b];
+      if (na.left < 0 && nb.left < 0) {
+        if (leaf_pairs(na, nb)) return;
+        continue;
+      }
+      const bool first = split_first(r.a, r.b);
+      for (int i = 0; i < 2; ++i) {
+        if (r.child[i] >= 0)
+          stack.push_back({r.child[i], -2});
+        else if (first)
+          stack.push_back({i ? na.right : na.left, r.b});
+        else
+          stack.push_back({r.a, i ? nb.right : nb.left});
+      }
       continue;
     }
     ++st.node_pairs;
-    if (!boxes_overlap(boxes + 6 * a, boxes + 6 * b)) continue;
+    if (!boxes_overlap(geo[a], geo[b])) continue;
     const Node& na = nodes[a];
     const Node& nb = nodes[b];
-    const bool la = na.left < 0, lb = nb.left < 0;
-    if (la && lb) {
-      for (int s1 = na.begin; s1 < na.end; ++s1)
-        for (int s2 = nb.begin; s2 < nb.end; ++s2) {
-          const int sh = shared_vertex_count(Fp, s1, s2);
-          if (sh && !adjacent) continue;
-          ++st.triangle_tests;
-          if (on_pair(s1, s2, sh)) return;
-        }
+    if (na.left < 0 && nb.left < 0) {
+      if (leaf_pairs(na, nb)) return;
       continue;
     }
-    // Descend the larger node.
-    if (lb || (!la && na.end - na.begin >= nb.end - nb.begin)) {
+    if (split_first(a, b)) {
       stack.push_back({na.left, b});
       stack.push_back({na.right, b});
     } else {
@@ -449,11 +1029,12 @@ CollisionResult SelfCollisionDetector::detect(const Vertices& V, const Collision
   check_pose(V, impl_->nv, "SelfCollisionDetector::detect");
   thread_local Impl::Scratch scratch;
   impl_->refit(V, scratch);
+  const double* X = V.data();
   CollisionResult result;
   DetectorStats st;
   const auto& perm = impl_->perm;
   const Faces& Fp = impl_->Fp;
-  impl_->traverse(V, scratch, request.adjacent, st, [&](int s, int t, int shared) {
+  impl_->traverse(X, scratch, request.adjacent, st, [&](int s, int t, int shared) {
     if (pair_intersects(Fp, V, s, t, shared)) {
       std::array<int, 2> p{std::min(perm[s], perm[t]), std::max(perm[s], perm[t])};
       (shared ? result.adjacent_pairs : result.pairs).push_back(p);
@@ -471,10 +1052,11 @@ bool SelfCollisionDetector::collides(const Vertices& V) const {
   check_pose(V, impl_->nv, "SelfCollisionDetector::collides");
   thread_local Impl::Scratch scratch;
   impl_->refit(V, scratch);
+  const double* X = V.data();
   bool hit = false;
   DetectorStats st;
   const Faces& Fp = impl_->Fp;
-  impl_->traverse(V, scratch, false, st, [&](int s, int t, int shared) {
+  impl_->traverse(X, scratch, false, st, [&](int s, int t, int shared) {
     hit = pair_intersects(Fp, V, s, t, shared);
     return hit;
   });
