@@ -1022,19 +1022,27 @@ void write_off(const std::string& path, const Vertices& V, const Faces& F) {
   w.commit();
 }
 
-void write_ply(const std::string& path, const Vertices& V, const Faces& F,
-               const std::vector<std::array<unsigned char, 3>>& face_colors, bool ascii) {
+namespace {
+void write_ply_impl(const std::string& path, const Vertices& V, const Faces& F,
+                    const std::vector<std::array<unsigned char, 3>>& vertex_colors,
+                    const std::vector<std::array<unsigned char, 3>>& face_colors, bool ascii) {
   validate_mesh(V, F, path);
   const bool colored = !face_colors.empty();
+  const bool vcolored = !vertex_colors.empty();
   if (colored && face_colors.size() != std::size_t(F.rows()))
     throw InvalidArgument(path + ": " + std::to_string(face_colors.size()) + " face colours for " +
                           std::to_string(F.rows()) + " faces");
+  if (vcolored && vertex_colors.size() != std::size_t(V.rows()))
+    throw InvalidArgument(path + ": " + std::to_string(vertex_colors.size()) +
+                          " vertex colours for " + std::to_string(V.rows()) + " vertices");
   AtomicFileWriter w(path);
   w.put("ply\nformat ");
   w.put(ascii ? "ascii" : "binary_little_endian");
   w.put(" 1.0\ncomment written by lcollision\nelement vertex ");
   w.put_int(V.rows());
-  w.put("\nproperty double x\nproperty double y\nproperty double z\nelement face ");
+  w.put("\nproperty double x\nproperty double y\nproperty double z\n");
+  if (vcolored) w.put("property uchar red\nproperty uchar green\nproperty uchar blue\n");
+  w.put("element face ");
   w.put_int(F.rows());
   w.put("\nproperty list uchar int vertex_indices\n");
   if (colored) w.put("property uchar red\nproperty uchar green\nproperty uchar blue\n");
@@ -1048,6 +1056,11 @@ void write_ply(const std::string& path, const Vertices& V, const Faces& F,
       if (k) w.put(' ');
       w.put_double(V(i, k));
     }
+    if (vcolored)
+      for (unsigned char c : vertex_colors[std::size_t(i)]) {
+        if (ascii) w.put(' '), w.put_int(c);
+        else w.put_le(c, 1);
+      }
     if (ascii) w.put('\n');
     w.end_record();
   }
@@ -1067,6 +1080,19 @@ void write_ply(const std::string& path, const Vertices& V, const Faces& F,
     w.end_record();
   }
   w.commit();
+}
+
+}  // namespace
+
+void write_ply(const std::string& path, const Vertices& V, const Faces& F,
+               const std::vector<std::array<unsigned char, 3>>& face_colors, bool ascii) {
+  write_ply_impl(path, V, F, {}, face_colors, ascii);
+}
+
+void write_ply_vertex_colours(const std::string& path, const Vertices& V, const Faces& F,
+                              const std::vector<std::array<unsigned char, 3>>& vertex_colors,
+                              bool ascii) {
+  write_ply_impl(path, V, F, vertex_colors, {}, ascii);
 }
 
 void write_mesh(const std::string& path, const Vertices& V, const Faces& F) {

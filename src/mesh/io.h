@@ -40,6 +40,10 @@ void write_off(const std::string& path, const Vertices& V, const Faces& F);
 void write_ply(const std::string& path, const Vertices& V, const Faces& F,
                const std::vector<std::array<unsigned char, 3>>& face_colors = {},
                bool ascii = false);
+// Binary (or ASCII) PLY with per-vertex RGB colours (#V entries, uchar red/green/blue).
+void write_ply_vertex_colours(const std::string& path, const Vertices& V, const Faces& F,
+                              const std::vector<std::array<unsigned char, 3>>& vertex_colors,
+                              bool ascii = false);
 // Dispatches on the extension.
 void write_mesh(const std::string& path, const Vertices& V, const Faces& F);
 

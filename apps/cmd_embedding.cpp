@@ -1,0 +1,204 @@
+// Stage 1 commands:
+//   lcollision train-embedding --family DIR --out MODEL_DIR [--z0 K] [--z2 D] [--seed S] ...
+//   lcollision sample-poses --model MODEL_DIR --count N --seed S --out DIR
+//   lcollision domains --model MODEL_DIR --out FILE.ply
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "mesh/errors.h"
+#include "mesh/family.h"
+#include "mesh/io.h"
+#include "nn/embedding_eval.h"
+#include "nn/pose_space.h"
+#include "progress.h"
+
+namespace fs = std::filesystem;
+
+namespace lcol::cli {
+namespace {
+
+struct TrainOptions {
+  std::string family, out, reference;
+  EmbeddingOptions emb;
+  int holdout_every = 0;
+  bool json = false;
+};
+
+nlohmann::ordered_json errors_json(const ReconstructionErrors& e) {
+  return {{"poses", e.poses},
+          {"level1_mm", 1e3 * e.level1},
+          {"bilevel_mm", 1e3 * e.bilevel},
+          {"pca_mm", 1e3 * e.pca}};
+}
+
+void run_train(const TrainOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const MeshFamily fam = load_family(o.family);
+  int ref = 0;
+  if (!o.reference.empty()) {
+    ref = -1;
+    for (size_t i = 0; i < fam.files.size(); ++i)
+      if (fs::path(fam.files[i]).filename() == fs::path(o.reference).filename()) ref = int(i);
+    if (ref < 0) throw InvalidArgument("--reference " + o.reference + " is not in the family");
+  }
+  std::vector<Vertices> train, heldout;
+  std::vector<std::string> train_files, heldout_files;
+  for (size_t i = 0; i < fam.poses.size(); ++i) {
+    const bool hold = o.holdout_every > 0 && (i + 1) % size_t(o.holdout_every) == 0 && int(i) != ref;
+    (hold ? heldout : train).push_back(fam.poses[i]);
+    (hold ? heldout_files : train_files).push_back(fam.files[i]);
+  }
+  const DeformationModel model(fam.F, fam.poses[ref]);
+  const std::vector<AcapFeatures> X = acap_features(model, train);
+  const FeatureScaling scaling = FeatureScaling::fit(X);
+  MatrixXfR S(Eigen::Index(X.size()), 9 * model.num_vertices());
+  for (size_t i = 0; i < X.size(); ++i) S.row(Eigen::Index(i)) = scaling.scale(X[i]).transpose();
+
+  fs::create_directories(o.out);
+  Progress progress("train-embedding", (long long)(o.emb.epochs1 + o.emb.epochs2), "epochs");
+  double last_loss[3] = {0, 0, 0};
+  BilevelEmbedding emb = BilevelEmbedding::train(
+      S, fam.F, fam.poses[ref], o.emb, o.out + "/checkpoint.pt", [&](const TrainProgress& p) {
+        last_loss[p.level] = p.loss;
+        progress.add();
+        progress.draw();
+      });
+  progress.finish();
+  const MatrixXfR Z = emb.encode(S);
+  PoseSpace space(TriMesh{fam.poses[ref], fam.F}, scaling, std::move(emb), LatentBox::from_codes(Z));
+  const EmbeddingEvaluation ev = evaluate_embedding(space, S, train, heldout);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::ordered_json report = {
+      {"family", o.family},
+      {"reference", fam.files[ref]},
+      {"train_poses", train.size()},
+      {"heldout_poses", heldout.size()},
+      {"holdout_every", o.holdout_every},
+      {"z0", o.emb.z0},
+      {"z2", o.emb.z2},
+      {"latent_dim", space.latent_dim()},
+      {"pca_dims", ev.pca_dims},
+      {"epochs1", o.emb.epochs1},
+      {"epochs2", o.emb.epochs2},
+      {"seed", o.emb.seed},
+      {"final_loss_level1", last_loss[1]},
+      {"final_loss_level2", last_loss[2]},
+      {"train", errors_json(ev.train)},
+      {"heldout", errors_json(ev.heldout)},
+      {"seconds", seconds},
+      {"units", "mm assumes the meshes are in metres"}};
+  nlohmann::ordered_json extra = {{"training_files", train_files}, {"report", report}};
+  space.save(o.out, extra.dump());
+  std::error_code ec;
+  fs::remove(o.out + "/checkpoint.pt", ec);
+  if (o.json) {
+    std::printf("%s\n", report.dump().c_str());
+  } else {
+    std::printf("trained %s: %zu poses, |Zall| = %d, %.1f s\n", o.out.c_str(), train.size(),
+                space.latent_dim(), seconds);
+    std::printf("  RMS vertex error (mm)   level 1   bilevel   PCA(%d)\n", ev.pca_dims);
+    std::printf("  train   (%3d poses)    %7.3f   %7.3f   %7.3f\n", ev.train.poses,
+                1e3 * ev.train.level1, 1e3 * ev.train.bilevel, 1e3 * ev.train.pca);
+    if (ev.heldout.poses)
+      std::printf("  held out (%3d poses)   %7.3f   %7.3f   %7.3f\n", ev.heldout.poses,
+                  1e3 * ev.heldout.level1, 1e3 * ev.heldout.bilevel, 1e3 * ev.heldout.pca);
+  }
+}
+
+struct SampleOptions {
+  std::string model, out;
+  long long count = 10;
+  std::uint64_t seed = 0;
+};
+
+void run_sample(const SampleOptions& o) {
+  const PoseSpace space = PoseSpace::load(o.model);
+  fs::create_directories(o.out);
+  const MatrixXfR Z = space.box().sample(o.seed, 0, o.count);
+  const std::vector<Vertices> meshes = space.decode(Z);
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu.obj", i);
+    write_obj((fs::path(o.out) / name).string(), meshes[i], space.faces());
+  }
+  std::printf("wrote %zu decoded samples of the 1.2x latent box to %s\n", meshes.size(), o.out.c_str());
+}
+
+struct DomainOptions {
+  std::string model, out;
+};
+
+void run_domains(const DomainOptions& o) {
+  const PoseSpace space = PoseSpace::load(o.model);
+  const MatrixXfR M = space.embedding().attention();  // z0 x V
+  // A colour per domain (golden-angle hues); a vertex mixes them by its soft assignment.
+  const int K = int(M.rows());
+  std::vector<Eigen::Vector3f> palette(K);
+  for (int k = 0; k < K; ++k) {
+    const float h = std::fmod(k * 0.618034f, 1.0f) * 6.0f;
+    const float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
+    Eigen::Vector3f c = h < 1 ? Eigen::Vector3f(1, x, 0) : h < 2 ? Eigen::Vector3f(x, 1, 0)
+                      : h < 3 ? Eigen::Vector3f(0, 1, x) : h < 4 ? Eigen::Vector3f(0, x, 1)
+                      : h < 5 ? Eigen::Vector3f(x, 0, 1) : Eigen::Vector3f(1, 0, x);
+    palette[k] = 0.15f + 0.85f * c.array();
+  }
+  std::vector<std::array<unsigned char, 3>> colours(M.cols());
+  for (Eigen::Index i = 0; i < M.cols(); ++i) {
+    Eigen::Vector3f c = Eigen::Vector3f::Zero();
+    for (int k = 0; k < K; ++k) c += M(k, i) * palette[k];
+    for (int d = 0; d < 3; ++d) colours[i][d] = (unsigned char)std::lround(255 * std::clamp(c[d], 0.f, 1.f));
+  }
+  write_ply_vertex_colours(o.out, space.reference(), space.faces(), colours);
+  std::printf("wrote the %d soft domains of %s to %s\n", K, o.model.c_str(), o.out.c_str());
+}
+
+}  // namespace
+
+void register_embedding(CLI::App& app) {
+  auto t = std::make_shared<TrainOptions>();
+  CLI::App* train = app.add_subcommand(
+      "train-embedding",
+      "Stage 1: ACAP features of a family and the bilevel autoencoder; writes MODEL_DIR "
+      "(resumable: an interrupted run continues from MODEL_DIR/checkpoint.pt)");
+  train->add_option("--family", t->family, "folder of meshes of one topology")->required();
+  train->add_option("--out", t->out, "model folder to write")->required();
+  train->add_option("--reference", t->reference, "reference pose file (default: the first)");
+  train->add_option("--z0", t->emb.z0, "number of domains |Z0|")->capture_default_str();
+  train->add_option("--z2", t->emb.z2, "latent size of each level-2 autoencoder")->capture_default_str();
+  train->add_option("--epochs1", t->emb.epochs1, "level-1 epochs")->capture_default_str();
+  train->add_option("--epochs2", t->emb.epochs2, "level-2 epochs")->capture_default_str();
+  train->add_option("--batch", t->emb.batch, "batch size")->capture_default_str();
+  train->add_option("--lr", t->emb.lr, "Adam learning rate")->capture_default_str();
+  train->add_option("--sparsity", t->emb.sparsity, "weight of the group sparsity on C")->capture_default_str();
+  train->add_option("--seed", t->emb.seed, "random seed")->capture_default_str();
+  train->add_option("--threads", t->emb.threads, "libtorch threads (results reproducible per count)")->capture_default_str();
+  train->add_option("--holdout-every", t->holdout_every,
+                    "leave every K-th pose out of training and report its reconstruction (0: none)")
+      ->capture_default_str();
+  train->add_flag("--json", t->json, "print the report as JSON");
+  train->callback([t] { run_train(*t); });
+
+  auto s = std::make_shared<SampleOptions>();
+  CLI::App* sample = app.add_subcommand(
+      "sample-poses", "decode random codes of the 1.2x latent box to OBJ files (DIR/000000.obj ...)");
+  sample->add_option("--model", s->model, "model folder from train-embedding")->required();
+  sample->add_option("--count", s->count, "number of samples")->capture_default_str()->check(CLI::PositiveNumber);
+  sample->add_option("--seed", s->seed, "random seed")->capture_default_str();
+  sample->add_option("--out", s->out, "output folder")->required();
+  sample->callback([s] { run_sample(*s); });
+
+  auto d = std::make_shared<DomainOptions>();
+  CLI::App* dom = app.add_subcommand(
+      "domains", "the learned domain decomposition (attention masks) as a PLY with vertex colours");
+  dom->add_option("--model", d->model, "model folder from train-embedding")->required();
+  dom->add_option("--out", d->out, "PLY file to write")->required();
+  dom->callback([d] { run_domains(*d); });
+}
+
+}  // namespace lcol::cli

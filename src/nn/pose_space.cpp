@@ -1,0 +1,186 @@
+#include "nn/pose_space.h"
+
+#include <tbb/parallel_for.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "mesh/errors.h"
+#include "mesh/io.h"
+
+namespace lcol {
+
+namespace fs = std::filesystem;
+
+LatentBox LatentBox::from_codes(const MatrixXfR& Z, double factor) {
+  if (Z.rows() == 0) throw InvalidArgument("LatentBox: no codes");
+  LatentBox b;
+  b.lo = Z.colwise().minCoeff().transpose();
+  b.hi = Z.colwise().maxCoeff().transpose();
+  for (Eigen::Index k = 0; k < b.lo.size(); ++k) {
+    if (b.lo[k] <= 0 && b.hi[k] >= 0) {
+      b.lo[k] *= float(factor);
+      b.hi[k] *= float(factor);
+    } else {
+      const float mid = 0.5f * (b.lo[k] + b.hi[k]), half = 0.5f * (b.hi[k] - b.lo[k]);
+      b.lo[k] = mid - float(factor) * half;
+      b.hi[k] = mid + float(factor) * half;
+    }
+  }
+  return b;
+}
+
+MatrixXfR LatentBox::sample(std::uint64_t seed, std::int64_t first, std::int64_t n) const {
+  MatrixXfR Z(n, lo.size());
+  for (std::int64_t r = 0; r < n; ++r) {
+    // A generator per code, seeded from (seed, index): any shard reproduces any code.
+    std::seed_seq seq{std::uint32_t(seed), std::uint32_t(seed >> 32), std::uint32_t(first + r),
+                      std::uint32_t((first + r) >> 32)};
+    std::mt19937_64 g(seq);
+    for (Eigen::Index k = 0; k < lo.size(); ++k) {
+      // 53 random bits -> [0, 1): identical on every platform (no std:: distribution).
+      const double u = double(g() >> 11) * (1.0 / 9007199254740992.0);
+      Z(r, k) = float(lo[k] + u * (double(hi[k]) - lo[k]));
+    }
+  }
+  return Z;
+}
+
+PoseSpace::PoseSpace(TriMesh reference, FeatureScaling scaling, BilevelEmbedding embedding,
+                     LatentBox box)
+    : reference_(std::move(reference)),
+      scaling_(std::move(scaling)),
+      embedding_(std::move(embedding)),
+      box_(std::move(box)) {
+  const int nv = int(reference_.V.rows());
+  if (scaling_.num_vertices() != nv || embedding_.num_vertices() != nv)
+    throw TopologyError("pose space: reference has " + std::to_string(nv) + " vertices, scaling " +
+                        std::to_string(scaling_.num_vertices()) + ", embedding " +
+                        std::to_string(embedding_.num_vertices()));
+  if (box_.lo.size() != embedding_.latent_dim())
+    throw TopologyError("pose space: latent box has " + std::to_string(box_.lo.size()) +
+                        " dimensions, embedding " + std::to_string(embedding_.latent_dim()));
+  deformation_ = std::make_shared<DeformationModel>(reference_.F, reference_.V);
+}
+
+void save_scaling(const std::string& path, const FeatureScaling& s) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    if (!f) throw IoError(path, "cannot write");
+    const std::uint64_t n = std::uint64_t(s.lo.size());
+    f.write("LCOLSCAL", 8);
+    f.write(reinterpret_cast<const char*>(&n), 8);
+    f.write(reinterpret_cast<const char*>(s.lo.data()), std::streamsize(8 * n));
+    f.write(reinterpret_cast<const char*>(s.hi.data()), std::streamsize(8 * n));
+    if (!f) throw IoError(path, "write failed");
+  }
+  fs::rename(tmp, path);
+}
+
+FeatureScaling load_scaling(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw IoError(path, "cannot open");
+  char magic[8];
+  std::uint64_t n = 0;
+  f.read(magic, 8);
+  f.read(reinterpret_cast<char*>(&n), 8);
+  if (!f || std::memcmp(magic, "LCOLSCAL", 8) != 0) throw ParseError(path, 0, "not a scaling file");
+  const auto size = fs::file_size(path);
+  if (n % 9 != 0 || size != 16 + 16 * n)
+    throw ParseError(path, 0, "expected " + std::to_string(16 + 16 * n) + " bytes for " +
+                                  std::to_string(n) + " dimensions, file has " + std::to_string(size));
+  FeatureScaling s;
+  s.lo.resize(Eigen::Index(n));
+  s.hi.resize(Eigen::Index(n));
+  f.read(reinterpret_cast<char*>(s.lo.data()), std::streamsize(8 * n));
+  f.read(reinterpret_cast<char*>(s.hi.data()), std::streamsize(8 * n));
+  if (!f) throw ParseError(path, 0, "truncated");
+  return s;
+}
+
+PoseSpace PoseSpace::load(const std::string& dir) {
+  const std::string js = dir + "/model.json";
+  std::ifstream f(js);
+  if (!f) throw IoError(js, "cannot open (is " + dir + " a model folder from train-embedding?)");
+  nlohmann::json meta;
+  try {
+    meta = nlohmann::json::parse(f);
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(js, 0, e.what());
+  }
+  TriMesh ref = read_obj(dir + "/reference.obj");
+  FeatureScaling scaling = load_scaling(dir + "/scaling.bin");
+  BilevelEmbedding emb = BilevelEmbedding::load(dir + "/embedding.pt", int(ref.V.rows()));
+  LatentBox box;
+  try {
+    const auto lo = meta.at("box").at("lo").get<std::vector<float>>();
+    const auto hi = meta.at("box").at("hi").get<std::vector<float>>();
+    box.lo = Eigen::Map<const Eigen::VectorXf>(lo.data(), Eigen::Index(lo.size()));
+    box.hi = Eigen::Map<const Eigen::VectorXf>(hi.data(), Eigen::Index(hi.size()));
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(js, 0, std::string("box: ") + e.what());
+  }
+  return PoseSpace(std::move(ref), std::move(scaling), std::move(emb), std::move(box));
+}
+
+void PoseSpace::save(const std::string& dir, const std::string& extra_json) const {
+  fs::create_directories(dir);
+  write_obj(dir + "/reference.obj", reference_.V, reference_.F);
+  save_scaling(dir + "/scaling.bin", scaling_);
+  embedding_.save(dir + "/embedding.pt");
+  nlohmann::ordered_json meta = {
+      {"format", "lcollision-model-1"},
+      {"vertices", reference_.V.rows()},
+      {"faces", reference_.F.rows()},
+      {"z0", embedding_.z0()},
+      {"z2", embedding_.z2()},
+      {"latent_dim", embedding_.latent_dim()},
+      {"box",
+       {{"lo", std::vector<float>(box_.lo.data(), box_.lo.data() + box_.lo.size())},
+        {"hi", std::vector<float>(box_.hi.data(), box_.hi.data() + box_.hi.size())}}}};
+  const auto extra = nlohmann::json::parse(extra_json);
+  for (auto it = extra.begin(); it != extra.end(); ++it) meta[it.key()] = it.value();
+  const std::string path = dir + "/model.json", tmp = path + ".tmp";
+  {
+    std::ofstream o(tmp);
+    o << meta.dump(1) << "\n";
+    if (!o) throw IoError(path, "cannot write");
+  }
+  fs::rename(tmp, path);
+}
+
+Eigen::VectorXf PoseSpace::features(const Vertices& V) const {
+  const std::vector<AcapFeatures> X = acap_features(*deformation_, {V});
+  return scaling_.scale(X[0]);
+}
+
+MatrixXfR PoseSpace::encode(const std::vector<Vertices>& meshes) const {
+  const std::vector<AcapFeatures> X = acap_features(*deformation_, meshes);
+  MatrixXfR S(Eigen::Index(meshes.size()), 9 * reference_.V.rows());
+  for (size_t i = 0; i < X.size(); ++i) S.row(Eigen::Index(i)) = scaling_.scale(X[i]).transpose();
+  return embedding_.encode(S);
+}
+
+Vertices PoseSpace::mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x) const {
+  return mesh_from_features(x, reference_.V.colwise().mean().transpose());
+}
+
+Vertices PoseSpace::mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x,
+                                       const Vec3& centroid) const {
+  return deformation_->reconstruct(gradients_from_acap(scaling_.unscale(x)), centroid);
+}
+
+std::vector<Vertices> PoseSpace::decode(const MatrixXfR& Z) const {
+  const MatrixXfR X = embedding_.decode(Z);
+  std::vector<Vertices> out(size_t(X.rows()));
+  tbb::parallel_for(Eigen::Index(0), X.rows(), [&](Eigen::Index r) {
+    out[size_t(r)] = mesh_from_features(X.row(r).transpose());
+  });
+  return out;
+}
+
+}  // namespace lcol

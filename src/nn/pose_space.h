@@ -1,0 +1,68 @@
+// The learned pose space of a mesh family: reference mesh, ACAP reconstruction, feature
+// scaling, the bilevel embedding and the latent sampling box, stored in one model folder.
+//
+// MODEL_DIR/
+//   model.json      metadata: vertices, faces, z0, z2, latent_dim, box (lo, hi), files, report
+//   reference.obj   the reference pose and the face list (the topology)
+//   scaling.bin     per-dimension feature ranges (FeatureScaling), little-endian doubles
+//   embedding.pt    the bilevel autoencoder (embedding.h)
+// Shapes: Z is float N x latent_dim() (rows are Zall codes); meshes are Vertices #V x 3.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "acap/features.h"
+#include "nn/embedding.h"
+
+namespace lcol {
+
+struct LatentBox {
+  Eigen::VectorXf lo, hi;  // latent_dim()
+  // The paper's box [1.2 min, 1.2 max] of the training codes per coordinate; where the
+  // training range does not contain 0 the range is widened by 1.2 about its midpoint instead.
+  static LatentBox from_codes(const MatrixXfR& Z, double factor = 1.2);
+  // n codes uniform in the box; code i depends only on (seed, i).
+  MatrixXfR sample(std::uint64_t seed, std::int64_t first, std::int64_t n) const;
+};
+
+class PoseSpace {
+ public:
+  PoseSpace(TriMesh reference, FeatureScaling scaling, BilevelEmbedding embedding, LatentBox box);
+  // Loads a model folder; throws IoError/ParseError/Error on missing or damaged files and
+  // TopologyError when the parts disagree.
+  static PoseSpace load(const std::string& model_dir);
+  // Writes the folder (each file atomically).
+  void save(const std::string& model_dir, const std::string& extra_json = "{}") const;
+
+  const Faces& faces() const { return reference_.F; }
+  const Vertices& reference() const { return reference_.V; }
+  const DeformationModel& deformation() const { return *deformation_; }
+  const FeatureScaling& scaling() const { return scaling_; }
+  const BilevelEmbedding& embedding() const { return embedding_; }
+  const LatentBox& box() const { return box_; }
+  int latent_dim() const { return embedding_.latent_dim(); }
+
+  // Scaled features of a mesh (#V x 3), as one row of 9 #V floats.
+  Eigen::VectorXf features(const Vertices& V) const;
+  // Codes of meshes.
+  MatrixXfR encode(const std::vector<Vertices>& meshes) const;
+  // Meshes of codes (TBB-parallel over the rows), centroid at the reference's.
+  std::vector<Vertices> decode(const MatrixXfR& Z) const;
+  // Mesh from scaled features (one row of 9 #V floats).
+  Vertices mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x) const;
+  Vertices mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x, const Vec3& centroid) const;
+
+ private:
+  TriMesh reference_;
+  std::shared_ptr<DeformationModel> deformation_;
+  FeatureScaling scaling_;
+  BilevelEmbedding embedding_;
+  LatentBox box_;
+};
+
+// Binary file of the feature ranges: "LCOLSCAL", uint64 count, count lo doubles, count hi.
+void save_scaling(const std::string& path, const FeatureScaling& s);
+FeatureScaling load_scaling(const std::string& path);
+
+}  // namespace lcol

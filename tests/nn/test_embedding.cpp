@@ -1,0 +1,225 @@
+// Stage 1 on a small synthetic family: determinism, resumable training, save/load, masks,
+// latent box, and that level 2 improves on level 1.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "mesh/errors.h"
+#include "nn/embedding_eval.h"
+#include "nn/pose_space.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A bendy tube: rings along z, each pose bends and twists it by its own amounts.
+struct Family {
+  TriMesh rest;
+  std::vector<Vertices> poses;
+};
+
+Family tube_family(int n) {
+  Family f;
+  const int rings = 10, seg = 8;
+  f.rest.V.resize(rings * seg + 2, 3);
+  for (int r = 0; r < rings; ++r)
+    for (int s = 0; s < seg; ++s) {
+      const double a = 2 * M_PI * s / seg;
+      f.rest.V.row(r * seg + s) << std::cos(a), std::sin(a), 0.5 * r;
+    }
+  const int b = rings * seg, t = b + 1;
+  f.rest.V.row(b) << 0, 0, -0.4;
+  f.rest.V.row(t) << 0, 0, 0.5 * (rings - 1) + 0.4;
+  std::vector<Eigen::Vector3i> faces;
+  for (int r = 0; r + 1 < rings; ++r)
+    for (int s = 0; s < seg; ++s) {
+      const int a0 = r * seg + s, a1 = r * seg + (s + 1) % seg;
+      faces.emplace_back(a0, a1, a1 + seg);
+      faces.emplace_back(a0, a1 + seg, a0 + seg);
+    }
+  for (int s = 0; s < seg; ++s) {
+    faces.emplace_back(b, (s + 1) % seg, s);
+    faces.emplace_back(t, (rings - 1) * seg + s, (rings - 1) * seg + (s + 1) % seg);
+  }
+  f.rest.F.resize(int(faces.size()), 3);
+  for (size_t i = 0; i < faces.size(); ++i) f.rest.F.row(int(i)) = faces[i].transpose();
+  for (int p = 0; p < n; ++p) {
+    const double bend = 0.6 * std::sin(1.3 * p), twist = 0.8 * std::cos(0.7 * p);
+    Vertices V = f.rest.V;
+    for (int i = 0; i < V.rows(); ++i) {
+      const double z = f.rest.V(i, 2) / 4.5;
+      const double a = twist * z, x = f.rest.V(i, 0), y = f.rest.V(i, 1);
+      const double xr = std::cos(a) * x - std::sin(a) * y, yr = std::sin(a) * x + std::cos(a) * y;
+      const double ang = bend * z;
+      V.row(i) << xr * std::cos(ang) + f.rest.V(i, 2) * std::sin(ang), yr,
+          -xr * std::sin(ang) + f.rest.V(i, 2) * std::cos(ang);
+    }
+    f.poses.push_back(V);
+  }
+  return f;
+}
+
+struct Prepared {
+  Family fam;
+  FeatureScaling scaling;
+  MatrixXfR X;
+};
+
+Prepared prepare(int n) {
+  Prepared p;
+  p.fam = tube_family(n);
+  const DeformationModel model(p.fam.rest.F, p.fam.poses[0]);
+  const auto feats = acap_features(model, p.fam.poses);
+  p.scaling = FeatureScaling::fit(feats);
+  p.X.resize(n, 9 * p.fam.rest.V.rows());
+  for (int i = 0; i < n; ++i) p.X.row(i) = p.scaling.scale(feats[size_t(i)]).transpose();
+  return p;
+}
+
+EmbeddingOptions small_options() {
+  EmbeddingOptions o;
+  o.z0 = 3;
+  o.z2 = 2;
+  o.epochs1 = 60;
+  o.epochs2 = 40;
+  o.batch = 4;
+  o.lr = 3e-3;
+  o.checkpoint_every = 10;
+  return o;
+}
+
+std::string temp(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/lcol_nn_" + name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+TEST(Embedding, SameSeedSameModelOtherSeedOtherModel) {
+  const Prepared p = prepare(12);
+  const EmbeddingOptions o = small_options();
+  const BilevelEmbedding a = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "");
+  const BilevelEmbedding b = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "");
+  EXPECT_EQ(a.encode(p.X), b.encode(p.X));
+  EmbeddingOptions o2 = o;
+  o2.seed = 7;
+  const BilevelEmbedding c = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o2, "");
+  EXPECT_NE(a.encode(p.X), c.encode(p.X));
+  EXPECT_EQ(a.latent_dim(), 3 + 3 * 2);
+  EXPECT_EQ(a.encode(p.X).cols(), 9);
+}
+
+TEST(Embedding, AttentionIsASoftAssignment) {
+  const Prepared p = prepare(10);
+  const BilevelEmbedding a =
+      BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], small_options(), "");
+  const MatrixXfR M = a.attention();
+  ASSERT_EQ(M.rows(), 3);
+  ASSERT_EQ(M.cols(), p.fam.rest.V.rows());
+  EXPECT_GE(M.minCoeff(), 0.0f);
+  for (Eigen::Index i = 0; i < M.cols(); ++i) EXPECT_NEAR(M.col(i).sum(), 1.0f, 1e-5f);
+}
+
+TEST(Embedding, InterruptedTrainingResumesToTheSameModel) {
+  const Prepared p = prepare(12);
+  const EmbeddingOptions o = small_options();
+  const BilevelEmbedding full = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "");
+  const std::string ck = temp("resume") + "/checkpoint.pt";
+  // Interrupt in level 1 after epoch 25 (the checkpoint holds epoch 20), then in level 2.
+  for (int stop_level : {1, 2}) {
+    try {
+      BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, ck,
+                              [&](const TrainProgress& t) {
+                                if (t.level == stop_level && t.epoch == 25) throw std::runtime_error("interrupted");
+                              });
+      FAIL() << "not interrupted";
+    } catch (const std::runtime_error&) {
+    }
+    ASSERT_TRUE(fs::exists(ck));
+  }
+  const BilevelEmbedding resumed = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, ck);
+  EXPECT_EQ(resumed.encode(p.X), full.encode(p.X));
+  // A checkpoint of other options is refused, not silently reused.
+  EmbeddingOptions other = o;
+  other.z2 = 3;
+  EXPECT_THROW(BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], other, ck), Error);
+}
+
+TEST(Embedding, SaveLoadRoundTripAndTopologyCheck) {
+  const Prepared p = prepare(8);
+  const BilevelEmbedding a =
+      BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], small_options(), "");
+  const std::string dir = temp("save");
+  a.save(dir + "/e.pt");
+  const BilevelEmbedding b = BilevelEmbedding::load(dir + "/e.pt", int(p.fam.rest.V.rows()));
+  EXPECT_EQ(a.encode(p.X), b.encode(p.X));
+  const MatrixXfR Z = a.encode(p.X);
+  EXPECT_EQ(a.decode(Z), b.decode(Z));
+  EXPECT_THROW(BilevelEmbedding::load(dir + "/e.pt", 5), TopologyError);
+  {
+    std::ofstream f(dir + "/junk.pt");
+    f << "not a model";
+  }
+  EXPECT_THROW(BilevelEmbedding::load(dir + "/junk.pt"), Error);
+  EXPECT_THROW(a.encode(MatrixXfR::Zero(2, 7)), InvalidArgument);
+  EXPECT_THROW(a.decode(MatrixXfR::Zero(2, 4)), InvalidArgument);
+}
+
+TEST(Embedding, LevelTwoImprovesOnLevelOneAndPoseSpaceRoundTrips) {
+  const Prepared p = prepare(16);
+  EmbeddingOptions o = small_options();
+  o.epochs1 = 150;
+  o.epochs2 = 150;
+  BilevelEmbedding emb = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "");
+  const MatrixXfR Z = emb.encode(p.X);
+  PoseSpace space(TriMesh{p.fam.poses[0], p.fam.rest.F}, p.scaling, std::move(emb),
+                  LatentBox::from_codes(Z));
+  const EmbeddingEvaluation ev = evaluate_embedding(space, p.X, p.fam.poses, {});
+  EXPECT_LT(ev.train.bilevel, ev.train.level1);
+  EXPECT_GT(ev.train.level1, 0.0);
+  // Model folder round trip.
+  const std::string dir = temp("space");
+  space.save(dir);
+  const PoseSpace back = PoseSpace::load(dir);
+  EXPECT_EQ(back.latent_dim(), space.latent_dim());
+  const MatrixXfR S = space.box().sample(3, 0, 5);
+  const auto a = space.decode(S), b = back.decode(S);
+  ASSERT_EQ(a.size(), 5u);
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_TRUE(a[i].allFinite());
+    EXPECT_EQ(a[i], b[i]);
+  }
+}
+
+TEST(LatentBox, SamplesDependOnlyOnSeedAndIndexAndStayInTheBox) {
+  MatrixXfR Z(3, 2);
+  Z << -1, 2, 0.5, 3, 1, 4;  // second coordinate does not contain 0: widened about its middle
+  const LatentBox box = LatentBox::from_codes(Z);
+  EXPECT_FLOAT_EQ(box.lo[0], -1.2f);
+  EXPECT_FLOAT_EQ(box.hi[0], 1.2f);
+  EXPECT_FLOAT_EQ(box.lo[1], 3 - 1.2f);
+  EXPECT_FLOAT_EQ(box.hi[1], 3 + 1.2f);
+  const MatrixXfR all = box.sample(42, 0, 100);
+  const MatrixXfR tail = box.sample(42, 60, 40);
+  EXPECT_EQ(MatrixXfR(all.bottomRows(40)), tail);
+  EXPECT_NE(box.sample(43, 0, 100), all);
+  for (Eigen::Index r = 0; r < all.rows(); ++r)
+    for (int k = 0; k < 2; ++k) {
+      EXPECT_GE(all(r, k), box.lo[k]);
+      EXPECT_LE(all(r, k), box.hi[k]);
+    }
+}
+
+TEST(PoseSpace, DamagedModelFoldersAreClearErrors) {
+  const std::string dir = temp("damaged");
+  EXPECT_THROW(PoseSpace::load(dir), IoError);
+  {
+    std::ofstream f(dir + "/model.json");
+    f << "{ not json";
+  }
+  EXPECT_THROW(PoseSpace::load(dir), ParseError);
+}
