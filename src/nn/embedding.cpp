@@ -134,6 +134,7 @@ struct BilevelEmbedding::Impl : torch::nn::Module {
   torch::Tensor ring_rows, ring_cols;  // the 1-ring graph (saved with the model)
   std::shared_ptr<MeanOperator> op;
   // Level 1.
+  torch::Tensor mean;  // [9V] training mean (a buffer, not trained)
   torch::Tensor Ws_e, Wn_e, b_e, C, Ws_d, Wn_d, b_d;
   // Level 2: K linear autoencoders (encoder convolutions per k, decoder convolution shared).
   torch::Tensor Ws2_e, Wn2_e, C2, Ws2_d, Wn2_d, b2_d;
@@ -143,6 +144,7 @@ struct BilevelEmbedding::Impl : torch::nn::Module {
     const int64_t n9 = 9 * int64_t(V);
     auto eye = torch::eye(9);
     auto small = [&](std::vector<int64_t> s, double std) { return torch::randn(s) * std; };
+    mean = register_buffer("mean", torch::zeros({n9}));
     Ws_e = register_parameter("Ws_e", eye.clone() + small({9, 9}, 0.05));
     Wn_e = register_parameter("Wn_e", small({9, 9}, 0.05));
     b_e = register_parameter("b_e", torch::zeros({9}));
@@ -171,13 +173,15 @@ struct BilevelEmbedding::Impl : torch::nn::Module {
     torch::Tensor e = C.detach().view({K, V, 9}).pow(2).sum(-1);
     return e / e.sum(0, true).clamp_min(1e-30);
   }
+  // Level 1 works on the deviation from the training mean (a per-dimension offset the
+  // tied weights would otherwise have to spend latent capacity on).
   torch::Tensor enc1(const torch::Tensor& x) const {  // [B, 9V] -> [B, K]
-    torch::Tensor h = torch::tanh(conv(x.view({-1, V, 9}), Ws_e, Wn_e, b_e));
+    torch::Tensor h = torch::tanh(conv((x - mean).view({-1, V, 9}), Ws_e, Wn_e, b_e));
     return torch::mm(h.reshape({-1, 9 * int64_t(V)}), C.t());
   }
   torch::Tensor dec1(const torch::Tensor& z) const {  // [B, K] -> [B, 9V]
     torch::Tensor y = torch::mm(z, C).view({-1, V, 9});
-    return torch::tanh(conv(y, Ws_d, Wn_d, b_d)).reshape({-1, 9 * int64_t(V)});
+    return mean + conv(y, Ws_d, Wn_d, b_d).reshape({-1, 9 * int64_t(V)});
   }
   // Level 2. Autoencoder k sees the masked residual M[k] * r through a linear graph
   // convolution (own Ws, Wn) and a fully connected layer C2[k] (D x 9V, tied with its
@@ -222,6 +226,7 @@ struct BilevelEmbedding::Impl : torch::nn::Module {
     ar.write("ring_rows", ring_rows);
     ar.write("ring_cols", ring_cols);
     for (const auto& p : named_parameters()) ar.write(p.key(), p.value());
+    for (const auto& b : named_buffers()) ar.write(b.key(), b.value());
   }
   void read(torch::serialize::InputArchive& ar) {
     torch::NoGradGuard ng;
@@ -231,6 +236,13 @@ struct BilevelEmbedding::Impl : torch::nn::Module {
       if (!t.sizes().equals(p.value().sizes()))
         throw Error("parameter " + p.key() + " has the wrong shape");
       p.value().copy_(t);
+    }
+    for (auto& b : named_buffers()) {
+      torch::Tensor t;
+      ar.read(b.key(), t);
+      if (!t.sizes().equals(b.value().sizes()))
+        throw Error("buffer " + b.key() + " has the wrong shape");
+      b.value().copy_(t);
     }
     torch::Tensor r, c;
     ar.read("ring_rows", r);
@@ -307,6 +319,7 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   const VertexAdjacency adj = vertex_vertex_adjacency(F, nv);
   const torch::Tensor X = to_tensor(Xe);
   const int64_t N = X.size(0);
+  m.mean.copy_(X.mean(0));
   const torch::Tensor meta = torch::tensor(
       {kFormat, N, int64_t(nv), int64_t(o.z0), int64_t(o.z2), int64_t(o.epochs1),
        int64_t(o.epochs2), int64_t(o.batch), int64_t(o.seed)},

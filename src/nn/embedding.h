@@ -8,10 +8,11 @@
 //   attention(): z0 x #V, M[k, i] = sum_j C[k, j, i]^2 / sum_k' sum_j C[k', j, i]^2 (columns
 //      sum to one: a soft assignment of vertex i to the z0 domains, the paper's Figure 2).
 //
-// Level 1 (Tan et al. 2018, localized deformation components): a graph convolution
+// Level 1 (Tan et al. 2018, localized deformation components), on the deviation from the
+// training mean: a graph convolution
 //   h_i = tanh(x_i Ws + mean_{j in N(i)} x_j Wn + b)
 // then a fully connected layer Z0 = C h (C: z0 x 9#V, no bias); the decoder is mirrored with
-// tied weights (h' = C^T Z0, then its own graph convolution and tanh). The loss is the squared
+// tied weights (h' = C^T Z0, then its own linear graph convolution, plus the mean). The loss is the squared
 // reconstruction error plus `sparsity` * (1/z0) sum_k sum_i Lambda[k,i] ||C[k,:,i]||_2 (group
 // sparsity per vertex), with Lambda[k,i] rising from 0 to 1 as the geodesic distance of i from
 // the centre of component k (its largest ||C[k,:,i]||) goes from dmin to dmax (fractions of
