@@ -127,3 +127,26 @@ TEST(CliCheck, MalformedInputsGiveOneLineErrors) {
   }
   expect_one_line_error("check " + big, "5 MB line");
 }
+
+TEST(CliStageOne, BadInputsGiveOneLineErrors) {
+  const std::string dir = std::string(LCOL_TEST_DATA) + "/malformed";
+  expect_one_line_error("acap roundtrip --family " + dir + "/family_mismatch", "acap mismatch");
+  expect_one_line_error("train-embedding --family " + dir + "/family_mismatch --out " +
+                            ::testing::TempDir() + "/lcol_bad_model",
+                        "train-embedding mismatch");
+  expect_one_line_error("sample-poses --model /no/such/model --out " + ::testing::TempDir(),
+                        "missing model");
+  expect_one_line_error("domains --model " + dir + " --out " + ::testing::TempDir() + "/d.ply",
+                        "not a model folder");
+}
+
+TEST(CliStageOne, AcapRoundTripOnScapeIsExact) {
+  if (!have("scape")) GTEST_SKIP();
+  const CmdResult r = run("acap roundtrip --json --family " + kData + "/scape");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto rows = json_lines(r.out);
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0]["meshes"], 71);
+  EXPECT_EQ(rows[0]["vertices"], 2161);
+  EXPECT_LE(rows[0]["max_rel_error"].get<double>(), 1e-9);
+}

@@ -223,3 +223,21 @@ TEST(PoseSpace, DamagedModelFoldersAreClearErrors) {
   }
   EXPECT_THROW(PoseSpace::load(dir), ParseError);
 }
+
+TEST(PoseSpace, PartsOfAnotherTopologyAreRefused) {
+  const Prepared p = prepare(8);
+  BilevelEmbedding emb =
+      BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], small_options(), "");
+  const MatrixXfR Z = emb.encode(p.X);
+  // A reference mesh with fewer vertices than the embedding and scaling were made for.
+  TriMesh other;
+  other.V = p.fam.poses[0].topRows(10);
+  other.F = Faces(1, 3);
+  other.F << 0, 1, 2;
+  EXPECT_THROW(PoseSpace(other, p.scaling, std::move(emb), LatentBox::from_codes(Z)), TopologyError);
+  // A checkpoint written for other data (here: other poses) is refused.
+  const std::string ck = temp("other_topology") + "/checkpoint.pt";
+  BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], small_options(), ck);
+  const Prepared q = prepare(9);
+  EXPECT_THROW(BilevelEmbedding::train(q.X, q.fam.rest.F, q.fam.poses[0], small_options(), ck), Error);
+}
