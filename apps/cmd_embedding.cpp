@@ -74,6 +74,16 @@ void run_train(const TrainOptions& o) {
   const EmbeddingEvaluation ev = evaluate_embedding(space, S, train, heldout);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // How local the domains are: vertices whose strongest domain is k, and the mean strength.
+  const MatrixXfR M = space.embedding().attention();
+  std::vector<int> domain_sizes(size_t(M.rows()), 0);
+  double mean_max = 0;
+  for (Eigen::Index i = 0; i < M.cols(); ++i) {
+    Eigen::Index k;
+    mean_max += M.col(i).maxCoeff(&k);
+    ++domain_sizes[size_t(k)];
+  }
+  mean_max /= double(M.cols());
   nlohmann::ordered_json report = {
       {"family", o.family},
       {"reference", fam.files[ref]},
@@ -87,6 +97,8 @@ void run_train(const TrainOptions& o) {
       {"epochs1", o.emb.epochs1},
       {"epochs2", o.emb.epochs2},
       {"seed", o.emb.seed},
+      {"domain_sizes", domain_sizes},
+      {"mean_max_attention", mean_max},
       {"final_loss_level1", last_loss[1]},
       {"final_loss_level2", last_loss[2]},
       {"train", errors_json(ev.train)},

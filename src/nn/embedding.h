@@ -41,11 +41,11 @@ using MatrixXfR = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 struct EmbeddingOptions {
   int z0 = 10;            // |Z0|: domains (paper: 10 for SCAPE, 12 for Swing/Jumping)
   int z2 = 4;             // |Zk| of each level-2 autoencoder (the paper does not give it)
-  int epochs1 = 1500;     // level-1 epochs
-  int epochs2 = 1000;     // level-2 epochs
+  int epochs1 = 300;      // level-1 epochs (SCAPE: level 1 matches PCA(10) by then)
+  int epochs2 = 800;      // level-2 epochs
   int batch = 16;
   double lr = 1e-3;       // Adam
-  double sparsity = 0.5;  // weight of the group-sparsity loss on C
+  double sparsity = 5.0;  // group-sparsity weight on C (SCAPE: mean max attention 0.27 at 0.5, 0.46 at 5, 0.56 at 30)
   double dmin = 0.2, dmax = 0.4;
   std::uint64_t seed = 0;
   int threads = 1;        // libtorch intra-op threads (results are reproducible per count)
