@@ -71,6 +71,8 @@ target_compile_definitions(lcol_body PRIVATE LCOL_ASSET_DIR="${CMAKE_SOURCE_DIR}
 # --- command-line tool ---
 add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp)
 target_link_libraries(lcollision PRIVATE lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+target_sources(lcollision PRIVATE apps/cmd_body.cpp)
+target_link_libraries(lcollision PRIVATE lcol_body)
 target_sources(lcollision PRIVATE apps/cmd_acap.cpp)
 target_link_libraries(lcollision PRIVATE lcol_acap)
 

@@ -6,6 +6,7 @@
 namespace lcol::cli {
 
 void register_check(CLI::App& app);
+void register_body(CLI::App& app);
 void register_acap(CLI::App& app);
 
 }  // namespace lcol::cli

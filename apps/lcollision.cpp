@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "lcollision 0.1.0");
   lcol::cli::register_check(app);
+  lcol::cli::register_body(app);
   lcol::cli::register_acap(app);
   try {
     app.parse(argc, argv);

@@ -23,6 +23,7 @@ endfunction()
 lcol_stage_tests(mesh lcol_core)
 lcol_stage_tests(acap lcol_acap lcol_core)
 lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)
+lcol_stage_tests(body lcol_body lcol_core)
 
 # The command-line tool as a user runs it.
 add_executable(test_apps apps/test_cli_check.cpp)
