@@ -1,5 +1,6 @@
 #include "body/bvh.h"
 
+#include <cctype>
 #include <charconv>
 #include <cmath>
 

@@ -2,15 +2,10 @@
 #include "body/skeleton.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <cstring>
-#include <fstream>
-#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "body/util.h"
 #include "mesh/errors.h"
