@@ -26,8 +26,10 @@
 // rounding of its computed normal, kNormalSlack * |e0||e1| / |n|, and a cone must keep
 // cos > kConeMargin = 1e-9). (2) is first checked as strict star-shapedness around the loop
 // centroid (winding one = exactly one edge crossing the horizontal line through the centre
-// upwards; no atan2), and when that fails by a sweep that certifies every pair of
-// non-adjacent edges disjoint and consecutive edges non-overlapping. All sign decisions use
+// upwards; no atan2), and when that fails (most loops: jagged triangle boundaries are rarely
+// star-shaped) by certifying every pair of non-adjacent edges with overlapping boxes disjoint
+// and consecutive edges non-overlapping; candidate pairs come from slab bitmasks (prefix ORs
+// over a 32 x 32 grid of the loop's box, no sorting), see polygon_is_simple. All sign decisions use
 // relative margins far above the rounding error, so a patch is culled only when the exact
 // geometry satisfies (1) and (2); otherwise it is simply traversed.
 //
@@ -101,12 +103,15 @@ struct AdjPair {
 // normal makes an angle < theta with c, cos(theta) >= cs, with sin(theta) = sn. cs <= 0 means
 // "no cone below 90 degrees" (never culled).
 struct Geo {
-  double lo[3], hi[3];
   double c[3];
   double len, cs, sn;
 };
+// Per-pose box of a node (kept apart from the cones: the traversal only reads boxes).
+struct Box {
+  double lo[3], hi[3];
+};
 
-inline bool boxes_overlap(const Geo& a, const Geo& b) {
+inline bool boxes_overlap(const Box& a, const Box& b) {
   return a.lo[0] <= b.hi[0] && b.lo[0] <= a.hi[0] && a.lo[1] <= b.hi[1] && b.lo[1] <= a.hi[1] &&
          a.lo[2] <= b.hi[2] && b.lo[2] <= a.hi[2];
 }
@@ -119,17 +124,14 @@ constexpr double kNormalSlack = 1e-14;
 constexpr double kConeMargin = 1e-9;
 
 inline void triangle_geo(const double* a, const double* b, const double* c, Geo& g) {
-  for (int d = 0; d < 3; ++d) {
-    g.lo[d] = std::min(a[d], std::min(b[d], c[d]));
-    g.hi[d] = std::max(a[d], std::max(b[d], c[d]));
-  }
   const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
   const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
   const double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2],
                        e0[0] * e1[1] - e0[1] * e1[0]};
   const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  const double scale = std::sqrt((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) *
-                                 (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
+  // (|e0|^2 + |e1|^2) / 2 >= |e0||e1|: a larger slack, one square root less.
+  const double scale = 0.5 * ((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) +
+                              (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
   g.len = len;
   if (len > 0) {
     const double inv = 1.0 / len;
@@ -161,10 +163,6 @@ inline double cone_cos(const double* ax, const Geo& x) {
 }
 
 inline void merge_geo(const Geo& l, const Geo& r, Geo& g) {
-  for (int d = 0; d < 3; ++d) {
-    g.lo[d] = std::min(l.lo[d], r.lo[d]);
-    g.hi[d] = std::max(l.hi[d], r.hi[d]);
-  }
   const double S[3] = {l.len * l.c[0] + r.len * r.c[0], l.len * l.c[1] + r.len * r.c[1],
                        l.len * l.c[2] + r.len * r.c[2]};
   const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
@@ -184,12 +182,35 @@ inline void merge_geo(const Geo& l, const Geo& r, Geo& g) {
     g.sn = 0;
     return;
   }
+  // cos and sin of the angles between the axis and the children's axes. When the children's
+  // axes are less than 120 degrees apart (len >= (l.len + r.len) / 2), from one dot and one
+  // cross product of the children's axes, as c = (l.len l.c + r.len r.c) / len:
+  // c.l.c = (l.len + r.len d) / len, |c x l.c| = r.len |l.c x r.c| / len (and symmetrically);
+  // the rounding stays a few ulps since len is not small against l.len + r.len. Otherwise
+  // directly from c.
+  double cpx[2], spx[2];
+  if (len >= 0.5 * (l.len + r.len)) {
+    const double d = l.c[0] * r.c[0] + l.c[1] * r.c[1] + l.c[2] * r.c[2];
+    const double cr[3] = {l.c[1] * r.c[2] - l.c[2] * r.c[1], l.c[2] * r.c[0] - l.c[0] * r.c[2],
+                          l.c[0] * r.c[1] - l.c[1] * r.c[0]};
+    const double xs = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]) * inv;
+    cpx[0] = (l.len + r.len * d) * inv;
+    spx[0] = r.len * xs;
+    cpx[1] = (r.len + l.len * d) * inv;
+    spx[1] = l.len * xs;
+  } else {
+    int i = 0;
+    for (const Geo* x : {&l, &r}) {
+      cpx[i] = g.c[0] * x->c[0] + g.c[1] * x->c[1] + g.c[2] * x->c[2];
+      const double cr[3] = {g.c[1] * x->c[2] - g.c[2] * x->c[1], g.c[2] * x->c[0] - g.c[0] * x->c[2],
+                            g.c[0] * x->c[1] - g.c[1] * x->c[0]};
+      spx[i++] = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
+    }
+  }
   double cs = 2, sn = 0;
-  for (const Geo* x : {&l, &r}) {
-    const double cp = g.c[0] * x->c[0] + g.c[1] * x->c[1] + g.c[2] * x->c[2];
-    const double cr[3] = {g.c[1] * x->c[2] - g.c[2] * x->c[1], g.c[2] * x->c[0] - g.c[0] * x->c[2],
-                          g.c[0] * x->c[1] - g.c[1] * x->c[0]};
-    const double sp = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
+  for (int i = 0; i < 2; ++i) {
+    const Geo* x = i ? &r : &l;
+    const double cp = cpx[i], sp = spx[i];
     const double ct = cp * x->cs - sp * x->sn;
     if (ct < cs) {
       cs = ct;
@@ -241,6 +262,7 @@ struct SelfCollisionDetector::Impl {
   // Per-pose scratch, one per thread.
   struct Scratch {
     std::vector<Geo> geo;
+    std::vector<Box> box;
     std::vector<double> px, py;
     std::vector<std::array<int, 2>> stack;
   };
@@ -695,44 +717,45 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
 
 void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
   const int nn = int(nodes.size());
-  s.geo.resize(nn);
+  const bool cones = options.normal_cone_culling;  // the cones only serve the culling
+  s.box.resize(nn);
+  if (cones) s.geo.resize(nn);
   if (int(s.px.size()) < max_loop) {
     s.px.resize(max_loop);
     s.py.resize(max_loop);
   }
   const double* X = V.data();
   Geo* geo = s.geo.data();
-  const bool cones = options.normal_cone_culling;  // the cones only serve the culling
+  Box* box = s.box.data();
+  const int* fp = Fp.data();  // row-major #F x 3
   for (int n = nn - 1; n >= 0; --n) {
     const Node& node = nodes[n];
-    Geo& g = geo[n];
+    Box& bx = box[n];
     if (node.left < 0) {
+      for (int d = 0; d < 3; ++d) bx.lo[d] = INFINITY, bx.hi[d] = -INFINITY;
+      for (int t = node.begin; t < node.end; ++t)
+        for (int k = 0; k < 3; ++k) {
+          const double* p = X + 3 * fp[3 * t + k];
+          for (int d = 0; d < 3; ++d) bx.lo[d] = std::min(bx.lo[d], p[d]), bx.hi[d] = std::max(bx.hi[d], p[d]);
+        }
+      if (!cones) continue;
+      Geo& g = geo[n];
       if (node.end == node.begin) {
-        g = Geo{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}, {0, 0, 0}, 0, -1, 0};
+        g = Geo{{0, 0, 0}, 0, -1, 0};
         continue;
       }
       const int t = node.begin;
-      if (!cones) {
-        for (int d = 0; d < 3; ++d) g.lo[d] = INFINITY, g.hi[d] = -INFINITY;
-        for (int t2 = t; t2 < node.end; ++t2)
-          for (int k = 0; k < 3; ++k) {
-            const double* p = X + 3 * Fp(t2, k);
-            for (int d = 0; d < 3; ++d) g.lo[d] = std::min(g.lo[d], p[d]), g.hi[d] = std::max(g.hi[d], p[d]);
-          }
-        continue;
-      }
-      triangle_geo(X + 3 * Fp(t, 0), X + 3 * Fp(t, 1), X + 3 * Fp(t, 2), g);
+      triangle_geo(X + 3 * fp[3 * t], X + 3 * fp[3 * t + 1], X + 3 * fp[3 * t + 2], g);
       for (int t2 = t + 1; t2 < node.end; ++t2) {
         Geo a = g, b;
-        triangle_geo(X + 3 * Fp(t2, 0), X + 3 * Fp(t2, 1), X + 3 * Fp(t2, 2), b);
+        triangle_geo(X + 3 * fp[3 * t2], X + 3 * fp[3 * t2 + 1], X + 3 * fp[3 * t2 + 2], b);
         merge_geo(a, b, g);
       }
-    } else if (!cones) {
-      const Geo& l = geo[node.left];
-      const Geo& r = geo[node.right];
-      for (int d = 0; d < 3; ++d) g.lo[d] = std::min(l.lo[d], r.lo[d]), g.hi[d] = std::max(l.hi[d], r.hi[d]);
     } else {
-      merge_geo(geo[node.left], geo[node.right], g);
+      const Box& l = box[node.left];
+      const Box& r = box[node.right];
+      for (int d = 0; d < 3; ++d) bx.lo[d] = std::min(l.lo[d], r.lo[d]), bx.hi[d] = std::max(l.hi[d], r.hi[d]);
+      if (cones) merge_geo(geo[node.left], geo[node.right], geo[n]);
     }
   }
 }
@@ -742,24 +765,118 @@ void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
 // every two consecutive edges must not fold back onto each other. Orientation signs are only
 // trusted above a relative margin far above the rounding error of the projected coordinates
 // (whose absolute error is a few ulps of `extent`), so a certified polygon is simple for the
-// exact projection too. O(m^2) with box rejection; only used when the star test fails.
+// exact projection too.
+//
+// Candidate pairs (boxes, widened by the margin, overlapping) are found without sorting: the
+// bounding box of the polygon is cut into kGrid slabs per axis, and for each slab b the
+// bitmasks of the edges whose (widened) x-range starts at or before b, and ends at or after
+// b, are prefix/suffix ORs; the edges whose x-range meets edge i's are then
+// start[hi(i)] & end[lo(i)], and likewise in y. Slab indices are monotone in the
+// coordinate, so every pair of overlapping boxes is a candidate; candidates then go through
+// the exact box test and the orientation tests, so the decision is the same as testing all
+// pairs. Polygons of more than 256 edges use an x-sorted sweep.
+namespace {
+constexpr int kGrid = 32;
+constexpr int kMaxWords = 4;
+
+inline int orient_sign2(const double* px, const double* py, double tol, int a, int b, int c) {
+  const double bx = px[b] - px[a], by = py[b] - py[a], cx = px[c] - px[a], cy = py[c] - py[a];
+  const double o = bx * cy - by * cx;
+  const double lb = std::fabs(bx) + std::fabs(by), lc = std::fabs(cx) + std::fabs(cy);
+  const double thr = tol * (lb + lc) + 1e-12 * lb * lc;
+  return o > thr ? 1 : (o < -thr ? -1 : 0);
+}
+
+// Non-adjacent edges (i, i1) and (j, j1) certified disjoint (their boxes overlap).
+inline bool edges_apart(const double* px, const double* py, double tol, int i, int i1, int j,
+                        int j1) {
+  const int s1 = orient_sign2(px, py, tol, i, i1, j), s2 = orient_sign2(px, py, tol, i, i1, j1);
+  if (s1 != 0 && s1 == s2) return true;
+  const int s3 = orient_sign2(px, py, tol, j, j1, i), s4 = orient_sign2(px, py, tol, j, j1, i1);
+  return s3 != 0 && s3 == s4;
+}
+
+// All pairs of non-adjacent edges of the polygon (m <= 64 W) certified disjoint, with
+// candidates from the slab bitmasks (W words per mask).
+template <int W>
+bool grid_pairs_apart(const double* px, const double* py, int m, double tol) {
+  double bx0[64 * W], bx1[64 * W], by0[64 * W], by1[64 * W];
+  double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+  for (int i = 0; i < m; ++i) {
+    const int i1 = i + 1 == m ? 0 : i + 1;
+    bx0[i] = std::min(px[i], px[i1]) - tol;
+    bx1[i] = std::max(px[i], px[i1]) + tol;
+    by0[i] = std::min(py[i], py[i1]) - tol;
+    by1[i] = std::max(py[i], py[i1]) + tol;
+    xmin = std::min(xmin, bx0[i]);
+    xmax = std::max(xmax, bx1[i]);
+    ymin = std::min(ymin, by0[i]);
+    ymax = std::max(ymax, by1[i]);
+  }
+  const double sx = xmax > xmin ? (kGrid - 0.5) / (xmax - xmin) : 0.0;
+  const double sy = ymax > ymin ? (kGrid - 0.5) / (ymax - ymin) : 0.0;
+  auto slab = [](double t, double lo, double sc) {
+    const int k = int((t - lo) * sc);
+    return k < 0 ? 0 : (k >= kGrid ? kGrid - 1 : k);
+  };
+  std::uint64_t xs[kGrid][W] = {}, xe[kGrid][W] = {}, ys[kGrid][W] = {}, ye[kGrid][W] = {};
+  unsigned char ix0[64 * W], ix1[64 * W], iy0[64 * W], iy1[64 * W];
+  for (int i = 0; i < m; ++i) {
+    const std::uint64_t bit = std::uint64_t(1) << (i & 63);
+    const int w = i >> 6;
+    ix0[i] = (unsigned char)slab(bx0[i], xmin, sx);
+    ix1[i] = (unsigned char)slab(bx1[i], xmin, sx);
+    iy0[i] = (unsigned char)slab(by0[i], ymin, sy);
+    iy1[i] = (unsigned char)slab(by1[i], ymin, sy);
+    xs[ix0[i]][w] |= bit;
+    xe[ix1[i]][w] |= bit;
+    ys[iy0[i]][w] |= bit;
+    ye[iy1[i]][w] |= bit;
+  }
+  for (int b = 1; b < kGrid; ++b)
+    for (int w = 0; w < W; ++w) xs[b][w] |= xs[b - 1][w], ys[b][w] |= ys[b - 1][w];
+  for (int b = kGrid - 2; b >= 0; --b)
+    for (int w = 0; w < W; ++w) xe[b][w] |= xe[b + 1][w], ye[b][w] |= ye[b + 1][w];
+  for (int i = 0; i < m; ++i) {
+    const int i1 = i + 1 == m ? 0 : i + 1;
+    // Edges j >= i + 2, except j = m - 1 when i = 0 (adjacent through vertex 0).
+    const int jmin = i + 2, jmax = i == 0 ? m - 2 : m - 1;
+    for (int w = jmin >> 6; w < W && 64 * w <= jmax; ++w) {
+      std::uint64_t cand = xs[ix1[i]][w] & xe[ix0[i]][w] & ys[iy1[i]][w] & ye[iy0[i]][w];
+      if (64 * w < jmin) cand &= ~std::uint64_t(0) << (jmin - 64 * w);
+      if (jmax - 64 * w < 63) cand &= ~(~std::uint64_t(0) << (jmax - 64 * w + 1));
+      while (cand) {
+        const int j = 64 * w + __builtin_ctzll(cand);
+        cand &= cand - 1;
+        if (bx0[j] > bx1[i] || bx0[i] > bx1[j] || by0[j] > by1[i] || by0[i] > by1[j]) continue;
+        const int j1 = j + 1 == m ? 0 : j + 1;
+        if (!edges_apart(px, py, tol, i, i1, j, j1)) return false;
+      }
+    }
+  }
+  return true;
+}
+}  // namespace
+
 static bool polygon_is_simple(const double* px, const double* py, int m, double extent) {
   if (m < 3) return false;
   const double tol = 1e-10 * extent;
-  auto orient_sign = [&](int a, int b, int c) {
-    const double bx = px[b] - px[a], by = py[b] - py[a], cx = px[c] - px[a], cy = py[c] - py[a];
-    const double o = bx * cy - by * cx;
-    const double lb = std::fabs(bx) + std::fabs(by), lc = std::fabs(cx) + std::fabs(cy);
-    const double thr = tol * (lb + lc) + 1e-12 * lb * lc;
-    return o > thr ? 1 : (o < -thr ? -1 : 0);
-  };
   // Consecutive edges (i-1, i), (i, i+1): not collinear, or pointing apart.
   for (int i = 0; i < m; ++i) {
     const int a = i == 0 ? m - 1 : i - 1, c = i + 1 == m ? 0 : i + 1;
-    if (orient_sign(a, i, c) != 0) continue;
+    if (orient_sign2(px, py, tol, a, i, c) != 0) continue;
     const double ax = px[a] - px[i], ay = py[a] - py[i], cx = px[c] - px[i], cy = py[c] - py[i];
     const double la = std::fabs(ax) + std::fabs(ay), lc = std::fabs(cx) + std::fabs(cy);
     if (!(ax * cx + ay * cy < -(tol * (la + lc) + 1e-12 * la * lc))) return false;
+  }
+  if (m <= 64 * kMaxWords) {
+    const int W = (m + 63) >> 6;
+    switch (W) {
+      case 1: return grid_pairs_apart<1>(px, py, m, tol);
+      case 2: return grid_pairs_apart<2>(px, py, m, tol);
+      case 3: return grid_pairs_apart<3>(px, py, m, tol);
+      default: return grid_pairs_apart<4>(px, py, m, tol);
+    }
   }
   // Sweep over the edges sorted by their left end; only edges whose x-ranges overlap meet.
   thread_local std::vector<double> ex;
@@ -785,11 +902,7 @@ static bool polygon_is_simple(const double* px, const double* py, int m, double 
       if (ex[4 * j + 3] < ylo || ex[4 * j + 2] > yhi) continue;
       const int j1 = j + 1 == m ? 0 : j + 1;
       if (j == i1 || i == j1) continue;  // consecutive: checked above
-      const int s1 = orient_sign(i, i1, j), s2 = orient_sign(i, i1, j1);
-      if (s1 != 0 && s1 == s2) continue;
-      const int s3 = orient_sign(j, j1, i), s4 = orient_sign(j, j1, i1);
-      if (s3 != 0 && s3 == s4) continue;
-      return false;
+      if (!edges_apart(px, py, tol, i, i1, j, j1)) return false;
     }
   }
   return true;
@@ -828,12 +941,13 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
   {
     int crossings = 0;
     double ux = px[m - 1] - cx, uy = py[m - 1] - cy;
-    double ru = std::sqrt(ux * ux + uy * uy);
+    // L1 norms bound the Euclidean ones from above: a larger margin, no square roots.
+    double ru = std::fabs(ux) + std::fabs(uy);
     bool star = true;
     for (int j = 0; j < m; ++j) {
       const double wx = px[j] - cx, wy = py[j] - cy;
       const double cr = ux * wy - uy * wx;
-      const double rw = std::sqrt(wx * wx + wy * wy);
+      const double rw = std::fabs(wx) + std::fabs(wy);
       if (!(cr > 1e-10 * extent * (ru + rw) + 1e-12 * ru * rw)) {
         star = false;
         break;
@@ -880,7 +994,7 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
   const bool cull = options.normal_cone_culling;
   // (n, -1) = self test of node n; (a, b) = pair test; (r, -2) = adjacent pair record r.
   stack.push_back({0, -1});
-  const Geo* geo = s.geo.data();
+  const Box* box = s.box.data();
   auto leaf_pairs = [&](const Node& na, const Node& nb) {
     for (int s1 = na.begin; s1 < na.end; ++s1)
       for (int s2 = nb.begin; s2 < nb.end; ++s2) {
@@ -943,7 +1057,7 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
       continue;
     }
     ++st.node_pairs;
-    if (!boxes_overlap(geo[a], geo[b])) continue;
+    if (!boxes_overlap(box[a], box[b])) continue;
     const Node& na = nodes[a];
     const Node& nb = nodes[b];
     if (na.left < 0 && nb.left < 0) {
