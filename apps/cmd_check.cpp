@@ -3,13 +3,11 @@
 // per pose); a folder is a family checked in parallel with a progress line.
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_group.h>
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <thread>
 
 #include "collision/self_collision.h"
 #include "commands.h"
@@ -71,29 +69,16 @@ std::vector<Checked> check_group(const Group& g, const CollisionRequest& req) {
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::vector<Checked> out(g.poses.size());
   Progress progress("checking " + g.label, (long long)g.poses.size(), "poses");
-  auto work = [&] {
-    tbb::parallel_for(size_t(0), g.poses.size(), [&](size_t i) {
-      const auto a = std::chrono::steady_clock::now();
-      out[i].result = det.detect(g.poses[i], req);
-      out[i].ms =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
-      out[i].file = g.files[i];
-      out[i].build_ms = build_ms;
-      progress.add();
-    });
-  };
-  if (g.poses.size() < 8) {
-    work();
-  } else {
-    tbb::task_group tg;
-    tg.run(work);
-    while (progress.done() < (long long)g.poses.size()) {
-      progress.draw();
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    tg.wait();
-    progress.finish();
-  }
+  ProgressTicker ticker(progress);
+  tbb::parallel_for(size_t(0), g.poses.size(), [&](size_t i) {
+    const auto a = std::chrono::steady_clock::now();
+    out[i].result = det.detect(g.poses[i], req);
+    out[i].ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+    out[i].file = g.files[i];
+    out[i].build_ms = build_ms;
+    progress.add();
+  });
   return out;
 }
 

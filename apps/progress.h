@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <string>
+#include <thread>
 
 namespace lcol::cli {
 
@@ -18,6 +19,7 @@ class Progress {
   ~Progress() { finish(); }
   void add(long long n = 1) { done_.fetch_add(n, std::memory_order_relaxed); }
   long long done() const { return done_.load(std::memory_order_relaxed); }
+  bool enabled() const { return enabled_; }
   // Redraws at most 10 times a second; call from one thread.
   void draw(bool force = false) {
     if (!enabled_) return;
@@ -48,6 +50,31 @@ class Progress {
   bool drawn_ = false;
   std::atomic<long long> done_{0};
   std::chrono::steady_clock::time_point start_, last_{};
+};
+
+// Redraws a Progress from its own thread every 100 ms while alive (when the line is enabled),
+// so that the workers, however many, never have to: works with --threads 1 too.
+class ProgressTicker {
+ public:
+  explicit ProgressTicker(Progress& p) : p_(p) {
+    if (p_.enabled())
+      thread_ = std::thread([this] {
+        while (!stop_.load()) {
+          p_.draw();
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+      });
+  }
+  ~ProgressTicker() {
+    stop_.store(true);
+    if (thread_.joinable()) thread_.join();
+    p_.finish();
+  }
+
+ private:
+  Progress& p_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
 };
 
 }  // namespace lcol::cli
