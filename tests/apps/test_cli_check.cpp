@@ -150,3 +150,11 @@ TEST(CliStageOne, AcapRoundTripOnScapeIsExact) {
   EXPECT_EQ(rows[0]["vertices"], 2161);
   EXPECT_LE(rows[0]["max_rel_error"].get<double>(), 1e-9);
 }
+
+TEST(CliCheck, OneThreadFamilyCheckFinishes) {
+  if (!have("scape")) GTEST_SKIP();
+  // Regression: the progress loop used to starve the only worker thread.
+  const CmdResult r = run("check --threads 1 --json " + kData + "/scape");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(json_lines(r.out).size(), 71u);
+}
