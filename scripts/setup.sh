@@ -7,6 +7,8 @@ packages=(
   libeigen3-dev libtbb-dev libgmp-dev libmpfr-dev libboost-dev
   libfcl-dev libcgal-dev
   libcli11-dev nlohmann-json3-dev
+  libtorch-dev libopenblas0-pthread
+  libhdf5-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 missing=()
