@@ -48,6 +48,14 @@ target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig:
 add_library(lcol_acap src/acap/deformation.cpp src/acap/features.cpp)
 target_link_libraries(lcol_acap PUBLIC lcol_core)
 
+# --- stage-2 training data: labelled latent samples in HDF5 (C API; no libtorch headers) ---
+enable_language(C)  # FindHDF5 probes with a C compiler
+find_package(HDF5 REQUIRED COMPONENTS C)
+add_library(lcol_data src/data/samples.cpp src/data/augment.cpp)
+target_include_directories(lcol_data PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(lcol_data PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
+target_link_libraries(lcol_data PUBLIC lcol_nn lcol_core TBB::tbb PRIVATE ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
+
 # --- FCL baselines (paper's Table 3 and the benchmarks) ---
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
 target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
@@ -75,6 +83,8 @@ target_sources(lcollision PRIVATE apps/cmd_body.cpp)
 target_link_libraries(lcollision PRIVATE lcol_body)
 target_sources(lcollision PRIVATE apps/cmd_acap.cpp)
 target_link_libraries(lcollision PRIVATE lcol_acap)
+target_sources(lcollision PRIVATE apps/cmd_data.cpp)
+target_link_libraries(lcollision PRIVATE lcol_data)
 
 if(LCOL_BUILD_TESTS)
   enable_testing()

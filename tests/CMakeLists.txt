@@ -24,6 +24,11 @@ lcol_stage_tests(mesh lcol_core)
 lcol_stage_tests(acap lcol_acap lcol_core)
 lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)
 lcol_stage_tests(body lcol_body lcol_core)
+lcol_stage_tests(dataset lcol_data lcol_nn lcol_acap lcol_core)
+if(TARGET test_dataset)  # also runs augment/merge/decode through the CLI
+  target_compile_definitions(test_dataset PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>")
+  add_dependencies(test_dataset lcollision)
+endif()
 
 # The command-line tool as a user runs it.
 add_executable(test_apps apps/test_cli_check.cpp)

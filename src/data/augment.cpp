@@ -1,0 +1,186 @@
+// `augment` (label latent samples with the exact detector) and `decode` (samples to meshes).
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <chrono>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+
+#include "collision/self_collision.h"
+#include "data/samples.h"
+#include "data/samples_file.h"
+#include "mesh/errors.h"
+#include "mesh/io.h"
+#include "nn/pose_space.h"
+
+namespace lcol {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// The mesh of one code. Codes are decoded one at a time so that a sample's mesh (and labels)
+// cannot depend on which other codes share its block, shard or thread.
+Vertices decode_one(const PoseSpace& space, const Eigen::Ref<const Eigen::RowVectorXf>& z) {
+  const MatrixXfR Z = z;
+  const MatrixXfR X = space.embedding().decode(Z);
+  return space.mesh_from_features(X.row(0).transpose());
+}
+
+// The parallelism is over samples; BLAS threads inside each one-row product would only
+// contend with it (OpenBLAS's idle threads spin). Found at run time, like the embedding does,
+// so any libblas.so.3 works.
+void one_blas_thread() {
+  using Fn = void (*)(int);
+  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(1);
+}
+
+// Runs f(i) for i in [0, n) on the arena, rethrowing the first worker exception.
+template <class F>
+void parallel_rows(tbb::task_arena& arena, std::int64_t n, F&& f) {
+  std::exception_ptr error;
+  std::mutex m;
+  arena.execute([&] {
+    tbb::parallel_for(std::int64_t(0), n, [&](std::int64_t i) {
+      try {
+        f(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(m);
+        if (!error) error = std::current_exception();
+      }
+    });
+  });
+  if (error) std::rethrow_exception(error);
+}
+
+void check_model_matches(const std::string& data, const SamplesInfo& in, const PoseSpace& space,
+                         const std::string& fingerprint, const std::string& model_dir) {
+  if (in.model_fingerprint != fingerprint)
+    throw InvalidArgument(data + ": written with another model (fingerprint " + in.model_fingerprint +
+                          ", " + model_dir + " has " + fingerprint + ")");
+  if (in.latent_dim != space.latent_dim() || in.z0 != space.embedding().z0() ||
+      in.vertices != int(space.reference().rows()))
+    throw InvalidArgument(data + ": latent_dim/z0/vertices do not match " + model_dir);
+}
+
+}  // namespace
+
+AugmentSummary augment_samples(const std::string& model_dir, const std::string& out,
+                               const AugmentOptions& o) {
+  const std::string fingerprint = model_fingerprint(model_dir);
+  const PoseSpace space = PoseSpace::load(model_dir);
+  const SamplesInfo want = expected_info(o, space.latent_dim(), space.embedding().z0(),
+                                         int(space.reference().rows()), fingerprint);
+  std::error_code ec;
+  SamplesFile file = [&] {
+    if (!fs::exists(out, ec)) return SamplesFile::create(out, want);
+    SamplesFile f = SamplesFile::open(out, true);
+    const std::string diff = attribute_difference(f.info(), want, false);
+    if (!diff.empty())
+      throw InvalidArgument(out + ": exists from a run with other arguments (" + diff +
+                            " here); rerun with the same arguments to resume, or remove it");
+    return f;
+  }();
+  // A freshly created file is renamed into place at once: from here on it can be resumed.
+  const bool created = !fs::exists(out, ec);
+  if (created) {
+    file.commit();
+    file = SamplesFile::open(out, true);
+  }
+  AugmentSummary sum;
+  sum.first = want.first;
+  sum.rows = want.rows;
+  const std::int64_t start = file.info().first_missing;
+  sum.resumed_at = start < 0 ? want.rows : start;
+  if (start < 0) {
+    sum.complete = true;
+    file.commit();
+    return sum;
+  }
+
+  const SelfCollisionDetector detector(space.faces(), space.reference());
+  const Eigen::MatrixXd attention = space.embedding().attention().cast<double>();  // z0 x #V
+  const int L = want.latent_dim, K = want.z0, nv = want.vertices;
+  const std::int64_t S = file.vertex_energy_rows();
+  tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::task_arena::automatic);
+  one_blas_thread();
+  const auto t0 = std::chrono::steady_clock::now();
+  SampleRows rows;
+  for (std::int64_t b = start; b < want.rows; b += o.block) {
+    const std::int64_t n = std::min(o.block, want.rows - b);
+    rows.resize(n, L, K);
+    rows.zall = space.box().sample(want.seed, want.first + b, n);
+    const std::int64_t nve = std::clamp<std::int64_t>(S - b, 0, n);
+    rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
+    parallel_rows(arena, n, [&](std::int64_t i) {
+      const Vertices V = decode_one(space, rows.zall.row(i));
+      const CollisionResult r = detector.detect(V);
+      rows.energy[i] = r.energy;
+      rows.pairs[i] = int(r.pairs.size());
+      rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
+      rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
+      if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
+      if (o.on_sample) o.on_sample();
+    });
+    file.write_rows(b, rows);
+    file.flush();
+    file.mark_done(b, b + n);
+    file.flush();
+    sum.computed += n;
+    sum.colliding += std::count(rows.colliding.begin(), rows.colliding.end(), std::uint8_t(1));
+    if (o.on_block && !o.on_block(b + n, want.rows) && b + n < want.rows) break;
+  }
+  sum.complete = sum.resumed_at + sum.computed == want.rows;
+  file.commit();
+  sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return sum;
+}
+
+void decode_samples(const std::string& model_dir, const std::string& data, std::int64_t a,
+                    std::int64_t b, const std::string& out_dir) {
+  const SamplesFile file = SamplesFile::open(data, false);
+  const SamplesInfo& in = file.info();
+  if (a < in.first || b > in.first + in.rows || a >= b)
+    throw InvalidArgument("--indices " + std::to_string(a) + ":" + std::to_string(b) + ": " + data +
+                          " holds samples " + std::to_string(in.first) + ":" +
+                          std::to_string(in.first + in.rows) + " (A:B with A < B)");
+  const std::vector<std::uint8_t> done = file.read_done();
+  for (std::int64_t i = a; i < b; ++i)
+    if (!done[size_t(i - in.first)])
+      throw InvalidArgument(data + ": sample " + std::to_string(i) + " is not done yet");
+  const std::string fingerprint = model_fingerprint(model_dir);
+  const PoseSpace space = PoseSpace::load(model_dir);
+  check_model_matches(data, in, space, fingerprint, model_dir);
+  SampleRows rows;
+  file.read_rows(a - in.first, b - a, rows, false);
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (!fs::is_directory(out_dir, ec)) throw IoError(out_dir, "cannot create folder");
+  tbb::task_arena arena;
+  one_blas_thread();
+  parallel_rows(arena, b - a, [&](std::int64_t i) {
+    const Vertices V = decode_one(space, rows.zall.row(i));
+    write_obj((fs::path(out_dir) / (std::to_string(a + i) + ".obj")).string(), V, space.faces());
+  });
+  nlohmann::ordered_json labels = nlohmann::ordered_json::object();
+  for (std::int64_t i = 0; i < b - a; ++i)
+    labels[std::to_string(a + i)] = {{"colliding", rows.colliding[size_t(i)] != 0},
+                                     {"pairs", rows.pairs[i]},
+                                     {"energy", rows.energy[i]}};
+  const std::string path = (fs::path(out_dir) / "labels.json").string(), tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << labels.dump(1) << "\n";
+    if (!f) throw IoError(path, "cannot write");
+  }
+  fs::rename(tmp, path, ec);
+  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+}
+
+}  // namespace lcol

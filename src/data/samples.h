@@ -1,0 +1,102 @@
+// Labelled latent samples (stage-2 training data), stored in HDF5.
+//
+// File layout (HDF5, readable from h5py; every dataset chunked along its first axis, row i
+// = sample i of the run; sample i depends only on (seed, i)):
+//   /zall           float32 [M, L]    latent codes Zall, L = latent_dim of the model
+//   /domain_energy  float32 [M, K]    per-domain targets sum_i M[k,i] PDe[i], K = z0
+//   /energy         float64 [M]       PDe-sum = sum over colliding pairs of PD^2 (mesh units^2)
+//   /pairs          int32   [M]       number of colliding triangle pairs (sharing no vertex)
+//   /colliding      uint8   [M]       1 if pairs > 0
+//   /done           uint8   [M]       1 once row i is written (resume and merge use it)
+//   /vertex_energy  float32 [S, #V]   optional: per-vertex PDe of samples 0..S-1
+// Root attributes: format = "lcollision-samples-1", seed, first (index of row 0 in the run),
+// total (M of the whole run), latent_dim, z0, vertices, model_fingerprint (hash of the
+// model's embedding file, so files of different models are never mixed), vertex_energy_samples
+// (S; a shard holds the vertex_energy rows of its own samples below S).
+//
+// Writing: the datasets are created at full size with every chunk allocated (and zero-filled)
+// up front, fixed chunk sizes, no time stamps, and the file is created under PATH.tmp and
+// renamed. Afterwards a run only overwrites raw data in place (never HDF5 metadata): each
+// block's rows, flush, then its `done` flags, flush. A killed run therefore leaves a readable
+// file that loses at most the current block, and the finished file does not depend on block
+// size, thread count, interruptions, or sharding followed by merge_samples (byte-identical).
+#pragma once
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "nn/embedding.h"
+
+namespace lcol {
+
+struct LabelledSamples {
+  MatrixXfR zall;                                            // M x L
+  MatrixXfR domain_energy;                                   // M x K
+  Eigen::VectorXd energy;                                    // M
+  Eigen::VectorXi pairs;                                     // M
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> colliding;  // M
+  std::int64_t size() const { return zall.rows(); }
+};
+
+// Reads the finished rows of a samples file (all rows must be done; ParseError otherwise,
+// naming the first missing row). Throws IoError/ParseError on unreadable or foreign files.
+LabelledSamples read_samples(const std::string& path);
+
+// The root attributes of a samples file, and how many of its rows are done.
+struct SamplesInfo {
+  std::uint64_t seed = 0;
+  std::int64_t first = 0, total = 0, rows = 0;  // rows: samples in this file
+  int latent_dim = 0, z0 = 0, vertices = 0;
+  std::int64_t vertex_energy_samples = 0;
+  std::string model_fingerprint;
+  std::int64_t done = 0;           // rows done
+  std::int64_t first_missing = -1;  // first row not done, -1 when complete
+};
+// Throws IoError (missing, unreadable) or ParseError (not a samples file).
+SamplesInfo read_samples_info(const std::string& path);
+
+// FNV-1a 64 of MODEL_DIR/embedding.pt as 16 hex digits (the model_fingerprint attribute).
+std::string model_fingerprint(const std::string& model_dir);
+
+struct AugmentOptions {
+  std::int64_t samples = 0;          // M of the whole run (> 0)
+  std::uint64_t seed = 0;
+  int shard_index = 0, shard_count = 1;  // rows [floor(i M / n), floor((i + 1) M / n))
+  std::int64_t block = 256;          // samples decoded and checked per block (memory ~ block)
+  std::int64_t vertex_energy = 0;    // S: store per-vertex PDe of samples 0..S-1
+  int threads = 0;                   // TBB workers (0: all cores)
+  // Called from worker threads after each sample (thread-safe use only, e.g. a counter).
+  std::function<void()> on_sample;
+  // Called on the calling thread after each block is committed with the number of rows done;
+  // returning false stops the run there (as an interruption would).
+  std::function<bool(std::int64_t done, std::int64_t rows)> on_block;
+};
+
+struct AugmentSummary {
+  std::int64_t first = 0, rows = 0;  // this file's range of the run
+  std::int64_t resumed_at = 0;       // rows already done when the run started
+  std::int64_t computed = 0;         // rows computed now
+  std::int64_t colliding = 0;        // colliding samples among the rows computed now
+  bool complete = false;
+  double seconds = 0;                // wall time of the blocks (model loading excluded)
+};
+
+// `lcollision augment`: labels samples of the model's latent box into `out` (created, or
+// resumed when it exists with the same attributes; InvalidArgument otherwise). Throws
+// IoError/ParseError for a missing or damaged model or file, InvalidArgument for bad options.
+AugmentSummary augment_samples(const std::string& model_dir, const std::string& out,
+                               const AugmentOptions& options);
+
+// `lcollision merge`: shards of one run (identical attributes except `first`, complete, tiling
+// [0, total) exactly) into one file byte-identical to what a single run writes.
+// InvalidArgument on overlaps, gaps, incomplete or mismatching shards.
+void merge_samples(const std::vector<std::string>& shards, const std::string& out);
+
+// `lcollision decode`: meshes of samples [a, b) (indices of the run, inside the file's range,
+// all done) to DIR/<index>.obj and DIR/labels.json {"<index>": {colliding, pairs, energy}}.
+void decode_samples(const std::string& model_dir, const std::string& data, std::int64_t a,
+                    std::int64_t b, const std::string& out_dir);
+
+}  // namespace lcol

@@ -1,0 +1,430 @@
+// Stage-2 training data on a tiny tube pose space trained in memory: labels against an
+// independent recomputation, determinism (bytes), shards + merge, resumption, invariance to
+// block size and threads, decode, typed errors, and the three commands through the CLI.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "../common/tube_family.h"
+#include "collision/self_collision.h"
+#include "data/samples.h"
+#include "mesh/errors.h"
+#include "mesh/io.h"
+#include "nn/pose_space.h"
+
+extern char** environ;
+
+// Cli.KilledRunResumesToTheSameFile watches a child's file while it writes, which HDF5's file
+// locks refuse; HDF5 reads the setting once, when the library starts, so it is set here.
+static const bool kNoFileLocks = setenv("HDF5_USE_FILE_LOCKING", "FALSE", 1) == 0;
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string temp(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/lcol_dataset_" + name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+// A tube family pinched so far that some poses, and decoded samples of the 1.2x box, turn
+// inside out and self-collide.
+const std::string& model_dir() {
+  static const std::string dir = [] {
+    const test::Family fam = test::tube_family(16, 1.0, 1.6);
+    const DeformationModel model(fam.rest.F, fam.poses[0]);
+    const auto feats = acap_features(model, fam.poses);
+    const FeatureScaling scaling = FeatureScaling::fit(feats);
+    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
+    for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
+    EmbeddingOptions o;
+    o.z0 = 3;
+    o.z2 = 2;
+    o.epochs1 = 60;
+    o.epochs2 = 40;
+    o.batch = 4;
+    o.lr = 3e-3;
+    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
+    const MatrixXfR Z = emb.encode(X);
+    const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb),
+                          LatentBox::from_codes(Z));
+    const std::string d = temp("model");
+    space.save(d);
+    return d;
+  }();
+  return dir;
+}
+
+AugmentOptions options(std::int64_t M, std::uint64_t seed = 5) {
+  AugmentOptions o;
+  o.samples = M;
+  o.seed = seed;
+  o.block = 16;
+  o.threads = 2;
+  return o;
+}
+
+void expect_same_data(const LabelledSamples& a, const LabelledSamples& b) {
+  EXPECT_EQ(a.zall, b.zall);
+  EXPECT_EQ(a.domain_energy, b.domain_energy);
+  EXPECT_EQ(a.energy, b.energy);
+  EXPECT_EQ(a.pairs, b.pairs);
+  EXPECT_EQ(a.colliding, b.colliding);
+}
+
+}  // namespace
+
+TEST(Augment, LabelsEqualAnIndependentRecomputation) {
+  const std::string dir = temp("labels"), out = dir + "/s.h5";
+  const std::int64_t M = 48;
+  AugmentOptions o = options(M);
+  const AugmentSummary sum = augment_samples(model_dir(), out, o);
+  EXPECT_TRUE(sum.complete);
+  EXPECT_EQ(sum.computed, M);
+  const LabelledSamples s = read_samples(out);
+  ASSERT_EQ(s.size(), M);
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const MatrixXfR Z = space.box().sample(o.seed, 0, M);
+  EXPECT_EQ(s.zall, Z);
+  const Eigen::MatrixXd A = space.embedding().attention().cast<double>();
+  int colliding = 0;
+  for (std::int64_t i = 0; i < M; ++i) {
+    const Vertices V = space.decode(Z.row(i))[0];
+    const CollisionResult r = brute_force_self_collisions(V, space.faces());
+    EXPECT_EQ(s.pairs[i], int(r.pairs.size())) << "sample " << i;
+    EXPECT_EQ(s.colliding[i], r.colliding() ? 1 : 0) << "sample " << i;
+    EXPECT_NEAR(s.energy[i], r.energy, 1e-12 * (1 + r.energy)) << "sample " << i;
+    const Eigen::VectorXd de = A * r.vertex_energy;
+    for (int k = 0; k < A.rows(); ++k)
+      EXPECT_NEAR(s.domain_energy(i, k), de[k], 1e-6 * (1e-30 + r.energy)) << "sample " << i;
+    EXPECT_NEAR(s.domain_energy.row(i).cast<double>().sum(), r.energy, 1e-5 * (1e-30 + r.energy));
+    colliding += r.colliding();
+  }
+  EXPECT_EQ(sum.colliding, colliding);
+  // The family is bent so that the test sees both kinds of samples.
+  EXPECT_GT(colliding, 0);
+  EXPECT_LT(colliding, M);
+  const SamplesInfo in = read_samples_info(out);
+  EXPECT_EQ(in.first, 0);
+  EXPECT_EQ(in.total, M);
+  EXPECT_EQ(in.latent_dim, space.latent_dim());
+  EXPECT_EQ(in.z0, 3);
+  EXPECT_EQ(in.vertices, int(space.reference().rows()));
+  EXPECT_EQ(in.model_fingerprint, model_fingerprint(model_dir()));
+  EXPECT_EQ(in.first_missing, -1);
+}
+
+TEST(Augment, SameSeedGivesIdenticalBytesOtherSeedOtherCodes) {
+  const std::string dir = temp("seed");
+  AugmentOptions o = options(40);
+  o.vertex_energy = 10;
+  augment_samples(model_dir(), dir + "/a.h5", o);
+  augment_samples(model_dir(), dir + "/b.h5", o);
+  EXPECT_EQ(bytes(dir + "/a.h5"), bytes(dir + "/b.h5"));
+  EXPECT_FALSE(fs::exists(dir + "/a.h5.tmp"));
+  o.seed = 6;
+  augment_samples(model_dir(), dir + "/c.h5", o);
+  EXPECT_NE(read_samples(dir + "/a.h5").zall, read_samples(dir + "/c.h5").zall);
+}
+
+TEST(Augment, BlockSizeAndThreadCountDoNotChangeTheFile) {
+  const std::string dir = temp("blocks");
+  AugmentOptions o = options(37);
+  o.vertex_energy = 5;
+  o.block = 256;
+  o.threads = 2;
+  augment_samples(model_dir(), dir + "/a.h5", o);
+  o.block = 5;
+  o.threads = 1;
+  augment_samples(model_dir(), dir + "/b.h5", o);
+  EXPECT_EQ(bytes(dir + "/a.h5"), bytes(dir + "/b.h5"));
+}
+
+TEST(Augment, ShardsMergedEqualOneRun) {
+  const std::string dir = temp("shards");
+  AugmentOptions o = options(41);
+  o.vertex_energy = 20;  // spans shards 0 and 1
+  augment_samples(model_dir(), dir + "/all.h5", o);
+  std::vector<std::string> shards;
+  for (int i : {2, 0, 1}) {  // any order
+    AugmentOptions s = o;
+    s.shard_index = i;
+    s.shard_count = 3;
+    const std::string p = dir + "/s" + std::to_string(i) + ".h5";
+    const AugmentSummary sum = augment_samples(model_dir(), p, s);
+    EXPECT_EQ(sum.first, i * 41 / 3);
+    EXPECT_EQ(sum.rows, (i + 1) * 41 / 3 - i * 41 / 3);
+    EXPECT_EQ(read_samples_info(p).first, i * 41 / 3);
+    shards.push_back(p);
+  }
+  merge_samples(shards, dir + "/merged.h5");
+  expect_same_data(read_samples(dir + "/merged.h5"), read_samples(dir + "/all.h5"));
+  EXPECT_EQ(read_samples_info(dir + "/merged.h5").first, 0);
+  EXPECT_EQ(bytes(dir + "/merged.h5"), bytes(dir + "/all.h5"));
+}
+
+TEST(Augment, InterruptedRunResumesToTheSameFile) {
+  const std::string dir = temp("resume");
+  AugmentOptions o = options(50);
+  o.vertex_energy = 50;
+  augment_samples(model_dir(), dir + "/full.h5", o);
+  // Stopped after two blocks (as between blocks) ...
+  AugmentOptions stop = o;
+  int blocks = 0;
+  stop.on_block = [&](std::int64_t, std::int64_t) { return ++blocks < 2; };
+  const AugmentSummary a = augment_samples(model_dir(), dir + "/r.h5", stop);
+  EXPECT_FALSE(a.complete);
+  EXPECT_EQ(read_samples_info(dir + "/r.h5").done, 32);
+  EXPECT_EQ(read_samples_info(dir + "/r.h5").first_missing, 32);
+  EXPECT_THROW(read_samples(dir + "/r.h5"), ParseError);
+  // ... then killed inside a block (a worker fails halfway through the third) ...
+  AugmentOptions crash = o;
+  std::atomic<int> n{0};
+  crash.on_sample = [&] {
+    if (++n == 8) throw std::runtime_error("killed");
+  };
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/r.h5", crash), std::runtime_error);
+  EXPECT_EQ(read_samples_info(dir + "/r.h5").done, 32);
+  // ... and resumed with the same arguments.
+  const AugmentSummary b = augment_samples(model_dir(), dir + "/r.h5", o);
+  EXPECT_TRUE(b.complete);
+  EXPECT_EQ(b.resumed_at, 32);
+  EXPECT_EQ(b.computed, 18);
+  EXPECT_EQ(bytes(dir + "/r.h5"), bytes(dir + "/full.h5"));
+  // A finished file is left as it is.
+  const AugmentSummary c = augment_samples(model_dir(), dir + "/r.h5", o);
+  EXPECT_TRUE(c.complete);
+  EXPECT_EQ(c.computed, 0);
+}
+
+TEST(Decode, WritesTheStoredSamplesAndTheirLabels) {
+  const std::string dir = temp("decode");
+  AugmentOptions o = options(30);
+  augment_samples(model_dir(), dir + "/s.h5", o);
+  const LabelledSamples s = read_samples(dir + "/s.h5");
+  const PoseSpace space = PoseSpace::load(model_dir());
+  decode_samples(model_dir(), dir + "/s.h5", 10, 20, dir + "/out");
+  std::ifstream f(dir + "/out/labels.json");
+  const nlohmann::json labels = nlohmann::json::parse(f);
+  EXPECT_EQ(labels.size(), 10u);
+  for (int i = 10; i < 20; ++i) {
+    const TriMesh m = read_obj(dir + "/out/" + std::to_string(i) + ".obj");
+    EXPECT_EQ(m.F, space.faces());
+    const Vertices V = space.decode(s.zall.row(i))[0];
+    EXPECT_LT((m.V - V).cwiseAbs().maxCoeff(), 1e-12);  // OBJ keeps doubles round-trip exact
+    const nlohmann::json& l = labels.at(std::to_string(i));
+    EXPECT_EQ(l.at("colliding").get<bool>(), s.colliding[i] != 0);
+    EXPECT_EQ(l.at("pairs").get<int>(), s.pairs[i]);
+    EXPECT_EQ(l.at("energy").get<double>(), s.energy[i]);
+  }
+  EXPECT_FALSE(fs::exists(dir + "/out/9.obj"));
+  EXPECT_FALSE(fs::exists(dir + "/out/20.obj"));
+}
+
+TEST(Errors, BadInputsAreTypedErrors) {
+  const std::string dir = temp("errors");
+  AugmentOptions o = options(20);
+  EXPECT_THROW(augment_samples(dir + "/no_model", dir + "/x.h5", o), IoError);
+  augment_samples(model_dir(), dir + "/s.h5", o);
+  // Resuming with other arguments.
+  AugmentOptions other = o;
+  other.seed = 9;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
+  other = o;
+  other.samples = 21;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
+  other = o;
+  other.shard_count = 2;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
+  // Bad options.
+  other = o;
+  other.shard_index = 2;
+  other.shard_count = 2;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/y.h5", other), InvalidArgument);
+  other = o;
+  other.samples = 0;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/y.h5", other), InvalidArgument);
+  other = o;
+  other.shard_index = 0;
+  other.shard_count = 40;  // [0, 0): empty shard of 20 samples
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/y.h5", other), InvalidArgument);
+  EXPECT_FALSE(fs::exists(dir + "/y.h5"));
+  // Foreign and missing files.
+  {
+    std::ofstream f(dir + "/junk.h5");
+    f << "not hdf5";
+  }
+  EXPECT_THROW(read_samples(dir + "/junk.h5"), ParseError);
+  EXPECT_THROW(read_samples(dir + "/none.h5"), IoError);
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/junk.h5", o), ParseError);
+  // Shards that do not tile the run.
+  std::vector<std::string> s(3);
+  for (int i = 0; i < 3; ++i) {
+    AugmentOptions sh = o;
+    sh.shard_index = i;
+    sh.shard_count = 3;
+    s[i] = dir + "/s" + std::to_string(i) + ".h5";
+    augment_samples(model_dir(), s[i], sh);
+  }
+  EXPECT_THROW(merge_samples({s[0], s[2]}, dir + "/m.h5"), InvalidArgument);           // gap
+  EXPECT_THROW(merge_samples({s[0], s[1]}, dir + "/m.h5"), InvalidArgument);           // short
+  EXPECT_THROW(merge_samples({s[0], s[1], s[1], s[2]}, dir + "/m.h5"), InvalidArgument);  // overlap
+  EXPECT_THROW(merge_samples({s[0], s[1], s[2], dir + "/s.h5"}, dir + "/m.h5"), InvalidArgument);
+  AugmentOptions seed2 = o;
+  seed2.seed = 77;
+  seed2.shard_index = 1;
+  seed2.shard_count = 3;
+  augment_samples(model_dir(), dir + "/t1.h5", seed2);
+  EXPECT_THROW(merge_samples({s[0], dir + "/t1.h5", s[2]}, dir + "/m.h5"), InvalidArgument);
+  // An incomplete shard.
+  AugmentOptions part = o;
+  part.shard_index = 1;
+  part.shard_count = 3;
+  part.block = 2;
+  part.on_block = [](std::int64_t, std::int64_t) { return false; };
+  augment_samples(model_dir(), dir + "/p1.h5", part);
+  EXPECT_THROW(merge_samples({s[0], dir + "/p1.h5", s[2]}, dir + "/m.h5"), InvalidArgument);
+  EXPECT_FALSE(fs::exists(dir + "/m.h5"));
+  merge_samples({s[0], s[1], s[2]}, dir + "/m.h5");
+  EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/s.h5"));
+  // Decode out of range, of a shard's foreign rows, of unfinished rows.
+  EXPECT_THROW(decode_samples(model_dir(), dir + "/s.h5", 15, 21, dir + "/d"), InvalidArgument);
+  EXPECT_THROW(decode_samples(model_dir(), dir + "/s.h5", 5, 5, dir + "/d"), InvalidArgument);
+  EXPECT_THROW(decode_samples(model_dir(), dir + "/s.h5", -1, 3, dir + "/d"), InvalidArgument);
+  EXPECT_THROW(decode_samples(model_dir(), s[1], 0, 3, dir + "/d"), InvalidArgument);
+  EXPECT_THROW(decode_samples(model_dir(), dir + "/p1.h5", 6, 12, dir + "/d"), InvalidArgument);
+  EXPECT_THROW(decode_samples(dir + "/no_model", dir + "/s.h5", 0, 3, dir + "/d"), IoError);
+}
+
+// ---- through the command line ----
+
+namespace {
+
+struct CmdResult {
+  int status = -1;
+  std::string out;
+};
+
+CmdResult cli(const std::string& args) {
+  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
+  CmdResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return r;
+}
+
+void expect_one_line_error(const std::string& args) {
+  const CmdResult r = cli(args);
+  EXPECT_NE(r.status, 0) << args << ": " << r.out;
+  EXPECT_LT(r.status, 128) << args << " crashed: " << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
+  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << args << ": " << r.out;
+}
+
+}  // namespace
+
+TEST(Cli, AugmentMergeDecode) {
+  const std::string dir = temp("cli"), m = model_dir();
+  const std::string common = "--model " + m + " --samples 30 --seed 5 --threads 2 --block 8";
+  CmdResult r = cli("augment " + common + " --out " + dir + "/all.h5");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("samples/s"), std::string::npos) << r.out;
+  for (int i = 0; i < 2; ++i) {
+    r = cli("augment " + common + " --shard " + std::to_string(i) + "/2 --out " + dir + "/s" +
+            std::to_string(i) + ".h5");
+    ASSERT_EQ(r.status, 0) << r.out;
+  }
+  r = cli("merge --out " + dir + "/m.h5 " + dir + "/s1.h5 " + dir + "/s0.h5");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/all.h5"));
+  // Same as the library with the same arguments.
+  AugmentOptions o = options(30);
+  augment_samples(m, dir + "/lib.h5", o);
+  EXPECT_EQ(bytes(dir + "/lib.h5"), bytes(dir + "/all.h5"));
+  r = cli("decode --model " + m + " --data " + dir + "/m.h5 --indices 3:6 --out " + dir + "/meshes");
+  ASSERT_EQ(r.status, 0) << r.out;
+  for (int i = 3; i < 6; ++i) EXPECT_TRUE(fs::exists(dir + "/meshes/" + std::to_string(i) + ".obj"));
+  EXPECT_TRUE(fs::exists(dir + "/meshes/labels.json"));
+  for (const char* c : {"augment", "merge", "decode"}) EXPECT_EQ(cli(std::string(c) + " --help").status, 0);
+}
+
+TEST(Cli, KilledRunResumesToTheSameFile) {
+  const std::string dir = temp("cli_kill"), m = model_dir();
+  const std::string args = "--model " + m + " --samples 3000 --seed 2 --threads 1 --block 16";
+  ASSERT_EQ(cli("augment " + args + " --out " + dir + "/full.h5").status, 0);
+  // kill -9 once the file holds a few blocks.
+  const std::string out = dir + "/k.h5";
+  std::vector<std::string> argv = {LCOL_CLI, "augment", "--model", m, "--samples", "3000",
+                                   "--seed", "2", "--threads", "1", "--block", "16", "--out", out};
+  std::vector<char*> cargv;
+  for (auto& a : argv) cargv.push_back(a.data());
+  cargv.push_back(nullptr);
+  pid_t pid = 0;
+  ASSERT_EQ(posix_spawn(&pid, LCOL_CLI, nullptr, nullptr, cargv.data(), environ), 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  bool killed = false;
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    int st = 0;
+    if (waitpid(pid, &st, WNOHANG) == pid) break;  // finished before we could kill it
+    std::int64_t done = 0;
+    try {
+      if (fs::exists(out)) done = read_samples_info(out).done;
+    } catch (const Error&) {  // open for writing by the child: retry
+    }
+    if (done >= 32) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &st, 0);
+      killed = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  if (killed) {
+    const SamplesInfo in = read_samples_info(out);
+    killed = in.done < 3000;  // else it had finished its last block already
+    EXPECT_EQ(in.done % 16 == 0 || !killed, true) << in.done;
+    if (!killed) std::printf("note: the run finished before it was killed\n");
+  }
+  const CmdResult r = cli("augment " + args + " --out " + out);
+  ASSERT_EQ(r.status, 0) << r.out;
+  if (killed) {
+    EXPECT_NE(r.out.find("resumed at row"), std::string::npos) << r.out;
+  }
+  EXPECT_EQ(bytes(out), bytes(dir + "/full.h5"));
+}
+
+TEST(Cli, BadInputsGiveOneLineErrors) {
+  const std::string dir = temp("cli_errors"), m = model_dir();
+  const std::string common = "--model " + m + " --samples 12 --seed 1";
+  ASSERT_EQ(cli("augment " + common + " --out " + dir + "/s.h5").status, 0);
+  ASSERT_EQ(cli("augment " + common + " --shard 0/2 --out " + dir + "/a.h5").status, 0);
+  expect_one_line_error("augment --model " + dir + "/none --samples 12 --seed 1 --out " + dir + "/x.h5");
+  expect_one_line_error("augment --model " + m + " --samples 12 --seed 2 --out " + dir + "/s.h5");
+  expect_one_line_error("augment " + common + " --shard 2/2 --out " + dir + "/y.h5");
+  expect_one_line_error("merge --out " + dir + "/m.h5 " + dir + "/a.h5");
+  expect_one_line_error("merge --out " + dir + "/m.h5 " + dir + "/a.h5 " + dir + "/s.h5");
+  expect_one_line_error("decode --model " + m + " --data " + dir + "/s.h5 --indices 10:13 --out " + dir + "/d");
+  expect_one_line_error("decode --model " + m + " --data " + dir + "/none.h5 --indices 0:1 --out " + dir + "/d");
+}
