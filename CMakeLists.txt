@@ -48,6 +48,11 @@ target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig:
 add_library(lcol_acap src/acap/deformation.cpp src/acap/features.cpp)
 target_link_libraries(lcol_acap PUBLIC lcol_core)
 
+# --- learning (the only part that links libtorch) ---
+find_package(Torch REQUIRED)
+add_library(lcol_nn src/nn/embedding.cpp src/nn/pose_space.cpp src/nn/embedding_eval.cpp)
+target_link_libraries(lcol_nn PUBLIC lcol_acap lcol_core TBB::tbb PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+
 # --- stage-2 training data: labelled latent samples in HDF5 (C API; no libtorch headers) ---
 enable_language(C)  # FindHDF5 probes with a C compiler
 find_package(HDF5 REQUIRED COMPONENTS C)
@@ -81,8 +86,8 @@ add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp)
 target_link_libraries(lcollision PRIVATE lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 target_sources(lcollision PRIVATE apps/cmd_body.cpp)
 target_link_libraries(lcollision PRIVATE lcol_body)
-target_sources(lcollision PRIVATE apps/cmd_acap.cpp)
-target_link_libraries(lcollision PRIVATE lcol_acap)
+target_sources(lcollision PRIVATE apps/cmd_acap.cpp apps/cmd_embedding.cpp)
+target_link_libraries(lcollision PRIVATE lcol_acap lcol_nn)
 target_sources(lcollision PRIVATE apps/cmd_data.cpp)
 target_link_libraries(lcollision PRIVATE lcol_data)
 

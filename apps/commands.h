@@ -8,6 +8,7 @@ namespace lcol::cli {
 void register_check(CLI::App& app);
 void register_body(CLI::App& app);
 void register_acap(CLI::App& app);
+void register_embedding(CLI::App& app);
 void register_data(CLI::App& app);
 
 }  // namespace lcol::cli

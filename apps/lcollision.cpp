@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_check(app);
   lcol::cli::register_body(app);
   lcol::cli::register_acap(app);
+  lcol::cli::register_embedding(app);
   lcol::cli::register_data(app);
   try {
     app.parse(argc, argv);

@@ -22,6 +22,7 @@ endfunction()
 
 lcol_stage_tests(mesh lcol_core)
 lcol_stage_tests(acap lcol_acap lcol_core)
+lcol_stage_tests(nn lcol_nn lcol_acap lcol_core)
 lcol_stage_tests(collision lcol_core lcol_fcl CGAL::CGAL)
 lcol_stage_tests(body lcol_body lcol_core)
 lcol_stage_tests(dataset lcol_data lcol_nn lcol_acap lcol_core)
