@@ -10,5 +10,6 @@ void register_body(CLI::App& app);
 void register_acap(CLI::App& app);
 void register_embedding(CLI::App& app);
 void register_data(CLI::App& app);
+void register_detector(CLI::App& app);
 
 }  // namespace lcol::cli

@@ -1,0 +1,211 @@
+// Stage 2 commands:
+//   lcollision train-detector --model MODEL_DIR --data FILE.h5 --variant V --out DETECTOR ...
+//   lcollision evaluate --model MODEL_DIR --detector DETECTOR --data FILE.h5 [--all] [--json]
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "data/samples.h"
+#include "mesh/errors.h"
+#include "nn/detector.h"
+#include "progress.h"
+
+namespace fs = std::filesystem;
+
+namespace lcol::cli {
+namespace {
+
+struct ModelDims {
+  int latent_dim = 0, z0 = 0;
+};
+
+// latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
+ModelDims model_dims(const std::string& model_dir) {
+  const std::string path = model_dir + "/model.json";
+  std::ifstream in(path);
+  if (!in) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
+  nlohmann::json js;
+  try {
+    in >> js;
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(path, 0, std::string("not JSON: ") + e.what());
+  }
+  ModelDims d;
+  try {
+    d.latent_dim = js.at("latent_dim").get<int>();
+    d.z0 = js.at("z0").get<int>();
+  } catch (const nlohmann::json::exception&) {
+    throw ParseError(path, 0, "expected integer fields latent_dim and z0");
+  }
+  if (d.z0 < 1 || d.latent_dim <= d.z0)
+    throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
+                                  std::to_string(d.z0));
+  return d;
+}
+
+LabelledSamples samples_for(const std::string& data, const ModelDims& d) {
+  LabelledSamples s = read_samples(data);
+  if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
+    throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +
+                        " and z0 " + std::to_string(s.domain_energy.cols()) +
+                        ", the model has " + std::to_string(d.latent_dim) + " and " +
+                        std::to_string(d.z0));
+  return s;
+}
+
+nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const DetectorEvaluation& e,
+                                       const std::string& split) {
+  const DetectorVariant v = net.variant();
+  const bool energy = v == DetectorVariant::Ours || v == DetectorVariant::EntropyPD ||
+                      v == DetectorVariant::ND;
+  const bool rank = v == DetectorVariant::Ours || v == DetectorVariant::EntropyRank ||
+                    v == DetectorVariant::ND;
+  auto opt = [](bool on, double x) { return on ? nlohmann::ordered_json(x) : nlohmann::ordered_json(); };
+  const auto& c = e.confusion;
+  return {{"variant", to_string(v)},
+          {"activation", to_string(net.activation())},
+          {"split", split},
+          {"samples", e.samples},
+          {"mse", opt(energy, e.mse)},
+          {"mse_norm", opt(energy, e.mse_norm)},
+          {"domain_mse_norm", opt(energy && v != DetectorVariant::ND, e.domain_mse_norm)},
+          {"rank", opt(energy || rank, e.rank)},
+          {"rank_accuracy", opt(energy || rank, e.rank_accuracy)},
+          {"rank_pairs", e.rank_pairs},
+          {"classify", e.classify},
+          {"fp_rate", e.fp_rate},
+          {"fn_rate", e.fn_rate},
+          {"collision_share", e.collision_share},
+          {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}},
+          {"energy_scale", net.energy_scale()},
+          {"rank_alpha", net.rank_alpha()},
+          {"units", "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
+}
+
+struct TrainCli {
+  std::string model, data, variant = "ours", out, activation = "relu";
+  DetectorOptions det;
+  bool json = false;
+};
+
+void run_train(TrainCli c) {
+  const auto t0 = std::chrono::steady_clock::now();
+  c.det.variant = parse_detector_variant(c.variant);
+  c.det.activation = parse_activation(c.activation);
+  const ModelDims dims = model_dims(c.model);
+  const LabelledSamples s = samples_for(c.data, dims);
+  const fs::path outp(c.out);
+  if (outp.has_parent_path()) fs::create_directories(outp.parent_path());
+  const std::string checkpoint = c.out + ".checkpoint";
+  Progress progress("train-detector", c.det.epochs, "epochs");
+  DetectorProgress last;
+  const CollisionDetectorNet net =
+      CollisionDetectorNet::train(s, dims.z0, c.det, checkpoint, [&](const DetectorProgress& p) {
+        last = p;
+        progress.add();
+        progress.draw();
+      });
+  progress.finish();
+  net.save(c.out);
+  std::error_code ec;
+  fs::remove(checkpoint, ec);
+  const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (c.json) {
+    nlohmann::ordered_json js = {{"detector", c.out},
+                                 {"train_samples", net.train_indices().size()},
+                                 {"epochs", c.det.epochs},
+                                 {"seed", c.det.seed},
+                                 {"final_loss", last.loss},
+                                 {"seconds", seconds},
+                                 {"validation", evaluation_json(net, ev, "validation")}};
+    std::printf("%s\n", js.dump().c_str());
+  } else {
+    std::printf("trained %s (%s, %s): %zu training / %zu validation samples, %d epochs, %.1f s\n",
+                c.out.c_str(), to_string(net.variant()).c_str(), to_string(net.activation()).c_str(),
+                net.train_indices().size(), net.validation_indices().size(), c.det.epochs, seconds);
+    std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
+                "mse %.4g (normalised %.4g)\n",
+                100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
+                100 * ev.rank_accuracy, ev.mse, ev.mse_norm);
+  }
+}
+
+struct EvalCli {
+  std::string model, detector, data;
+  bool all = false, json = false;
+  int threads = 1;
+};
+
+void run_evaluate(const EvalCli& c) {
+  const ModelDims dims = model_dims(c.model);
+  set_detector_threads(c.threads);
+  const CollisionDetectorNet net = CollisionDetectorNet::load(c.detector, dims.latent_dim, dims.z0);
+  const LabelledSamples s = samples_for(c.data, dims);
+  if (!c.all && s.size() != net.trained_samples())
+    throw InvalidArgument(c.data + ": " + std::to_string(s.size()) + " samples, the detector was "
+                          "trained on " + std::to_string(net.trained_samples()) +
+                          " (its validation split does not apply; use --all)");
+  const auto t0 = std::chrono::steady_clock::now();
+  const DetectorEvaluation ev = evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::ordered_json js = evaluation_json(net, ev, c.all ? "all" : "validation");
+  js["seconds"] = seconds;
+  if (c.json) {
+    std::printf("%s\n", js.dump().c_str());
+  } else {
+    std::printf("%s on %s (%s, %lld samples): classify %.2f%%, fp %.2f%%, fn %.2f%%, colliding %.1f%%\n",
+                c.detector.c_str(), c.data.c_str(), c.all ? "all" : "validation",
+                (long long)ev.samples, 100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate,
+                100 * ev.collision_share);
+    std::printf("  confusion [[tn, fp], [fn, tp]] = [[%lld, %lld], [%lld, %lld]]\n",
+                (long long)ev.confusion[0][0], (long long)ev.confusion[0][1],
+                (long long)ev.confusion[1][0], (long long)ev.confusion[1][1]);
+    std::printf("  rank %.4g (%.1f%% of %lld pairs ordered), mse %.4g (normalised %.4g)\n", ev.rank,
+                100 * ev.rank_accuracy, (long long)ev.rank_pairs, ev.mse, ev.mse_norm);
+  }
+}
+
+}  // namespace
+
+void register_detector(CLI::App& app) {
+  auto t = std::make_shared<TrainCli>();
+  CLI::App* train = app.add_subcommand(
+      "train-detector",
+      "Stage 2: train the learned collision detector on labelled samples (resumable: an "
+      "interrupted run continues from DETECTOR.checkpoint)");
+  train->add_option("--model", t->model, "model folder from train-embedding")->required();
+  train->add_option("--data", t->data, "labelled samples (.h5) from augment/merge")->required();
+  train->add_option("--variant", t->variant, "ours | entropy+pd | entropy+rank | entropy | nd")
+      ->capture_default_str();
+  train->add_option("--out", t->out, "detector file to write")->required();
+  train->add_option("--epochs", t->det.epochs, "epochs")->capture_default_str();
+  train->add_option("--batch", t->det.batch, "batch size")->capture_default_str();
+  train->add_option("--lr", t->det.lr, "Adam learning rate")->capture_default_str();
+  train->add_option("--train-fraction", t->det.train_fraction,
+                    "share of the samples trained on (the rest: validation)")->capture_default_str();
+  train->add_option("--seed", t->det.seed, "random seed (weights, split, batches)")->capture_default_str();
+  train->add_option("--activation", t->activation, "relu | silu | softplus")->capture_default_str();
+  train->add_flag("--total-abs", t->det.total_abs,
+                  "|Ssum - PDe_sum| in L_PD as the paper writes it (default: squared)");
+  train->add_option("--threads", t->det.threads, "libtorch threads (results reproducible per count)")
+      ->capture_default_str();
+  train->add_flag("--json", t->json, "print the report as JSON");
+  train->callback([t] { run_train(*t); });
+
+  auto e = std::make_shared<EvalCli>();
+  CLI::App* ev = app.add_subcommand(
+      "evaluate", "evaluate a detector on labelled samples (its validation split by default)");
+  ev->add_option("--model", e->model, "model folder from train-embedding")->required();
+  ev->add_option("--detector", e->detector, "detector file from train-detector")->required();
+  ev->add_option("--data", e->data, "labelled samples (.h5)")->required();
+  ev->add_flag("--all", e->all, "every sample instead of the validation split");
+  ev->add_option("--threads", e->threads, "libtorch threads")->capture_default_str();
+  ev->add_flag("--json", e->json, "print one JSON object");
+  ev->callback([e] { run_evaluate(*e); });
+}
+
+}  // namespace lcol::cli

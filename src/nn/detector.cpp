@@ -1,0 +1,701 @@
+// Stage 2: the learned self-collision detector (libtorch). See detector.h for the model.
+#include "nn/detector.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <torch/torch.h>
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <numeric>
+#include <random>
+
+#include "mesh/errors.h"
+
+namespace lcol {
+
+namespace {
+
+constexpr int64_t kFormat = 1;
+
+// As in embedding.cpp: libtorch's thread setting does not reach OpenBLAS's own pool.
+void set_blas_threads(int n) {
+  using Fn = void (*)(int);
+  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(n);
+}
+
+torch::Tensor to_tensor(const MatrixXfR& X) {
+  return torch::from_blob(const_cast<float*>(X.data()), {X.rows(), X.cols()}, torch::kFloat32)
+      .clone();
+}
+
+torch::Generator make_gen(std::uint64_t seed) {
+  return at::make_generator<at::CPUGeneratorImpl>(seed);
+}
+
+int64_t double_bits(double x) {
+  int64_t b;
+  std::memcpy(&b, &x, sizeof b);
+  return b;
+}
+
+void atomic_save(torch::serialize::OutputArchive& ar, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  try {
+    ar.save_to(tmp);
+  } catch (const c10::Error& e) {
+    throw IoError(path, std::string("cannot write: ") + e.what_without_backtrace());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+}
+
+}  // namespace
+
+DetectorVariant parse_detector_variant(const std::string& n) {
+  if (n == "ours") return DetectorVariant::Ours;
+  if (n == "entropy+pd") return DetectorVariant::EntropyPD;
+  if (n == "entropy+rank") return DetectorVariant::EntropyRank;
+  if (n == "entropy") return DetectorVariant::Entropy;
+  if (n == "nd") return DetectorVariant::ND;
+  throw InvalidArgument("unknown detector variant '" + n +
+                        "' (ours, entropy+pd, entropy+rank, entropy, nd)");
+}
+
+std::string to_string(DetectorVariant v) {
+  switch (v) {
+    case DetectorVariant::Ours: return "ours";
+    case DetectorVariant::EntropyPD: return "entropy+pd";
+    case DetectorVariant::EntropyRank: return "entropy+rank";
+    case DetectorVariant::Entropy: return "entropy";
+    case DetectorVariant::ND: return "nd";
+  }
+  return "?";
+}
+
+Activation parse_activation(const std::string& n) {
+  if (n == "relu") return Activation::ReLU;
+  if (n == "silu") return Activation::SiLU;
+  if (n == "softplus") return Activation::Softplus;
+  throw InvalidArgument("unknown activation '" + n + "' (relu, silu, softplus)");
+}
+
+std::string to_string(Activation a) {
+  switch (a) {
+    case Activation::ReLU: return "relu";
+    case Activation::SiLU: return "silu";
+    case Activation::Softplus: return "softplus";
+  }
+  return "?";
+}
+
+struct CollisionDetectorNet::Impl : torch::nn::Module {
+  int L = 0, K = 0, D = 0;
+  DetectorOptions options;
+  double scale = 1, alpha = 0;
+  int64_t n_samples = 0;
+  std::vector<int64_t> train_idx, val_idx;
+  torch::Tensor zmean, zstd;                       // [L] standardisation of the codes
+  std::vector<torch::Tensor> cse_w, cse_b;          // [in, out], [out]
+  std::vector<torch::Tensor> cp_w, cp_b;            // [K, in, out], [K, 1, out]
+  std::vector<torch::Tensor> cls_w, cls_b;          // [in, out], [out]
+  torch::Tensor nd_w, nd_b;                         // nd head [S0, 1], [1]
+
+  bool nd() const { return options.variant == DetectorVariant::ND; }
+
+  // Parameters drawn like torch::nn::Linear's default, U(-1/sqrt(in), 1/sqrt(in)), from a
+  // generator of the seed only.
+  void init(int l, int k, const DetectorOptions& o) {
+    L = l, K = k, D = (l - k) / k, options = o;
+    auto gen = make_gen(o.seed * 0x9E3779B97F4A7C15ull + 1);
+    auto uni = [&](std::vector<int64_t> shape, int64_t fan_in) {
+      const double b = 1.0 / std::sqrt(double(fan_in));
+      return (torch::rand(shape, gen) * 2 - 1) * b;
+    };
+    zmean = register_buffer("zmean", torch::zeros({L}));
+    zstd = register_buffer("zstd", torch::ones({L}));
+    int64_t in = L;
+    for (size_t i = 0; i < o.cse_hidden.size(); ++i) {
+      const int64_t out = o.cse_hidden[i];
+      cse_w.push_back(register_parameter("cse_w" + std::to_string(i), uni({in, out}, in)));
+      cse_b.push_back(register_parameter("cse_b" + std::to_string(i), uni({out}, in)));
+      in = out;
+    }
+    const int64_t s0 = in;
+    int64_t cls_in = K;
+    if (nd()) {
+      nd_w = register_parameter("nd_w", uni({s0, 1}, s0));
+      nd_b = register_parameter("nd_b", uni({1}, s0));
+      cls_in = 1;
+    } else {
+      in = s0 + D;
+      std::vector<int> widths = o.cp_hidden;
+      widths.push_back(1);
+      for (size_t i = 0; i < widths.size(); ++i) {
+        const int64_t out = widths[i];
+        cp_w.push_back(register_parameter("cp_w" + std::to_string(i), uni({K, in, out}, in)));
+        cp_b.push_back(register_parameter("cp_b" + std::to_string(i), uni({K, 1, out}, in)));
+        in = out;
+      }
+    }
+    in = cls_in;
+    std::vector<int> widths = o.classifier_hidden;
+    widths.push_back(1);
+    for (size_t i = 0; i < widths.size(); ++i) {
+      const int64_t out = widths[i];
+      cls_w.push_back(register_parameter("cls_w" + std::to_string(i), uni({in, out}, in)));
+      cls_b.push_back(register_parameter("cls_b" + std::to_string(i), uni({out}, in)));
+      in = out;
+    }
+  }
+
+  torch::Tensor act(const torch::Tensor& x) const {
+    switch (options.activation) {
+      case Activation::ReLU: return torch::relu(x);
+      case Activation::SiLU: return torch::silu(x);
+      case Activation::Softplus: return torch::softplus(x);
+    }
+    return x;
+  }
+
+  struct Out {
+    torch::Tensor S;     // [B, K] (undefined for nd)
+    torch::Tensor ssum;  // [B]
+    torch::Tensor logit; // [B]
+  };
+
+  // zs: standardised codes [B, L].
+  Out forward(const torch::Tensor& zs) const {
+    const int64_t B = zs.size(0);
+    torch::Tensor h = zs;
+    for (size_t i = 0; i < cse_w.size(); ++i) h = act(torch::addmm(cse_b[i], h, cse_w[i]));
+    Out o;
+    torch::Tensor cls;
+    if (nd()) {
+      o.ssum = torch::addmm(nd_b, h, nd_w).squeeze(1);
+      cls = o.ssum.unsqueeze(1);
+    } else {
+      // The K predictors as one batched product: x [K, B, S0 + D].
+      const torch::Tensor zk = zs.narrow(1, K, int64_t(K) * D).reshape({B, K, D}).transpose(0, 1);
+      torch::Tensor x = torch::cat({h.unsqueeze(0).expand({K, B, h.size(1)}), zk}, 2);
+      for (size_t i = 0; i < cp_w.size(); ++i) {
+        x = torch::baddbmm(cp_b[i], x, cp_w[i]);
+        if (i + 1 < cp_w.size()) x = act(x);
+      }
+      o.S = x.squeeze(2).transpose(0, 1);  // [B, K]
+      o.ssum = o.S.sum(1);
+      cls = o.S;
+    }
+    for (size_t i = 0; i < cls_w.size(); ++i) {
+      cls = torch::addmm(cls_b[i], cls, cls_w[i]);
+      if (i + 1 < cls_w.size()) cls = act(cls);
+    }
+    o.logit = cls.squeeze(1);
+    return o;
+  }
+
+  torch::Tensor standardise(const torch::Tensor& z) const { return (z - zmean) / zstd; }
+
+  torch::Tensor meta() const {
+    std::vector<int64_t> m = {kFormat, L, K, D, int64_t(options.variant),
+                              int64_t(options.activation)};
+    for (const auto* v : {&options.cse_hidden, &options.cp_hidden, &options.classifier_hidden}) {
+      m.push_back(int64_t(v->size()));
+      m.insert(m.end(), v->begin(), v->end());
+    }
+    m.push_back(options.epochs);
+    m.push_back(options.batch);
+    m.push_back(int64_t(options.seed));
+    m.push_back(options.total_abs);
+    m.push_back(n_samples);
+    return torch::tensor(m, torch::kInt64);
+  }
+  torch::Tensor reals() const {
+    return torch::tensor({scale, alpha, options.lr, options.train_fraction, options.w_pd,
+                          options.w_rank, options.w_entropy},
+                         torch::kFloat64);
+  }
+
+  void write_weights(torch::serialize::OutputArchive& ar) const {
+    for (const auto& p : named_parameters()) ar.write(p.key(), p.value());
+    for (const auto& b : named_buffers()) ar.write(b.key(), b.value());
+  }
+  void read_weights(torch::serialize::InputArchive& ar) {
+    torch::NoGradGuard ng;
+    auto copy = [&](const std::string& key, torch::Tensor dst) {
+      torch::Tensor t;
+      ar.read(key, t);
+      if (!t.sizes().equals(dst.sizes())) throw Error("tensor " + key + " has the wrong shape");
+      dst.copy_(t);
+    };
+    for (auto& p : named_parameters()) copy(p.key(), p.value());
+    for (auto& b : named_buffers()) copy(b.key(), b.value());
+  }
+};
+
+CollisionDetectorNet::CollisionDetectorNet() = default;
+CollisionDetectorNet::~CollisionDetectorNet() = default;
+CollisionDetectorNet::CollisionDetectorNet(CollisionDetectorNet&&) noexcept = default;
+CollisionDetectorNet& CollisionDetectorNet::operator=(CollisionDetectorNet&&) noexcept = default;
+
+namespace {
+
+void check_samples(const LabelledSamples& s, int L, int K, const char* what) {
+  const int64_t M = s.zall.rows();
+  if (s.zall.cols() != L)
+    throw InvalidArgument(std::string(what) + ": codes have " + std::to_string(s.zall.cols()) +
+                          " columns, expected latent_dim " + std::to_string(L));
+  if (s.domain_energy.cols() != K)
+    throw InvalidArgument(std::string(what) + ": domain_energy has " +
+                          std::to_string(s.domain_energy.cols()) + " columns, expected z0 " +
+                          std::to_string(K));
+  if (s.domain_energy.rows() != M || s.energy.size() != M || s.colliding.size() != M)
+    throw InvalidArgument(std::string(what) + ": zall, domain_energy, energy and colliding " +
+                          "have different numbers of rows");
+  if (!s.zall.allFinite() || !s.domain_energy.allFinite() || !s.energy.allFinite())
+    throw InvalidArgument(std::string(what) + ": samples contain NaN or infinite values");
+}
+
+void check_options(const DetectorOptions& o) {
+  auto positive = [](const std::vector<int>& v) {
+    return std::all_of(v.begin(), v.end(), [](int x) { return x > 0; });
+  };
+  if (o.cse_hidden.empty() || !positive(o.cse_hidden) || !positive(o.cp_hidden) ||
+      !positive(o.classifier_hidden))
+    throw InvalidArgument("train-detector: hidden layer widths must be positive (CSE needs one)");
+  if (o.epochs < 0 || o.batch < 1 || !(o.lr > 0) || !(o.train_fraction > 0 && o.train_fraction <= 1))
+    throw InvalidArgument("train-detector: need epochs >= 0, batch >= 1, lr > 0, 0 < train_fraction <= 1");
+}
+
+// Mean |x_i - x_j| over all pairs i != j (sorted prefix sums, O(n log n)).
+double mean_abs_difference(std::vector<double> x) {
+  const size_t n = x.size();
+  if (n < 2) return 0;
+  std::sort(x.begin(), x.end());
+  long double s = 0;
+  for (size_t i = 0; i < n; ++i) s += (long double)x[i] * (2.0L * i - (n - 1));
+  return double(2 * s / ((long double)n * (n - 1)));
+}
+
+// Sum over the rows of a tensor-free checksum of the data (guards resumes against other data).
+double data_signature(const LabelledSamples& s) {
+  double a = 0;
+  for (int64_t i = 0; i < s.zall.rows(); ++i) {
+    a += (i % 7 + 1) * double(s.zall.row(i).sum()) + (i % 5 + 1) * 1e3 * s.energy[i] +
+         (i % 3 + 1) * double(s.colliding[i]);
+    a += double(s.domain_energy.row(i).sum());
+  }
+  return a;
+}
+
+}  // namespace
+
+CollisionDetectorNet CollisionDetectorNet::train(
+    const LabelledSamples& samples, int z0, const DetectorOptions& o,
+    const std::string& checkpoint, const std::function<void(const DetectorProgress&)>& progress) {
+  const int L = int(samples.zall.cols()), K = z0;
+  if (K < 1 || L <= K || (L - K) % K != 0)
+    throw InvalidArgument("train-detector: latent_dim " + std::to_string(L) +
+                          " is not z0 (1 + D) for z0 = " + std::to_string(K));
+  check_samples(samples, L, K, "train-detector");
+  check_options(o);
+  const int64_t M = samples.size();
+  if (M < 2) throw InvalidArgument("train-detector: need at least 2 samples");
+  torch::set_num_threads(std::max(1, o.threads));
+  set_blas_threads(std::max(1, o.threads));
+
+  CollisionDetectorNet net;
+  net.impl_ = std::make_unique<Impl>();
+  Impl& m = *net.impl_;
+  m.init(L, K, o);
+  m.n_samples = M;
+
+  // Seeded split (stored with the detector).
+  {
+    const torch::Tensor perm = torch::randperm(M, make_gen(o.seed * 1000003ull + 99991ull));
+    const int64_t ntr = std::clamp<int64_t>(std::llround(o.train_fraction * double(M)), 1,
+                                            o.train_fraction >= 1 ? M : M - 1);
+    const int64_t* p = perm.data_ptr<int64_t>();
+    m.train_idx.assign(p, p + ntr);
+    m.val_idx.assign(p + ntr, p + M);
+    std::sort(m.train_idx.begin(), m.train_idx.end());
+    std::sort(m.val_idx.begin(), m.val_idx.end());
+  }
+  const int64_t ntr = int64_t(m.train_idx.size());
+
+  // Energy scale: the mean energy of the colliding (energy > 0) training samples.
+  {
+    double s = 0;
+    int64_t n = 0;
+    for (int64_t i : m.train_idx)
+      if (samples.energy[i] > 0) s += samples.energy[i], ++n;
+    m.scale = n > 0 && s > 0 ? s / double(n) : 1.0;
+  }
+  {
+    std::vector<double> e;
+    e.reserve(size_t(ntr));
+    for (int64_t i : m.train_idx) e.push_back(samples.energy[i] / m.scale);
+    m.alpha = mean_abs_difference(std::move(e));
+  }
+
+  const torch::Tensor Zraw = to_tensor(samples.zall);
+  const torch::Tensor tr_idx = torch::tensor(m.train_idx, torch::kInt64);
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor Ztr = Zraw.index_select(0, tr_idx);
+    m.zmean.copy_(Ztr.mean(0));
+    const torch::Tensor sd = ntr > 1 ? Ztr.std(0) : torch::ones({L});
+    m.zstd.copy_(torch::where(sd > 1e-12, sd, torch::ones_like(sd)));
+  }
+  const torch::Tensor Z = m.standardise(Zraw).detach();
+  const torch::Tensor T = (to_tensor(samples.domain_energy).to(torch::kFloat64) / m.scale).to(torch::kFloat32);
+  const torch::Tensor E =
+      (torch::from_blob(const_cast<double*>(samples.energy.data()), {M}, torch::kFloat64) / m.scale)
+          .to(torch::kFloat32);
+  torch::Tensor Y = torch::empty({M}, torch::kFloat32);
+  {
+    float* y = Y.data_ptr<float>();
+    for (int64_t i = 0; i < M; ++i) y[i] = float(samples.colliding[i] != 0);
+  }
+  const torch::Tensor val_idx = torch::tensor(m.val_idx, torch::kInt64);
+
+  const torch::Tensor meta = m.meta();
+  const torch::Tensor reals = torch::tensor(
+      {double_bits(m.scale), double_bits(data_signature(samples)), double_bits(o.lr),
+       double_bits(o.train_fraction), double_bits(o.w_pd), double_bits(o.w_rank),
+       double_bits(o.w_entropy)},
+      torch::kInt64);
+
+  torch::optim::Adam opt(m.parameters(), torch::optim::AdamOptions(o.lr));
+  int start_epoch = 0;
+  if (!checkpoint.empty() && std::filesystem::exists(checkpoint)) {
+    torch::serialize::InputArchive ar;
+    try {
+      ar.load_from(checkpoint);
+    } catch (const c10::Error& e) {
+      throw Error(checkpoint + ": not a training checkpoint (" + e.what_without_backtrace() + ")");
+    }
+    torch::Tensor saved_meta, saved_reals, where;
+    try {
+      ar.read("train_meta", saved_meta);
+      ar.read("train_reals", saved_reals);
+    } catch (const c10::Error&) {
+      throw Error(checkpoint + ": not a detector training checkpoint");
+    }
+    if (!saved_meta.sizes().equals(meta.sizes()) || !saved_meta.equal(meta) ||
+        !saved_reals.equal(reals))
+      throw Error(checkpoint + ": checkpoint is for other data or options; remove it to restart");
+    ar.read("where", where);
+    start_epoch = int(where[0].item<int64_t>());
+    m.read_weights(ar);
+    torch::serialize::InputArchive ao;
+    ar.read("opt", ao);
+    opt.load(ao);
+  }
+  auto save_checkpoint = [&](int epoch) {
+    if (checkpoint.empty()) return;
+    torch::serialize::OutputArchive ar, ao;
+    ar.write("train_meta", meta);
+    ar.write("train_reals", reals);
+    ar.write("where", torch::tensor({int64_t(epoch)}, torch::kInt64));
+    m.write_weights(ar);
+    opt.save(ao);
+    ar.write("opt", ao);
+    atomic_save(ar, checkpoint);
+  };
+
+  const bool use_pd = o.variant == DetectorVariant::Ours || o.variant == DetectorVariant::EntropyPD ||
+                      o.variant == DetectorVariant::ND;
+  const bool use_rank = o.variant == DetectorVariant::Ours ||
+                        o.variant == DetectorVariant::EntropyRank || o.variant == DetectorVariant::ND;
+  const float alpha = float(m.alpha);
+  for (int epoch = start_epoch; epoch < o.epochs; ++epoch) {
+    // The epoch's order and rank pairs depend only on (seed, epoch): resumes are exact.
+    auto gen = make_gen(o.seed * 1000003ull + 7919ull * (epoch + 1));
+    const torch::Tensor order = tr_idx.index_select(0, torch::randperm(ntr, gen));
+    double tot = 0, tpd = 0, trank = 0, tent = 0;
+    for (int64_t b = 0; b < ntr; b += o.batch) {
+      const int64_t nb = std::min<int64_t>(o.batch, ntr - b);
+      const torch::Tensor idx = order.narrow(0, b, nb);
+      const Impl::Out out = m.forward(Z.index_select(0, idx));
+      const torch::Tensor e = E.index_select(0, idx);
+      const torch::Tensor y = Y.index_select(0, idx);
+      torch::Tensor pd = torch::zeros({}), rank = torch::zeros({});
+      if (use_pd) {
+        const torch::Tensor dt = out.ssum - e;
+        pd = (o.total_abs ? dt.abs() : dt.pow(2)).mean();
+        if (!m.nd()) pd = pd + (out.S - T.index_select(0, idx)).pow(2).sum(1).mean();
+      }
+      if (use_rank) {
+        const torch::Tensor pj = torch::randperm(nb, gen);
+        const torch::Tensor de = e.index_select(0, pj) - e;
+        const torch::Tensor ds = out.ssum.index_select(0, pj) - out.ssum;
+        const torch::Tensor mask = (de != 0).to(torch::kFloat32);
+        rank = (torch::relu(alpha - torch::sign(de) * ds) * mask).sum() / mask.sum().clamp_min(1);
+      }
+      const torch::Tensor ent = torch::binary_cross_entropy_with_logits(out.logit, y);
+      torch::Tensor loss = o.w_entropy * ent;
+      if (use_pd) loss = loss + o.w_pd * pd;
+      if (use_rank) loss = loss + o.w_rank * rank;
+      opt.zero_grad();
+      loss.backward();
+      opt.step();
+      tot += loss.item<double>() * double(nb);
+      tpd += pd.item<double>() * double(nb);
+      trank += rank.item<double>() * double(nb);
+      tent += ent.item<double>() * double(nb);
+    }
+    DetectorProgress p;
+    p.epoch = epoch + 1, p.epochs = o.epochs;
+    p.loss = tot / double(ntr), p.pd = tpd / double(ntr), p.rank = trank / double(ntr),
+    p.entropy = tent / double(ntr);
+    if (val_idx.numel() > 0) {
+      torch::NoGradGuard ng;
+      const torch::Tensor logit = m.forward(Z.index_select(0, val_idx)).logit;
+      p.val_accuracy =
+          ((logit >= 0).to(torch::kFloat32) == Y.index_select(0, val_idx)).to(torch::kFloat64).mean().item<double>();
+    }
+    if ((epoch + 1) % std::max(1, o.checkpoint_every) == 0 || epoch + 1 == o.epochs)
+      save_checkpoint(epoch + 1);
+    if (progress) progress(p);
+  }
+  return net;
+}
+
+float CollisionDetectorNet::probability(const float* z) const {
+  torch::NoGradGuard ng;
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32);
+  return torch::sigmoid(impl_->forward(impl_->standardise(t)).logit)[0].item<float>();
+}
+
+Eigen::VectorXf CollisionDetectorNet::probabilities(const MatrixXfR& Z) const {
+  if (Z.cols() != impl_->L)
+    throw InvalidArgument("detector: codes have " + std::to_string(Z.cols()) +
+                          " columns, expected " + std::to_string(impl_->L));
+  torch::NoGradGuard ng;
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {Z.rows(), Z.cols()}, torch::kFloat32);
+  const torch::Tensor p = torch::sigmoid(impl_->forward(impl_->standardise(t)).logit).contiguous();
+  Eigen::VectorXf out(Z.rows());
+  std::memcpy(out.data(), p.data_ptr<float>(), sizeof(float) * size_t(out.size()));
+  return out;
+}
+
+DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
+  if (Z.cols() != impl_->L)
+    throw InvalidArgument("detector: codes have " + std::to_string(Z.cols()) +
+                          " columns, expected " + std::to_string(impl_->L));
+  torch::NoGradGuard ng;
+  const int64_t M = Z.rows();
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32);
+  const Impl::Out o = impl_->forward(impl_->standardise(t));
+  DetectorPrediction r;
+  r.probability.resize(M);
+  r.energy.resize(M);
+  const torch::Tensor p = torch::sigmoid(o.logit).contiguous();
+  std::memcpy(r.probability.data(), p.data_ptr<float>(), sizeof(float) * size_t(M));
+  const torch::Tensor e = (o.ssum.to(torch::kFloat64) * impl_->scale).contiguous();
+  std::memcpy(r.energy.data(), e.data_ptr<double>(), sizeof(double) * size_t(M));
+  if (o.S.defined()) {
+    const torch::Tensor s = (o.S.to(torch::kFloat64) * impl_->scale).to(torch::kFloat32).contiguous();
+    r.domain_energy.resize(M, impl_->K);
+    std::memcpy(r.domain_energy.data(), s.data_ptr<float>(), sizeof(float) * size_t(s.numel()));
+  } else {
+    r.domain_energy.resize(M, 0);
+  }
+  return r;
+}
+
+double CollisionDetectorNet::probability_and_gradient(const float* z, float* grad) const {
+  torch::AutoGradMode on(true);
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32)
+                              .clone()
+                              .requires_grad_(true);
+  const torch::Tensor p = torch::sigmoid(impl_->forward(impl_->standardise(t)).logit).sum();
+  // autograd::grad leaves the parameters' .grad alone (const and thread-safe use).
+  const torch::Tensor g = torch::autograd::grad({p}, {t})[0].contiguous();
+  std::memcpy(grad, g.data_ptr<float>(), sizeof(float) * size_t(impl_->L));
+  return p.item<double>();
+}
+
+int CollisionDetectorNet::latent_dim() const { return impl_->L; }
+int CollisionDetectorNet::z0() const { return impl_->K; }
+DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.variant; }
+Activation CollisionDetectorNet::activation() const { return impl_->options.activation; }
+const DetectorOptions& CollisionDetectorNet::options() const { return impl_->options; }
+double CollisionDetectorNet::energy_scale() const { return impl_->scale; }
+double CollisionDetectorNet::rank_alpha() const { return impl_->alpha; }
+const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { return impl_->train_idx; }
+const std::vector<std::int64_t>& CollisionDetectorNet::validation_indices() const { return impl_->val_idx; }
+std::int64_t CollisionDetectorNet::trained_samples() const { return impl_->n_samples; }
+
+void CollisionDetectorNet::save(const std::string& path) const {
+  torch::serialize::OutputArchive ar;
+  ar.write("detector_meta", impl_->meta());
+  ar.write("detector_reals", impl_->reals());
+  ar.write("train_idx", torch::tensor(impl_->train_idx, torch::kInt64));
+  ar.write("val_idx", torch::tensor(impl_->val_idx, torch::kInt64));
+  impl_->write_weights(ar);
+  atomic_save(ar, path);
+}
+
+CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int expected_latent_dim,
+                                                int expected_z0) {
+  if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
+  torch::serialize::InputArchive ar;
+  try {
+    ar.load_from(path);
+  } catch (const c10::Error& e) {
+    throw Error(path + ": not an lcollision detector (" + e.what_without_backtrace() + ")");
+  }
+  torch::Tensor meta, reals, tr, va;
+  try {
+    ar.read("detector_meta", meta);
+    ar.read("detector_reals", reals);
+    ar.read("train_idx", tr);
+    ar.read("val_idx", va);
+  } catch (const c10::Error&) {
+    throw Error(path + ": not an lcollision detector (no detector records)");
+  }
+  if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
+      meta[0].item<int64_t>() != kFormat || reals.numel() != 7 || reals.dtype() != torch::kFloat64)
+    throw Error(path + ": unsupported detector format");
+  const auto* m = meta.data_ptr<int64_t>();
+  const int64_t n = meta.numel();
+  const int L = int(m[1]), K = int(m[2]), D = int(m[3]);
+  if (K < 1 || D < 1 || L != K * (1 + D) || m[4] < 0 || m[4] > 4 || m[5] < 0 || m[5] > 2)
+    throw Error(path + ": damaged detector header");
+  if (expected_latent_dim > 0 && L != expected_latent_dim)
+    throw TopologyError(path + ": detector is for codes of latent_dim " + std::to_string(L) +
+                        ", not " + std::to_string(expected_latent_dim));
+  if (expected_z0 > 0 && K != expected_z0)
+    throw TopologyError(path + ": detector is for z0 = " + std::to_string(K) + ", not " +
+                        std::to_string(expected_z0));
+  DetectorOptions o;
+  o.variant = DetectorVariant(m[4]);
+  o.activation = Activation(m[5]);
+  int64_t pos = 6;
+  for (auto* v : {&o.cse_hidden, &o.cp_hidden, &o.classifier_hidden}) {
+    if (pos >= n) throw Error(path + ": damaged detector header");
+    const int64_t c = m[pos++];
+    if (c < 0 || pos + c > n) throw Error(path + ": damaged detector header");
+    v->assign(m + pos, m + pos + c);
+    pos += c;
+  }
+  if (pos + 5 != n || o.cse_hidden.empty()) throw Error(path + ": damaged detector header");
+  o.epochs = int(m[pos]), o.batch = int(m[pos + 1]), o.seed = std::uint64_t(m[pos + 2]);
+  o.total_abs = m[pos + 3] != 0;
+  const auto* r = reals.data_ptr<double>();
+  o.lr = r[2], o.train_fraction = r[3], o.w_pd = r[4], o.w_rank = r[5], o.w_entropy = r[6];
+
+  CollisionDetectorNet net;
+  net.impl_ = std::make_unique<Impl>();
+  Impl& d = *net.impl_;
+  d.init(L, K, o);
+  d.n_samples = m[pos + 4];
+  d.scale = r[0], d.alpha = r[1];
+  try {
+    d.read_weights(ar);
+  } catch (const c10::Error& e) {
+    throw Error(path + ": damaged detector (" + e.what_without_backtrace() + ")");
+  }
+  const torch::Tensor trc = tr.to(torch::kInt64).contiguous(), vac = va.to(torch::kInt64).contiguous();
+  d.train_idx.assign(trc.data_ptr<int64_t>(), trc.data_ptr<int64_t>() + trc.numel());
+  d.val_idx.assign(vac.data_ptr<int64_t>(), vac.data_ptr<int64_t>() + vac.numel());
+  for (const auto* v : {&d.train_idx, &d.val_idx})
+    for (int64_t i : *v)
+      if (i < 0 || i >= d.n_samples) throw Error(path + ": damaged detector split");
+  return net;
+}
+
+DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& s,
+                            const std::vector<std::int64_t>& indices_in) {
+  const int L = net.latent_dim(), K = net.z0();
+  check_samples(s, L, K, "evaluate");
+  const int64_t M = s.size();
+  std::vector<int64_t> idx = indices_in;
+  if (idx.empty()) {
+    idx.resize(size_t(M));
+    std::iota(idx.begin(), idx.end(), int64_t(0));
+  }
+  for (int64_t i : idx)
+    if (i < 0 || i >= M)
+      throw InvalidArgument("evaluate: sample index " + std::to_string(i) + " out of range (" +
+                            std::to_string(M) + " samples)");
+  const int64_t n = int64_t(idx.size());
+  DetectorEvaluation ev;
+  ev.samples = n;
+  if (n == 0) return ev;
+  MatrixXfR Z(n, L);
+  for (int64_t r = 0; r < n; ++r) Z.row(r) = s.zall.row(idx[size_t(r)]);
+  DetectorPrediction pr;
+  {
+    // In chunks, so that huge evaluations do not hold every activation at once.
+    const int64_t chunk = 4096;
+    pr.probability.resize(n);
+    pr.energy.resize(n);
+    pr.domain_energy.resize(n, net.variant() == DetectorVariant::ND ? 0 : K);
+    for (int64_t b = 0; b < n; b += chunk) {
+      const int64_t c = std::min(chunk, n - b);
+      const DetectorPrediction p = net.predict(Z.middleRows(b, c));
+      pr.probability.segment(b, c) = p.probability;
+      pr.energy.segment(b, c) = p.energy;
+      if (pr.domain_energy.cols()) pr.domain_energy.middleRows(b, c) = p.domain_energy;
+    }
+  }
+  const double scale = net.energy_scale();
+  double se = 0, sd = 0;
+  for (int64_t r = 0; r < n; ++r) {
+    const int64_t i = idx[size_t(r)];
+    const double d = pr.energy[r] - s.energy[i];
+    se += d * d;
+    for (Eigen::Index k = 0; k < pr.domain_energy.cols(); ++k) {
+      const double dk = (double(pr.domain_energy(r, k)) - double(s.domain_energy(i, k))) / scale;
+      sd += dk * dk;
+    }
+    const int y = s.colliding[i] != 0, yp = pr.probability[r] >= 0.5f;
+    ++ev.confusion[size_t(y)][size_t(yp)];
+  }
+  ev.mse = se / double(n);
+  ev.mse_norm = ev.mse / (scale * scale);
+  ev.domain_mse_norm = pr.domain_energy.cols() ? sd / double(n * K) : 0.0;
+  const auto& c = ev.confusion;
+  const double tn = double(c[0][0]), fp = double(c[0][1]), fn = double(c[1][0]), tp = double(c[1][1]);
+  ev.classify = (tn + tp) / double(n);
+  ev.fp_rate = tn + fp > 0 ? fp / (tn + fp) : 0.0;
+  ev.fn_rate = fn + tp > 0 ? fn / (fn + tp) : 0.0;
+  ev.collision_share = (fn + tp) / double(n);
+  // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
+  std::mt19937_64 rng(0x5EEDull);
+  std::vector<int64_t> perm(static_cast<size_t>(n));
+  double hinge = 0;
+  int64_t good = 0, pairs = 0;
+  for (int round = 0; round < 4; ++round) {
+    std::iota(perm.begin(), perm.end(), int64_t(0));
+    std::shuffle(perm.begin(), perm.end(), rng);
+    for (int64_t r = 0; r < n; ++r) {
+      const int64_t q = perm[size_t(r)];
+      const double de = s.energy[idx[size_t(q)]] - s.energy[idx[size_t(r)]];
+      if (de == 0) continue;
+      const double ds = (pr.energy[q] - pr.energy[r]) / scale;
+      const double sg = de > 0 ? 1.0 : -1.0;
+      hinge += std::max(0.0, net.rank_alpha() - sg * ds);
+      good += sg * ds > 0;
+      ++pairs;
+    }
+  }
+  ev.rank_pairs = pairs;
+  ev.rank = pairs ? hinge / double(pairs) : 0.0;
+  ev.rank_accuracy = pairs ? double(good) / double(pairs) : 0.0;
+  return ev;
+}
+
+void set_detector_threads(int n) {
+  torch::set_num_threads(std::max(1, n));
+  set_blas_threads(std::max(1, n));
+}
+
+}  // namespace lcol

@@ -1,0 +1,171 @@
+// Stage 2 of LCollision: the learned self-collision detector on latent codes Zall.
+//
+// Shapes (float32, row-major Eigen; one code = one contiguous row):
+//   Zall: L = latent_dim() floats, Zall = (Z0 [K], Z_1 [D], ..., Z_K [D]), K = z0(),
+//         D = (L - K) / K (the layout of nn/embedding.h).
+//   Energies are in squared mesh units (PDe-sum of Algorithm 1); the networks regress them
+//   in a normalised unit, raw / energy_scale(), where energy_scale() is the mean energy of
+//   the colliding training samples (stored with the detector).
+//
+// Networks (paper section 4.1):
+//   CSE:  Zall (standardised per coordinate with the training mean/std) -> 512 -> 256 -> 256,
+//         activation after each layer; S0 = the 256-wide last hidden layer (the paper does not
+//         say whether S0 is that layer or a further projection; we take the layer itself).
+//   CP_k: concat(S0, Z_k) -> 512 -> 256 -> 256 -> 128 -> S_k (linear scalar output), k = 1..K,
+//         all K run as one batched product (weights [K, in, out]); Ssum = sum_k S_k.
+//   Classifier: (S_1..S_K) -> 64 -> 64 -> logit; probability = sigmoid(logit).
+//   Variant nd ("no decomposition"): CSE -> one linear scalar Ssum; classifier on Ssum.
+//
+// Losses (normalised energy units; t_k = domain_energy[k] / scale, E = energy / scale):
+//   L_PD      = mean_batch [ sum_k (S_k - t_k)^2 + (Ssum - E)^2 ]   (squared total term by
+//               default, see DetectorOptions::total_abs; nd: (Ssum - E)^2 only)
+//   L_rank    = mean over random pairs (i, perm(i)) of the batch whose energies differ of
+//               max(0, alpha - sign(E_j - E_i) (Ssum_j - Ssum_i)), alpha = mean |E_i - E_j|
+//               over all pairs of training samples (normalised units; ties are skipped)
+//   L_entropy = binary cross entropy of the classifier against `colliding`
+//   L = 5 L_PD + 2 L_rank + 2 L_entropy; the variants drop terms (see DetectorVariant).
+//
+// Determinism: the same options (seed, thread count) on the same samples give bit-identical
+// weights. Checkpoints are written atomically (PATH.tmp, then rename) after every
+// checkpoint_every epochs and training resumes from them exactly.
+#pragma once
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "data/samples.h"
+#include "nn/embedding.h"
+
+namespace lcol {
+
+enum class DetectorVariant {
+  Ours,         // 5 L_PD + 2 L_rank + 2 L_entropy
+  EntropyPD,    // 5 L_PD + 2 L_entropy
+  EntropyRank,  // 2 L_rank + 2 L_entropy
+  Entropy,      // 2 L_entropy
+  ND,           // no decomposition: CSE -> Ssum; 5 (Ssum - E)^2 + 2 L_rank + 2 L_entropy
+};
+// "ours" | "entropy+pd" | "entropy+rank" | "entropy" | "nd"; InvalidArgument otherwise.
+DetectorVariant parse_detector_variant(const std::string& name);
+std::string to_string(DetectorVariant v);
+
+enum class Activation {
+  ReLU,      // the paper's
+  SiLU,      // smooth
+  Softplus,  // smooth (twice differentiable: for the constrained optimiser of the response)
+};
+// "relu" | "silu" | "softplus"; InvalidArgument otherwise.
+Activation parse_activation(const std::string& name);
+std::string to_string(Activation a);
+
+struct DetectorOptions {
+  DetectorVariant variant = DetectorVariant::Ours;
+  Activation activation = Activation::ReLU;
+  std::vector<int> cse_hidden = {512, 256, 256};       // last = width of S0
+  std::vector<int> cp_hidden = {512, 256, 256, 128};   // per collision predictor
+  std::vector<int> classifier_hidden = {64, 64};
+  int epochs = 30;
+  int batch = 32;
+  double lr = 1e-3;                // Adam
+  double train_fraction = 0.7;     // the rest is the validation split
+  double w_pd = 5, w_rank = 2, w_entropy = 2;
+  bool total_abs = false;          // true: |Ssum - E| as the notes write it; false: squared
+  std::uint64_t seed = 0;          // weights, split, batch order, rank pairs
+  int threads = 1;                 // libtorch/OpenBLAS threads (results reproducible per count)
+  int checkpoint_every = 1;        // epochs
+};
+
+struct DetectorProgress {
+  int epoch = 0, epochs = 0;
+  double loss = 0;                     // mean training loss of the epoch
+  double pd = 0, rank = 0, entropy = 0;  // its unweighted terms
+  double val_accuracy = 0;             // classifier accuracy on the validation split
+};
+
+struct DetectorPrediction {
+  Eigen::VectorXf probability;   // M, P(colliding)
+  Eigen::VectorXd energy;        // M, predicted PDe-sum (Ssum), raw units
+  MatrixXfR domain_energy;       // M x K predicted S_k, raw units (M x 0 for nd)
+};
+
+class CollisionDetectorNet {
+ public:
+  CollisionDetectorNet();
+  ~CollisionDetectorNet();
+  CollisionDetectorNet(CollisionDetectorNet&&) noexcept;
+  CollisionDetectorNet& operator=(CollisionDetectorNet&&) noexcept;
+
+  // Trains on `samples` (zall M x L, domain_energy M x z0, energy, colliding), L = z0 (1 + D).
+  // Throws InvalidArgument on inconsistent shapes or options. `checkpoint` as in
+  // BilevelEmbedding::train (empty: none; an existing checkpoint for other data or options
+  // throws Error). `progress` is called after every epoch (after its checkpoint); an
+  // exception from it stops training and propagates.
+  static CollisionDetectorNet train(const LabelledSamples& samples, int z0,
+                                    const DetectorOptions& options,
+                                    const std::string& checkpoint = "",
+                                    const std::function<void(const DetectorProgress&)>& progress = {});
+
+  // P(colliding) of one code (L floats).
+  float probability(const float* z) const;
+  // Per row of Z (M x L).
+  Eigen::VectorXf probabilities(const MatrixXfR& Z) const;
+  DetectorPrediction predict(const MatrixXfR& Z) const;
+  // P(colliding) of z and its gradient d P / d z (L floats, autograd through the networks).
+  // With relu the gradient is piecewise constant in the hidden units; use silu/softplus
+  // for second-order optimisers.
+  double probability_and_gradient(const float* z, float* grad) const;
+
+  int latent_dim() const;  // L
+  int z0() const;          // K
+  DetectorVariant variant() const;
+  Activation activation() const;
+  const DetectorOptions& options() const;  // as trained (threads/checkpoint_every not stored)
+  double energy_scale() const;  // raw energy per normalised unit
+  double rank_alpha() const;    // the ranking margin, normalised units
+  // The seeded split of the training samples (sorted indices into them), and their count.
+  const std::vector<std::int64_t>& train_indices() const;
+  const std::vector<std::int64_t>& validation_indices() const;
+  std::int64_t trained_samples() const;
+
+  // One file with the options, normalisation, split and weights (PATH.tmp, then rename).
+  void save(const std::string& path) const;
+  // Throws IoError if unreadable, Error if not a detector, TopologyError if it was trained
+  // for another latent_dim / z0 than expected (when > 0).
+  static CollisionDetectorNet load(const std::string& path, int expected_latent_dim = 0,
+                                   int expected_z0 = 0);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+struct DetectorEvaluation {
+  std::int64_t samples = 0;
+  double mse = 0;        // mean (Ssum - energy)^2, raw units (squared mesh units, squared)
+  double mse_norm = 0;   // the same in normalised units (mse / energy_scale^2)
+  double domain_mse_norm = 0;  // mean over samples and k of (S_k - t_k)^2, normalised (0 for nd)
+  // Ranking on 4 M random pairs of distinct true energy (fixed pairing seed):
+  double rank = 0;           // mean max(0, alpha - sign(E_j - E_i)(Ssum_j - Ssum_i)), normalised
+  double rank_accuracy = 0;  // share of those pairs ordered correctly by Ssum
+  std::int64_t rank_pairs = 0;
+  double classify = 0;   // accuracy of probability >= 0.5, 0..1
+  double fp_rate = 0;    // fp / (fp + tn): non-colliding called colliding
+  double fn_rate = 0;    // fn / (fn + tp): colliding called free
+  double collision_share = 0;  // share of colliding samples
+  std::array<std::array<std::int64_t, 2>, 2> confusion{};  // [[tn, fp], [fn, tp]]
+};
+
+// Evaluates on the rows `indices` of `samples` (all rows when empty). Throws
+// InvalidArgument on wrong column counts or indices out of range.
+DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& samples,
+                            const std::vector<std::int64_t>& indices = {});
+
+// libtorch intra-op and OpenBLAS threads for inference (train() sets them from its options).
+void set_detector_threads(int n);
+
+}  // namespace lcol

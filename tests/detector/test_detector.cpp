@@ -1,0 +1,320 @@
+// Stage 2 on a synthetic labelled set built in memory (no HDF5): the detector learns a known
+// collision rule, training is deterministic and resumable, files round-trip, the gradient
+// for the response stage is right, every variant trains and bad input gives typed errors.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "mesh/errors.h"
+#include "nn/detector.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+// L = 6 (K = 2 domains, D = 2): domain k collides when w_k . (Z0[k], Z_k) + b > 0 and its
+// energy is unit * max(0, .)^2 (tiny raw numbers, like energies in metres^2).
+LabelledSamples synthetic(int M, std::uint64_t seed, double unit = 1e-5) {
+  const int K = 2, D = 2, L = K * (1 + D);
+  const double w[2][3] = {{1.0, 0.7, -0.5}, {-0.6, 0.9, 0.8}};
+  const double b = -0.6;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  LabelledSamples s;
+  s.zall.resize(M, L);
+  s.domain_energy.resize(M, K);
+  s.energy.resize(M);
+  s.pairs.resize(M);
+  s.colliding.resize(M);
+  for (int i = 0; i < M; ++i) {
+    for (int j = 0; j < L; ++j) s.zall(i, j) = u(rng);
+    double tot = 0;
+    for (int k = 0; k < K; ++k) {
+      const double a = w[k][0] * s.zall(i, k) + w[k][1] * s.zall(i, K + D * k) +
+                       w[k][2] * s.zall(i, K + D * k + 1) + b;
+      const double e = unit * std::max(0.0, a) * std::max(0.0, a);
+      s.domain_energy(i, k) = float(e);
+      tot += double(float(e));
+    }
+    s.energy[i] = tot;
+    s.pairs[i] = tot > 0 ? 1 : 0;
+    s.colliding[i] = tot > 0;
+  }
+  return s;
+}
+
+DetectorOptions small_options() {
+  DetectorOptions o;
+  o.cse_hidden = {64, 32, 32};
+  o.cp_hidden = {64, 32, 32, 16};
+  o.classifier_hidden = {16, 16};
+  o.epochs = 3;
+  return o;
+}
+
+struct TempDir {
+  fs::path p;
+  TempDir() {
+    p = fs::temp_directory_path() / ("lcol_detector_" + std::to_string(getpid()) + "_" +
+                                     std::to_string(std::rand()));
+    fs::create_directories(p);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(p, ec);
+  }
+  std::string file(const std::string& n) const { return (p / n).string(); }
+};
+
+bool same_prediction(const DetectorPrediction& a, const DetectorPrediction& b) {
+  return a.probability == b.probability && a.energy == b.energy &&
+         a.domain_energy == b.domain_energy;
+}
+
+struct Interrupt {};
+
+}  // namespace
+
+TEST(Detector, LearnsSyntheticCollisionRule) {
+  const LabelledSamples s = synthetic(2000, 1);
+  DetectorOptions o;
+  o.cse_hidden = {128, 64, 64};
+  o.cp_hidden = {128, 64, 64, 32};
+  o.classifier_hidden = {32, 32};
+  o.epochs = 15;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<double> val_acc;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(
+      s, 2, o, "", [&](const DetectorProgress& p) { val_acc.push_back(p.val_accuracy); });
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(val_acc.size(), 15u);
+  EXPECT_EQ(net.validation_indices().size(), 600u);
+  EXPECT_EQ(net.train_indices().size(), 1400u);
+  const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  // Baseline for the energy: predicting the mean normalised energy.
+  double mean = 0, var = 0;
+  for (auto i : net.validation_indices()) mean += s.energy[i] / net.energy_scale();
+  mean /= double(ev.samples);
+  for (auto i : net.validation_indices()) var += std::pow(s.energy[i] / net.energy_scale() - mean, 2);
+  var /= double(ev.samples);
+  std::printf("synthetic (2000 samples, 15 epochs, %.1f s): classify %.3f fp %.3f fn %.3f "
+              "collision_share %.3f rank %.4f rank_accuracy %.3f mse_norm %.4f (variance %.4f) "
+              "mse %.3g domain_mse_norm %.4f alpha %.3f scale %.3g\n",
+              secs, ev.classify, ev.fp_rate, ev.fn_rate, ev.collision_share, ev.rank,
+              ev.rank_accuracy, ev.mse_norm, var, ev.mse, ev.domain_mse_norm, net.rank_alpha(),
+              net.energy_scale());
+  EXPECT_GT(ev.classify, 0.9);
+  EXPECT_GT(ev.rank_accuracy, 0.75);
+  EXPECT_LT(ev.mse_norm, 0.5 * var);
+  EXPECT_NEAR(ev.mse, ev.mse_norm * net.energy_scale() * net.energy_scale(), 1e-6 * ev.mse);
+  EXPECT_GT(ev.collision_share, 0.2);
+  EXPECT_LT(ev.collision_share, 0.6);
+  const auto& c = ev.confusion;
+  EXPECT_EQ(c[0][0] + c[0][1] + c[1][0] + c[1][1], ev.samples);
+  EXPECT_NEAR(ev.classify, double(c[0][0] + c[1][1]) / double(ev.samples), 1e-12);
+  EXPECT_NEAR(ev.fp_rate, double(c[0][1]) / double(c[0][0] + c[0][1]), 1e-12);
+  // The batch and the single-code paths agree.
+  const Eigen::VectorXf p = net.probabilities(s.zall.topRows(20));
+  for (int i = 0; i < 20; ++i) EXPECT_NEAR(p[i], net.probability(s.zall.row(i).data()), 1e-6);
+}
+
+TEST(Detector, SameSeedSameWeights) {
+  const LabelledSamples s = synthetic(300, 2);
+  DetectorOptions o = small_options();
+  const CollisionDetectorNet a = CollisionDetectorNet::train(s, 2, o);
+  const CollisionDetectorNet b = CollisionDetectorNet::train(s, 2, o);
+  EXPECT_TRUE(same_prediction(a.predict(s.zall), b.predict(s.zall)));
+  EXPECT_EQ(a.validation_indices(), b.validation_indices());
+  // Identical files (the archive records its file name: same name, two folders).
+  TempDir da, db;
+  a.save(da.file("d.pt"));
+  b.save(db.file("d.pt"));
+  std::ifstream fa(da.file("d.pt"), std::ios::binary), fb(db.file("d.pt"), std::ios::binary);
+  const std::string ba((std::istreambuf_iterator<char>(fa)), {}), bb((std::istreambuf_iterator<char>(fb)), {});
+  EXPECT_EQ(ba, bb);
+  o.seed = 1;
+  const CollisionDetectorNet c = CollisionDetectorNet::train(s, 2, o);
+  EXPECT_FALSE(same_prediction(a.predict(s.zall), c.predict(s.zall)));
+  EXPECT_NE(a.validation_indices(), c.validation_indices());
+}
+
+TEST(Detector, ResumeAfterInterruptionIsExact) {
+  const LabelledSamples s = synthetic(300, 3);
+  DetectorOptions o = small_options();
+  o.epochs = 4;
+  const CollisionDetectorNet ref = CollisionDetectorNet::train(s, 2, o);
+  TempDir d;
+  const std::string ck = d.file("ck.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.epoch == 2) throw Interrupt{};
+                                           }),
+               Interrupt);
+  ASSERT_TRUE(fs::exists(ck));
+  EXPECT_FALSE(fs::exists(ck + ".tmp"));
+  std::vector<int> epochs;
+  const CollisionDetectorNet res = CollisionDetectorNet::train(
+      s, 2, o, ck, [&](const DetectorProgress& p) { epochs.push_back(p.epoch); });
+  EXPECT_EQ(epochs, (std::vector<int>{3, 4}));
+  EXPECT_TRUE(same_prediction(ref.predict(s.zall), res.predict(s.zall)));
+  // A checkpoint of other options is refused.
+  DetectorOptions o2 = o;
+  o2.seed = 5;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o2, ck), Error);
+  // ... and of other data.
+  const LabelledSamples s2 = synthetic(300, 4);
+  EXPECT_THROW(CollisionDetectorNet::train(s2, 2, o, ck), Error);
+}
+
+TEST(Detector, SaveLoadRoundTrip) {
+  const LabelledSamples s = synthetic(300, 5);
+  TempDir d;
+  for (DetectorVariant v : {DetectorVariant::Ours, DetectorVariant::ND}) {
+    DetectorOptions o = small_options();
+    o.variant = v;
+    o.activation = Activation::SiLU;
+    o.epochs = 2;
+    const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+    const std::string f = d.file("det_" + to_string(v) + ".pt");
+    net.save(f);
+    EXPECT_FALSE(fs::exists(f + ".tmp"));
+    const CollisionDetectorNet back = CollisionDetectorNet::load(f, 6, 2);
+    EXPECT_TRUE(same_prediction(net.predict(s.zall), back.predict(s.zall)));
+    EXPECT_EQ(back.variant(), v);
+    EXPECT_EQ(back.activation(), Activation::SiLU);
+    EXPECT_EQ(back.options().cse_hidden, o.cse_hidden);
+    EXPECT_EQ(back.options().cp_hidden, o.cp_hidden);
+    EXPECT_EQ(back.options().classifier_hidden, o.classifier_hidden);
+    EXPECT_EQ(back.validation_indices(), net.validation_indices());
+    EXPECT_EQ(back.train_indices(), net.train_indices());
+    EXPECT_EQ(back.trained_samples(), 300);
+    EXPECT_EQ(back.energy_scale(), net.energy_scale());
+    EXPECT_EQ(back.rank_alpha(), net.rank_alpha());
+    const DetectorEvaluation e1 = evaluate(net, s), e2 = evaluate(back, s);
+    EXPECT_EQ(e1.mse, e2.mse);
+    EXPECT_EQ(e1.confusion, e2.confusion);
+    EXPECT_THROW(CollisionDetectorNet::load(f, 7), TopologyError);
+    EXPECT_THROW(CollisionDetectorNet::load(f, 6, 3), TopologyError);
+    if (v == DetectorVariant::ND) {
+      EXPECT_EQ(back.predict(s.zall).domain_energy.cols(), 0);
+    }
+  }
+  EXPECT_THROW(CollisionDetectorNet::load(d.file("missing.pt")), IoError);
+  {
+    std::ofstream(d.file("junk.pt")) << "not a detector";
+  }
+  EXPECT_THROW(CollisionDetectorNet::load(d.file("junk.pt")), Error);
+}
+
+TEST(Detector, GradientMatchesFiniteDifferences) {
+  const LabelledSamples s = synthetic(300, 6);
+  for (Activation a : {Activation::Softplus, Activation::SiLU}) {
+    DetectorOptions o = small_options();
+    o.activation = a;
+    const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+    for (int r = 0; r < 5; ++r) {
+      Eigen::VectorXf z = s.zall.row(r).transpose();
+      std::vector<float> g(6);
+      const double p = net.probability_and_gradient(z.data(), g.data());
+      EXPECT_NEAR(p, net.probability(z.data()), 1e-6);
+      const float h = 1e-2f;
+      for (int j = 0; j < 6; ++j) {
+        Eigen::VectorXf zp = z, zm = z;
+        zp[j] += h, zm[j] -= h;
+        const double fd = (double(net.probability(zp.data())) - double(net.probability(zm.data()))) / (2.0 * h);
+        EXPECT_NEAR(g[j], fd, 2e-4 + 2e-2 * std::fabs(fd)) << to_string(a) << " row " << r << " dim " << j;
+      }
+    }
+  }
+}
+
+TEST(Detector, AllVariantsTrain) {
+  const LabelledSamples s = synthetic(1000, 7);
+  for (const char* name : {"ours", "entropy+pd", "entropy+rank", "entropy", "nd"}) {
+    DetectorOptions o = small_options();
+    o.variant = parse_detector_variant(name);
+    o.epochs = 10;
+    EXPECT_EQ(to_string(o.variant), name);
+    double last = NAN;
+    const CollisionDetectorNet net =
+        CollisionDetectorNet::train(s, 2, o, "", [&](const DetectorProgress& p) { last = p.loss; });
+    EXPECT_TRUE(std::isfinite(last)) << name;
+    const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+    std::printf("variant %-12s classify %.3f rank_accuracy %.3f mse_norm %.4f\n", name,
+                ev.classify, ev.rank_accuracy, ev.mse_norm);
+    EXPECT_GT(ev.classify, 0.85) << name;
+  }
+}
+
+TEST(Detector, BadInputsAreTypedErrors) {
+  LabelledSamples s = synthetic(100, 8);
+  const DetectorOptions o = small_options();
+  EXPECT_THROW(CollisionDetectorNet::train(s, 4, o), InvalidArgument);  // 6 != 4 (1 + D)
+  EXPECT_THROW(CollisionDetectorNet::train(s, 3, o), InvalidArgument);  // domain_energy has 2
+  {
+    LabelledSamples t = s;
+    t.energy.conservativeResize(99);
+    EXPECT_THROW(CollisionDetectorNet::train(t, 2, o), InvalidArgument);
+  }
+  {
+    LabelledSamples t = s;
+    t.zall(3, 2) = NAN;
+    EXPECT_THROW(CollisionDetectorNet::train(t, 2, o), InvalidArgument);
+  }
+  {
+    DetectorOptions b = o;
+    b.batch = 0;
+    EXPECT_THROW(CollisionDetectorNet::train(s, 2, b), InvalidArgument);
+  }
+  EXPECT_THROW(parse_detector_variant("best"), InvalidArgument);
+  EXPECT_THROW(parse_activation("tanh"), InvalidArgument);
+  DetectorOptions one = o;
+  one.epochs = 1;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, one);
+  EXPECT_THROW(net.probabilities(MatrixXfR::Zero(3, 5)), InvalidArgument);
+  EXPECT_THROW(net.predict(MatrixXfR::Zero(3, 7)), InvalidArgument);
+  LabelledSamples wide = synthetic(10, 9);
+  wide.zall.conservativeResize(10, 8);
+  EXPECT_THROW(evaluate(net, wide), InvalidArgument);
+  EXPECT_THROW(evaluate(net, s, {0, 100}), InvalidArgument);
+  EXPECT_THROW(evaluate(net, s, {-1}), InvalidArgument);
+}
+
+// Inference cost at SCAPE sizes (L = 50, K = 10, the paper's layer widths), batch of 500.
+// Printed, not asserted (timings depend on the machine).
+TEST(Detector, InferenceTimeScapeSizes) {
+  const int K = 10, D = 4, L = K * (1 + D);
+  LabelledSamples s;
+  s.zall = MatrixXfR::Random(500, L);
+  s.domain_energy = MatrixXfR::Zero(500, K);
+  s.energy = Eigen::VectorXd::Zero(500);
+  s.pairs = Eigen::VectorXi::Zero(500);
+  s.colliding = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(500);
+  for (int i = 0; i < 500; i += 3) s.energy[i] = 1e-6, s.domain_energy(i, i % K) = 1e-6f, s.colliding[i] = 1;
+  DetectorOptions o;  // paper widths
+  o.epochs = 0;       // untrained weights cost the same
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, K, o);
+  set_detector_threads(1);
+  net.predict(s.zall);
+  std::vector<double> t;
+  for (int r = 0; r < 5; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const DetectorPrediction p = net.predict(s.zall);
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    ASSERT_EQ(p.probability.size(), 500);
+  }
+  std::sort(t.begin(), t.end());
+  std::vector<float> g(L);
+  const auto t1 = std::chrono::steady_clock::now();
+  for (int r = 0; r < 20; ++r) net.probability_and_gradient(s.zall.row(r).data(), g.data());
+  const double tg = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() / 20;
+  std::printf("inference L=50 K=10, batch 500, 1 thread: %.2f ms per batch, %.1f us per sample; "
+              "probability_and_gradient %.2f ms per code\n",
+              1e3 * t[2], 1e6 * t[2] / 500, 1e3 * tg);
+}
