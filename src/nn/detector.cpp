@@ -4,8 +4,6 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
-#include <dlfcn.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -14,23 +12,17 @@
 #include <random>
 
 #include "mesh/errors.h"
+#include "nn/torch_util.h"
 
 namespace lcol {
 
 namespace {
 
+using nn_detail::atomic_save;
+using nn_detail::set_blas_threads;
+using nn_detail::to_tensor;
+
 constexpr int64_t kFormat = 1;
-
-// As in embedding.cpp: libtorch's thread setting does not reach OpenBLAS's own pool.
-void set_blas_threads(int n) {
-  using Fn = void (*)(int);
-  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(n);
-}
-
-torch::Tensor to_tensor(const MatrixXfR& X) {
-  return torch::from_blob(const_cast<float*>(X.data()), {X.rows(), X.cols()}, torch::kFloat32)
-      .clone();
-}
 
 torch::Generator make_gen(std::uint64_t seed) {
   return at::make_generator<at::CPUGeneratorImpl>(seed);
@@ -40,18 +32,6 @@ int64_t double_bits(double x) {
   int64_t b;
   std::memcpy(&b, &x, sizeof b);
   return b;
-}
-
-void atomic_save(torch::serialize::OutputArchive& ar, const std::string& path) {
-  const std::string tmp = path + ".tmp";
-  try {
-    ar.save_to(tmp);
-  } catch (const c10::Error& e) {
-    throw IoError(path, std::string("cannot write: ") + e.what_without_backtrace());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
 }
 
 }  // namespace

@@ -5,8 +5,6 @@
 #include <Eigen/SparseCore>
 #include <torch/torch.h>
 
-#include <dlfcn.h>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,32 +12,18 @@
 
 #include "mesh/adjacency.h"
 #include "mesh/errors.h"
+#include "nn/torch_util.h"
 
 namespace lcol {
 
 namespace {
 
+using nn_detail::atomic_save;
+using nn_detail::set_blas_threads;
+using nn_detail::to_eigen;
+using nn_detail::to_tensor;
+
 constexpr int64_t kFormat = 1;
-
-// libtorch's thread setting does not reach OpenBLAS's own pool, whose idle threads spin and
-// yield; on a busy 2-core machine that costs more than the products. Set it directly when
-// the BLAS in use is OpenBLAS (found at run time, so any libblas.so.3 works).
-void set_blas_threads(int n) {
-  using Fn = void (*)(int);
-  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(n);
-}
-
-torch::Tensor to_tensor(const MatrixXfR& X) {
-  return torch::from_blob(const_cast<float*>(X.data()), {X.rows(), X.cols()}, torch::kFloat32)
-      .clone();
-}
-
-MatrixXfR to_eigen(const torch::Tensor& t) {
-  const torch::Tensor c = t.contiguous().to(torch::kFloat32);
-  MatrixXfR M(c.size(0), c.size(1));
-  std::memcpy(M.data(), c.data_ptr<float>(), sizeof(float) * M.size());
-  return M;
-}
 
 // Row-normalised adjacency (mean over the 1-ring) as Eigen CSR [V, V], and its transpose.
 struct MeanOperator {
@@ -259,18 +243,6 @@ BilevelEmbedding::BilevelEmbedding(BilevelEmbedding&&) noexcept = default;
 BilevelEmbedding& BilevelEmbedding::operator=(BilevelEmbedding&&) noexcept = default;
 
 namespace {
-
-void atomic_save(torch::serialize::OutputArchive& ar, const std::string& path) {
-  const std::string tmp = path + ".tmp";
-  try {
-    ar.save_to(tmp);
-  } catch (const c10::Error& e) {
-    throw IoError(path, std::string("cannot write: ") + e.what_without_backtrace());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
-}
 
 // Locality weights Lambda [K, V] from the current C (Tan et al. 2018).
 torch::Tensor locality_weights(const torch::Tensor& C, int K, int V, const VertexAdjacency& adj,

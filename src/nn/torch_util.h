@@ -1,0 +1,49 @@
+// Internal helpers shared by the libtorch translation units of src/nn (never included by a
+// public header: it pulls in libtorch).
+#pragma once
+#include <dlfcn.h>
+#include <torch/torch.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+
+#include "mesh/errors.h"
+#include "nn/embedding.h"
+
+namespace lcol::nn_detail {
+
+// libtorch's thread setting does not reach OpenBLAS's own pool, whose idle threads spin and
+// yield; on a busy 2-core machine that costs more than the products. Set it directly when
+// the BLAS in use is OpenBLAS (found at run time, so any libblas.so.3 works).
+inline void set_blas_threads(int n) {
+  using Fn = void (*)(int);
+  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(n);
+}
+
+// Row-major float matrix <-> 2-D float32 tensor (copies).
+inline torch::Tensor to_tensor(const MatrixXfR& X) {
+  return torch::from_blob(const_cast<float*>(X.data()), {X.rows(), X.cols()}, torch::kFloat32)
+      .clone();
+}
+inline MatrixXfR to_eigen(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous().to(torch::kFloat32);
+  MatrixXfR M(c.size(0), c.size(1));
+  std::memcpy(M.data(), c.data_ptr<float>(), sizeof(float) * size_t(M.size()));
+  return M;
+}
+
+// Writes an archive to PATH.tmp and renames it over PATH (a reader never sees half a file).
+inline void atomic_save(torch::serialize::OutputArchive& ar, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  try {
+    ar.save_to(tmp);
+  } catch (const c10::Error& e) {
+    throw IoError(path, std::string("cannot write: ") + e.what_without_backtrace());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+}
+
+}  // namespace lcol::nn_detail
