@@ -992,7 +992,8 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
   auto& stack = s.stack;
   stack.clear();
   const bool cull = options.normal_cone_culling;
-  // (n, -1) = self test of node n; (a, b) = pair test; (r, -2) = adjacent pair record r.
+  // (n, -1) = self test of node n; (a, b) = pair test; (r, -2) = adjacent pair record r;
+  // (a, -3 - b) = pair test whose boxes are known to overlap.
   stack.push_back({0, -1});
   const Box* box = s.box.data();
   auto leaf_pairs = [&](const Node& na, const Node& nb) {
@@ -1004,6 +1005,33 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
         if (on_pair(s1, s2, sh)) return true;
       }
     return false;
+  };
+  // Pair (x, y) whose boxes overlap: descends without the stack while a sub-pair overlaps;
+  // both sub-pairs' boxes are tested here (each counts as a box test), a second overlapping
+  // one waits on the stack as a pre-tested pair (x, -3 - y). Returns true to stop.
+  auto descend = [&](int x, int y) {
+    for (;;) {
+      const Node& nx = nodes[x];
+      const Node& ny = nodes[y];
+      if (nx.left < 0 && ny.left < 0) return leaf_pairs(nx, ny);
+      int p0[2], p1[2];
+      if (split_first(x, y)) {
+        p0[0] = nx.left, p0[1] = y, p1[0] = nx.right, p1[1] = y;
+      } else {
+        p0[0] = x, p0[1] = ny.left, p1[0] = x, p1[1] = ny.right;
+      }
+      st.node_pairs += 2;
+      const bool o0 = boxes_overlap(box[p0[0]], box[p0[1]]);
+      const bool o1 = boxes_overlap(box[p1[0]], box[p1[1]]);
+      if (o0 && o1) stack.push_back({p1[0], -3 - p1[1]});
+      if (o0) {
+        x = p0[0], y = p0[1];
+      } else if (o1) {
+        x = p1[0], y = p1[1];
+      } else {
+        return false;
+      }
+    }
   };
   while (!stack.empty()) {
     const auto [a, b] = stack.back();
@@ -1026,10 +1054,16 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
       }
       stack.push_back({na.left, -1});
       stack.push_back({na.right, -1});
-      if (cull && node_adj[a] >= 0)
+      if (cull && node_adj[a] >= 0) {
+        __builtin_prefetch(&adj[node_adj[a]]);
         stack.push_back({node_adj[a], -2});
+      }
       else
         stack.push_back({na.left, na.right});
+      continue;
+    }
+    if (b <= -3) {  // a pair whose boxes were already found overlapping
+      if (descend(a, -3 - b)) return;
       continue;
     }
     if (b == -2) {
@@ -1047,8 +1081,10 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
       }
       const bool first = split_first(r.a, r.b);
       for (int i = 0; i < 2; ++i) {
-        if (r.child[i] >= 0)
+        if (r.child[i] >= 0) {
+          __builtin_prefetch(&adj[r.child[i]]);
           stack.push_back({r.child[i], -2});
+        }
         else if (first)
           stack.push_back({i ? na.right : na.left, r.b});
         else
@@ -1058,19 +1094,7 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
     }
     ++st.node_pairs;
     if (!boxes_overlap(box[a], box[b])) continue;
-    const Node& na = nodes[a];
-    const Node& nb = nodes[b];
-    if (na.left < 0 && nb.left < 0) {
-      if (leaf_pairs(na, nb)) return;
-      continue;
-    }
-    if (split_first(a, b)) {
-      stack.push_back({na.left, b});
-      stack.push_back({na.right, b});
-    } else {
-      stack.push_back({a, nb.left});
-      stack.push_back({a, nb.right});
-    }
+    if (descend(a, b)) return;
   }
 }
 
