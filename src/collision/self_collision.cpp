@@ -21,10 +21,12 @@
 // Then for every regular value the number of preimages equals the winding number of the
 // boundary (0 or 1), so the projection is injective and no two points of the patch coincide
 // in 3D (touching included; adjacent triangles meet only in their shared vertices/edges).
-// (1) is checked with per-node normal cones refitted bottom-up (axis = normalised normal
-// sum, half-angle bound merged with cos/sin of angle sums; each triangle's cone includes the
-// rounding of its computed normal, kNormalSlack * |e0||e1| / |n|, and a cone must keep
-// cos > kConeMargin = 1e-9). (2) is first checked as strict star-shapedness around the loop
+// (1) is checked directly for the axis S = sum of the patch's raw triangle normals (node
+// sums refitted bottom-up by additions only): every raw normal n' must have
+// n'.S > |S|_1 (kConeMargin |n'|_1 + slack), slack = kNormalSlack * (|e0|^2 + |e1|^2) / 2
+// bounding the rounding of n' (1-norms bound the 2-norms from above: no square root per
+// triangle; only nodes the traversal reaches are checked, stopping at the first failure).
+// (2) is first checked as strict star-shapedness around the loop
 // centroid (winding one = exactly one edge crossing the horizontal line through the centre
 // upwards; no atan2), and when that fails (most loops: jagged triangle boundaries are rarely
 // star-shaped) by certifying every pair of non-adjacent edges with overlapping boxes disjoint
@@ -43,7 +45,9 @@
 // the descent rule, so they are enumerated at build time as records (with their sub-pair
 // records). When the union of a record's two nodes is a disk (>= kMinUnion triangles, with
 // normals in a half-space on the reference pose) its loop is stored, and the pair is skipped
-// when the union passes (1) and (2) for the axis of the union's normal sum.
+// when the union passes (1) and (2) for the axis of the union's normal sum. A record whose
+// descent reaches only sub-records down to pairs of single triangles ("pure") yields only
+// vertex-sharing triangle pairs, so without request.adjacent it is not visited at all.
 //
 // With normal_cone_culling off the detector is a plain box hierarchy (no cones, records or
 // loops). Results are identical either way, and identical to brute force.
@@ -96,17 +100,26 @@ struct AdjPair {
   int a = -1, b = -1;
   int loop = -1;            // boundary loop of a u b when it is a disk worth testing, else -1
   int child[2] = {-1, -1};  // records of the two sub-pairs of the descent; -1: share no vertex
+  // Every triangle pair the descent of this record reaches shares a vertex (all its sub-pairs
+  // are records down to leaf pairs): nothing to do unless adjacent pairs are requested.
+  bool pure = false;
+  unsigned char child_pure = 0;  // bit i: record child[i] is pure
 };
 
-// Per-pose geometry of a node: box, and a normal cone around the unit axis c (the
-// normalised sum of the unnormalised triangle normals, whose length is len): every triangle
-// normal makes an angle < theta with c, cos(theta) >= cs, with sin(theta) = sn. cs <= 0 means
-// "no cone below 90 degrees" (never culled).
-struct Geo {
-  double c[3];
-  double len, cs, sn;
+// Per-pose normal data. The raw (unnormalised) normal n' of a triangle is computed with an
+// error |n' - n| <= slack (see kNormalSlack); a node keeps the sum S of its triangles' raw
+// normals. A patch (or union) passes (1) for the axis S when every triangle satisfies
+//   n'.S > |S|_1 (kConeMargin |n'|_1 + slack):
+// the rounding of the dot product (a few ulps of |n'|_1 |S|_1) and the normal's error (at
+// most slack |S|_2 <= slack |S|_1) are covered, so the exact n.S > 0 with a relative margin
+// of ~kConeMargin, far above the error of the projection axis computed from S.
+struct Nsum {
+  double s[3];
 };
-// Per-pose box of a node (kept apart from the cones: the traversal only reads boxes).
+struct TriN {
+  double n[3], slack;
+};
+// Per-pose box of a node (kept apart from the normals: the traversal only reads boxes).
 struct Box {
   double lo[3], hi[3];
 };
@@ -117,114 +130,11 @@ inline bool boxes_overlap(const Box& a, const Box& b) {
 }
 
 // Cone margins. A triangle's computed normal differs from the exact one by at most a few
-// ulps of |e0||e1|; kNormalSlack * |e0||e1| / |n| bounds the sine of the angle between them
-// (with a factor of ~90 over the worst case). kConeMargin is the cosine a cone must keep
-// above zero; the rounding of every cone merge (~1e-15 per level) is far below it.
+// ulps of |e0||e1|; kNormalSlack * |e0||e1| bounds the difference (with a factor of ~90 over
+// the worst case). kConeMargin is the cosine between a normal and the axis that must stay
+// above zero (relative to |n'| |S|); the rounding of the axis (~1e-16) is far below it.
 constexpr double kNormalSlack = 1e-14;
 constexpr double kConeMargin = 1e-9;
-
-inline void triangle_geo(const double* a, const double* b, const double* c, Geo& g) {
-  const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-  const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-  const double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2],
-                       e0[0] * e1[1] - e0[1] * e1[0]};
-  const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  // (|e0|^2 + |e1|^2) / 2 >= |e0||e1|: a larger slack, one square root less.
-  const double scale = 0.5 * ((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) +
-                              (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
-  g.len = len;
-  if (len > 0) {
-    const double inv = 1.0 / len;
-    g.c[0] = n[0] * inv;
-    g.c[1] = n[1] * inv;
-    g.c[2] = n[2] * inv;
-    const double s = kNormalSlack * scale * inv;
-    if (s < 0.5) {
-      g.sn = s;
-      g.cs = 1 - s;  // <= sqrt(1 - s^2)
-    } else {
-      g.sn = 0;
-      g.cs = -1;
-    }
-  } else {
-    g.c[0] = g.c[1] = g.c[2] = 0;
-    g.sn = 0;
-    g.cs = -1;
-  }
-}
-
-// Lower bound of cos(angle(axis, X's normals)) for a unit axis: cos(phi + theta_X).
-inline double cone_cos(const double* ax, const Geo& x) {
-  const double cp = ax[0] * x.c[0] + ax[1] * x.c[1] + ax[2] * x.c[2];
-  const double cr[3] = {ax[1] * x.c[2] - ax[2] * x.c[1], ax[2] * x.c[0] - ax[0] * x.c[2],
-                        ax[0] * x.c[1] - ax[1] * x.c[0]};
-  const double sp = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
-  return cp * x.cs - sp * x.sn;
-}
-
-inline void merge_geo(const Geo& l, const Geo& r, Geo& g) {
-  const double S[3] = {l.len * l.c[0] + r.len * r.c[0], l.len * l.c[1] + r.len * r.c[1],
-                       l.len * l.c[2] + r.len * r.c[2]};
-  const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
-  g.len = len;
-  if (!(len > 0)) {
-    g.c[0] = g.c[1] = g.c[2] = 0;
-    g.cs = -1;
-    g.sn = 0;
-    return;
-  }
-  const double inv = 1.0 / len;
-  g.c[0] = S[0] * inv;
-  g.c[1] = S[1] * inv;
-  g.c[2] = S[2] * inv;
-  if (!(l.cs > 0 && r.cs > 0)) {
-    g.cs = -1;
-    g.sn = 0;
-    return;
-  }
-  // cos and sin of the angles between the axis and the children's axes. When the children's
-  // axes are less than 120 degrees apart (len >= (l.len + r.len) / 2), from one dot and one
-  // cross product of the children's axes, as c = (l.len l.c + r.len r.c) / len:
-  // c.l.c = (l.len + r.len d) / len, |c x l.c| = r.len |l.c x r.c| / len (and symmetrically);
-  // the rounding stays a few ulps since len is not small against l.len + r.len. Otherwise
-  // directly from c.
-  double cpx[2], spx[2];
-  if (len >= 0.5 * (l.len + r.len)) {
-    const double d = l.c[0] * r.c[0] + l.c[1] * r.c[1] + l.c[2] * r.c[2];
-    const double cr[3] = {l.c[1] * r.c[2] - l.c[2] * r.c[1], l.c[2] * r.c[0] - l.c[0] * r.c[2],
-                          l.c[0] * r.c[1] - l.c[1] * r.c[0]};
-    const double xs = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]) * inv;
-    cpx[0] = (l.len + r.len * d) * inv;
-    spx[0] = r.len * xs;
-    cpx[1] = (r.len + l.len * d) * inv;
-    spx[1] = l.len * xs;
-  } else {
-    int i = 0;
-    for (const Geo* x : {&l, &r}) {
-      cpx[i] = g.c[0] * x->c[0] + g.c[1] * x->c[1] + g.c[2] * x->c[2];
-      const double cr[3] = {g.c[1] * x->c[2] - g.c[2] * x->c[1], g.c[2] * x->c[0] - g.c[0] * x->c[2],
-                            g.c[0] * x->c[1] - g.c[1] * x->c[0]};
-      spx[i++] = std::sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]);
-    }
-  }
-  double cs = 2, sn = 0;
-  for (int i = 0; i < 2; ++i) {
-    const Geo* x = i ? &r : &l;
-    const double cp = cpx[i], sp = spx[i];
-    const double ct = cp * x->cs - sp * x->sn;
-    if (ct < cs) {
-      cs = ct;
-      sn = sp * x->cs + cp * x->sn;
-    }
-  }
-  if (cs > 0) {
-    g.cs = cs;
-    g.sn = sn;
-  } else {
-    g.cs = -1;
-    g.sn = 0;
-  }
-}
 
 }  // namespace
 
@@ -241,6 +151,7 @@ struct SelfCollisionDetector::Impl {
   int max_loop = 0;
   std::vector<AdjPair> adj;    // adjacent pair records
   std::vector<int> node_adj;   // per node: record of (left, right), -1 if they share no vertex
+  std::vector<char> node_pure;  // per node: that record is pure (see AdjPair::pure)
 
   void build(const Vertices& ref);
 
@@ -261,8 +172,9 @@ struct SelfCollisionDetector::Impl {
 
   // Per-pose scratch, one per thread.
   struct Scratch {
-    std::vector<Geo> geo;
     std::vector<Box> box;
+    std::vector<Nsum> nsum;    // per node: sum of its raw triangle normals
+    std::vector<TriN> tri;     // per hierarchy-order triangle: raw normal and its error bound
     std::vector<double> px, py;
     std::vector<std::array<int, 2>> stack;
   };
@@ -618,7 +530,11 @@ int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shar
     for (int p = nb.begin; p < nb.end && flat; ++p) flat = tp.refn[p].dot(S) > 0;
     if (flat && disk_loop(na.begin, na.end, nb.begin, nb.end, tp)) adj[idx].loop = store_loop(tp.loop);
   }
-  if (na.left < 0 && nb.left < 0) return idx;
+  if (na.left < 0 && nb.left < 0) {
+    // Single triangles sharing a vertex (the record exists only when they share one).
+    adj[idx].pure = na.end - na.begin == 1 && nb.end - nb.begin == 1;
+    return idx;
+  }
   int c[2][2];
   if (split_first(a, b)) {
     c[0][0] = na.left, c[0][1] = b, c[1][0] = na.right, c[1][1] = b;
@@ -643,6 +559,10 @@ int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shar
       adj[idx].child[i] = r;
     }
   }
+  for (int i = 0; i < 2; ++i)
+    if (adj[idx].child[i] >= 0 && adj[adj[idx].child[i]].pure) adj[idx].child_pure |= 1 << i;
+  adj[idx].pure = adj[idx].child[0] >= 0 && adj[idx].child[1] >= 0 && adj[adj[idx].child[0]].pure &&
+                  adj[adj[idx].child[1]].pure;
   return idx;
 }
 
@@ -710,6 +630,9 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
       }
     if (!shared.empty()) node_adj[n] = make_record(node.left, node.right, std::move(shared), tp);
   }
+  node_pure.assign(nodes.size(), 0);
+  for (size_t n = 0; n < nodes.size(); ++n)
+    if (node_adj[n] >= 0) node_pure[n] = adj[node_adj[n]].pure;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -717,15 +640,19 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
 
 void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
   const int nn = int(nodes.size());
-  const bool cones = options.normal_cone_culling;  // the cones only serve the culling
+  const bool cones = options.normal_cone_culling;  // the normals only serve the culling
   s.box.resize(nn);
-  if (cones) s.geo.resize(nn);
+  if (cones) {
+    s.nsum.resize(nn);
+    s.tri.resize(Fp.rows());
+  }
   if (int(s.px.size()) < max_loop) {
     s.px.resize(max_loop);
     s.py.resize(max_loop);
   }
   const double* X = V.data();
-  Geo* geo = s.geo.data();
+  Nsum* ns = s.nsum.data();
+  TriN* tri = s.tri.data();
   Box* box = s.box.data();
   const int* fp = Fp.data();  // row-major #F x 3
   for (int n = nn - 1; n >= 0; --n) {
@@ -733,29 +660,36 @@ void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
     Box& bx = box[n];
     if (node.left < 0) {
       for (int d = 0; d < 3; ++d) bx.lo[d] = INFINITY, bx.hi[d] = -INFINITY;
-      for (int t = node.begin; t < node.end; ++t)
-        for (int k = 0; k < 3; ++k) {
-          const double* p = X + 3 * fp[3 * t + k];
-          for (int d = 0; d < 3; ++d) bx.lo[d] = std::min(bx.lo[d], p[d]), bx.hi[d] = std::max(bx.hi[d], p[d]);
+      double S[3] = {0, 0, 0};
+      for (int t = node.begin; t < node.end; ++t) {
+        const double* a = X + 3 * fp[3 * t];
+        const double* b = X + 3 * fp[3 * t + 1];
+        const double* c = X + 3 * fp[3 * t + 2];
+        for (int d = 0; d < 3; ++d) {
+          bx.lo[d] = std::min(bx.lo[d], std::min(a[d], std::min(b[d], c[d])));
+          bx.hi[d] = std::max(bx.hi[d], std::max(a[d], std::max(b[d], c[d])));
         }
-      if (!cones) continue;
-      Geo& g = geo[n];
-      if (node.end == node.begin) {
-        g = Geo{{0, 0, 0}, 0, -1, 0};
-        continue;
+        if (!cones) continue;
+        const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        TriN& tn = tri[t];
+        tn.n[0] = e0[1] * e1[2] - e0[2] * e1[1];
+        tn.n[1] = e0[2] * e1[0] - e0[0] * e1[2];
+        tn.n[2] = e0[0] * e1[1] - e0[1] * e1[0];
+        // (|e0|^2 + |e1|^2) / 2 >= |e0||e1|.
+        tn.slack = kNormalSlack * 0.5 *
+                   ((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) +
+                    (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
+        for (int d = 0; d < 3; ++d) S[d] += tn.n[d];
       }
-      const int t = node.begin;
-      triangle_geo(X + 3 * fp[3 * t], X + 3 * fp[3 * t + 1], X + 3 * fp[3 * t + 2], g);
-      for (int t2 = t + 1; t2 < node.end; ++t2) {
-        Geo a = g, b;
-        triangle_geo(X + 3 * fp[3 * t2], X + 3 * fp[3 * t2 + 1], X + 3 * fp[3 * t2 + 2], b);
-        merge_geo(a, b, g);
-      }
+      if (cones)
+        for (int d = 0; d < 3; ++d) ns[n].s[d] = S[d];
     } else {
       const Box& l = box[node.left];
       const Box& r = box[node.right];
       for (int d = 0; d < 3; ++d) bx.lo[d] = std::min(l.lo[d], r.lo[d]), bx.hi[d] = std::max(l.hi[d], r.hi[d]);
-      if (cones) merge_geo(geo[node.left], geo[node.right], geo[n]);
+      if (cones)
+        for (int d = 0; d < 3; ++d) ns[n].s[d] = ns[node.left].s[d] + ns[node.right].s[d];
     }
   }
 }
@@ -960,25 +894,44 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
   return polygon_is_simple(px, py, m, extent);
 }
 
-// (1) via the node's normal cone, (2) via its loop.
+namespace {
+// (1) for the axis S on triangles [b, e) (see Nsum); s1 = |S|_1.
+inline bool normals_positive(const TriN* tri, int b, int e, const double* S, double s1) {
+  for (int t = b; t < e; ++t) {
+    const TriN& x = tri[t];
+    const double d = x.n[0] * S[0] + x.n[1] * S[1] + x.n[2] * S[2];
+    const double n1 = std::fabs(x.n[0]) + std::fabs(x.n[1]) + std::fabs(x.n[2]);
+    if (!(d > s1 * (kConeMargin * n1 + x.slack))) return false;
+  }
+  return true;
+}
+}  // namespace
+
+// (1) directly on the node's triangles for the axis of their normal sum, (2) via its loop.
 bool SelfCollisionDetector::Impl::patch_is_flat(int n, const double* X, Scratch& s) const {
   const Node& node = nodes[n];
   if (node.patch < 0) return false;
-  const Geo& g = s.geo[n];
-  if (!(g.cs > kConeMargin)) return false;
-  return loop_is_simple(node.patch, g.c, X, s);
+  const double* S = s.nsum[n].s;
+  const double s1 = std::fabs(S[0]) + std::fabs(S[1]) + std::fabs(S[2]);
+  if (!(s1 > 0) || !normals_positive(s.tri.data(), node.begin, node.end, S, s1)) return false;
+  const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+  const double ax[3] = {S[0] / len, S[1] / len, S[2] / len};
+  return loop_is_simple(node.patch, ax, X, s);
 }
 
 bool SelfCollisionDetector::Impl::union_is_flat(const AdjPair& r, const double* X, Scratch& s) const {
-  const Geo& a = s.geo[r.a];
-  const Geo& b = s.geo[r.b];
-  if (!(a.cs > kConeMargin && b.cs > kConeMargin)) return false;
-  const double S[3] = {a.len * a.c[0] + b.len * b.c[0], a.len * a.c[1] + b.len * b.c[1],
-                       a.len * a.c[2] + b.len * b.c[2]};
+  const double* A = s.nsum[r.a].s;
+  const double* B = s.nsum[r.b].s;
+  const double S[3] = {A[0] + B[0], A[1] + B[1], A[2] + B[2]};
+  const double s1 = std::fabs(S[0]) + std::fabs(S[1]) + std::fabs(S[2]);
+  if (!(s1 > 0)) return false;
+  const Node& na = nodes[r.a];
+  const Node& nb = nodes[r.b];
+  if (!normals_positive(s.tri.data(), na.begin, na.end, S, s1) ||
+      !normals_positive(s.tri.data(), nb.begin, nb.end, S, s1))
+    return false;
   const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
-  if (!(len > 0)) return false;
   const double ax[3] = {S[0] / len, S[1] / len, S[2] / len};
-  if (!(cone_cos(ax, a) > kConeMargin && cone_cos(ax, b) > kConeMargin)) return false;
   return loop_is_simple(r.loop, ax, X, s);
 }
 
@@ -1055,8 +1008,11 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
       stack.push_back({na.left, -1});
       stack.push_back({na.right, -1});
       if (cull && node_adj[a] >= 0) {
-        __builtin_prefetch(&adj[node_adj[a]]);
-        stack.push_back({node_adj[a], -2});
+        const int ra = node_adj[a];
+        if (adjacent || !node_pure[a]) {
+          __builtin_prefetch(&adj[ra]);
+          stack.push_back({ra, -2});
+        }
       }
       else
         stack.push_back({na.left, na.right});
@@ -1082,8 +1038,10 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
       const bool first = split_first(r.a, r.b);
       for (int i = 0; i < 2; ++i) {
         if (r.child[i] >= 0) {
-          __builtin_prefetch(&adj[r.child[i]]);
-          stack.push_back({r.child[i], -2});
+          if (adjacent || !(r.child_pure >> i & 1)) {
+            __builtin_prefetch(&adj[r.child[i]]);
+            stack.push_back({r.child[i], -2});
+          }
         }
         else if (first)
           stack.push_back({i ? na.right : na.left, r.b});
