@@ -148,6 +148,7 @@ struct SelfCollisionDetector::Impl {
   // Boundary loops of disk patches and of adjacent pair unions, CSR.
   std::vector<int> loop_offsets{0};
   std::vector<int> loop_vertices;
+  std::vector<int> loop_center;  // per loop: mesh vertex used as the star centre, -1: centroid
   int max_loop = 0;
   std::vector<AdjPair> adj;    // adjacent pair records
   std::vector<int> node_adj;   // per node: record of (left, right), -1 if they share no vertex
@@ -163,12 +164,13 @@ struct SelfCollisionDetector::Impl {
     int stamp = 0;
     VertexFaceAdjacency vf;        // of Fp
     std::vector<Vec3> refn;        // reference normals of Fp rows (unnormalised)
+    const Vertices* ref = nullptr;  // reference pose
     std::vector<int> loop, shared, tmp;
   };
   bool disk_loop(int b1, int e1, int b2, int e2, Topo& tp) const;
-  int store_loop(const std::vector<int>& loop);
+  int store_loop(const std::vector<int>& loop, int b1, int e1, int b2, int e2, Topo& tp);
   void classify_patches(const Vertices& ref);
-  int make_record(int a, int b, std::vector<int> shared, Topo& tp);
+  int make_record(int a, int b, std::vector<int> shared, Topo& tp, bool top = false);
 
   // Per-pose scratch, one per thread.
   struct Scratch {
@@ -502,16 +504,72 @@ bool SelfCollisionDetector::Impl::disk_loop(int b1, int e1, int b2, int e2, Topo
   return cnt == nT;
 }
 
-int SelfCollisionDetector::Impl::store_loop(const std::vector<int>& loop) {
+// Stores a loop with its star centre: the interior vertex of the patch (triangle ranges
+// [b1, e1), [b2, e2)) about which the loop, projected along the reference normal sum, is most
+// clearly star-shaped (largest minimum of cross / (|u|_1 |w|_1) over the edges), when that
+// beats the loop's centroid. Only a heuristic for speed: the test is exact for any centre.
+int SelfCollisionDetector::Impl::store_loop(const std::vector<int>& loop, int b1, int e1, int b2,
+                                            int e2, Topo& tp) {
   loop_vertices.insert(loop_vertices.end(), loop.begin(), loop.end());
   loop_offsets.push_back(int(loop_vertices.size()));
   max_loop = std::max(max_loop, int(loop.size()));
+  const int m = int(loop.size());
+  int best_v = -1;
+  if (tp.ref && m >= 3 && m <= 512) {
+    const Vertices& R = *tp.ref;
+    Vec3 S = Vec3::Zero();
+    for (int p = b1; p < e1; ++p) S += tp.refn[p];
+    for (int p = b2; p < e2; ++p) S += tp.refn[p];
+    if (S.norm() > 0) {
+      const Vec3 ax = S.normalized();
+      const Vec3 h = std::fabs(ax[0]) < 0.6 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+      const Vec3 u = ax.cross(h).normalized(), v = ax.cross(u);
+      std::vector<double> px(m), py(m);
+      for (int i = 0; i < m; ++i) {
+        const Vec3 q = R.row(loop[i]).transpose();
+        px[i] = u.dot(q);
+        py[i] = v.dot(q);
+      }
+      auto score = [&](double cx, double cy) {
+        double worst = INFINITY;
+        double ux = px[m - 1] - cx, uy = py[m - 1] - cy;
+        double ru = std::fabs(ux) + std::fabs(uy);
+        for (int j = 0; j < m && worst > -INFINITY; ++j) {
+          const double wx = px[j] - cx, wy = py[j] - cy;
+          const double rw = std::fabs(wx) + std::fabs(wy);
+          const double cr = ux * wy - uy * wx;
+          worst = std::min(worst, ru > 0 && rw > 0 ? cr / (ru * rw) : -INFINITY);
+          ux = wx, uy = wy, ru = rw;
+        }
+        return worst;
+      };
+      double cx = 0, cy = 0;
+      for (int i = 0; i < m; ++i) cx += px[i], cy += py[i];
+      double best = score(cx / m, cy / m);
+      const int stamp = ++tp.stamp;
+      for (int x : loop) tp.vstamp[x] = stamp;
+      int tried = 0;
+      for (const auto& r : {std::array<int, 2>{b1, e1}, std::array<int, 2>{b2, e2}})
+        for (int p = r[0]; p < r[1] && tried < 256; ++p)
+          for (int k = 0; k < 3; ++k) {
+            const int x = Fp(p, k);
+            if (tp.vstamp[x] == stamp) continue;
+            tp.vstamp[x] = stamp;
+            ++tried;
+            const Vec3 q = R.row(x).transpose();
+            const double sc = score(u.dot(q), v.dot(q));
+            if (sc > best) best = sc, best_v = x;
+          }
+    }
+  }
+  loop_center.push_back(best_v);
   return int(loop_offsets.size()) - 2;
 }
 
 // Record of the adjacent pair (a, b) with shared vertices `shared`, and recursively of the
 // adjacent sub-pairs its descent reaches.
-int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shared, Topo& tp) {
+int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shared, Topo& tp,
+                                             bool top) {
   const int idx = int(adj.size());
   adj.emplace_back();
   adj[idx].a = a;
@@ -519,7 +577,9 @@ int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shar
   const Node& na = nodes[a];
   const Node& nb = nodes[b];
   const int size = (na.end - na.begin) + (nb.end - nb.begin);
-  if (size >= kMinUnion) {
+  // The record of a node's two children (top) gets no loop: their union is the node's patch,
+  // with the same normal sum (bitwise) and loop, which the traversal has just failed to cull.
+  if (size >= kMinUnion && !top) {
     // Only unions whose normals lie in an open half-space on the reference pose are given a
     // loop (a heuristic to save memory; exactness does not depend on it).
     Vec3 S = Vec3::Zero();
@@ -528,7 +588,7 @@ int SelfCollisionDetector::Impl::make_record(int a, int b, std::vector<int> shar
     bool flat = true;
     for (int p = na.begin; p < na.end && flat; ++p) flat = tp.refn[p].dot(S) > 0;
     for (int p = nb.begin; p < nb.end && flat; ++p) flat = tp.refn[p].dot(S) > 0;
-    if (flat && disk_loop(na.begin, na.end, nb.begin, nb.end, tp)) adj[idx].loop = store_loop(tp.loop);
+    if (flat && disk_loop(na.begin, na.end, nb.begin, nb.end, tp)) adj[idx].loop = store_loop(tp.loop, na.begin, na.end, nb.begin, nb.end, tp);
   }
   if (na.left < 0 && nb.left < 0) {
     // Single triangles sharing a vertex (the record exists only when they share one).
@@ -577,6 +637,7 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
   tp.vnext.assign(nv, -1);
   tp.tstamp.assign(nf, 0);
   tp.vf = vertex_face_adjacency(Fp, nv);
+  tp.ref = &ref;
   tp.refn.resize(nf);
   for (int p = 0; p < nf; ++p) {
     const Vec3 a = ref.row(Fp(p, 0)).transpose(), b = ref.row(Fp(p, 1)).transpose(),
@@ -613,7 +674,7 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
     Node& node = nodes[n];
     if (node.left < 0) continue;  // leaves are tested directly
     if (node.end - node.begin >= kMinPatch && disk_loop(node.begin, node.end, 0, 0, tp))
-      node.patch = store_loop(tp.loop);
+      node.patch = store_loop(tp.loop, node.begin, node.end, 0, 0, tp);
     // Vertices shared by the two children.
     const Node& l = nodes[node.left];
     const Node& r = nodes[node.right];
@@ -628,7 +689,7 @@ void SelfCollisionDetector::Impl::classify_patches(const Vertices& ref) {
         auto it = std::lower_bound(lo, hi, r.begin);
         if (it != hi && *it < r.end) shared.push_back(v);
       }
-    if (!shared.empty()) node_adj[n] = make_record(node.left, node.right, std::move(shared), tp);
+    if (!shared.empty()) node_adj[n] = make_record(node.left, node.right, std::move(shared), tp, true);
   }
   node_pure.assign(nodes.size(), 0);
   for (size_t n = 0; n < nodes.size(); ++n)
@@ -646,9 +707,9 @@ void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
     s.nsum.resize(nn);
     s.tri.resize(Fp.rows());
   }
-  if (int(s.px.size()) < max_loop) {
-    s.px.resize(max_loop);
-    s.py.resize(max_loop);
+  if (int(s.px.size()) < max_loop + 2) {  // padded: see polygon_is_simple
+    s.px.resize(max_loop + 2);
+    s.py.resize(max_loop + 2);
   }
   const double* X = V.data();
   Nsum* ns = s.nsum.data();
@@ -792,11 +853,22 @@ bool grid_pairs_apart(const double* px, const double* py, int m, double tol) {
 }
 }  // namespace
 
+// px, py are padded: px[-1] = px[m - 1] and px[m] = px[0] (likewise py).
 static bool polygon_is_simple(const double* px, const double* py, int m, double extent) {
   if (m < 3) return false;
   const double tol = 1e-10 * extent;
-  // Consecutive edges (i-1, i), (i, i+1): not collinear, or pointing apart.
+  // Consecutive edges (i-1, i), (i, i+1): not collinear, or pointing apart. First a
+  // branch-free pass for the common case that every turn's orientation is certain.
+  int uncertain = 0;
   for (int i = 0; i < m; ++i) {
+    const double bx = px[i] - px[i - 1], by = py[i] - py[i - 1];
+    const double cx = px[i + 1] - px[i - 1], cy = py[i + 1] - py[i - 1];
+    const double o = bx * cy - by * cx;
+    const double lb = std::fabs(bx) + std::fabs(by), lc = std::fabs(cx) + std::fabs(cy);
+    const double thr = tol * (lb + lc) + 1e-12 * lb * lc;
+    uncertain += !(std::fabs(o) > thr);
+  }
+  for (int i = 0; i < m && uncertain; ++i) {
     const int a = i == 0 ? m - 1 : i - 1, c = i + 1 == m ? 0 : i + 1;
     if (orient_sign2(px, py, tol, a, i, c) != 0) continue;
     const double ax = px[a] - px[i], ay = py[a] - py[i], cx = px[c] - px[i], cy = py[c] - py[i];
@@ -857,8 +929,8 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
   const int lb = loop_offsets[loop], le = loop_offsets[loop + 1];
   const int m = le - lb;
   const int* lv = loop_vertices.data() + lb;
-  double* px = s.px.data();
-  double* py = s.py.data();
+  double* px = s.px.data() + 1;  // padded: px[-1] = px[m - 1], px[m] = px[0]
+  double* py = s.py.data() + 1;
   const double* o = X + 3 * lv[0];
   double cx = 0, cy = 0, extent = 0;
   for (int i = 0; i < m; ++i) {
@@ -870,8 +942,19 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
     cy += py[i];
     extent = std::max(extent, std::max(std::fabs(d[0]), std::max(std::fabs(d[1]), std::fabs(d[2]))));
   }
-  cx /= m;
-  cy /= m;
+  px[-1] = px[m - 1], py[-1] = py[m - 1];
+  px[m] = px[0], py[m] = py[0];
+  if (loop_center[loop] >= 0) {
+    // The stored centre vertex (its offset widens the error scale).
+    const double* p = X + 3 * loop_center[loop];
+    const double d[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
+    cx = u[0] * d[0] + u[1] * d[1] + u[2] * d[2];
+    cy = v[0] * d[0] + v[1] * d[1] + v[2] * d[2];
+    extent = std::max(extent, std::max(std::fabs(d[0]), std::max(std::fabs(d[1]), std::fabs(d[2]))));
+  } else {
+    cx /= m;
+    cy /= m;
+  }
   {
     int crossings = 0;
     double ux = px[m - 1] - cx, uy = py[m - 1] - cy;
