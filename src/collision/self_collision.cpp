@@ -57,6 +57,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include "collision/penetration.h"
@@ -86,8 +87,17 @@ void check_pose(const Vertices& V, int nv, const char* what) {
   if (V.rows() != nv)
     throw TopologyError(std::string(what) + ": pose has " + std::to_string(V.rows()) +
                         " vertices, the detector was built for " + std::to_string(nv));
+  // Branch-free scan of the exponent bits (all ones: infinity or NaN), then the first culprit.
   const double* p = V.data();
-  for (Eigen::Index i = 0; i < V.size(); ++i)
+  const Eigen::Index n = V.size();
+  std::uint64_t nonfinite = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    std::uint64_t b;
+    std::memcpy(&b, p + i, sizeof b);
+    nonfinite |= (b & 0x7ff0000000000000ull) == 0x7ff0000000000000ull;
+  }
+  if (!nonfinite) return;
+  for (Eigen::Index i = 0; i < n; ++i)
     if (!std::isfinite(p[i]))
       throw InvalidArgument(std::string(what) + ": vertex " + std::to_string(i / 3) +
                             " has a non-finite coordinate");
@@ -720,29 +730,31 @@ void SelfCollisionDetector::Impl::refit(const Vertices& V, Scratch& s) const {
     const Node& node = nodes[n];
     Box& bx = box[n];
     if (node.left < 0) {
-      for (int d = 0; d < 3; ++d) bx.lo[d] = INFINITY, bx.hi[d] = -INFINITY;
+      // Local accumulators (the compiler cannot tell that box, tri and X do not alias).
+      double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
       double S[3] = {0, 0, 0};
       for (int t = node.begin; t < node.end; ++t) {
         const double* a = X + 3 * fp[3 * t];
         const double* b = X + 3 * fp[3 * t + 1];
         const double* c = X + 3 * fp[3 * t + 2];
         for (int d = 0; d < 3; ++d) {
-          bx.lo[d] = std::min(bx.lo[d], std::min(a[d], std::min(b[d], c[d])));
-          bx.hi[d] = std::max(bx.hi[d], std::max(a[d], std::max(b[d], c[d])));
+          lo[d] = std::min(lo[d], std::min(a[d], std::min(b[d], c[d])));
+          hi[d] = std::max(hi[d], std::max(a[d], std::max(b[d], c[d])));
         }
         if (!cones) continue;
         const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
         const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        TriN& tn = tri[t];
-        tn.n[0] = e0[1] * e1[2] - e0[2] * e1[1];
-        tn.n[1] = e0[2] * e1[0] - e0[0] * e1[2];
-        tn.n[2] = e0[0] * e1[1] - e0[1] * e1[0];
+        const double nx = e0[1] * e1[2] - e0[2] * e1[1];
+        const double ny = e0[2] * e1[0] - e0[0] * e1[2];
+        const double nz = e0[0] * e1[1] - e0[1] * e1[0];
         // (|e0|^2 + |e1|^2) / 2 >= |e0||e1|.
-        tn.slack = kNormalSlack * 0.5 *
-                   ((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) +
-                    (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
-        for (int d = 0; d < 3; ++d) S[d] += tn.n[d];
+        const double slack = kNormalSlack * 0.5 *
+                             ((e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2]) +
+                              (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]));
+        tri[t] = TriN{{nx, ny, nz}, slack};
+        S[0] += nx, S[1] += ny, S[2] += nz;
       }
+      for (int d = 0; d < 3; ++d) bx.lo[d] = lo[d], bx.hi[d] = hi[d];
       if (cones)
         for (int d = 0; d < 3; ++d) ns[n].s[d] = S[d];
     } else {
