@@ -61,6 +61,11 @@ target_include_directories(lcol_data PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLU
 target_compile_definitions(lcol_data PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
 target_link_libraries(lcol_data PUBLIC lcol_nn lcol_core TBB::tbb PRIVATE ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
 
+# --- collision response: nearest classifier-free code, certified by the exact detector ---
+pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt_cxx)
+add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp)
+target_link_libraries(lcol_response PUBLIC lcol_nn lcol_core PRIVATE PkgConfig::NLOPT)
+
 # --- FCL baselines (paper's Table 3 and the benchmarks) ---
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
 target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
@@ -92,6 +97,8 @@ target_sources(lcollision PRIVATE apps/cmd_data.cpp)
 target_link_libraries(lcollision PRIVATE lcol_data)
 target_sources(lcollision PRIVATE apps/cmd_detector.cpp)
 target_link_libraries(lcollision PRIVATE lcol_nn lcol_data)
+target_sources(lcollision PRIVATE apps/cmd_response.cpp)
+target_link_libraries(lcollision PRIVATE lcol_response)
 
 if(LCOL_BUILD_TESTS)
   enable_testing()

@@ -11,5 +11,6 @@ void register_acap(CLI::App& app);
 void register_embedding(CLI::App& app);
 void register_data(CLI::App& app);
 void register_detector(CLI::App& app);
+void register_response(CLI::App& app);
 
 }  // namespace lcol::cli

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_embedding(app);
   lcol::cli::register_data(app);
   lcol::cli::register_detector(app);
+  lcol::cli::register_response(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -9,6 +9,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev
   libtorch-dev libopenblas0-pthread
   libhdf5-dev
+  libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 missing=()

@@ -32,6 +32,13 @@ if(TARGET test_dataset)  # also runs augment/merge/decode through the CLI
   add_dependencies(test_dataset lcollision)
 endif()
 
+lcol_stage_tests(response lcol_response lcol_nn lcol_core)
+if(TARGET test_response)  # also runs `resolve` through the CLI
+  target_compile_definitions(test_response PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>")
+  target_link_libraries(test_response PRIVATE nlohmann_json::nlohmann_json)
+  add_dependencies(test_response lcollision)
+endif()
+
 # The command-line tool as a user runs it.
 add_executable(test_apps apps/test_cli_check.cpp)
 target_link_libraries(test_apps PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)

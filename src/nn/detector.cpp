@@ -501,6 +501,17 @@ double CollisionDetectorNet::probability_and_gradient(const float* z, float* gra
   return p.item<double>();
 }
 
+double CollisionDetectorNet::logit_and_gradient(const float* z, float* grad) const {
+  torch::AutoGradMode on(true);
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32)
+                              .clone()
+                              .requires_grad_(true);
+  const torch::Tensor l = impl_->forward(impl_->standardise(t)).logit.sum();
+  const torch::Tensor g = torch::autograd::grad({l}, {t})[0].contiguous();
+  std::memcpy(grad, g.data_ptr<float>(), sizeof(float) * size_t(impl_->L));
+  return l.item<double>();
+}
+
 int CollisionDetectorNet::latent_dim() const { return impl_->L; }
 int CollisionDetectorNet::z0() const { return impl_->K; }
 DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.variant; }

@@ -118,6 +118,10 @@ class CollisionDetectorNet {
   // With relu the gradient is piecewise constant in the hidden units; use silu/softplus
   // for second-order optimisers.
   double probability_and_gradient(const float* z, float* grad) const;
+  // The classifier's logit (log-odds, before the sigmoid) of z and its gradient d logit / d z:
+  // unlike the probability it does not saturate in float32 deep inside the colliding region
+  // (the collision response constrains it).
+  double logit_and_gradient(const float* z, float* grad) const;
 
   int latent_dim() const;  // L
   int z0() const;          // K

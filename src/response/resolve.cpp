@@ -1,0 +1,285 @@
+#include "response/resolve.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <nlopt.hpp>
+#include <vector>
+
+#include "mesh/errors.h"
+#include "nn/detector.h"
+#include "nn/pose_space.h"
+#include "response/exact.h"
+
+namespace lcol {
+
+ResolveAlgorithm parse_resolve_algorithm(const std::string& name) {
+  if (name == "slsqp") return ResolveAlgorithm::Slsqp;
+  if (name == "auglag") return ResolveAlgorithm::AuglagLbfgs;
+  throw InvalidArgument("unknown response algorithm '" + name + "' (expected slsqp or auglag)");
+}
+
+std::string to_string(ResolveAlgorithm a) {
+  return a == ResolveAlgorithm::Slsqp ? "slsqp" : "auglag";
+}
+
+namespace {
+
+constexpr double kPClamp = 1e-12;  // thresholds are in (0, 1) already
+// The solver's bound sits this far (logit units) inside the round's bound, so that a point
+// NLopt accepts within its constraint tolerance still has p <= threshold.
+constexpr double kLogitMargin = 1e-3;
+
+double logit(double p) {
+  p = std::clamp(p, kPClamp, 1 - kPClamp);
+  return std::log(p / (1 - p));
+}
+
+struct RoundState {
+  const CollisionDetectorNet* net = nullptr;
+  const float* z_star = nullptr;
+  int L = 0;
+  double bound = 0;      // logit bound used by the solver (limit - margin)
+  double limit = 0;      // logit of the round's probability bound
+  int evals = 0, max_evals = 0;
+  nlopt::opt* opt = nullptr;
+  std::vector<float> zf, gf;
+  // Best point seen with p <= threshold (by distance to z*).
+  bool have_feasible = false;
+  double best_f = std::numeric_limits<double>::infinity();
+  std::vector<double> best_x;
+};
+
+double objective(unsigned n, const double* x, double* grad, void* data) {
+  const auto* s = static_cast<const RoundState*>(data);
+  double f = 0;
+  for (unsigned i = 0; i < n; ++i) {
+    const double d = x[i] - double(s->z_star[i]);
+    f += d * d;
+    if (grad) grad[i] = 2 * d;
+  }
+  return f;
+}
+
+double constraint(unsigned n, const double* x, double* grad, void* data) {
+  auto* s = static_cast<RoundState*>(data);
+  for (unsigned i = 0; i < n; ++i) s->zf[i] = float(x[i]);
+  const double l = s->net->logit_and_gradient(s->zf.data(), s->gf.data());
+  ++s->evals;
+  if (grad)
+    for (unsigned i = 0; i < n; ++i) grad[i] = double(s->gf[i]);
+  if (l <= s->limit) {
+    double f = 0;
+    for (unsigned i = 0; i < n; ++i) f += (x[i] - s->z_star[i]) * (x[i] - s->z_star[i]);
+    if (f < s->best_f) {
+      s->have_feasible = true;
+      s->best_f = f;
+      s->best_x.assign(x, x + n);
+    }
+  }
+  if (s->evals >= s->max_evals && s->opt) s->opt->force_stop();
+  return l - s->bound;
+}
+
+// AUGLAG wants the objective and the constraint through the same interface; same functions.
+void check_options(const ResolveOptions& o) {
+  auto bad = [](const std::string& what) { throw InvalidArgument("resolve: " + what); };
+  if (!(o.threshold > 0 && o.threshold < 1)) bad("threshold must be in (0, 1)");
+  if (!(o.min_threshold > 0 && o.min_threshold <= o.threshold))
+    bad("min_threshold must be in (0, threshold]");
+  if (o.max_rounds < 1) bad("max_rounds must be >= 1");
+  if (o.max_iterations < 1) bad("max_iterations must be >= 1");
+  if (!(o.tolerance > 0) || !(o.constraint_tolerance > 0)) bad("tolerances must be > 0");
+}
+
+Vertices decode_one(const PoseSpace& space, const Eigen::VectorXf& z) {
+  MatrixXfR Z(1, z.size());
+  Z.row(0) = z.transpose();
+  return space.decode(Z)[0];
+}
+
+const char* result_name(nlopt::result r) {
+  switch (r) {
+    case nlopt::SUCCESS: return "success";
+    case nlopt::STOPVAL_REACHED: return "stopval";
+    case nlopt::FTOL_REACHED: return "ftol";
+    case nlopt::XTOL_REACHED: return "xtol";
+    case nlopt::MAXEVAL_REACHED: return "maxeval";
+    case nlopt::MAXTIME_REACHED: return "maxtime";
+    default: return "failure";
+  }
+}
+
+// One constrained solve from x (in place); returns the evaluations used.
+int solve_round(std::string& status, const CollisionDetectorNet& net, const float* z_star, std::vector<double>& x,
+                double threshold, const ResolveOptions& o) {
+  const unsigned n = unsigned(x.size());
+  RoundState s;
+  s.net = &net;
+  s.z_star = z_star;
+  s.L = int(n);
+  s.limit = logit(threshold);
+  s.bound = s.limit - kLogitMargin;
+  s.max_evals = o.max_iterations;
+  s.zf.resize(n);
+  s.gf.resize(n);
+  nlopt::opt opt;
+  nlopt::opt local;
+  if (o.algorithm == ResolveAlgorithm::Slsqp) {
+    opt = nlopt::opt(nlopt::LD_SLSQP, n);
+  } else {
+    opt = nlopt::opt(nlopt::AUGLAG, n);
+    local = nlopt::opt(nlopt::LD_LBFGS, n);
+    local.set_xtol_rel(o.tolerance);
+    local.set_ftol_rel(o.tolerance);
+    local.set_maxeval(o.max_iterations);
+    opt.set_local_optimizer(local);
+  }
+  s.opt = &opt;
+  opt.set_min_objective(objective, &s);
+  opt.add_inequality_constraint(constraint, &s, o.constraint_tolerance);
+  opt.set_xtol_rel(o.tolerance);
+  opt.set_ftol_rel(o.ftol ? o.tolerance : 0);
+  opt.set_maxeval(o.max_iterations);
+  double f = 0;
+  try {
+    status = result_name(opt.optimize(x, f));
+  } catch (const nlopt::forced_stop&) {
+    status = "maxeval";
+  } catch (const nlopt::roundoff_limited&) {
+    status = "roundoff";
+  } catch (const std::runtime_error&) {  // generic NLopt failure: keep the best point seen
+    status = "failure";
+  }
+  // Prefer the returned point when it is feasible, else the nearest feasible point seen.
+  std::vector<float> zf(n);
+  for (unsigned i = 0; i < n; ++i) zf[i] = float(x[i]);
+  const double p = net.probability(zf.data());
+  if (!(p <= threshold) && s.have_feasible) x = s.best_x;
+  return s.evals;
+}
+
+}  // namespace
+
+ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classifier,
+                      const SelfCollisionDetector& exact, const float* z_star,
+                      const ResolveOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_options(options);
+  const int L = space.latent_dim();
+  if (classifier.latent_dim() != L)
+    throw TopologyError("resolve: the detector takes codes of " +
+                        std::to_string(classifier.latent_dim()) + " numbers, the pose space has " +
+                        std::to_string(L));
+  if (exact_num_vertices(exact) != int(space.reference().rows()))
+    throw TopologyError("resolve: the exact detector is for " +
+                        std::to_string(exact_num_vertices(exact)) + " vertices, the pose space has " +
+                        std::to_string(space.reference().rows()));
+  if (!z_star) throw InvalidArgument("resolve: no code");
+  for (int i = 0; i < L; ++i)
+    if (!std::isfinite(z_star[i]))
+      throw InvalidArgument("resolve: coordinate " + std::to_string(i) + " of the code is not finite");
+
+  ResolveResult r;
+  const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
+  r.mesh_before = decode_one(space, zs);
+  const ExactCheck before = exact_check(exact, r.mesh_before);
+  r.energy_before = before.energy;
+  r.pairs_before = before.pairs;
+
+  std::vector<double> x(z_star, z_star + L);
+  double t = options.threshold;
+  for (int round = 1; round <= options.max_rounds; ++round) {
+    r.rounds = round;
+    r.threshold = t;
+    r.iterations += solve_round(r.solver_status, classifier, z_star, x, t, options);
+    r.Z.resize(L);
+    for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
+    r.constraint = classifier.probability(r.Z.data());
+    r.solver_success = r.constraint <= t;
+    r.mesh_after = decode_one(space, r.Z);
+    const ExactCheck after = exact_check(exact, r.mesh_after);
+    r.energy_after = after.energy;
+    r.pairs_after = after.pairs;
+    r.certified = !after.colliding;
+    if (r.certified) break;
+    // The floats of Z are what was decoded and checked: continue from exactly them.
+    for (int i = 0; i < L; ++i) x[i] = double(r.Z[i]);
+    t = options.min_threshold + 0.5 * (t - options.min_threshold);
+  }
+  r.classifier_success = r.constraint <= options.threshold;
+  r.distance = double((r.Z - zs).norm());
+  r.milliseconds =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+double gradient_ray_distance(const CollisionDetectorNet& classifier, const float* z_star,
+                             double threshold, double max_step, Eigen::VectorXf* z) {
+  const int L = classifier.latent_dim();
+  const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
+  Eigen::VectorXf g(L);
+  classifier.logit_and_gradient(z_star, g.data());
+  const double p0 = classifier.probability(z_star);
+  auto at = [&](double s) -> Eigen::VectorXf { return zs - float(s) * g; };
+  if (p0 <= threshold) {
+    if (z) *z = zs;
+    return 0;
+  }
+  const double gn = double(g.norm());
+  if (!(gn > 0)) return std::numeric_limits<double>::infinity();
+  g /= float(gn);
+  double lo = 0, hi = 1e-3;
+  while (true) {
+    const Eigen::VectorXf p = at(hi);
+    if (classifier.probability(p.data()) <= threshold) break;
+    lo = hi;
+    hi *= 2;
+    if (hi > max_step) return std::numeric_limits<double>::infinity();
+  }
+  for (int it = 0; it < 60 && hi - lo > 1e-7 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    const Eigen::VectorXf p = at(mid);
+    (classifier.probability(p.data()) <= threshold ? hi : lo) = mid;
+  }
+  if (z) *z = at(hi);
+  return double((at(hi) - zs).norm());
+}
+
+}  // namespace lcol
+
+namespace lcol {
+
+double descent_path_distance(const CollisionDetectorNet& classifier, const float* z_star,
+                             double threshold, double step, int max_steps, Eigen::VectorXf* z) {
+  const int L = classifier.latent_dim();
+  const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
+  Eigen::VectorXf x = zs, g(L);
+  if (classifier.probability(x.data()) <= threshold) {
+    if (z) *z = x;
+    return 0;
+  }
+  for (int it = 0; it < max_steps; ++it) {
+    classifier.logit_and_gradient(x.data(), g.data());
+    const double gn = double(g.norm());
+    if (!(gn > 0)) break;
+    const Eigen::VectorXf prev = x;
+    x -= float(step / gn) * g;
+    if (classifier.probability(x.data()) <= threshold) {
+      // Bisection on the last step.
+      double lo = 0, hi = 1;
+      for (int b = 0; b < 40; ++b) {
+        const double mid = 0.5 * (lo + hi);
+        const Eigen::VectorXf m = prev + float(mid) * (x - prev);
+        (classifier.probability(m.data()) <= threshold ? hi : lo) = mid;
+      }
+      const Eigen::VectorXf end = prev + float(hi) * (x - prev);
+      if (z) *z = end;
+      return double((end - zs).norm());
+    }
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+}  // namespace lcol

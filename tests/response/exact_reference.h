@@ -1,0 +1,16 @@
+// Independent exact checks for the response tests, in their own translation unit
+// (collision/self_collision.h and nn/detector.h cannot share one: both declare
+// lcol::DetectorOptions).
+#pragma once
+#include <Eigen/Core>
+
+#include "mesh/mesh.h"
+
+namespace lcol::test {
+
+// Colliding pairs of V by the O(F^2) brute-force reference.
+int brute_force_pairs(const Vertices& V, const Faces& F);
+// Per-vertex PDe (Algorithm 1) of V, from the brute-force reference.
+Eigen::VectorXd brute_force_vertex_energy(const Vertices& V, const Faces& F);
+
+}  // namespace lcol::test

@@ -1,0 +1,473 @@
+// Collision response on a tiny tube pose space and a small detector trained in memory on
+// labels of the exact detector: the response reaches the classifier bound, certified means
+// collision-free by an independent exact check, failures say so, the solution is no farther
+// than a gradient-ray baseline, results are deterministic, and bad input gives typed errors
+// (and one-line CLI errors).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "../common/tube_family.h"
+#include "exact_reference.h"
+#include "mesh/errors.h"
+#include "mesh/io.h"
+#include "nn/detector.h"
+#include "nn/pose_space.h"
+#include "response/exact.h"
+#include "response/resolve.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string temp(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/lcol_response_" + name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// The pinched tube family of the dataset tests: many decoded box samples turn inside out.
+struct World {
+  std::unique_ptr<PoseSpace> space;
+  std::unique_ptr<CollisionDetectorNet> net;
+  std::shared_ptr<const SelfCollisionDetector> exact;
+  std::vector<Vertices> poses;
+  MatrixXfR colliding;  // box codes the classifier calls colliding that truly collide
+  std::string model_dir, detector_path;
+};
+
+const World& world() {
+  static const World w = [] {
+    World w;
+    const test::Family fam = test::tube_family(16, 1.0, 1.6);
+    w.poses = fam.poses;
+    const DeformationModel model(fam.rest.F, fam.poses[0]);
+    const auto feats = acap_features(model, fam.poses);
+    const FeatureScaling scaling = FeatureScaling::fit(feats);
+    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
+    for (size_t i = 0; i < fam.poses.size(); ++i)
+      X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
+    EmbeddingOptions o;
+    o.z0 = 3;
+    o.z2 = 2;
+    o.epochs1 = 60;
+    o.epochs2 = 40;
+    o.batch = 4;
+    o.lr = 3e-3;
+    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
+    const MatrixXfR Z = emb.encode(X);
+    w.space = std::make_unique<PoseSpace>(TriMesh{fam.poses[0], fam.rest.F}, scaling,
+                                          std::move(emb), LatentBox::from_codes(Z));
+    w.exact = make_exact_detector(w.space->faces(), w.space->reference());
+    // Labelled box samples (what `augment` writes), then a small detector.
+    const int M = 800;
+    LabelledSamples s;
+    s.zall = w.space->box().sample(11, 0, M);
+    const std::vector<Vertices> meshes = w.space->decode(s.zall);
+    const Eigen::MatrixXd A = w.space->embedding().attention().cast<double>();
+    s.domain_energy.resize(M, A.rows());
+    s.energy.resize(M);
+    s.pairs.resize(M);
+    s.colliding.resize(M);
+    for (int i = 0; i < M; ++i) {
+      const ExactCheck c = exact_check(*w.exact, meshes[i]);
+      s.energy[i] = c.energy;
+      s.pairs[i] = c.pairs;
+      s.colliding[i] = c.colliding;
+      if (c.colliding)
+        s.domain_energy.row(i) =
+            (A * test::brute_force_vertex_energy(meshes[i], w.space->faces())).cast<float>().transpose();
+      else
+        s.domain_energy.row(i).setZero();
+    }
+    DetectorOptions d;
+    d.cse_hidden = {64, 32, 32};
+    d.cp_hidden = {64, 32, 32, 16};
+    d.classifier_hidden = {16, 16};
+    d.epochs = 60;
+    d.lr = 3e-3;
+    d.activation = Activation::SiLU;  // smooth, for the SQP solver (relu works too)
+    w.net = std::make_unique<CollisionDetectorNet>(CollisionDetectorNet::train(s, 3, d));
+    // Starts: fresh box codes (another seed), the paper's protocol.
+    const MatrixXfR cand = w.space->box().sample(12, 0, 200);
+    const std::vector<Vertices> cm = w.space->decode(cand);
+    std::vector<int> keep;
+    for (int i = 0; i < cand.rows() && keep.size() < 8; ++i)
+      if (w.net->probability(cand.row(i).data()) > 0.5 && exact_check(*w.exact, cm[i]).colliding)
+        keep.push_back(i);
+    w.colliding.resize(Eigen::Index(keep.size()), cand.cols());
+    for (size_t j = 0; j < keep.size(); ++j) w.colliding.row(Eigen::Index(j)) = cand.row(keep[j]);
+    w.model_dir = temp("model");
+    w.space->save(w.model_dir);
+    w.detector_path = w.model_dir + "/detector.pt";
+    w.net->save(w.detector_path);
+    const DetectorEvaluation ev = evaluate(*w.net, s, w.net->validation_indices());
+    std::printf("tube world: L = %d, %d/%d training samples colliding, classify %.3f on them, "
+                "%zu colliding starts\n",
+                w.space->latent_dim(), int(s.colliding.cast<int>().sum()), M, ev.classify,
+                keep.size());
+    return w;
+  }();
+  return w;
+}
+
+Vertices decode(const Eigen::VectorXf& z) {
+  MatrixXfR Z(1, z.size());
+  Z.row(0) = z.transpose();
+  return world().space->decode(Z)[0];
+}
+
+ResolveResult run(int i, const ResolveOptions& o = {}) {
+  const World& w = world();
+  return resolve(*w.space, *w.net, *w.exact, w.colliding.row(i).data(), o);
+}
+
+struct CmdResult {
+  int status = -1;
+  std::string out;
+};
+
+CmdResult cli(const std::string& args) {
+  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
+  CmdResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return r;
+}
+
+void expect_one_line_error(const std::string& args) {
+  const CmdResult r = cli(args);
+  EXPECT_EQ(r.status, 1) << args << ": " << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
+  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << args << ": " << r.out;
+}
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream f(path);
+  nlohmann::json js;
+  f >> js;
+  return js;
+}
+
+}  // namespace
+
+TEST(Resolve, LogitAndGradientMatchTheProbability) {
+  const World& w = world();
+  const int L = w.space->latent_dim();
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    Eigen::VectorXf z = w.colliding.row(i).transpose(), gl(L), gp(L);
+    const double l = w.net->logit_and_gradient(z.data(), gl.data());
+    const double p = w.net->probability_and_gradient(z.data(), gp.data());
+    EXPECT_NEAR(1 / (1 + std::exp(-l)), p, 1e-6);
+    // d p = p (1 - p) d logit, where p is not saturated.
+    if (p < 0.999) EXPECT_LT((gp - float(p * (1 - p)) * gl).norm(), 1e-4 * (1 + gp.norm()));
+    // Central differences of the logit (from the probability where it is not saturated).
+    for (int k = 0; k < L; ++k) {
+      const float h = 1e-2f;
+      Eigen::VectorXf a = z, b = z, g(L);
+      a[k] += h;
+      b[k] -= h;
+      const double fd = (w.net->logit_and_gradient(a.data(), g.data()) -
+                         w.net->logit_and_gradient(b.data(), g.data())) / (2 * h);
+      EXPECT_NEAR(fd, gl[k], 2e-2 * (1 + std::abs(fd))) << "start " << i << " coordinate " << k;
+    }
+  }
+}
+
+TEST(Resolve, ReachesTheClassifierBoundAndCertifies) {
+  const World& w = world();
+  ASSERT_GE(w.colliding.rows(), 4);
+  int solved = 0, certified = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const ResolveResult r = run(i);
+    std::printf("start %d: p %.3f -> %.3f (bound %.3f), certified %d, rounds %d, %d evals, "
+                "distance %.3g, energy %.3g -> %.3g, %.1f ms\n",
+                i, w.net->probability(w.colliding.row(i).data()), r.constraint, r.threshold,
+                r.certified, r.rounds, r.iterations, r.distance, r.energy_before, r.energy_after,
+                r.milliseconds);
+    EXPECT_GT(r.energy_before, 0);
+    EXPECT_GE(r.rounds, 1);
+    EXPECT_LE(r.rounds, 5);
+    EXPECT_GT(r.iterations, 0);
+    EXPECT_NEAR(r.constraint, w.net->probability(r.Z.data()), 1e-7);
+    EXPECT_NEAR(r.distance, (r.Z - w.colliding.row(i).transpose()).norm(), 1e-5);
+    EXPECT_EQ(r.solver_success, r.constraint <= r.threshold);
+    EXPECT_EQ(r.classifier_success, r.constraint <= 0.5);
+    EXPECT_FALSE(r.solver_status.empty());
+    EXPECT_LE(r.threshold, 0.5);
+    EXPECT_GE(r.threshold, 0.05);
+    if (r.solver_success) {
+      EXPECT_LE(r.constraint, 0.5);
+    }
+    if (r.certified) {
+      EXPECT_EQ(r.energy_after, 0);
+      EXPECT_EQ(r.pairs_after, 0);
+    }
+    solved += r.solver_success;
+    certified += r.certified;
+  }
+  // Most starts end under their bound and exactly collision-free (a tiny classifier can
+  // send the tighter rounds far away; those are reported, see the other tests).
+  EXPECT_GE(2 * solved, w.colliding.rows());
+  EXPECT_GE(2 * certified, w.colliding.rows());
+}
+
+TEST(Resolve, CertifiedMeansCollisionFreeByAnIndependentCheck) {
+  const World& w = world();
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    ResolveOptions o;
+    o.max_rounds = 1 + i % 3;  // some results fail on purpose
+    const ResolveResult r = run(i, o);
+    const Vertices V = decode(r.Z);
+    EXPECT_TRUE(V.isApprox(r.mesh_after, 0)) << i;
+    EXPECT_TRUE(decode(w.colliding.row(i).transpose()) == r.mesh_before) << i;
+    const int pairs = test::brute_force_pairs(V, w.space->faces());
+    EXPECT_EQ(r.certified, pairs == 0) << "start " << i;
+    EXPECT_EQ(r.pairs_after, pairs) << "start " << i;
+  }
+}
+
+TEST(Resolve, FailureIsReportedNotHidden) {
+  // One classifier evaluation per round cannot reach the bound from deep inside: the
+  // result must say it failed.
+  ResolveOptions o;
+  o.max_iterations = 1;
+  o.max_rounds = 2;
+  int failed = 0;
+  for (int i = 0; i < world().colliding.rows(); ++i) {
+    const ResolveResult r = run(i, o);
+    EXPECT_LE(r.iterations, 2);
+    if (!r.certified) {
+      ++failed;
+      EXPECT_GT(r.pairs_after, 0);
+      EXPECT_GT(test::brute_force_pairs(decode(r.Z), world().space->faces()), 0);
+    }
+  }
+  EXPECT_GE(failed, 1);
+  // A bound near 1 that the rounds may not tighten much: feasible for the classifier yet
+  // still colliding is reported as certified = false with solver_success = true.
+  o = {};
+  o.threshold = 0.999;
+  o.min_threshold = 0.999;
+  o.max_rounds = 1;
+  for (int i = 0; i < world().colliding.rows(); ++i) {
+    const ResolveResult r = run(i, o);
+    EXPECT_EQ(r.certified, test::brute_force_pairs(decode(r.Z), world().space->faces()) == 0);
+    EXPECT_EQ(r.solver_success, r.constraint <= 0.999);
+  }
+}
+
+TEST(Resolve, NoFartherThanSimpleBaselines) {
+  const World& w = world();
+  ResolveOptions o;
+  o.max_rounds = 1;  // compare one solve at the 0.5 bound
+  o.max_iterations = 1000;
+  int rays = 0, paths = 0;
+  double ray_ratio = 0, path_ratio = 0, auglag_ratio = 0;
+  int auglag_ok = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const float* zs = w.colliding.row(i).data();
+    const ResolveResult r = run(i, o);
+    ASSERT_TRUE(r.solver_success) << "start " << i;
+    EXPECT_LE(r.constraint, 0.5);
+    // The solver's bound sits 1e-3 logit inside 0.5: allow that much.
+    Eigen::VectorXf zb;
+    const double ray = gradient_ray_distance(*w.net, zs, 0.5, 1e4, &zb);
+    if (std::isfinite(ray)) {
+      EXPECT_LE(w.net->probability(zb.data()), 0.5);
+      EXPECT_LE(r.distance, ray * 1.01 + 1e-4) << "start " << i;
+      ray_ratio += r.distance / ray;
+      ++rays;
+    }
+    const double path = descent_path_distance(*w.net, zs, 0.5, 0.02, 20000, &zb);
+    ASSERT_TRUE(std::isfinite(path)) << "start " << i;
+    EXPECT_LE(w.net->probability(zb.data()), 0.5);
+    // SLSQP is a local method on a non-convex set: it may end at another local minimum
+    // than the descent path does; it must be comparable on each start and on average.
+    EXPECT_LE(r.distance, path * 1.25 + 1e-4) << "start " << i;
+    path_ratio += r.distance / path;
+    ++paths;
+    ResolveOptions a = o;
+    a.max_iterations = 300;
+    a.algorithm = ResolveAlgorithm::AuglagLbfgs;
+    const ResolveResult ra = run(i, a);
+    if (ra.solver_success) {
+      ++auglag_ok;
+      auglag_ratio += ra.distance / path;
+    }
+  }
+  std::printf("slsqp distance / gradient ray %.3f (%d starts with a ray), / descent path %.3f "
+              "(%d); auglag solved %d, distance / descent path %.3f\n",
+              ray_ratio / std::max(rays, 1), rays, path_ratio / paths, paths, auglag_ok,
+              auglag_ratio / std::max(auglag_ok, 1));
+  EXPECT_LE(path_ratio / paths, 1.05);
+  EXPECT_GE(auglag_ok, 1);
+}
+
+TEST(Resolve, Deterministic) {
+  for (int i = 0; i < 2; ++i) {
+    const ResolveResult a = run(i), b = run(i);
+    EXPECT_EQ(a.Z, b.Z);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.rounds, b.rounds);
+    EXPECT_EQ(a.certified, b.certified);
+  }
+}
+
+TEST(Resolve, TypedErrors) {
+  const World& w = world();
+  const float* z = w.colliding.row(0).data();
+  // A detector for another latent size.
+  LabelledSamples s;
+  s.zall = MatrixXfR::Random(40, 6);
+  s.domain_energy = MatrixXfR::Zero(40, 2);
+  s.energy = Eigen::VectorXd::Zero(40);
+  s.pairs = Eigen::VectorXi::Zero(40);
+  s.colliding = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(40);
+  for (int i = 0; i < 20; ++i) {
+    s.energy[i] = 1e-3;
+    s.domain_energy(i, 0) = 1e-3f;
+    s.pairs[i] = 1;
+    s.colliding[i] = 1;
+  }
+  DetectorOptions d;
+  d.cse_hidden = {8, 8, 8};
+  d.cp_hidden = {8, 8, 8, 8};
+  d.classifier_hidden = {4, 4};
+  d.epochs = 1;
+  const CollisionDetectorNet other = CollisionDetectorNet::train(s, 2, d);
+  EXPECT_THROW(resolve(*w.space, other, *w.exact, z), TopologyError);
+  const std::string dir = temp("errors");
+  other.save(dir + "/other.pt");
+  EXPECT_THROW(CollisionDetectorNet::load(dir + "/other.pt", w.space->latent_dim()), TopologyError);
+  // An exact detector for another mesh.
+  Vertices V(3, 3);
+  V << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  Faces F(1, 3);
+  F << 0, 1, 2;
+  const auto tri = make_exact_detector(F, V);
+  EXPECT_THROW(resolve(*w.space, *w.net, *tri, z), TopologyError);
+  // Bad options and codes.
+  ResolveOptions o;
+  o.threshold = 1.5;
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
+  o = {};
+  o.min_threshold = 0.6;
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
+  o = {};
+  o.max_rounds = 0;
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
+  Eigen::VectorXf bad = w.colliding.row(0).transpose();
+  bad[1] = std::nanf("");
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, bad.data()), InvalidArgument);
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, nullptr), InvalidArgument);
+  EXPECT_THROW(parse_resolve_algorithm("newton"), InvalidArgument);
+}
+
+TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
+  const World& w = world();
+  const std::string out = temp("cli_random");
+  const CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --random 3 --seed 12 --out " + out + " --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const nlohmann::json sum = nlohmann::json::parse(r.out);
+  EXPECT_EQ(sum, read_json(out + "/summary.json"));
+  EXPECT_EQ(sum["poses"], 3);
+  for (const char* k : {"solver_success_rate", "certified_rate", "energy_decrease", "drift_mm",
+                        "median_iterations", "median_ms"})
+    EXPECT_TRUE(sum.contains(k)) << k;
+  const nlohmann::json poses = read_json(out + "/poses.json");
+  ASSERT_EQ(poses.size(), 3u);
+  double certified = 0;
+  for (const auto& p : poses) {
+    const std::string id = p["id"];
+    for (const char* k : {"certified", "solver_success", "iterations", "ms", "energy_before",
+                          "energy_after", "drift_mm", "rounds"})
+      EXPECT_TRUE(p.contains(k)) << k;
+    EXPECT_GT(p["energy_before"].get<double>(), 0);
+    const TriMesh in = read_obj(out + "/" + id + "_in.obj");
+    const TriMesh o = read_obj(out + "/" + id + "_out.obj");
+    EXPECT_EQ(in.F, w.space->faces());
+    EXPECT_GT(test::brute_force_pairs(in.V, in.F), 0);
+    EXPECT_EQ(p["certified"].get<bool>(), test::brute_force_pairs(o.V, o.F) == 0);
+    EXPECT_NEAR(p["drift_mm"].get<double>(), 1000 * (in.V - o.V).rowwise().norm().mean(),
+                1e-6 * (1 + p["drift_mm"].get<double>()));
+    certified += p["certified"].get<bool>();
+  }
+  EXPECT_DOUBLE_EQ(sum["certified_rate"].get<double>(), certified / 3);
+  // The ids are the box indices of seed 12: the same first codes the world kept.
+  const std::string first = poses[0]["id"];
+  const MatrixXfR Z = w.space->box().sample(12, std::stoll(first), 1);
+  EXPECT_EQ(Z, w.colliding.topRows(1));
+}
+
+TEST(Cli, ResolveInputReportsTheEmbeddingError) {
+  const World& w = world();
+  const std::string out = temp("cli_input");
+  write_obj(out + "/pose.obj", w.poses[3], w.space->faces());
+  const CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --input " + out + "/pose.obj --out " + out + "/res --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const nlohmann::json sum = nlohmann::json::parse(r.out);
+  EXPECT_EQ(sum["poses"], 1);
+  ASSERT_TRUE(sum.contains("embedding_rms"));
+  const double rms = sum["embedding_rms"];
+  EXPECT_GE(rms, 0);
+  EXPECT_LT(rms, 0.5);  // tube radius 1
+  EXPECT_TRUE(fs::exists(out + "/res/pose_in.obj"));
+  EXPECT_TRUE(fs::exists(out + "/res/pose_out.obj"));
+}
+
+TEST(Cli, ResolveErrorsAreOneLine) {
+  const World& w = world();
+  const std::string dir = temp("cli_errors");
+  const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path;
+  expect_one_line_error(base + " --out " + dir + "/a");                           // no start
+  expect_one_line_error(base + " --random 2 --input x.obj --out " + dir + "/a");  // both
+  expect_one_line_error(base + " --input " + dir + "/missing.obj --out " + dir + "/a");
+  expect_one_line_error("resolve --model " + dir + "/nomodel --detector " + w.detector_path +
+                        " --random 1 --out " + dir + "/a");
+  expect_one_line_error(base + " --random 1 --algorithm newton --out " + dir + "/a");
+  expect_one_line_error(base + " --random 1 --threshold 2 --out " + dir + "/a");
+  // A mesh of another topology.
+  Vertices V(3, 3);
+  V << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  Faces F(1, 3);
+  F << 0, 1, 2;
+  write_obj(dir + "/tri.obj", V, F);
+  expect_one_line_error(base + " --input " + dir + "/tri.obj --out " + dir + "/a");
+  // A detector for another latent size.
+  LabelledSamples s;
+  s.zall = MatrixXfR::Random(20, 6);
+  s.domain_energy = MatrixXfR::Zero(20, 2);
+  s.energy = Eigen::VectorXd::Zero(20);
+  s.pairs = Eigen::VectorXi::Zero(20);
+  s.colliding = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(20);
+  s.colliding[0] = 1;
+  s.energy[0] = 1e-3;
+  s.pairs[0] = 1;
+  s.domain_energy(0, 0) = 1e-3f;
+  DetectorOptions d;
+  d.cse_hidden = {8, 8, 8};
+  d.cp_hidden = {8, 8, 8, 8};
+  d.classifier_hidden = {4, 4};
+  d.epochs = 1;
+  CollisionDetectorNet::train(s, 2, d).save(dir + "/other.pt");
+  expect_one_line_error("resolve --model " + w.model_dir + " --detector " + dir +
+                        "/other.pt --random 1 --out " + dir + "/a");
+  // Too few colliding codes in the allowed draws.
+  expect_one_line_error(base + " --random 5 --max-draws 2 --out " + dir + "/a");
+}
