@@ -191,7 +191,7 @@ struct SelfCollisionDetector::Impl {
     std::vector<std::array<int, 2>> stack;
   };
   void refit(const Vertices& V, Scratch& s) const;
-  bool loop_is_simple(int loop, const double* ax, const double* X, Scratch& s) const;
+  bool loop_is_simple(int loop, const double* ax, const double* X, double extent, Scratch& s) const;
   bool patch_is_flat(int node, const double* X, Scratch& s) const;
   bool union_is_flat(const AdjPair& r, const double* X, Scratch& s) const;
   // The descent rule of pair(a, b): split the larger node (a on ties, unless a is a leaf).
@@ -931,8 +931,10 @@ static bool polygon_is_simple(const double* px, const double* py, int m, double 
 // (cross product above a relative margin far above the rounding error); then the winding
 // number is the number of edges that cross the horizontal line through the centre upwards
 // (such an edge crosses it on the positive side, at x = cross / (wy - uy) > 0).
+// extent bounds the coordinate differences of the patch's vertices (its box size): the scale
+// of the rounding errors of the projected coordinates.
 bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, const double* X,
-                                               Scratch& s) const {
+                                               double extent, Scratch& s) const {
   const double h[3] = {std::fabs(ax[0]) < 0.6 ? 1.0 : 0.0, std::fabs(ax[0]) < 0.6 ? 0.0 : 1.0, 0.0};
   double u[3] = {ax[1] * h[2] - ax[2] * h[1], ax[2] * h[0] - ax[0] * h[2], ax[0] * h[1] - ax[1] * h[0]};
   const double ul = 1.0 / std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
@@ -944,7 +946,7 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
   double* px = s.px.data() + 1;  // padded: px[-1] = px[m - 1], px[m] = px[0]
   double* py = s.py.data() + 1;
   const double* o = X + 3 * lv[0];
-  double cx = 0, cy = 0, extent = 0;
+  double cx = 0, cy = 0;
   for (int i = 0; i < m; ++i) {
     const double* p = X + 3 * lv[i];
     const double d[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
@@ -952,17 +954,15 @@ bool SelfCollisionDetector::Impl::loop_is_simple(int loop, const double* ax, con
     py[i] = v[0] * d[0] + v[1] * d[1] + v[2] * d[2];
     cx += px[i];
     cy += py[i];
-    extent = std::max(extent, std::max(std::fabs(d[0]), std::max(std::fabs(d[1]), std::fabs(d[2]))));
   }
   px[-1] = px[m - 1], py[-1] = py[m - 1];
   px[m] = px[0], py[m] = py[0];
   if (loop_center[loop] >= 0) {
-    // The stored centre vertex (its offset widens the error scale).
+    // The stored centre vertex (a vertex of the patch: inside its box).
     const double* p = X + 3 * loop_center[loop];
     const double d[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
     cx = u[0] * d[0] + u[1] * d[1] + u[2] * d[2];
     cy = v[0] * d[0] + v[1] * d[1] + v[2] * d[2];
-    extent = std::max(extent, std::max(std::fabs(d[0]), std::max(std::fabs(d[1]), std::fabs(d[2]))));
   } else {
     cx /= m;
     cy /= m;
@@ -1011,7 +1011,9 @@ bool SelfCollisionDetector::Impl::patch_is_flat(int n, const double* X, Scratch&
   if (!(s1 > 0) || !normals_positive(s.tri.data(), node.begin, node.end, S, s1)) return false;
   const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
   const double ax[3] = {S[0] / len, S[1] / len, S[2] / len};
-  return loop_is_simple(node.patch, ax, X, s);
+  const Box& b = s.box[n];
+  const double extent = std::max(b.hi[0] - b.lo[0], std::max(b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]));
+  return loop_is_simple(node.patch, ax, X, extent, s);
 }
 
 bool SelfCollisionDetector::Impl::union_is_flat(const AdjPair& r, const double* X, Scratch& s) const {
@@ -1027,7 +1029,12 @@ bool SelfCollisionDetector::Impl::union_is_flat(const AdjPair& r, const double* 
     return false;
   const double len = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
   const double ax[3] = {S[0] / len, S[1] / len, S[2] / len};
-  return loop_is_simple(r.loop, ax, X, s);
+  const Box& ba = s.box[r.a];
+  const Box& bb = s.box[r.b];
+  double extent = 0;
+  for (int d = 0; d < 3; ++d)
+    extent = std::max(extent, std::max(ba.hi[d], bb.hi[d]) - std::min(ba.lo[d], bb.lo[d]));
+  return loop_is_simple(r.loop, ax, X, extent, s);
 }
 
 // Visits every pair of triangles (hierarchy order indices) whose boxes overlap and that are
