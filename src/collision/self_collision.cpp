@@ -26,8 +26,9 @@
 // n'.S > |S|_1 (kConeMargin |n'|_1 + slack), slack = kNormalSlack * (|e0|^2 + |e1|^2) / 2
 // bounding the rounding of n' (1-norms bound the 2-norms from above: no square root per
 // triangle; only nodes the traversal reaches are checked, stopping at the first failure).
-// (2) is first checked as strict star-shapedness around the loop
-// centroid (winding one = exactly one edge crossing the horizontal line through the centre
+// (2) is first checked as strict star-shapedness around a centre (an interior vertex of the
+// patch chosen at build time for the best reference-pose margin, else the loop centroid;
+// winding one = exactly one edge crossing the horizontal line through the centre
 // upwards; no atan2), and when that fails (most loops: jagged triangle boundaries are rarely
 // star-shaped) by certifying every pair of non-adjacent edges with overlapping boxes disjoint
 // and consecutive edges non-overlapping; candidate pairs come from slab bitmasks (prefix ORs
@@ -927,7 +928,7 @@ static bool polygon_is_simple(const double* px, const double* py, int m, double 
 }
 
 // (2): the loop projected along the unit axis `ax` is strictly star-shaped around its
-// centroid and winds once. Every edge must turn strictly counter-clockwise around the centre
+// centre (stored vertex or centroid) and winds once, or else polygon_is_simple. Every edge must turn strictly counter-clockwise around the centre
 // (cross product above a relative margin far above the rounding error); then the winding
 // number is the number of edges that cross the horizontal line through the centre upwards
 // (such an edge crosses it on the positive side, at x = cross / (wy - uy) > 0).
