@@ -87,7 +87,7 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
 
 struct TrainCli {
   std::string model, data, variant = "ours", out, activation = "relu";
-  DetectorOptions det;
+  DetectorNetOptions det;
   bool json = false;
 };
 

@@ -75,7 +75,7 @@ std::string to_string(Activation a) {
 
 struct CollisionDetectorNet::Impl : torch::nn::Module {
   int L = 0, K = 0, D = 0;
-  DetectorOptions options;
+  DetectorNetOptions options;
   double scale = 1, alpha = 0;
   int64_t n_samples = 0;
   std::vector<int64_t> train_idx, val_idx;
@@ -89,7 +89,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
 
   // Parameters drawn like torch::nn::Linear's default, U(-1/sqrt(in), 1/sqrt(in)), from a
   // generator of the seed only.
-  void init(int l, int k, const DetectorOptions& o) {
+  void init(int l, int k, const DetectorNetOptions& o) {
     L = l, K = k, D = (l - k) / k, options = o;
     auto gen = make_gen(o.seed * 0x9E3779B97F4A7C15ull + 1);
     auto uni = [&](std::vector<int64_t> shape, int64_t fan_in) {
@@ -240,7 +240,7 @@ void check_samples(const LabelledSamples& s, int L, int K, const char* what) {
     throw InvalidArgument(std::string(what) + ": samples contain NaN or infinite values");
 }
 
-void check_options(const DetectorOptions& o) {
+void check_options(const DetectorNetOptions& o) {
   auto positive = [](const std::vector<int>& v) {
     return std::all_of(v.begin(), v.end(), [](int x) { return x > 0; });
   };
@@ -275,7 +275,7 @@ double data_signature(const LabelledSamples& s) {
 }  // namespace
 
 CollisionDetectorNet CollisionDetectorNet::train(
-    const LabelledSamples& samples, int z0, const DetectorOptions& o,
+    const LabelledSamples& samples, int z0, const DetectorNetOptions& o,
     const std::string& checkpoint, const std::function<void(const DetectorProgress&)>& progress) {
   const int L = int(samples.zall.cols()), K = z0;
   if (K < 1 || L <= K || (L - K) % K != 0)
@@ -516,7 +516,7 @@ int CollisionDetectorNet::latent_dim() const { return impl_->L; }
 int CollisionDetectorNet::z0() const { return impl_->K; }
 DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.variant; }
 Activation CollisionDetectorNet::activation() const { return impl_->options.activation; }
-const DetectorOptions& CollisionDetectorNet::options() const { return impl_->options; }
+const DetectorNetOptions& CollisionDetectorNet::options() const { return impl_->options; }
 double CollisionDetectorNet::energy_scale() const { return impl_->scale; }
 double CollisionDetectorNet::rank_alpha() const { return impl_->alpha; }
 const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { return impl_->train_idx; }
@@ -565,7 +565,7 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   if (expected_z0 > 0 && K != expected_z0)
     throw TopologyError(path + ": detector is for z0 = " + std::to_string(K) + ", not " +
                         std::to_string(expected_z0));
-  DetectorOptions o;
+  DetectorNetOptions o;
   o.variant = DetectorVariant(m[4]);
   o.activation = Activation(m[5]);
   int64_t pos = 6;

@@ -18,7 +18,7 @@
 //
 // Losses (normalised energy units; t_k = domain_energy[k] / scale, E = energy / scale):
 //   L_PD      = mean_batch [ sum_k (S_k - t_k)^2 + (Ssum - E)^2 ]   (squared total term by
-//               default, see DetectorOptions::total_abs; nd: (Ssum - E)^2 only)
+//               default, see DetectorNetOptions::total_abs; nd: (Ssum - E)^2 only)
 //   L_rank    = mean over random pairs (i, perm(i)) of the batch whose energies differ of
 //               max(0, alpha - sign(E_j - E_i) (Ssum_j - Ssum_i)), alpha = mean |E_i - E_j|
 //               over all pairs of training samples (normalised units; ties are skipped)
@@ -62,7 +62,7 @@ enum class Activation {
 Activation parse_activation(const std::string& name);
 std::string to_string(Activation a);
 
-struct DetectorOptions {
+struct DetectorNetOptions {
   DetectorVariant variant = DetectorVariant::Ours;
   Activation activation = Activation::ReLU;
   std::vector<int> cse_hidden = {512, 256, 256};       // last = width of S0
@@ -105,7 +105,7 @@ class CollisionDetectorNet {
   // throws Error). `progress` is called after every epoch (after its checkpoint); an
   // exception from it stops training and propagates.
   static CollisionDetectorNet train(const LabelledSamples& samples, int z0,
-                                    const DetectorOptions& options,
+                                    const DetectorNetOptions& options,
                                     const std::string& checkpoint = "",
                                     const std::function<void(const DetectorProgress&)>& progress = {});
 
@@ -127,7 +127,7 @@ class CollisionDetectorNet {
   int z0() const;          // K
   DetectorVariant variant() const;
   Activation activation() const;
-  const DetectorOptions& options() const;  // as trained (threads/checkpoint_every not stored)
+  const DetectorNetOptions& options() const;  // as trained (threads/checkpoint_every not stored)
   double energy_scale() const;  // raw energy per normalised unit
   double rank_alpha() const;    // the ranking margin, normalised units
   // The seeded split of the training samples (sorted indices into them), and their count.

@@ -1,10 +1,6 @@
-// The exact self-collision detector for translation units that also include nn/detector.h.
-//
-// nn/detector.h and collision/self_collision.h both declare a struct lcol::DetectorOptions
-// (the learned detector's training options and the exact detector's culling switch), so no
-// translation unit can include both headers. Code that holds a CollisionDetectorNet builds
-// and queries the exact detector through these functions instead (defined in exact.cpp,
-// which includes only collision/self_collision.h).
+// The exact self-collision check as the response stage uses it: a summary (colliding, pair
+// count, energy) of SelfCollisionDetector::detect, behind a forward declaration so that the
+// response headers stay small.
 #pragma once
 #include <memory>
 

@@ -16,8 +16,8 @@
 // Shapes: z_star and Z are latent_dim() floats (Zall, nn/detector.h); meshes #V x 3 double
 // (mesh units). Energies are the exact PDe-sums (sum of PD^2 over colliding pairs).
 //
-// This header includes neither nn/detector.h nor collision/self_collision.h: both declare a
-// struct lcol::DetectorOptions, so no translation unit can include the two (see exact.h).
+// This header uses forward declarations only (the networks and the exact detector live in
+// nn/detector.h and collision/self_collision.h).
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>

@@ -49,8 +49,8 @@ LabelledSamples synthetic(int M, std::uint64_t seed, double unit = 1e-5) {
   return s;
 }
 
-DetectorOptions small_options() {
-  DetectorOptions o;
+DetectorNetOptions small_options() {
+  DetectorNetOptions o;
   o.cse_hidden = {64, 32, 32};
   o.cp_hidden = {64, 32, 32, 16};
   o.classifier_hidden = {16, 16};
@@ -83,7 +83,7 @@ struct Interrupt {};
 
 TEST(Detector, LearnsSyntheticCollisionRule) {
   const LabelledSamples s = synthetic(2000, 1);
-  DetectorOptions o;
+  DetectorNetOptions o;
   o.cse_hidden = {128, 64, 64};
   o.cp_hidden = {128, 64, 64, 32};
   o.classifier_hidden = {32, 32};
@@ -126,7 +126,7 @@ TEST(Detector, LearnsSyntheticCollisionRule) {
 
 TEST(Detector, SameSeedSameWeights) {
   const LabelledSamples s = synthetic(300, 2);
-  DetectorOptions o = small_options();
+  DetectorNetOptions o = small_options();
   const CollisionDetectorNet a = CollisionDetectorNet::train(s, 2, o);
   const CollisionDetectorNet b = CollisionDetectorNet::train(s, 2, o);
   EXPECT_TRUE(same_prediction(a.predict(s.zall), b.predict(s.zall)));
@@ -146,7 +146,7 @@ TEST(Detector, SameSeedSameWeights) {
 
 TEST(Detector, ResumeAfterInterruptionIsExact) {
   const LabelledSamples s = synthetic(300, 3);
-  DetectorOptions o = small_options();
+  DetectorNetOptions o = small_options();
   o.epochs = 4;
   const CollisionDetectorNet ref = CollisionDetectorNet::train(s, 2, o);
   TempDir d;
@@ -164,7 +164,7 @@ TEST(Detector, ResumeAfterInterruptionIsExact) {
   EXPECT_EQ(epochs, (std::vector<int>{3, 4}));
   EXPECT_TRUE(same_prediction(ref.predict(s.zall), res.predict(s.zall)));
   // A checkpoint of other options is refused.
-  DetectorOptions o2 = o;
+  DetectorNetOptions o2 = o;
   o2.seed = 5;
   EXPECT_THROW(CollisionDetectorNet::train(s, 2, o2, ck), Error);
   // ... and of other data.
@@ -176,7 +176,7 @@ TEST(Detector, SaveLoadRoundTrip) {
   const LabelledSamples s = synthetic(300, 5);
   TempDir d;
   for (DetectorVariant v : {DetectorVariant::Ours, DetectorVariant::ND}) {
-    DetectorOptions o = small_options();
+    DetectorNetOptions o = small_options();
     o.variant = v;
     o.activation = Activation::SiLU;
     o.epochs = 2;
@@ -215,7 +215,7 @@ TEST(Detector, SaveLoadRoundTrip) {
 TEST(Detector, GradientMatchesFiniteDifferences) {
   const LabelledSamples s = synthetic(300, 6);
   for (Activation a : {Activation::Softplus, Activation::SiLU}) {
-    DetectorOptions o = small_options();
+    DetectorNetOptions o = small_options();
     o.activation = a;
     const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
     for (int r = 0; r < 5; ++r) {
@@ -237,7 +237,7 @@ TEST(Detector, GradientMatchesFiniteDifferences) {
 TEST(Detector, AllVariantsTrain) {
   const LabelledSamples s = synthetic(1000, 7);
   for (const char* name : {"ours", "entropy+pd", "entropy+rank", "entropy", "nd"}) {
-    DetectorOptions o = small_options();
+    DetectorNetOptions o = small_options();
     o.variant = parse_detector_variant(name);
     o.epochs = 10;
     EXPECT_EQ(to_string(o.variant), name);
@@ -254,7 +254,7 @@ TEST(Detector, AllVariantsTrain) {
 
 TEST(Detector, BadInputsAreTypedErrors) {
   LabelledSamples s = synthetic(100, 8);
-  const DetectorOptions o = small_options();
+  const DetectorNetOptions o = small_options();
   EXPECT_THROW(CollisionDetectorNet::train(s, 4, o), InvalidArgument);  // 6 != 4 (1 + D)
   EXPECT_THROW(CollisionDetectorNet::train(s, 3, o), InvalidArgument);  // domain_energy has 2
   {
@@ -268,13 +268,13 @@ TEST(Detector, BadInputsAreTypedErrors) {
     EXPECT_THROW(CollisionDetectorNet::train(t, 2, o), InvalidArgument);
   }
   {
-    DetectorOptions b = o;
+    DetectorNetOptions b = o;
     b.batch = 0;
     EXPECT_THROW(CollisionDetectorNet::train(s, 2, b), InvalidArgument);
   }
   EXPECT_THROW(parse_detector_variant("best"), InvalidArgument);
   EXPECT_THROW(parse_activation("tanh"), InvalidArgument);
-  DetectorOptions one = o;
+  DetectorNetOptions one = o;
   one.epochs = 1;
   const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, one);
   EXPECT_THROW(net.probabilities(MatrixXfR::Zero(3, 5)), InvalidArgument);
@@ -297,7 +297,7 @@ TEST(Detector, InferenceTimeScapeSizes) {
   s.pairs = Eigen::VectorXi::Zero(500);
   s.colliding = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(500);
   for (int i = 0; i < 500; i += 3) s.energy[i] = 1e-6, s.domain_energy(i, i % K) = 1e-6f, s.colliding[i] = 1;
-  DetectorOptions o;  // paper widths
+  DetectorNetOptions o;  // paper widths
   o.epochs = 0;       // untrained weights cost the same
   const CollisionDetectorNet net = CollisionDetectorNet::train(s, K, o);
   set_detector_threads(1);

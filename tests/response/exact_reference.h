@@ -1,6 +1,5 @@
-// Independent exact checks for the response tests, in their own translation unit
-// (collision/self_collision.h and nn/detector.h cannot share one: both declare
-// lcol::DetectorOptions).
+// Independent exact checks for the response tests (brute force), in their own translation
+// unit.
 #pragma once
 #include <Eigen/Core>
 

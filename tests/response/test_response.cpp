@@ -88,7 +88,7 @@ const World& world() {
       else
         s.domain_energy.row(i).setZero();
     }
-    DetectorOptions d;
+    DetectorNetOptions d;
     d.cse_hidden = {64, 32, 32};
     d.cp_hidden = {64, 32, 32, 16};
     d.classifier_hidden = {16, 16};
@@ -343,7 +343,7 @@ TEST(Resolve, TypedErrors) {
     s.pairs[i] = 1;
     s.colliding[i] = 1;
   }
-  DetectorOptions d;
+  DetectorNetOptions d;
   d.cse_hidden = {8, 8, 8};
   d.cp_hidden = {8, 8, 8, 8};
   d.classifier_hidden = {4, 4};
@@ -460,7 +460,7 @@ TEST(Cli, ResolveErrorsAreOneLine) {
   s.energy[0] = 1e-3;
   s.pairs[0] = 1;
   s.domain_energy(0, 0) = 1e-3f;
-  DetectorOptions d;
+  DetectorNetOptions d;
   d.cse_hidden = {8, 8, 8};
   d.cp_hidden = {8, 8, 8, 8};
   d.classifier_hidden = {4, 4};
