@@ -1108,8 +1108,9 @@ void SelfCollisionDetector::Impl::traverse(const double* X, Scratch& s, bool adj
         ++st.culled_patches;
         continue;
       }
-      stack.push_back({na.left, -1});
-      stack.push_back({na.right, -1});
+      // (A leaf of at most one triangle has no self pairs: not pushed.)
+      for (const int c : {na.left, na.right})
+        if (nodes[c].left >= 0 || nodes[c].end - nodes[c].begin > 1) stack.push_back({c, -1});
       if (cull && node_adj[a] >= 0) {
         const int ra = node_adj[a];
         if (adjacent || !node_pure[a]) {
