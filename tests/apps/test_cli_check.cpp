@@ -9,27 +9,15 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "../common/cli.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CmdResult {
-  int status = -1;
-  std::string out;  // stdout and stderr
-};
-
-CmdResult run(const std::string& args) {
-  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
-  CmdResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  return r;
-}
+using lcol::test::CmdResult;
+using lcol::test::expect_one_line_error;
+CmdResult run(const std::string& args) { return lcol::test::run_cli(args); }
 
 std::vector<nlohmann::json> json_lines(const std::string& s) {
   std::vector<nlohmann::json> v;
@@ -43,14 +31,6 @@ std::vector<nlohmann::json> json_lines(const std::string& s) {
 const std::string kData = LCOL_SHARED_DATA;
 bool have(const std::string& sub) { return fs::exists(kData + "/" + sub); }
 
-void expect_one_line_error(const std::string& args, const std::string& what) {
-  const CmdResult r = run(args);
-  EXPECT_NE(r.status, 0) << what << ": " << r.out;
-  EXPECT_LT(r.status, 128) << what << " crashed: " << r.out;
-  // Exactly one line of output, starting with the tool's prefix.
-  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << what << ": " << r.out;
-  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << what << ": " << r.out;
-}
 
 }  // namespace
 

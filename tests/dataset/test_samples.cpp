@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "../common/cli.h"
 #include "../common/tube_family.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
@@ -317,31 +318,9 @@ TEST(Errors, BadInputsAreTypedErrors) {
 
 namespace {
 
-struct CmdResult {
-  int status = -1;
-  std::string out;
-};
-
-CmdResult cli(const std::string& args) {
-  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
-  CmdResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  return r;
-}
-
-void expect_one_line_error(const std::string& args) {
-  const CmdResult r = cli(args);
-  EXPECT_NE(r.status, 0) << args << ": " << r.out;
-  EXPECT_LT(r.status, 128) << args << " crashed: " << r.out;
-  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
-  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << args << ": " << r.out;
-}
+using lcol::test::CmdResult;
+using lcol::test::expect_one_line_error;
+CmdResult cli(const std::string& args) { return lcol::test::run_cli(args); }
 
 }  // namespace
 

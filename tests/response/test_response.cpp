@@ -13,6 +13,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "../common/cli.h"
 #include "../common/tube_family.h"
 #include "exact_reference.h"
 #include "mesh/errors.h"
@@ -130,30 +131,9 @@ ResolveResult run(int i, const ResolveOptions& o = {}) {
   return resolve(*w.space, *w.net, *w.exact, w.colliding.row(i).data(), o);
 }
 
-struct CmdResult {
-  int status = -1;
-  std::string out;
-};
-
-CmdResult cli(const std::string& args) {
-  const std::string cmd = std::string(LCOL_CLI) + " " + args + " 2>&1";
-  CmdResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  return r;
-}
-
-void expect_one_line_error(const std::string& args) {
-  const CmdResult r = cli(args);
-  EXPECT_EQ(r.status, 1) << args << ": " << r.out;
-  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << ": " << r.out;
-  EXPECT_EQ(r.out.rfind("lcollision: error: ", 0), 0u) << args << ": " << r.out;
-}
+using lcol::test::CmdResult;
+using lcol::test::expect_one_line_error;
+CmdResult cli(const std::string& args) { return lcol::test::run_cli(args); }
 
 nlohmann::json read_json(const std::string& path) {
   std::ifstream f(path);
