@@ -66,6 +66,10 @@ pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt_cxx)
 add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp)
 target_link_libraries(lcol_response PUBLIC lcol_nn lcol_core PRIVATE PkgConfig::NLOPT)
 
+# --- reports: plots and pages (no dependencies beyond the core) ---
+add_library(lcol_report src/report/plots.cpp)
+target_link_libraries(lcol_report PUBLIC lcol_core)
+
 # --- FCL baselines (paper's Table 3 and the benchmarks) ---
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
 target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
@@ -98,6 +102,7 @@ target_link_libraries(lcollision PRIVATE lcol_data)
 target_sources(lcollision PRIVATE apps/cmd_detector.cpp)
 target_link_libraries(lcollision PRIVATE lcol_nn lcol_data)
 target_sources(lcollision PRIVATE apps/cmd_response.cpp)
+target_link_libraries(lcollision PRIVATE lcol_report)
 target_link_libraries(lcollision PRIVATE lcol_response)
 
 if(LCOL_BUILD_TESTS)

@@ -3,7 +3,8 @@
 //                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 5]
 //                      [--max-iterations 200] [--algorithm slsqp|auglag] [--threads 1]
 // Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response),
-// DIR/poses.json and DIR/summary.json.
+// DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
+// (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -17,6 +18,7 @@
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "progress.h"
+#include "report/plots.h"
 #include "response/exact.h"
 #include "response/resolve.h"
 
@@ -115,7 +117,7 @@ void run_resolve(ResolveCli c) {
 
   fs::create_directories(c.out);
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
-  std::vector<double> iters, ms, drift, decrease;
+  std::vector<double> iters, ms, drift, decrease, change;
   long long solved = 0, certified = 0, classified = 0;
   Progress prog("resolve", (long long)starts.size(), "poses");
   for (const Start& s : starts) {
@@ -148,7 +150,10 @@ void run_resolve(ResolveCli c) {
     iters.push_back(r.iterations);
     ms.push_back(r.milliseconds);
     drift.push_back(drift_mm);
-    if (r.energy_before > 0) decrease.push_back((r.energy_before - r.energy_after) / r.energy_before);
+    if (r.energy_before > 0) {
+      decrease.push_back((r.energy_before - r.energy_after) / r.energy_before);
+      change.push_back((r.energy_after - r.energy_before) / r.energy_before);
+    }
     prog.add();
     prog.draw();
   }
@@ -182,6 +187,22 @@ void run_resolve(ResolveCli c) {
   }
   write_json((fs::path(c.out) / "poses.json").string(), poses);
   write_json((fs::path(c.out) / "summary.json").string(), sum);
+  // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
+  if (!iters.empty()) {
+    const double imax = *std::max_element(iters.begin(), iters.end());
+    const double tmax = *std::max_element(ms.begin(), ms.end());
+    write_text_atomic((fs::path(c.out) / "fig4_iterations_time.svg").string(),
+                      histogram2d_svg(Histogram2D::of(iters, ms, 20, 20, 0, std::max(1.0, imax),
+                                                      0, std::max(1e-3, tmax)),
+                                      "Iterations and time per solve (" +
+                                          std::to_string(iters.size()) + " poses)",
+                                      "iterations (classifier evaluations)", "time (ms)"));
+    write_text_atomic((fs::path(c.out) / "fig5_energy_change.svg").string(),
+                      histogram_svg(Histogram::of(change, 20, -1, 0.5),
+                                    "Relative change of the penetration energy (" +
+                                        std::to_string(change.size()) + " colliding poses)",
+                                    "(E_after - E_before) / E_before"));
+  }
   if (c.json) {
     std::printf("%s\n", sum.dump().c_str());
   } else {

@@ -21,6 +21,7 @@ function(lcol_stage_tests stage)
 endfunction()
 
 lcol_stage_tests(mesh lcol_core)
+lcol_stage_tests(report lcol_report lcol_core)
 lcol_stage_tests(acap lcol_acap lcol_core)
 lcol_stage_tests(nn lcol_nn lcol_acap lcol_core)
 lcol_stage_tests(detector lcol_nn lcol_core)
