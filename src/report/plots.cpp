@@ -114,7 +114,9 @@ std::string histogram_svg(const Histogram& h, const std::string& title, const st
   const Frame f;
   std::ostringstream o;
   header(o, f, title);
-  const long long top = std::max<long long>(1, *std::max_element(h.counts.begin(), h.counts.end()));
+  // Count axis up to a multiple of 4, so that its 5 ticks are whole numbers.
+  const long long peak = std::max<long long>(1, *std::max_element(h.counts.begin(), h.counts.end()));
+  const long long top = (peak + 3) / 4 * 4;
   const double bw = (f.x1() - f.x0()) / double(h.counts.size());
   for (size_t b = 0; b < h.counts.size(); ++b) {
     const double hh = (f.y0() - f.y1()) * double(h.counts[b]) / double(top);
