@@ -15,6 +15,8 @@
 #include <thread>
 
 #include "../common/cli.h"
+#include "../common/small_embedding.h"
+#include "../common/temp_dir.h"
 #include "../common/tube_family.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
@@ -33,12 +35,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string temp(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/lcol_dataset_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+std::string temp(const std::string& name) { return test::fresh_temp_dir("dataset_" + name); }
 
 std::string bytes(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -55,13 +52,7 @@ const std::string& model_dir() {
     const FeatureScaling scaling = FeatureScaling::fit(feats);
     MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
     for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    EmbeddingOptions o;
-    o.z0 = 3;
-    o.z2 = 2;
-    o.epochs1 = 60;
-    o.epochs2 = 40;
-    o.batch = 4;
-    o.lr = 3e-3;
+    const EmbeddingOptions o = test::small_embedding_options();
     BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
     const MatrixXfR Z = emb.encode(X);
     const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb),

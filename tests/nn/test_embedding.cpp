@@ -8,6 +8,8 @@
 #include "mesh/errors.h"
 #include "nn/embedding_eval.h"
 #include "nn/pose_space.h"
+#include "../common/small_embedding.h"
+#include "../common/temp_dir.h"
 #include "../common/tube_family.h"
 
 using namespace lcol;
@@ -35,24 +37,9 @@ Prepared prepare(int n) {
   return p;
 }
 
-EmbeddingOptions small_options() {
-  EmbeddingOptions o;
-  o.z0 = 3;
-  o.z2 = 2;
-  o.epochs1 = 60;
-  o.epochs2 = 40;
-  o.batch = 4;
-  o.lr = 3e-3;
-  o.checkpoint_every = 10;
-  return o;
-}
+EmbeddingOptions small_options() { return test::small_embedding_options(); }
 
-std::string temp(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/lcol_nn_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+std::string temp(const std::string& name) { return test::fresh_temp_dir("nn_" + name); }
 
 }  // namespace
 

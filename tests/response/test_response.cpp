@@ -14,6 +14,8 @@
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
+#include "../common/small_embedding.h"
+#include "../common/temp_dir.h"
 #include "../common/tube_family.h"
 #include "exact_reference.h"
 #include "mesh/errors.h"
@@ -28,12 +30,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string temp(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/lcol_response_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+std::string temp(const std::string& name) { return test::fresh_temp_dir("response_" + name); }
 
 // The pinched tube family of the dataset tests: many decoded box samples turn inside out.
 struct World {
@@ -56,13 +53,7 @@ const World& world() {
     MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
     for (size_t i = 0; i < fam.poses.size(); ++i)
       X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    EmbeddingOptions o;
-    o.z0 = 3;
-    o.z2 = 2;
-    o.epochs1 = 60;
-    o.epochs2 = 40;
-    o.batch = 4;
-    o.lr = 3e-3;
+    const EmbeddingOptions o = test::small_embedding_options();
     BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
     const MatrixXfR Z = emb.encode(X);
     w.space = std::make_unique<PoseSpace>(TriMesh{fam.poses[0], fam.rest.F}, scaling,
