@@ -91,19 +91,16 @@ target_link_libraries(lcol_body PUBLIC lcol_core PRIVATE nlohmann_json::nlohmann
 target_compile_definitions(lcol_body PRIVATE LCOL_ASSET_DIR="${CMAKE_SOURCE_DIR}/assets")
 
 # --- command-line tool ---
-add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp)
-target_link_libraries(lcollision PRIVATE lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
-target_sources(lcollision PRIVATE apps/cmd_body.cpp)
-target_link_libraries(lcollision PRIVATE lcol_body)
-target_sources(lcollision PRIVATE apps/cmd_acap.cpp apps/cmd_embedding.cpp)
-target_link_libraries(lcollision PRIVATE lcol_acap lcol_nn)
-target_sources(lcollision PRIVATE apps/cmd_data.cpp)
-target_link_libraries(lcollision PRIVATE lcol_data)
-target_sources(lcollision PRIVATE apps/cmd_detector.cpp)
-target_link_libraries(lcollision PRIVATE lcol_nn lcol_data)
-target_sources(lcollision PRIVATE apps/cmd_response.cpp)
-target_link_libraries(lcollision PRIVATE lcol_report)
-target_link_libraries(lcollision PRIVATE lcol_response)
+# lcollision: the geometry commands (no libtorch, starts at once); it runs lcollision-learn,
+# built beside it, for the learning commands.
+add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.cpp apps/cmd_acap.cpp)
+target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap CLI11::CLI11
+                      nlohmann_json::nlohmann_json TBB::tbb)
+add_executable(lcollision-learn apps/lcollision_learn.cpp apps/cmd_embedding.cpp apps/cmd_data.cpp
+               apps/cmd_detector.cpp apps/cmd_response.cpp)
+target_link_libraries(lcollision-learn PRIVATE lcol_nn lcol_data lcol_response lcol_report
+                      lcol_acap lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+add_dependencies(lcollision lcollision-learn)
 
 if(LCOL_BUILD_TESTS)
   enable_testing()

@@ -1,39 +1,55 @@
 // lcollision: learned self-collision detection and response for human body meshes.
-#include <CLI/CLI.hpp>
+//
+// This executable holds the geometry commands (check, body, acap), which start at once. The
+// learning commands live in lcollision-learn beside it (it links libtorch, whose static
+// initialisation alone takes a noticeable fraction of a second); `lcollision <learning
+// command> ...` runs it with the same arguments.
+#include <limits.h>
+#include <unistd.h>
 
-#include <cstdio>
-#include <exception>
-#include <new>
+#include <cerrno>
+#include <cstring>
+#include <string>
 
+#include "cli_main.h"
 #include "commands.h"
-#include "mesh/errors.h"
+
+namespace {
+
+constexpr const char* kLearningCommands[] = {
+    "train-embedding", "sample-poses", "domains", "augment", "merge",
+    "decode",          "train-detector", "evaluate", "resolve"};
+
+int run_learning(char** argv) {
+  char self[PATH_MAX];
+  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  std::string path = "lcollision-learn";
+  if (n > 0) {
+    self[n] = 0;
+    const std::string s(self);
+    path = s.substr(0, s.rfind('/') + 1) + "lcollision-learn";
+  }
+  argv[0] = const_cast<char*>(path.c_str());
+  execv(path.c_str(), argv);
+  std::fprintf(stderr, "lcollision: error: cannot run %s: %s\n", path.c_str(), std::strerror(errno));
+  return 1;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{
-      "lcollision: exact and learned self-collision detection for families of meshes of one "
-      "topology (LCollision, Tan et al. AAAI 2021)."};
+  if (argc > 1)
+    for (const char* c : kLearningCommands)
+      if (std::strcmp(argv[1], c) == 0) return run_learning(argv);
+  CLI::App app{lcol::cli::kDescription};
   app.require_subcommand(1);
   app.set_version_flag("--version", "lcollision 0.1.0");
   lcol::cli::register_check(app);
   lcol::cli::register_body(app);
   lcol::cli::register_acap(app);
-  lcol::cli::register_embedding(app);
-  lcol::cli::register_data(app);
-  lcol::cli::register_detector(app);
-  lcol::cli::register_response(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const lcol::Error& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
-    return 1;
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "lcollision: error: out of memory\n");
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
-    return 1;
-  }
-  return 0;
+  app.footer(
+      "Learning commands (each has --help): train-embedding, sample-poses, domains (stage 1); "
+      "augment, merge, decode (labelled data); train-detector, evaluate (stage 2); resolve "
+      "(collision response).");
+  return lcol::cli::run_app(app, argc, argv);
 }

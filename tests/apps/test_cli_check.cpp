@@ -35,11 +35,21 @@ bool have(const std::string& sub) { return fs::exists(kData + "/" + sub); }
 }  // namespace
 
 TEST(CliCheck, HelpOnEveryCommand) {
-  for (const std::string args : {"--help", "check --help"}) {
+  // Geometry commands run in lcollision itself, learning commands in lcollision-learn (run
+  // by lcollision with the same arguments): every one answers --help through lcollision.
+  for (const std::string args :
+       {"--help", "check --help", "body --help", "body sample --help", "acap roundtrip --help",
+        "train-embedding --help", "sample-poses --help", "domains --help", "augment --help",
+        "merge --help", "decode --help", "train-detector --help", "evaluate --help",
+        "resolve --help"}) {
     const CmdResult r = run(args);
-    EXPECT_EQ(r.status, 0) << args;
+    EXPECT_EQ(r.status, 0) << args << ": " << r.out;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << args;
   }
+  // The top-level help names the learning commands too.
+  const CmdResult top = run("--help");
+  for (const char* c : {"train-embedding", "augment", "train-detector", "resolve"})
+    EXPECT_NE(top.out.find(c), std::string::npos) << c;
 }
 
 TEST(CliCheck, ScapeFamilyHasTwoCollidingPoses) {

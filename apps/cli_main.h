@@ -1,0 +1,37 @@
+// The shared main() body of the lcollision executables: parse, run, and turn every error
+// into one line "lcollision: error: ..." with exit status 1 (CLI11 usage errors keep CLI11's
+// own message and code).
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+#include <new>
+
+#include "mesh/errors.h"
+
+namespace lcol::cli {
+
+inline int run_app(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const lcol::Error& e) {
+    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "lcollision: error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+constexpr const char* kDescription =
+    "lcollision: exact and learned self-collision detection for families of meshes of one "
+    "topology (LCollision, Tan et al. AAAI 2021).";
+
+}  // namespace lcol::cli
