@@ -354,11 +354,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   int start_epoch = 0;
   if (!checkpoint.empty() && std::filesystem::exists(checkpoint)) {
     torch::serialize::InputArchive ar;
-    try {
-      ar.load_from(checkpoint);
-    } catch (const c10::Error& e) {
-      throw Error(checkpoint + ": not a training checkpoint (" + e.what_without_backtrace() + ")");
-    }
+    nn_detail::load_archive(ar, checkpoint, "a training checkpoint");
     torch::Tensor saved_meta, saved_reals, where;
     try {
       ar.read("train_meta", saved_meta);
@@ -537,11 +533,7 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
                                                 int expected_z0) {
   if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
   torch::serialize::InputArchive ar;
-  try {
-    ar.load_from(path);
-  } catch (const c10::Error& e) {
-    throw Error(path + ": not an lcollision detector (" + e.what_without_backtrace() + ")");
-  }
+  nn_detail::load_archive(ar, path, "an lcollision detector");
   torch::Tensor meta, reals, tr, va;
   try {
     ar.read("detector_meta", meta);

@@ -303,11 +303,7 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   torch::optim::Adam opt2(m.level_params(2), torch::optim::AdamOptions(o.lr));
   if (!checkpoint.empty() && std::filesystem::exists(checkpoint)) {
     torch::serialize::InputArchive ar;
-    try {
-      ar.load_from(checkpoint);
-    } catch (const c10::Error& e) {
-      throw Error(checkpoint + ": not a training checkpoint (" + e.what_without_backtrace() + ")");
-    }
+    nn_detail::load_archive(ar, checkpoint, "a training checkpoint");
     torch::Tensor saved_meta, where;
     ar.read("train_meta", saved_meta);
     if (!saved_meta.equal(meta))
@@ -416,11 +412,7 @@ void BilevelEmbedding::save(const std::string& path) const {
 
 BilevelEmbedding BilevelEmbedding::load(const std::string& path, int expected_vertices) {
   torch::serialize::InputArchive ar;
-  try {
-    ar.load_from(path);
-  } catch (const c10::Error& e) {
-    throw Error(path + ": not an lcollision embedding (" + e.what_without_backtrace() + ")");
-  }
+  nn_detail::load_archive(ar, path, "an lcollision embedding");
   torch::Tensor meta;
   try {
     ar.read("meta", meta);

@@ -46,4 +46,14 @@ inline void atomic_save(torch::serialize::OutputArchive& ar, const std::string& 
   if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
 }
 
+// Reads an archive; a file that is not one throws Error "PATH: not WHAT (...)".
+inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
+                         const std::string& what) {
+  try {
+    ar.load_from(path);
+  } catch (const c10::Error& e) {
+    throw Error(path + ": not " + what + " (" + e.what_without_backtrace() + ")");
+  }
+}
+
 }  // namespace lcol::nn_detail
