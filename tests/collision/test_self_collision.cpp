@@ -85,7 +85,7 @@ TEST(SelfCollision, SliversAndTouchingTrianglesMatchBruteForce) {
   TriMesh g = grid(6);
   // Move interior vertices onto neighbouring edges: zero-area and sliver triangles.
   for (int v = 8; v < g.V.rows(); v += 5) g.V(v, 0) += 1.0;
-  EXPECT_GE(expect_matches_brute_force(grid(6), g.V, "slivers"), 0u);
+  expect_matches_brute_force(grid(6), g.V, "slivers");  // the checks are inside
   // A second copy of a flat grid lying in the same plane, sharing no vertex.
   TriMesh two;
   const TriMesh a = grid(4);
