@@ -109,3 +109,9 @@ endif()
 if(LCOL_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# --- Python bindings (pybind11, for Debian's /usr/bin/python3; see python/) ---
+option(LCOL_BUILD_PYTHON "Build the Python module lcollision (needs pybind11-dev, python3-dev)" ON)
+if(LCOL_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

@@ -11,6 +11,7 @@ packages=(
   libhdf5-dev
   libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy python3-torch python3-pytest
 )
 missing=()
 for p in "${packages[@]}"; do

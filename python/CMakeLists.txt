@@ -1,0 +1,76 @@
+# Python module `lcollision` (pybind11) for Debian's /usr/bin/python3, whose python3-torch
+# is the same 1.13 build as libtorch-dev (one libtorch in the process).
+#
+#   build tree:  PYTHONPATH=<build>/python /usr/bin/python3 -c "import lcollision"
+#   install:     cmake --install <build>   (into LCOL_PYTHON_INSTALL_DIR, Debian's dist-packages)
+#   tests:       ctest -L python           (pytest on python/tests)
+set(LCOL_PYTHON_EXECUTABLE "/usr/bin/python3" CACHE FILEPATH
+    "Python interpreter the module is built for (Debian's, which has python3-torch)")
+if(NOT EXISTS "${LCOL_PYTHON_EXECUTABLE}")
+  message(STATUS "lcollision Python module skipped: no ${LCOL_PYTHON_EXECUTABLE}")
+  return()
+endif()
+# pybind11's FindPython mode with the interpreter fixed (never a pyenv python3 on PATH).
+set(PYBIND11_FINDPYTHON ON)
+set(Python_EXECUTABLE "${LCOL_PYTHON_EXECUTABLE}")
+find_package(Python 3 COMPONENTS Interpreter Development.Module QUIET)
+if(NOT Python_FOUND)
+  message(STATUS "lcollision Python module skipped: no Python development files (python3-dev)")
+  return()
+endif()
+find_package(pybind11 CONFIG QUIET)
+if(NOT pybind11_FOUND)
+  message(STATUS "lcollision Python module skipped: pybind11 not found (apt-get install pybind11-dev)")
+  return()
+endif()
+message(STATUS "lcollision Python module: pybind11 ${pybind11_VERSION}, ${Python_EXECUTABLE} ${Python_VERSION}")
+
+# The static libraries end up in a shared object.
+foreach(lib lcol_core lcol_acap lcol_nn lcol_response)
+  set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  # -fPIC alone would let GCC assume interposable global functions (no inlining across them).
+  target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
+endforeach()
+
+set(LCOL_PY_PACKAGE_DIR "${CMAKE_CURRENT_BINARY_DIR}/lcollision")
+pybind11_add_module(_lcollision MODULE NO_EXTRAS src/module.cpp)  # no LTO (static libs without it)
+target_link_libraries(_lcollision PRIVATE lcol_response lcol_nn lcol_acap lcol_core TBB::tbb)
+set_target_properties(_lcollision PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${LCOL_PY_PACKAGE_DIR}")
+
+# The pure-Python part of the package, copied next to the extension on every build.
+file(GLOB LCOL_PY_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/lcollision/*.py")
+add_custom_command(TARGET _lcollision POST_BUILD
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${LCOL_PY_SOURCES} "${LCOL_PY_PACKAGE_DIR}/"
+  COMMENT "lcollision: Python sources into ${LCOL_PY_PACKAGE_DIR}")
+
+# Debian's site path for system packages (/usr/lib/python3/dist-packages for a /usr prefix,
+# <prefix>/lib/python3/dist-packages otherwise).
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import sysconfig; print(sysconfig.get_path('purelib', 'deb_system' if 'deb_system' in sysconfig.get_scheme_names() else 'posix_prefix', {'base': '${CMAKE_INSTALL_PREFIX}', 'platbase': '${CMAKE_INSTALL_PREFIX}'}))"
+  OUTPUT_VARIABLE LCOL_PY_SITE OUTPUT_STRIP_TRAILING_WHITESPACE)
+set(LCOL_PYTHON_INSTALL_DIR "${LCOL_PY_SITE}" CACHE PATH "Where cmake --install puts the lcollision package")
+install(TARGETS _lcollision LIBRARY DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
+install(FILES ${LCOL_PY_SOURCES} DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
+
+# --- tests: pytest, registered with ctest (label python) ---
+if(LCOL_BUILD_TESTS OR LCOL_BUILD_PYTHON_TESTS)
+  execute_process(COMMAND "${Python_EXECUTABLE}" -c "import pytest, numpy, torch"
+                  RESULT_VARIABLE LCOL_PY_TEST_DEPS OUTPUT_QUIET ERROR_QUIET)
+  if(NOT LCOL_PY_TEST_DEPS EQUAL 0)
+    message(STATUS "lcollision Python tests skipped: ${Python_EXECUTABLE} lacks pytest/numpy/torch")
+  else()
+    enable_testing()
+    # A tiny tube pose space and a small smooth detector for the learned-side tests.
+    add_executable(lcol_py_test_model tests/make_test_model.cpp)
+    target_link_libraries(lcol_py_test_model PRIVATE lcol_response lcol_nn lcol_acap lcol_core)
+    target_include_directories(lcol_py_test_model PRIVATE "${CMAKE_SOURCE_DIR}/tests")
+    if(NOT DEFINED LCOL_SHARED_DATA)
+      set(LCOL_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with scape/ and vlasic-samba/")
+    endif()
+    add_test(NAME python_bindings
+      COMMAND "${Python_EXECUTABLE}" -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/tests")
+    set_tests_properties(python_bindings PROPERTIES LABELS python TIMEOUT 600
+      ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};LCOL_CLI=$<TARGET_FILE:lcollision>;LCOL_TEST_MODEL_TOOL=$<TARGET_FILE:lcol_py_test_model>;LCOL_SHARED_DATA=${LCOL_SHARED_DATA};PYTHONDONTWRITEBYTECODE=1")
+  endif()
+endif()

@@ -1,0 +1,95 @@
+"""lcollision: exact self-collision detection of fixed-topology meshes on NumPy arrays, and the
+learned collision constraint of LCollision (Tan, Pan, Manocha, AAAI 2021) as a differentiable
+PyTorch function.
+
+Exact side (no PyTorch needed)::
+
+    import lcollision, numpy as np
+    poses, faces, files = lcollision.load_family("../shared/data/scape")
+    det = lcollision.SelfCollisionDetector(faces, poses[0])   # once per topology
+    r = det.check(poses[3])            # float64 [#V, 3] -> CollisionResult
+    r.pairs, r.depths, r.vertex_energy, r.energy, r.colliding
+    rs = det.check(poses)              # [B, #V, 3] -> list of results (in parallel)
+
+Learned side (model folders written by ``lcollision train-embedding`` / ``train-detector``)::
+
+    space = lcollision.PoseSpace("model")            # decode / encode / latent_dim
+    net = lcollision.Detector("model/detector.pt")
+    z = torch.zeros(space.latent_dim, requires_grad=True)
+    p = lcollision.collision_probability(z, net)     # torch scalar, differentiable in z
+    r = lcollision.resolve(space, net, z.detach())   # certified collision response
+
+Arrays: vertices float64 C-contiguous [#V, 3] or [B, #V, 3]; faces integer [F, 3];
+codes float32 (float64 is converted) [L] or [B, L]. Bad arguments raise ValueError naming
+the argument; unreadable files raise OSError; other library errors RuntimeError.
+"""
+
+from ._lcollision import (  # noqa: F401
+    CollisionResult,
+    Detector,
+    PoseSpace,
+    ResolveResult,
+    SelfCollisionDetector,
+    load_family,
+    read_mesh,
+    set_threads,
+)
+from . import _lcollision
+
+__all__ = [
+    "CollisionResult",
+    "Detector",
+    "PoseSpace",
+    "ResolveResult",
+    "SelfCollisionDetector",
+    "collision_logit",
+    "collision_probability",
+    "load_family",
+    "read_mesh",
+    "resolve",
+    "set_threads",
+]
+
+
+def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=5,
+            max_iterations=200, algorithm="slsqp"):
+    """Collision response: the nearest code to ``z`` (float [L]; a torch tensor is detached)
+    that the classifier calls collision-free (probability <= threshold, tightened over up to
+    ``max_rounds`` rounds towards ``min_threshold``), certified by the exact detector.
+
+    Returns a ResolveResult: certified, solver_success, classifier_success, solver_status,
+    iterations, ms, probability, threshold, distance, rounds, energy_before/_after,
+    pairs_before/_after, z (float32 [L]), mesh_before/mesh_after (float64 [#V, 3]).
+    ``algorithm``: "slsqp" or "auglag". Releases the GIL while it runs.
+    """
+    return _lcollision._resolve(space, detector, _as_numpy_code(z, "z"), threshold,
+                                min_threshold, max_rounds, max_iterations, algorithm)
+
+
+def _as_numpy_code(z, arg):
+    try:
+        import torch
+    except ImportError:  # pragma: no cover - the exact side works without torch
+        torch = None
+    if torch is not None and isinstance(z, torch.Tensor):
+        z = z.detach().cpu().contiguous().numpy()
+    return z
+
+
+def collision_probability(z, detector):
+    """P(colliding) of codes ``z`` (torch tensor [L] or [B, L]) under the learned detector, as
+    a differentiable torch function: ``loss.backward()`` reaches ``z`` (gradients from the
+    C++ detector's autograd, d p / d z). Returns a tensor of z's dtype, shape [] or [B].
+
+    The float32 probability saturates at 1 deep inside the colliding region (its gradient is
+    then 0); use :func:`collision_logit` there.
+    """
+    from ._torch import CollisionProbability
+    return CollisionProbability.apply(z, detector)
+
+
+def collision_logit(z, detector):
+    """The classifier's logit (log-odds of colliding) of ``z``, differentiable like
+    :func:`collision_probability` but without saturation."""
+    from ._torch import CollisionLogit
+    return CollisionLogit.apply(z, detector)

@@ -1,0 +1,577 @@
+// _lcollision: the compiled part of the Python package `lcollision` (pybind11).
+//
+// Arrays cross the boundary as NumPy arrays (no libtorch headers here: the PyTorch side,
+// collision_probability as a torch.autograd.Function, is pure Python in lcollision/).
+// Conventions, checked on every call (ValueError naming the argument otherwise):
+//   vertices: float64, C-contiguous, [#V, 3] or a batch [B, #V, 3], finite;
+//   faces:    integer (any width), C-contiguous, [F, 3], indices in [0, #V);
+//   z:        float32 or float64 (converted to float32), C-contiguous, [L] or [B, L], finite.
+// lcol exceptions: InvalidArgument, TopologyError, ParseError -> ValueError; IoError -> OSError;
+// other lcol::Error -> RuntimeError (the message is kept). Long calls release the GIL.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "collision/self_collision.h"
+#include "mesh/errors.h"
+#include "mesh/family.h"
+#include "mesh/io.h"
+#include "nn/detector.h"
+#include "nn/pose_space.h"
+#include "response/exact.h"
+#include "response/resolve.h"
+
+namespace py = pybind11;
+using namespace lcol;
+
+namespace {
+
+[[noreturn]] void bad(const std::string& arg, const std::string& what) {
+  throw py::value_error(arg + ": " + what);
+}
+
+std::string shape_str(const py::array& a) {
+  std::string s = "[";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + "]";
+}
+
+py::array as_array(const py::handle& h, const std::string& arg) {
+  if (!py::isinstance<py::array>(h))
+    bad(arg, std::string("expected a numpy array, got ") + std::string(py::str(h.get_type().attr("__name__"))));
+  return py::reinterpret_borrow<py::array>(h);
+}
+
+void require_contiguous(const py::array& a, const std::string& arg) {
+  if (!(a.flags() & py::array::c_style))
+    bad(arg, "must be C-contiguous (use numpy.ascontiguousarray)");
+}
+
+// vertices [#V, 3] (batch = false) or [B, #V, 3] (batch = true): float64, contiguous, finite.
+// Returns the poses (copies).
+std::vector<Vertices> vertices_from(const py::array& a, const std::string& arg, bool& batch,
+                                    Eigen::Index expected_rows = -1) {
+  if (!a.dtype().is(py::dtype::of<double>()))
+    bad(arg, "dtype must be float64, got " + std::string(py::str(a.dtype())));
+  if (a.ndim() != 2 && a.ndim() != 3)
+    bad(arg, "shape must be [#V, 3] or [B, #V, 3], got " + shape_str(a));
+  batch = a.ndim() == 3;
+  const py::ssize_t B = batch ? a.shape(0) : 1;
+  const py::ssize_t n = a.shape(a.ndim() - 2), c = a.shape(a.ndim() - 1);
+  if (c != 3) bad(arg, "shape must be [#V, 3] or [B, #V, 3], got " + shape_str(a));
+  if (expected_rows >= 0 && n != expected_rows)
+    bad(arg, "has " + std::to_string(n) + " vertices, expected " + std::to_string(expected_rows) +
+                 " (the topology's)");
+  require_contiguous(a, arg);
+  const double* p = static_cast<const double*>(a.data());
+  std::vector<Vertices> out(size_t(B), Vertices(n, 3));
+  for (py::ssize_t b = 0; b < B; ++b) {
+    const double* src = p + b * n * 3;
+    for (py::ssize_t k = 0; k < n * 3; ++k)
+      if (!std::isfinite(src[k])) {
+        const py::ssize_t v = k / 3;
+        bad(arg, "non-finite coordinate " + std::to_string(src[k]) + " at " +
+                     (batch ? "pose " + std::to_string(b) + ", " : std::string()) + "vertex " +
+                     std::to_string(v));
+      }
+    std::memcpy(out[size_t(b)].data(), src, sizeof(double) * size_t(n * 3));
+  }
+  return out;
+}
+
+Faces faces_from(const py::handle& h, const std::string& arg) {
+  const py::array a = as_array(h, arg);
+  if (a.dtype().kind() != 'i' && a.dtype().kind() != 'u')
+    bad(arg, "dtype must be an integer type, got " + std::string(py::str(a.dtype())));
+  if (a.ndim() != 2 || a.shape(1) != 3) bad(arg, "shape must be [F, 3], got " + shape_str(a));
+  if (a.shape(0) == 0) bad(arg, "has no faces");
+  require_contiguous(a, arg);
+  const auto ai = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+  const std::int64_t* p = ai.data();
+  Faces F(a.shape(0), 3);
+  for (py::ssize_t k = 0; k < a.shape(0) * 3; ++k) {
+    if (p[k] < 0 || p[k] > std::numeric_limits<int>::max())
+      bad(arg, "index " + std::to_string(p[k]) + " of face " + std::to_string(k / 3) + " out of range");
+    F.data()[k] = int(p[k]);
+  }
+  return F;
+}
+
+// z [L] or [B, L] -> B x L float32 (batch tells which).
+MatrixXfR codes_from(const py::handle& h, const std::string& arg, int L, bool& batch) {
+  const py::array a = as_array(h, arg);
+  if (a.dtype().kind() != 'f')
+    bad(arg, "dtype must be float32 or float64, got " + std::string(py::str(a.dtype())));
+  if (a.ndim() != 1 && a.ndim() != 2)
+    bad(arg, "shape must be [L] or [B, L] with L = " + std::to_string(L) + ", got " + shape_str(a));
+  batch = a.ndim() == 2;
+  if (a.shape(a.ndim() - 1) != L)
+    bad(arg, "has " + std::to_string(a.shape(a.ndim() - 1)) + " coordinates, expected the latent size " +
+                 std::to_string(L));
+  require_contiguous(a, arg);
+  const auto af = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);
+  const py::ssize_t B = batch ? a.shape(0) : 1;
+  MatrixXfR Z(B, L);
+  std::memcpy(Z.data(), af.data(), sizeof(float) * size_t(B * L));
+  for (Eigen::Index k = 0; k < Z.size(); ++k)
+    if (!std::isfinite(Z.data()[k]))
+      bad(arg, "non-finite value at " + (batch ? "row " + std::to_string(k / L) + ", " : std::string()) +
+                   "coordinate " + std::to_string(k % L));
+  return Z;
+}
+
+py::array_t<double> vertices_to_numpy(const Vertices& V) {
+  py::array_t<double> a({py::ssize_t(V.rows()), py::ssize_t(3)});
+  std::memcpy(a.mutable_data(), V.data(), sizeof(double) * size_t(V.size()));
+  return a;
+}
+
+py::array_t<double> vertices_to_numpy(const std::vector<Vertices>& Vs, Eigen::Index n) {
+  py::array_t<double> a({py::ssize_t(Vs.size()), py::ssize_t(n), py::ssize_t(3)});
+  double* p = a.mutable_data();
+  for (const Vertices& V : Vs) {
+    std::memcpy(p, V.data(), sizeof(double) * size_t(V.size()));
+    p += V.size();
+  }
+  return a;
+}
+
+py::array_t<float> floats_to_numpy(const float* p, py::ssize_t rows, py::ssize_t cols, bool batch) {
+  py::array_t<float> a = batch ? py::array_t<float>({rows, cols}) : py::array_t<float>({cols});
+  std::memcpy(a.mutable_data(), p, sizeof(float) * size_t(rows * cols));
+  return a;
+}
+
+py::array_t<std::int64_t> pairs_to_numpy(const std::vector<std::array<int, 2>>& pairs) {
+  py::array_t<std::int64_t> a({py::ssize_t(pairs.size()), py::ssize_t(2)});
+  std::int64_t* p = a.mutable_data();
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    p[2 * i] = pairs[i][0];
+    p[2 * i + 1] = pairs[i][1];
+  }
+  return a;
+}
+
+// The result as Python sees it (arrays owned by NumPy).
+struct PyResult {
+  py::array_t<std::int64_t> pairs;      // [P, 2] face indices, a < b, sorted
+  py::array_t<double> depths;           // [P]
+  py::array_t<double> vertex_energy;    // [#V]
+  double energy = 0;
+  py::array_t<std::int64_t> adjacent_pairs;  // [A, 2] (only with adjacent=True; else [0, 2])
+};
+
+PyResult to_py(const CollisionResult& r, Eigen::Index nv) {
+  PyResult o;
+  o.pairs = pairs_to_numpy(r.pairs);
+  o.depths = py::array_t<double>(py::ssize_t(r.depths.size()));
+  if (!r.depths.empty()) std::memcpy(o.depths.mutable_data(), r.depths.data(), sizeof(double) * r.depths.size());
+  o.vertex_energy = py::array_t<double>(py::ssize_t(nv));
+  if (r.vertex_energy.size() == nv)
+    std::memcpy(o.vertex_energy.mutable_data(), r.vertex_energy.data(), sizeof(double) * size_t(nv));
+  else
+    std::fill(o.vertex_energy.mutable_data(), o.vertex_energy.mutable_data() + nv, 0.0);
+  o.energy = r.energy;
+  o.adjacent_pairs = pairs_to_numpy(r.adjacent_pairs);
+  return o;
+}
+
+// --- exact detector ---------------------------------------------------------------------
+
+struct PyDetector {
+  Faces F;
+  std::shared_ptr<const SelfCollisionDetector> det;  // null until the first pose without a reference
+  Eigen::Index nv = -1;                               // -1: not known yet
+  std::mutex build;
+
+  // The detector, built on `first` (the first pose checked) when no reference was given.
+  // Results do not depend on the reference (it only shapes the hierarchy).
+  const SelfCollisionDetector& get(const Vertices& first) {
+    std::lock_guard<std::mutex> lock(build);
+    if (!det) {
+      det = std::make_shared<const SelfCollisionDetector>(F, first);
+      nv = first.rows();
+    }
+    return *det;
+  }
+};
+
+void check_faces_fit(const Faces& F, Eigen::Index nv, const std::string& arg) {
+  const int max_index = F.maxCoeff();
+  if (max_index >= nv)
+    bad("faces", "index " + std::to_string(max_index) + " out of range for " + arg + " with " +
+                     std::to_string(nv) + " vertices");
+}
+
+std::shared_ptr<PyDetector> make_detector(const py::handle& faces, const py::object& reference) {
+  auto d = std::make_shared<PyDetector>();
+  d->F = faces_from(faces, "faces");
+  if (reference.is_none()) return d;
+  bool batch = false;
+  const std::vector<Vertices> ref = vertices_from(as_array(reference, "reference"), "reference", batch);
+  if (batch) bad("reference", "must be one pose [#V, 3], got a batch");
+  check_faces_fit(d->F, ref[0].rows(), "a reference");
+  py::gil_scoped_release nogil;
+  d->get(ref[0]);
+  return d;
+}
+
+// Validated poses for detector d (fixes the topology's vertex count on first use).
+std::vector<Vertices> poses_for(PyDetector& d, const py::handle& vertices, bool& batch) {
+  std::vector<Vertices> poses = vertices_from(as_array(vertices, "vertices"), "vertices", batch, d.nv);
+  if (poses.empty()) bad("vertices", "empty batch [0, #V, 3]");
+  if (d.nv < 0) check_faces_fit(d.F, poses[0].rows(), "vertices");
+  return poses;
+}
+
+py::object check(PyDetector& d, const py::handle& vertices, bool adjacent) {
+  bool batch = false;
+  const std::vector<Vertices> poses = poses_for(d, vertices, batch);
+  CollisionRequest req;
+  req.adjacent = adjacent;
+  std::vector<CollisionResult> rs;
+  {
+    py::gil_scoped_release nogil;
+    const SelfCollisionDetector& det = d.get(poses[0]);
+    if (batch)
+      rs = det.detect_many(poses, req);
+    else
+      rs.push_back(det.detect(poses[0], req));
+  }
+  if (!batch) return py::cast(to_py(rs[0], d.nv));
+  py::list out;
+  for (const auto& r : rs) out.append(py::cast(to_py(r, d.nv)));
+  return std::move(out);
+}
+
+py::object collides(PyDetector& d, const py::handle& vertices) {
+  bool batch = false;
+  const std::vector<Vertices> poses = poses_for(d, vertices, batch);
+  std::vector<char> hit(poses.size(), 0);
+  {
+    py::gil_scoped_release nogil;
+    const SelfCollisionDetector& det = d.get(poses[0]);
+    if (batch)
+      tbb::parallel_for(size_t(0), poses.size(), [&](size_t i) { hit[i] = det.collides(poses[i]); });
+    else
+      hit[0] = det.collides(poses[0]);
+  }
+  if (!batch) return py::bool_(hit[0] != 0);
+  py::array_t<bool> a(py::ssize_t(hit.size()));
+  for (size_t i = 0; i < hit.size(); ++i) a.mutable_data()[i] = hit[i] != 0;
+  return std::move(a);
+}
+
+// For bench/bench_python.py: the same detections timed inside C++ (no Python, no array
+// conversion). Returns the seconds of `repeats` passes over the batch: detect() pose after
+// pose (parallel = False) or detect_many (parallel = True).
+double time_detect(PyDetector& d, const py::handle& vertices, int repeats, bool parallel) {
+  bool batch = false;
+  const std::vector<Vertices> poses = poses_for(d, vertices, batch);
+  if (repeats < 1) bad("repeats", "must be >= 1");
+  py::gil_scoped_release nogil;
+  const SelfCollisionDetector& det = d.get(poses[0]);
+  volatile double sink = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < repeats; ++r) {
+    if (parallel) {
+      for (const auto& res : det.detect_many(poses)) sink = sink + res.energy;
+    } else {
+      for (const Vertices& V : poses) sink = sink + det.detect(V).energy;
+    }
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// --- learned side -----------------------------------------------------------------------
+
+struct PyPoseSpace {
+  std::shared_ptr<const PoseSpace> space;
+  std::string model_dir;
+  mutable std::once_flag exact_once;
+  mutable std::shared_ptr<const SelfCollisionDetector> exact;
+  const SelfCollisionDetector& exact_detector() const {
+    std::call_once(exact_once, [this] { exact = make_exact_detector(space->faces(), space->reference()); });
+    return *exact;
+  }
+};
+
+struct PyNet {
+  std::shared_ptr<const CollisionDetectorNet> net;
+  std::string path;
+};
+
+py::array_t<std::int64_t> faces_to_numpy(const Faces& F) {
+  py::array_t<std::int64_t> a({py::ssize_t(F.rows()), py::ssize_t(3)});
+  for (Eigen::Index k = 0; k < F.size(); ++k) a.mutable_data()[k] = F.data()[k];
+  return a;
+}
+
+py::object decode(const PyPoseSpace& s, const py::handle& z) {
+  bool batch = false;
+  const MatrixXfR Z = codes_from(z, "z", s.space->latent_dim(), batch);
+  std::vector<Vertices> meshes;
+  {
+    py::gil_scoped_release nogil;
+    meshes = s.space->decode(Z);
+  }
+  if (!batch) return vertices_to_numpy(meshes[0]);
+  return vertices_to_numpy(meshes, s.space->reference().rows());
+}
+
+py::object encode(const PyPoseSpace& s, const py::handle& vertices) {
+  bool batch = false;
+  const std::vector<Vertices> poses =
+      vertices_from(as_array(vertices, "vertices"), "vertices", batch, s.space->reference().rows());
+  MatrixXfR Z;
+  {
+    py::gil_scoped_release nogil;
+    Z = s.space->encode(poses);
+  }
+  return floats_to_numpy(Z.data(), Z.rows(), Z.cols(), batch);
+}
+
+// (values [B] or scalar, gradients [B, L] or [L]) of f = logit or probability.
+py::tuple value_and_gradient(const PyNet& n, const py::handle& z, bool logit) {
+  bool batch = false;
+  const int L = n.net->latent_dim();
+  const MatrixXfR Z = codes_from(z, "z", L, batch);
+  MatrixXfR G(Z.rows(), L);
+  std::vector<double> v(size_t(Z.rows()));
+  {
+    py::gil_scoped_release nogil;
+    auto one = [&](Eigen::Index i) {
+      v[size_t(i)] = logit ? n.net->logit_and_gradient(Z.row(i).data(), G.row(i).data())
+                           : n.net->probability_and_gradient(Z.row(i).data(), G.row(i).data());
+    };
+    if (Z.rows() == 1)
+      one(0);
+    else  // const and thread-safe (autograd::grad leaves the parameters alone)
+      tbb::parallel_for(Eigen::Index(0), Z.rows(), one);
+  }
+  py::object values;
+  if (batch) {
+    py::array_t<double> a(py::ssize_t(v.size()));
+    std::memcpy(a.mutable_data(), v.data(), sizeof(double) * v.size());
+    values = std::move(a);
+  } else {
+    values = py::float_(v[0]);
+  }
+  return py::make_tuple(values, floats_to_numpy(G.data(), G.rows(), L, batch));
+}
+
+py::object probability(const PyNet& n, const py::handle& z) {
+  bool batch = false;
+  const MatrixXfR Z = codes_from(z, "z", n.net->latent_dim(), batch);
+  Eigen::VectorXf p;
+  {
+    py::gil_scoped_release nogil;
+    p = n.net->probabilities(Z);
+  }
+  if (!batch) return py::float_(p[0]);
+  py::array_t<float> a(py::ssize_t(p.size()));
+  std::memcpy(a.mutable_data(), p.data(), sizeof(float) * size_t(p.size()));
+  return std::move(a);
+}
+
+ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle& z,
+                          const ResolveOptions& o) {
+  bool batch = false;
+  const MatrixXfR Z = codes_from(z, "z", s.space->latent_dim(), batch);
+  if (batch) bad("z", "resolve takes one code [L]; loop over a batch");
+  if (n.net->latent_dim() != s.space->latent_dim())
+    bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
+                        " differs from the pose space's " + std::to_string(s.space->latent_dim()));
+  py::gil_scoped_release nogil;
+  return resolve(*s.space, *n.net, s.exact_detector(), Z.data(), o);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_lcollision, m) {
+  m.doc() = "lcollision: exact self-collision detection and the learned collision constraint";
+
+  // lcol exceptions -> Python (message kept).
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const IoError& e) {
+      PyErr_SetString(PyExc_OSError, e.what());
+    } catch (const InvalidArgument& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const TopologyError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const ParseError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const Error& e) {
+      PyErr_SetString(PyExc_RuntimeError, e.what());
+    }
+  });
+
+  py::class_<PyResult>(m, "CollisionResult", "Self-collisions of one pose (SelfCollisionDetector.check).")
+      .def_readonly("pairs", &PyResult::pairs, "[P, 2] int64: colliding face pairs (a < b, sorted)")
+      .def_readonly("depths", &PyResult::depths, "[P] float64: penetration depth per pair (mesh units)")
+      .def_readonly("vertex_energy", &PyResult::vertex_energy,
+                    "[#V] float64: per-vertex energy PDe (Algorithm 1: PD^2/6 per pair and vertex)")
+      .def_readonly("energy", &PyResult::energy, "total energy = sum of PD^2 = sum(vertex_energy)")
+      .def_readonly("adjacent_pairs", &PyResult::adjacent_pairs,
+                    "[A, 2] int64: fold-overs of faces sharing a vertex (only with adjacent=True)")
+      .def_property_readonly("colliding", [](const PyResult& r) { return r.pairs.shape(0) > 0; })
+      .def_property_readonly("num_pairs", [](const PyResult& r) { return r.pairs.shape(0); })
+      .def("__repr__", [](const PyResult& r) {
+        return "CollisionResult(colliding=" + std::string(r.pairs.shape(0) ? "True" : "False") +
+               ", pairs=" + std::to_string(r.pairs.shape(0)) + ", energy=" + std::to_string(r.energy) + ")";
+      });
+
+  py::class_<PyDetector, std::shared_ptr<PyDetector>>(m, "SelfCollisionDetector",
+                         "Exact self-collision detector of one topology (built once, refitted per pose).")
+      .def(py::init(&make_detector), py::arg("faces"), py::arg("reference") = py::none(),
+           "faces: int [F, 3], 0-based; reference: optional float64 [#V, 3] pose shaping the "
+           "hierarchy (default: the first pose checked; results do not depend on it)")
+      .def("check", &check, py::arg("vertices"), py::kw_only(), py::arg("adjacent") = false,
+           "vertices float64 [#V, 3] -> CollisionResult; [B, #V, 3] -> list of B results (in parallel)")
+      .def("collides", &collides, py::arg("vertices"),
+           "early-exit query: [#V, 3] -> bool; [B, #V, 3] -> bool array [B] (in parallel)")
+      .def("_time_detect", &time_detect, py::arg("vertices"), py::arg("repeats") = 1,
+           py::arg("parallel") = false, "seconds of C++-side detect() over the batch (benchmarks)")
+      .def_property_readonly("num_vertices", [](const PyDetector& d) -> py::object {
+        if (d.nv < 0) return py::none();
+        return py::int_(d.nv);
+      }, "#V (None until the first pose when built without a reference)")
+      .def_property_readonly("num_faces", [](const PyDetector& d) { return d.F.rows(); })
+      .def_property_readonly("faces", [](const PyDetector& d) { return faces_to_numpy(d.F); });
+
+  m.def("read_mesh", [](const std::string& path) {
+        TriMesh t;
+        {
+          py::gil_scoped_release nogil;
+          t = read_mesh(path);
+        }
+        return py::make_tuple(vertices_to_numpy(t.V), faces_to_numpy(t.F));
+      }, py::arg("path"), "OBJ/PLY/OFF file -> (vertices float64 [#V, 3], faces int64 [F, 3])");
+  m.def("load_family", [](const std::string& folder) {
+        MeshFamily f;
+        {
+          py::gil_scoped_release nogil;
+          f = load_family(folder);
+        }
+        return py::make_tuple(vertices_to_numpy(f.poses, f.num_vertices()), faces_to_numpy(f.F), f.files);
+      }, py::arg("folder"),
+      "folder of meshes of one topology (natural order) -> (poses float64 [N, #V, 3], faces [F, 3], files)");
+
+  py::class_<PyPoseSpace, std::shared_ptr<PyPoseSpace>>(m, "PoseSpace",
+                                                      "Learned pose space (stage 1 model folder).")
+      .def(py::init([](const std::string& dir) {
+             auto s = std::make_shared<PyPoseSpace>();
+             {
+               py::gil_scoped_release nogil;
+               s->space = std::make_shared<const PoseSpace>(PoseSpace::load(dir));
+             }
+             s->model_dir = dir;
+             return s;
+           }), py::arg("model_dir"))
+      .def_property_readonly("latent_dim", [](const PyPoseSpace& s) { return s.space->latent_dim(); })
+      .def_property_readonly("z0", [](const PyPoseSpace& s) { return s.space->embedding().z0(); })
+      .def_property_readonly("num_vertices", [](const PyPoseSpace& s) { return s.space->reference().rows(); })
+      .def_property_readonly("faces", [](const PyPoseSpace& s) { return faces_to_numpy(s.space->faces()); })
+      .def_property_readonly("reference", [](const PyPoseSpace& s) { return vertices_to_numpy(s.space->reference()); })
+      .def_property_readonly("model_dir", [](const PyPoseSpace& s) { return s.model_dir; })
+      .def_property_readonly("box", [](const PyPoseSpace& s) {
+        const LatentBox& b = s.space->box();
+        return py::make_tuple(floats_to_numpy(b.lo.data(), 1, b.lo.size(), false),
+                              floats_to_numpy(b.hi.data(), 1, b.hi.size(), false));
+      }, "(lo, hi) float32 [L]: the latent sampling box")
+      .def("sample_box", [](const PyPoseSpace& s, std::uint64_t seed, std::int64_t first, std::int64_t n) {
+        if (n < 1) bad("n", "must be >= 1");
+        if (first < 0) bad("first", "must be >= 0");
+        const MatrixXfR Z = s.space->box().sample(seed, first, n);
+        return floats_to_numpy(Z.data(), Z.rows(), Z.cols(), true);
+      }, py::arg("seed"), py::arg("first"), py::arg("n"),
+      "codes first..first+n-1 of the box sampler (the CLI's augment / resolve --random): float32 [n, L]")
+      .def("decode", &decode, py::arg("z"), "z [L] or [B, L] -> vertices float64 [#V, 3] or [B, #V, 3]")
+      .def("encode", &encode, py::arg("vertices"), "vertices [#V, 3] or [B, #V, 3] -> z float32 [L] or [B, L]")
+      .def("exact_detector", [](const PyPoseSpace& s) {
+        auto d = std::make_shared<PyDetector>();
+        {
+          py::gil_scoped_release nogil;
+          s.exact_detector();
+        }
+        d->F = s.space->faces();
+        d->det = s.exact;
+        d->nv = s.space->reference().rows();
+        return d;
+      }, "the exact SelfCollisionDetector of this topology (built on the reference pose)");
+
+  py::class_<PyNet>(m, "Detector", "Learned self-collision detector on latent codes (stage 2).")
+      .def(py::init([](const std::string& path, int latent_dim, int z0) {
+             PyNet n;
+             {
+               py::gil_scoped_release nogil;
+               n.net = std::make_shared<const CollisionDetectorNet>(CollisionDetectorNet::load(path, latent_dim, z0));
+             }
+             n.path = path;
+             return n;
+           }), py::arg("path"), py::arg("latent_dim") = 0, py::arg("z0") = 0)
+      .def_property_readonly("latent_dim", [](const PyNet& n) { return n.net->latent_dim(); })
+      .def_property_readonly("z0", [](const PyNet& n) { return n.net->z0(); })
+      .def_property_readonly("activation", [](const PyNet& n) { return to_string(n.net->activation()); })
+      .def_property_readonly("variant", [](const PyNet& n) { return to_string(n.net->variant()); })
+      .def_property_readonly("path", [](const PyNet& n) { return n.path; })
+      .def("probability", &probability, py::arg("z"), "P(colliding): z [L] -> float, [B, L] -> float32 [B]")
+      .def("probability_and_gradient",
+           [](const PyNet& n, const py::handle& z) { return value_and_gradient(n, z, false); }, py::arg("z"),
+           "(p, dp/dz): z [L] -> (float, float32 [L]); [B, L] -> (float64 [B], float32 [B, L])")
+      .def("logit_and_gradient",
+           [](const PyNet& n, const py::handle& z) { return value_and_gradient(n, z, true); }, py::arg("z"),
+           "(logit, dlogit/dz), shapes as probability_and_gradient (the logit does not saturate)");
+  m.def("set_threads", &set_detector_threads, py::arg("n"), "libtorch/OpenBLAS threads of the learned detector");
+
+  py::class_<ResolveResult>(m, "ResolveResult", "Collision response of one code (lcollision.resolve).")
+      .def_readonly("certified", &ResolveResult::certified, "decode(z) has no self-collision (exact detector)")
+      .def_readonly("solver_success", &ResolveResult::solver_success)
+      .def_readonly("classifier_success", &ResolveResult::classifier_success)
+      .def_readonly("solver_status", &ResolveResult::solver_status)
+      .def_readonly("iterations", &ResolveResult::iterations)
+      .def_readonly("ms", &ResolveResult::milliseconds)
+      .def_readonly("probability", &ResolveResult::constraint, "classifier(z) at the end")
+      .def_readonly("threshold", &ResolveResult::threshold)
+      .def_readonly("distance", &ResolveResult::distance, "||z - z*||")
+      .def_readonly("rounds", &ResolveResult::rounds)
+      .def_readonly("energy_before", &ResolveResult::energy_before)
+      .def_readonly("energy_after", &ResolveResult::energy_after)
+      .def_readonly("pairs_before", &ResolveResult::pairs_before)
+      .def_readonly("pairs_after", &ResolveResult::pairs_after)
+      .def_property_readonly("z", [](const ResolveResult& r) {
+        return floats_to_numpy(r.Z.data(), 1, r.Z.size(), false);
+      })
+      .def_property_readonly("mesh_before", [](const ResolveResult& r) { return vertices_to_numpy(r.mesh_before); })
+      .def_property_readonly("mesh_after", [](const ResolveResult& r) { return vertices_to_numpy(r.mesh_after); })
+      .def("__repr__", [](const ResolveResult& r) {
+        return "ResolveResult(certified=" + std::string(r.certified ? "True" : "False") +
+               ", iterations=" + std::to_string(r.iterations) + ", distance=" + std::to_string(r.distance) +
+               ", pairs " + std::to_string(r.pairs_before) + " -> " + std::to_string(r.pairs_after) + ")";
+      });
+
+  m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
+                       double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm) {
+        ResolveOptions o;
+        o.threshold = threshold;
+        o.min_threshold = min_threshold;
+        o.max_rounds = max_rounds;
+        o.max_iterations = max_iterations;
+        o.algorithm = parse_resolve_algorithm(algorithm);
+        return run_resolve(s, n, z, o);
+      }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
+      py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 5, py::arg("max_iterations") = 200,
+      py::arg("algorithm") = "slsqp");
+}

@@ -1,0 +1,177 @@
+"""Exact self-collision through the binding: agreement with the C++ CLI on SCAPE, batch ==
+loop, known answers on tiny meshes, and argument errors."""
+
+import json
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+
+import lcollision
+
+
+# Two triangles that share no vertex; the second pierces the first (tri 1 crosses the
+# plane z = 0 inside tri 0) or, shifted by +5 in x, misses it.
+def two_triangles(shift=0.0):
+    V = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0],
+                  [0.5 + shift, 0.5, -1], [0.5 + shift, 0.5, 1], [1.5 + shift, 0.5, 1]], dtype=np.float64)
+    F = np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int32)
+    return V, F
+
+
+def test_two_triangles_known_answer():
+    V, F = two_triangles()
+    det = lcollision.SelfCollisionDetector(F)  # no reference: built on the first pose
+    assert det.num_vertices is None
+    r = det.check(V)
+    assert det.num_vertices == 6 and det.num_faces == 2
+    assert r.colliding and r.num_pairs == 1
+    assert r.pairs.dtype == np.int64 and r.pairs.tolist() == [[0, 1]]
+    assert r.depths.shape == (1,) and r.depths[0] > 0
+    # Algorithm 1: PD^2 / 6 on each of the 6 vertices; energy = PD^2.
+    np.testing.assert_allclose(r.vertex_energy, np.full(6, r.depths[0] ** 2 / 6), rtol=1e-12)
+    assert r.energy == pytest.approx(r.depths[0] ** 2, rel=1e-12)
+    # The depth: the smallest translation separating them. Pushing tri 1 up by 1 along z
+    # separates them (its lowest point is at z = -1), so PD <= 1.
+    assert r.depths[0] <= 1.0 + 1e-12
+    assert det.collides(V) is True
+
+    Vfree, _ = two_triangles(shift=5.0)
+    r2 = det.check(Vfree)
+    assert not r2.colliding and r2.pairs.shape == (0, 2) and r2.depths.shape == (0,)
+    assert r2.energy == 0.0 and not r2.vertex_energy.any()
+    assert det.collides(Vfree) is False
+    batch = det.check(np.stack([V, Vfree]))
+    assert [b.num_pairs for b in batch] == [1, 0]
+    assert det.collides(np.stack([V, Vfree])).tolist() == [True, False]
+
+
+def test_scape_agrees_with_cli(cli, scape_dir, scape, scape_detector):
+    out = subprocess.run([cli, "check", "--json", scape_dir], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    poses, faces, files = scape
+    assert len(rows) == len(files) == poses.shape[0] == 71
+    assert poses.shape[1:] == (2161, 3) and faces.shape == (4318, 3)
+    results = scape_detector.check(poses)
+    by_file = {r["file"]: r for r in rows}
+    colliding = 0
+    for f, res in zip(files, results):
+        c = by_file[f]
+        assert c["colliding"] == res.colliding, f
+        assert c["pairs"] == res.num_pairs, f
+        assert res.energy == pytest.approx(c["energy"], rel=1e-12, abs=0.0), f
+        colliding += res.colliding
+    assert colliding >= 1  # SCAPE has self-colliding poses (8 and 71): the test compares something
+
+
+def test_batch_equals_loop(scape, scape_detector):
+    poses = scape[0]
+    batch = scape_detector.check(poses)
+    flags = scape_detector.collides(poses)
+    assert flags.dtype == np.bool_ and flags.shape == (poses.shape[0],)
+    for i, b in enumerate(batch):
+        one = scape_detector.check(poses[i])
+        np.testing.assert_array_equal(b.pairs, one.pairs)
+        np.testing.assert_array_equal(b.depths, one.depths)
+        np.testing.assert_array_equal(b.vertex_energy, one.vertex_energy)
+        assert b.energy == one.energy
+        assert flags[i] == one.colliding == scape_detector.collides(poses[i])
+        assert b.vertex_energy.sum() == pytest.approx(b.energy, rel=1e-9, abs=1e-300)
+        if b.colliding:
+            assert (b.pairs[:, 0] < b.pairs[:, 1]).all() and (b.depths >= 0).all()
+
+
+def test_reference_does_not_change_results(scape, scape_detector):
+    poses, faces, _ = scape
+    other = lcollision.SelfCollisionDetector(faces, poses[7])
+    for i in (0, 7, 70):
+        a, b = scape_detector.check(poses[i]), other.check(poses[i])
+        np.testing.assert_array_equal(a.pairs, b.pairs)
+        assert a.energy == b.energy
+
+
+def test_threads_share_a_detector(scape, scape_detector):
+    poses = scape[0][:8]
+    expected = [scape_detector.check(p).energy for p in poses]
+    got = [None] * len(poses)
+
+    def work(i):
+        got[i] = scape_detector.check(poses[i]).energy
+
+    ts = [threading.Thread(target=work, args=(i,)) for i in range(len(poses))]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert got == expected
+
+
+def test_read_mesh_matches_family(scape_dir, scape):
+    poses, faces, files = scape
+    V, F = lcollision.read_mesh(files[3])
+    np.testing.assert_array_equal(V, poses[3])
+    np.testing.assert_array_equal(F, faces)
+
+
+# --- bad arguments: ValueError naming the argument, never a crash ---
+
+def test_bad_vertices():
+    V, F = two_triangles()
+    det = lcollision.SelfCollisionDetector(F, V)
+    cases = [
+        (V.astype(np.float32), "dtype must be float64"),
+        (V[:, :2].copy(), "shape"),
+        (V[:4].copy(), "expected 6"),
+        (np.asfortranarray(V), "C-contiguous"),
+        (np.stack([V, V])[:, ::-1, :], "C-contiguous"),
+        (V.ravel(), "shape"),
+        (np.zeros((2, 2, 6, 3)), "shape"),
+        (V.tolist(), "numpy array"),
+        (np.zeros((0, 6, 3)), "empty batch"),
+    ]
+    for arg, msg in cases:
+        for call in (det.check, det.collides):
+            with pytest.raises(ValueError, match="vertices") as e:
+                call(arg)
+            assert msg in str(e.value), (msg, str(e.value))
+    Vn = V.copy()
+    Vn[4, 2] = np.nan
+    with pytest.raises(ValueError, match=r"vertices: non-finite coordinate nan at vertex 4"):
+        det.check(Vn)
+    Vi = np.stack([V, V])
+    Vi[1, 2, 0] = np.inf
+    with pytest.raises(ValueError, match=r"vertices: non-finite .* pose 1, vertex 2"):
+        det.check(Vi)
+
+
+def test_bad_faces_and_reference():
+    V, F = two_triangles()
+    with pytest.raises(ValueError, match="faces: dtype must be an integer"):
+        lcollision.SelfCollisionDetector(F.astype(np.float64), V)
+    with pytest.raises(ValueError, match=r"faces: shape must be \[F, 3\]"):
+        lcollision.SelfCollisionDetector(F[:, :2].copy(), V)
+    with pytest.raises(ValueError, match="faces: index -1"):
+        lcollision.SelfCollisionDetector(np.array([[0, 1, -1]]), V)
+    with pytest.raises(ValueError, match="faces: index 9 out of range"):
+        lcollision.SelfCollisionDetector(np.array([[0, 1, 9]]), V)
+    with pytest.raises(ValueError, match="faces: index 9 out of range"):
+        lcollision.SelfCollisionDetector(np.array([[0, 1, 9]])).check(V)
+    with pytest.raises(ValueError, match="faces: must be C-contiguous"):
+        lcollision.SelfCollisionDetector(np.asfortranarray(np.array([[0, 1, 2], [3, 4, 5]])), V)
+    with pytest.raises(ValueError, match="faces: expected a numpy array"):
+        lcollision.SelfCollisionDetector([[0, 1, 2]], V)
+    with pytest.raises(ValueError, match="reference: must be one pose"):
+        lcollision.SelfCollisionDetector(F, np.stack([V, V]))
+    with pytest.raises(ValueError, match="reference: dtype"):
+        lcollision.SelfCollisionDetector(F, V.astype(np.float32))
+
+
+def test_io_errors(tmp_path):
+    with pytest.raises(OSError):
+        lcollision.read_mesh(str(tmp_path / "missing.obj"))
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+    with pytest.raises(ValueError, match="bad.obj"):
+        lcollision.read_mesh(str(bad))

@@ -1,0 +1,243 @@
+"""The learned side through the binding: decode/encode, the detector's values and gradients
+(against finite differences, and through torch autograd), a PyTorch optimisation loop, the
+certified response (against the CLI), and argument errors. Model: lcol_py_test_model (a tiny
+tube pose space and a softplus detector)."""
+
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+
+import lcollision
+
+
+def test_pose_space_decode_encode(space, model):
+    L = space.latent_dim
+    assert L == space.z0 * 3  # z0 = 3, z2 = 2: L = z0 (1 + z2)
+    lo, hi = space.box
+    assert lo.shape == hi.shape == (L,) and (lo < hi).all()
+    Z = space.sample_box(5, 0, 4)
+    assert Z.dtype == np.float32 and Z.shape == (4, L)
+    assert ((Z >= lo) & (Z <= hi)).all()
+    np.testing.assert_array_equal(space.sample_box(5, 2, 1)[0], Z[2])  # code i depends on (seed, i)
+    M = space.decode(Z)
+    assert M.dtype == np.float64 and M.shape == (4, space.num_vertices, 3)
+    for i in range(4):
+        np.testing.assert_array_equal(space.decode(Z[i]), M[i])
+    np.testing.assert_array_equal(space.decode(Z[1].astype(np.float64)), M[1])
+    # Encoding: batch == one by one (up to the batched float32 sums), deterministic.
+    E = space.encode(M)
+    assert E.dtype == np.float32 and E.shape == (4, L) and np.isfinite(E).all()
+    np.testing.assert_allclose(space.encode(M[2]), E[2], rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(space.encode(M), E)
+    # The decoded meshes keep the reference's centroid (pose_space.h) and differ from each other.
+    c = space.reference.mean(axis=0)
+    np.testing.assert_allclose(M.mean(axis=1), np.broadcast_to(c, (4, 3)), atol=1e-9 * (1 + np.abs(M).max()))
+    assert np.abs(M[0] - M[1]).max() > 1e-3
+    # The exact detector of the topology agrees with a fresh one.
+    det = space.exact_detector()
+    fresh = lcollision.SelfCollisionDetector(space.faces, space.reference)
+    for i in range(4):
+        assert det.check(M[i]).energy == fresh.check(M[i]).energy
+
+
+def test_detector_values(net, space, model):
+    assert net.latent_dim == space.latent_dim and net.z0 == space.z0
+    assert net.activation == "softplus"
+    Z = np.ascontiguousarray(np.vstack([model[2], space.sample_box(3, 0, 6)]))
+    p = net.probability(Z)
+    assert p.dtype == np.float32 and p.shape == (Z.shape[0],)
+    assert ((p >= 0) & (p <= 1)).all()
+    assert (p[: len(model[2])] > 0.5).all()  # the starts are called colliding
+    pv, gv = net.probability_and_gradient(Z)
+    lv, lg = net.logit_and_gradient(Z)
+    assert pv.shape == lv.shape == (Z.shape[0],) and gv.shape == lg.shape == Z.shape
+    for i in range(Z.shape[0]):
+        assert net.probability(Z[i]) == pytest.approx(p[i], rel=1e-6)
+        pi, gi = net.probability_and_gradient(Z[i])
+        li, lgi = net.logit_and_gradient(Z[i])
+        assert isinstance(pi, float) and gi.shape == (space.latent_dim,)
+        assert pi == pytest.approx(pv[i], rel=1e-6) and li == pytest.approx(lv[i], rel=1e-6)
+        np.testing.assert_allclose(gi, gv[i], rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(lgi, lg[i], rtol=1e-5, atol=1e-7)
+        # p = sigmoid(logit): chain rule between the two C++ gradients.
+        assert pi == pytest.approx(1 / (1 + np.exp(-li)), rel=1e-5, abs=1e-7)
+        np.testing.assert_allclose(gi, pi * (1 - pi) * lgi, rtol=2e-3, atol=1e-6)
+
+
+def _fd_directional(f, z, d, h):
+    return (f(z + h * d) - f(z - h * d)) / (2 * h)
+
+
+def test_gradients_match_finite_differences(net, space, model):
+    """d logit / d z and d p / d z against central differences of the values, along random
+    directions, at the colliding starts and random box codes (softplus: smooth)."""
+    rng = np.random.default_rng(0)
+    lo, hi = space.box
+    Z = np.vstack([model[2][:4], space.sample_box(9, 0, 4)])
+    logit = lambda z: net.logit_and_gradient(z.astype(np.float32))[0]
+    prob = lambda z: net.probability_and_gradient(z.astype(np.float32))[0]
+    h = 1e-2 * float(np.abs(hi - lo).mean())
+    checked = 0
+    for z in Z:
+        _, g = net.logit_and_gradient(z)
+        p, gp = net.probability_and_gradient(z)
+        for _ in range(3):
+            d = rng.standard_normal(z.shape)
+            d /= np.linalg.norm(d)
+            fd = _fd_directional(logit, z.astype(np.float64), d, h)
+            an = float(g.astype(np.float64) @ d)
+            assert an == pytest.approx(fd, rel=3e-2, abs=2e-3 * max(1.0, np.abs(g).sum())), (an, fd)
+            if 0.02 < p < 0.98:  # away from float32 saturation
+                fdp = _fd_directional(prob, z.astype(np.float64), d, h)
+                anp = float(gp.astype(np.float64) @ d)
+                assert anp == pytest.approx(fdp, rel=3e-2, abs=2e-3 * max(1e-3, np.abs(gp).sum()))
+            checked += 1
+    assert checked == 24
+    # The gradients are not trivially zero.
+    assert np.abs(net.logit_and_gradient(Z)[1]).max() > 1e-3
+
+
+def test_torch_autograd_function(net, model):
+    z0 = torch.from_numpy(model[2][0].copy())
+    z = z0.clone().requires_grad_(True)
+    p = lcollision.collision_probability(z, net)
+    assert p.shape == () and p.dtype == torch.float32
+    p.backward()
+    pv, g = net.probability_and_gradient(model[2][0])
+    assert p.item() == pytest.approx(pv, rel=1e-6)
+    np.testing.assert_allclose(z.grad.numpy(), g, rtol=1e-6, atol=1e-9)
+
+    # Batch [B, L], float64, inside a larger graph: d/dz of sum_i w_i p_i + ||z||^2.
+    Zb = torch.from_numpy(model[2][:3].astype(np.float64)).requires_grad_(True)
+    w = torch.tensor([1.0, -2.0, 0.5], dtype=torch.float64)
+    P = lcollision.collision_probability(Zb, net)
+    assert P.shape == (3,) and P.dtype == torch.float64
+    ((w * P).sum() + (Zb ** 2).sum()).backward()
+    _, G = net.probability_and_gradient(model[2][:3])
+    expected = w.numpy()[:, None] * G + 2 * Zb.detach().numpy()
+    np.testing.assert_allclose(Zb.grad.numpy(), expected, rtol=1e-5, atol=1e-7)
+
+    # Logit version, and torch.autograd.gradcheck-style agreement on one row in float64.
+    zl = torch.from_numpy(model[2][1].astype(np.float64)).requires_grad_(True)
+    lg = lcollision.collision_logit(zl, net)
+    (g_auto,) = torch.autograd.grad(lg, zl)
+    np.testing.assert_allclose(g_auto.numpy(), net.logit_and_gradient(model[2][1])[1], rtol=1e-5, atol=1e-7)
+
+    # No grad needed: the forward value only.
+    with torch.no_grad():
+        assert lcollision.collision_probability(z0, net).item() == pytest.approx(pv, rel=1e-6)
+
+
+def _adam(zs, penalty, steps=300, lr=0.05):
+    z = zs.clone().requires_grad_(True)
+    opt = torch.optim.Adam([z], lr=lr)
+    for _ in range(steps):
+        opt.zero_grad()
+        loss = ((z - zs) ** 2).sum() + 10.0 * penalty(z)
+        loss.backward()
+        opt.step()
+    return z.detach()
+
+
+def test_torch_loop_leaves_the_colliding_region(net, space, model):
+    """A user's loop: minimise ||z - z*||^2 + w relu(p(z) - 0.4) (or the logit version, for
+    starts where the float32 probability is saturated at 1) with Adam."""
+    logit_t = float(np.log(0.4 / 0.6))
+    zs = torch.from_numpy(model[2][0].copy())
+    z = _adam(zs, lambda z: torch.relu(lcollision.collision_logit(z, net) - logit_t))
+    assert net.probability(model[2][0]) > 0.5
+    assert net.probability(z.numpy()) < 0.5
+    # Probability penalty from a start the classifier calls colliding without saturation.
+    Z = space.sample_box(21, 0, 400)
+    p = net.probability(Z)
+    mid = np.flatnonzero((p > 0.55) & (p < 0.95))
+    assert len(mid) > 0
+    zs = torch.from_numpy(Z[mid[0]].copy())
+    z = _adam(zs, lambda z: torch.relu(lcollision.collision_probability(z, net) - 0.4))
+    assert net.probability(z.numpy()) < 0.5, (p[mid[0]], net.probability(z.numpy()))
+
+
+def test_resolve_is_certified(net, space, model):
+    det = lcollision.SelfCollisionDetector(space.faces, space.reference)
+    starts = model[2]
+    assert len(starts) >= 3
+    certified = 0
+    for zs in starts[:4]:
+        r = lcollision.resolve(space, net, zs)
+        assert r.pairs_before > 0 and r.energy_before > 0
+        assert r.mesh_before.shape == r.mesh_after.shape == (space.num_vertices, 3)
+        np.testing.assert_array_equal(r.mesh_before, space.decode(zs))
+        np.testing.assert_array_equal(r.mesh_after, space.decode(r.z))
+        assert r.distance == pytest.approx(np.linalg.norm(r.z.astype(np.float64) - zs), rel=1e-5)
+        after = det.check(r.mesh_after)
+        assert r.certified == (not after.colliding)
+        assert r.pairs_after == after.num_pairs
+        assert r.iterations > 0 and r.ms > 0 and 1 <= r.rounds <= 5
+        certified += r.certified
+    assert certified >= 2
+    # A torch tensor is accepted (detached).
+    r2 = lcollision.resolve(space, net, torch.from_numpy(starts[0].copy()).requires_grad_(True))
+    assert r2.iterations == lcollision.resolve(space, net, starts[0]).iterations
+
+
+def test_resolve_agrees_with_cli(cli, net, space, model, tmp_path):
+    lcollision.set_threads(1)  # as the CLI (--threads 1): same float32 sums
+    out = tmp_path / "resp"
+    r = subprocess.run([cli, "resolve", "--model", model[0], "--detector", model[1], "--random", "3",
+                        "--seed", "12", "--out", str(out), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    poses = json.loads((out / "poses.json").read_text())
+    poses = poses["poses"] if isinstance(poses, dict) else poses
+    assert len(poses) >= 1
+    for p in poses:
+        zs = space.sample_box(12, int(p["id"]), 1)[0]
+        res = lcollision.resolve(space, net, zs)
+        assert res.certified == p["certified"]
+        assert res.iterations == p["iterations"]
+        assert res.rounds == p["rounds"]
+        assert res.pairs_before == p["pairs_before"] and res.pairs_after == p["pairs_after"]
+        assert res.distance == pytest.approx(p["distance"], rel=1e-9)
+        assert res.energy_after == pytest.approx(p["energy_after"], rel=1e-9, abs=1e-300)
+
+
+def test_learned_errors(net, space, model, tmp_path):
+    L = space.latent_dim
+    with pytest.raises(ValueError, match=rf"z: has {L + 1} coordinates, expected the latent size {L}"):
+        net.probability(np.zeros(L + 1, dtype=np.float32))
+    with pytest.raises(ValueError, match="z: dtype must be float32 or float64"):
+        space.decode(np.zeros(L, dtype=np.int32))
+    with pytest.raises(ValueError, match="z: shape"):
+        net.logit_and_gradient(np.zeros((1, 1, L), dtype=np.float32))
+    with pytest.raises(ValueError, match="z: must be C-contiguous"):
+        space.decode(np.zeros((L, 3), dtype=np.float32).T)
+    bad = np.zeros(L, dtype=np.float32)
+    bad[2] = np.nan
+    with pytest.raises(ValueError, match="z: non-finite value at coordinate 2"):
+        net.probability_and_gradient(bad)
+    with pytest.raises(ValueError, match="z: non-finite"):
+        lcollision.resolve(space, net, bad)
+    with pytest.raises(ValueError, match="z: resolve takes one code"):
+        lcollision.resolve(space, net, np.zeros((2, L), dtype=np.float32))
+    with pytest.raises(ValueError, match="vertices: has 3 vertices"):
+        space.encode(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="z: dtype must be floating point"):
+        lcollision.collision_probability(torch.zeros(L, dtype=torch.int64), net)
+    with pytest.raises(ValueError, match="z: expected a torch.Tensor"):
+        lcollision.collision_probability(np.zeros(L, dtype=np.float32), net)
+    with pytest.raises(ValueError):  # unknown algorithm (lcol::InvalidArgument)
+        lcollision.resolve(space, net, model[2][0], algorithm="newton")
+    with pytest.raises(OSError):
+        lcollision.PoseSpace(str(tmp_path / "no_model"))
+    with pytest.raises(OSError):
+        lcollision.Detector(str(tmp_path / "no_detector.pt"))
+    with pytest.raises(ValueError):  # TopologyError: trained for another latent size
+        lcollision.Detector(model[1], latent_dim=L + 1)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a detector")
+    with pytest.raises((RuntimeError, ValueError, OSError)):
+        lcollision.Detector(str(junk))
