@@ -25,13 +25,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// The mesh of one code. Codes are decoded one at a time so that a sample's mesh (and labels)
-// cannot depend on which other codes share its block, shard or thread.
+// The mesh of one code: PoseSpace::decode_one is bit-identical whatever other codes share the
+// sample's block, shard or thread, so the labels of sample i depend on (seed, i) only.
 Vertices decode_one(const PoseSpace& space, const Eigen::Ref<const Eigen::RowVectorXf>& z) {
-  const MatrixXfR Z = z;
-  const MatrixXfR X = space.embedding().decode(Z);
-  return space.mesh_from_features(X.row(0).transpose());
+  const Eigen::RowVectorXf row = z;
+  return space.decode_one(row.data());
 }
+
+// Codes decoded together in one pass over the decoder's matrix (AffineDecoder: each row's
+// features are bit-identical to decoding it alone).
+constexpr std::int64_t kDecodeRows = 8;
 
 // The parallelism is over samples; BLAS threads inside each one-row product would only
 // contend with it (OpenBLAS's idle threads spin). Found at run time, like the embedding does,
@@ -118,15 +121,19 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     rows.zall = space.box().sample(want.seed, want.first + b, n);
     const std::int64_t nve = std::clamp<std::int64_t>(S - b, 0, n);
     rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
-    parallel_rows(arena, n, [&](std::int64_t i) {
-      const Vertices V = decode_one(space, rows.zall.row(i));
-      const CollisionResult r = detector.detect(V);
-      rows.energy[i] = r.energy;
-      rows.pairs[i] = int(r.pairs.size());
-      rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
-      rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
-      if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
-      if (o.on_sample) o.on_sample();
+    parallel_rows(arena, (n + kDecodeRows - 1) / kDecodeRows, [&](std::int64_t mb) {
+      const std::int64_t i0 = mb * kDecodeRows, m = std::min(kDecodeRows, n - i0);
+      const MatrixXfR X = space.decoder().decode(rows.zall.middleRows(i0, m));
+      for (std::int64_t i = i0; i < i0 + m; ++i) {
+        const Vertices V = space.mesh_from_features(X.row(i - i0).transpose());
+        const CollisionResult r = detector.detect(V);
+        rows.energy[i] = r.energy;
+        rows.pairs[i] = int(r.pairs.size());
+        rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
+        rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
+        if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
+        if (o.on_sample) o.on_sample();
+      }
     });
     file.write_rows(b, rows);
     file.flush();

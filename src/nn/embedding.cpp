@@ -440,3 +440,16 @@ BilevelEmbedding BilevelEmbedding::load(const std::string& path, int expected_ve
 }
 
 }  // namespace lcol
+
+namespace lcol {
+
+AffineDecoder BilevelEmbedding::affine_decoder() const {
+  const int L = latent_dim();
+  MatrixXfR Z = MatrixXfR::Zero(L + 1, L);  // row 0: the origin, row 1 + l: e_l
+  for (int l = 0; l < L; ++l) Z(l + 1, l) = 1.0f;
+  const MatrixXfR X = decode(Z);
+  MatrixXfR A = X.bottomRows(L).rowwise() - X.row(0);
+  return AffineDecoder(std::move(A), X.row(0));
+}
+
+}  // namespace lcol

@@ -38,6 +38,28 @@ namespace lcol {
 
 using MatrixXfR = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+// X = Z * A + c for the affine decoder of a trained embedding, evaluated without libtorch:
+// every output entry is c_j + sum_l z_l A_lj summed in order l = 0, 1, ..., so a row's result
+// is bit-identical whatever the batch it is in (the labels of sample i depend on i only) and
+// the work is one pass over A per block of rows (cache-blocked over columns).
+class AffineDecoder {
+ public:
+  AffineDecoder() = default;
+  AffineDecoder(MatrixXfR A, Eigen::RowVectorXf c);
+  int latent_dim() const { return int(A_.rows()); }
+  int features() const { return int(A_.cols()); }  // 9#V
+  // Z: N x latent_dim() -> N x 9#V.
+  MatrixXfR decode(const MatrixXfR& Z) const;
+  void decode(const float* z, float* x) const;  // one row
+  const MatrixXfR& A() const { return A_; }
+  const Eigen::RowVectorXf& c() const { return c_; }
+
+ private:
+  MatrixXfR A_;
+  Eigen::RowVectorXf c_;
+};
+
+
 struct EmbeddingOptions {
   int z0 = 10;            // |Z0|: domains (paper: 10 for SCAPE, 12 for Swing/Jumping)
   int z2 = 4;             // |Zk| of each level-2 autoencoder (the paper does not give it)
@@ -77,6 +99,10 @@ class BilevelEmbedding {
   MatrixXfR decode(const MatrixXfR& Z) const;          // N x 9#V, both levels
   MatrixXfR decode_level1(const MatrixXfR& Z) const;   // N x 9#V, from the Z0 part of Z only
   MatrixXfR attention() const;                         // z0 x #V
+  // The decoder is affine in Z (tied products and linear graph convolutions only):
+  // decode(Z) == Z * A + c up to float rounding. A: latent_dim() x 9#V, c: 9#V, evaluated
+  // once from decode(0) and decode(e_l); see AffineDecoder for the fast, batch-independent use.
+  AffineDecoder affine_decoder() const;
 
   int z0() const;
   int z2() const;

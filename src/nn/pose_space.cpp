@@ -64,6 +64,7 @@ PoseSpace::PoseSpace(TriMesh reference, FeatureScaling scaling, BilevelEmbedding
     throw TopologyError("pose space: latent box has " + std::to_string(box_.lo.size()) +
                         " dimensions, embedding " + std::to_string(embedding_.latent_dim()));
   deformation_ = std::make_shared<DeformationModel>(reference_.F, reference_.V);
+  decoder_ = embedding_.affine_decoder();
 }
 
 void save_scaling(const std::string& path, const FeatureScaling& s) {
@@ -175,12 +176,20 @@ Vertices PoseSpace::mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& 
 }
 
 std::vector<Vertices> PoseSpace::decode(const MatrixXfR& Z) const {
-  const MatrixXfR X = embedding_.decode(Z);
-  std::vector<Vertices> out(size_t(X.rows()));
-  tbb::parallel_for(Eigen::Index(0), X.rows(), [&](Eigen::Index r) {
-    out[size_t(r)] = mesh_from_features(X.row(r).transpose());
+  if (Z.cols() != latent_dim())
+    throw InvalidArgument("decode: codes have " + std::to_string(Z.cols()) +
+                          " columns, expected " + std::to_string(latent_dim()));
+  std::vector<Vertices> out(size_t(Z.rows()));
+  tbb::parallel_for(Eigen::Index(0), Z.rows(), [&](Eigen::Index r) {
+    out[size_t(r)] = decode_one(Z.row(r).data());
   });
   return out;
+}
+
+Vertices PoseSpace::decode_one(const float* z) const {
+  Eigen::VectorXf x(decoder_.features());
+  decoder_.decode(z, x.data());
+  return mesh_from_features(x);
 }
 
 }  // namespace lcol

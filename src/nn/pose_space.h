@@ -47,8 +47,12 @@ class PoseSpace {
   Eigen::VectorXf features(const Vertices& V) const;
   // Codes of meshes.
   MatrixXfR encode(const std::vector<Vertices>& meshes) const;
-  // Meshes of codes (TBB-parallel over the rows), centroid at the reference's.
+  // Meshes of codes (TBB-parallel over the rows), centroid at the reference's. Decoding goes
+  // through the embedding's affine decoder (no libtorch; a row's mesh is bit-identical
+  // whatever else is decoded with it).
   std::vector<Vertices> decode(const MatrixXfR& Z) const;
+  Vertices decode_one(const float* z) const;  // z: latent_dim() floats
+  const AffineDecoder& decoder() const { return decoder_; }
   // Mesh from scaled features (one row of 9 #V floats).
   Vertices mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x) const;
   Vertices mesh_from_features(const Eigen::Ref<const Eigen::VectorXf>& x, const Vec3& centroid) const;
@@ -59,6 +63,7 @@ class PoseSpace {
   FeatureScaling scaling_;
   BilevelEmbedding embedding_;
   LatentBox box_;
+  AffineDecoder decoder_;
 };
 
 // Binary file of the feature ranges: "LCOLSCAL", uint64 count, count lo doubles, count hi.

@@ -185,3 +185,32 @@ TEST(PoseSpace, PartsOfAnotherTopologyAreRefused) {
   const Prepared q = prepare(9);
   EXPECT_THROW(BilevelEmbedding::train(q.X, q.fam.rest.F, q.fam.poses[0], small_options(), ck), Error);
 }
+
+// The decoder is affine: its extracted (A, c) reproduces the libtorch decoder on random codes
+// (float rounding only), and a row decodes bit-identically alone or inside any batch.
+TEST(AffineDecoder, MatchesTheNetworkAndIsIndependentOfTheBatch) {
+  const Prepared p = prepare(10);
+  EmbeddingOptions o = small_options();
+  o.epochs1 = 20;
+  o.epochs2 = 20;
+  const BilevelEmbedding emb = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "");
+  const AffineDecoder dec = emb.affine_decoder();
+  ASSERT_EQ(dec.latent_dim(), emb.latent_dim());
+  ASSERT_EQ(dec.features(), 9 * emb.num_vertices());
+  const LatentBox box = LatentBox::from_codes(emb.encode(p.X));
+  const MatrixXfR Z = box.sample(7, 0, 37);
+  const MatrixXfR net = emb.decode(Z), aff = dec.decode(Z);
+  const double scale = net.cwiseAbs().maxCoeff();
+  ASSERT_GT(scale, 0.0);
+  EXPECT_LT((net - aff).cwiseAbs().maxCoeff(), 1e-5 * scale + 1e-6);
+  // Not trivially affine: a nonzero linear part.
+  EXPECT_GT(dec.A().cwiseAbs().maxCoeff(), 1e-4);
+  for (int r : {0, 5, 36}) {
+    Eigen::RowVectorXf x(dec.features());
+    dec.decode(Z.row(r).data(), x.data());
+    EXPECT_EQ(x, aff.row(r)) << r;
+    const MatrixXfR alone = dec.decode(MatrixXfR(Z.row(r)));
+    EXPECT_EQ(alone.row(0), aff.row(r)) << r;
+  }
+  EXPECT_THROW(dec.decode(MatrixXfR::Zero(2, emb.latent_dim() + 1)), InvalidArgument);
+}
