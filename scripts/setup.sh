@@ -11,8 +11,12 @@ packages=(
   libhdf5-dev
   libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  pybind11-dev python3-dev python3-numpy python3-torch python3-pytest
 )
+# `setup.sh fuzz`: only the libFuzzer toolchain (clang-14 and its runtimes; scripts/fuzz.sh
+# asks for it, the normal build does not need it).
+if [ "${1:-}" = "fuzz" ]; then
+  packages=(clang-14 libclang-rt-14-dev llvm-14)
+fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
