@@ -43,13 +43,10 @@ add_custom_command(TARGET _lcollision POST_BUILD
   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${LCOL_PY_SOURCES} "${LCOL_PY_PACKAGE_DIR}/"
   COMMENT "lcollision: Python sources into ${LCOL_PY_PACKAGE_DIR}")
 
-# Debian's site path for system packages (/usr/lib/python3/dist-packages for a /usr prefix,
-# <prefix>/lib/python3/dist-packages otherwise).
-execute_process(
-  COMMAND "${Python_EXECUTABLE}" -c
-    "import sysconfig; print(sysconfig.get_path('purelib', 'deb_system' if 'deb_system' in sysconfig.get_scheme_names() else 'posix_prefix', {'base': '${CMAKE_INSTALL_PREFIX}', 'platbase': '${CMAKE_INSTALL_PREFIX}'}))"
-  OUTPUT_VARIABLE LCOL_PY_SITE OUTPUT_STRIP_TRAILING_WHITESPACE)
-set(LCOL_PYTHON_INSTALL_DIR "${LCOL_PY_SITE}" CACHE PATH "Where cmake --install puts the lcollision package")
+# Debian's python3 searches <prefix>/lib/python3.X/dist-packages for both /usr/local (the
+# default prefix) and /usr; relative, so `cmake --install <build> --prefix P` is honoured.
+set(LCOL_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages"
+    CACHE STRING "Where cmake --install puts the lcollision package (relative: under the prefix)")
 install(TARGETS _lcollision LIBRARY DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
 install(FILES ${LCOL_PY_SOURCES} DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
 

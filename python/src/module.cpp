@@ -15,6 +15,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -429,8 +430,10 @@ PYBIND11_MODULE(_lcollision, m) {
       .def_property_readonly("colliding", [](const PyResult& r) { return r.pairs.shape(0) > 0; })
       .def_property_readonly("num_pairs", [](const PyResult& r) { return r.pairs.shape(0); })
       .def("__repr__", [](const PyResult& r) {
-        return "CollisionResult(colliding=" + std::string(r.pairs.shape(0) ? "True" : "False") +
-               ", pairs=" + std::to_string(r.pairs.shape(0)) + ", energy=" + std::to_string(r.energy) + ")";
+        char buf[128];
+        std::snprintf(buf, sizeof buf, "CollisionResult(colliding=%s, pairs=%lld, energy=%.6g)",
+                      r.pairs.shape(0) ? "True" : "False", (long long)r.pairs.shape(0), r.energy);
+        return std::string(buf);
       });
 
   py::class_<PyDetector, std::shared_ptr<PyDetector>>(m, "SelfCollisionDetector",
@@ -449,6 +452,10 @@ PYBIND11_MODULE(_lcollision, m) {
         return py::int_(d.nv);
       }, "#V (None until the first pose when built without a reference)")
       .def_property_readonly("num_faces", [](const PyDetector& d) { return d.F.rows(); })
+      .def("__repr__", [](const PyDetector& d) {
+        return "SelfCollisionDetector(faces=" + std::to_string(d.F.rows()) + ", vertices=" +
+               (d.nv < 0 ? std::string("None") : std::to_string(d.nv)) + ")";
+      })
       .def_property_readonly("faces", [](const PyDetector& d) { return faces_to_numpy(d.F); });
 
   m.def("read_mesh", [](const std::string& path) {
@@ -557,9 +564,10 @@ PYBIND11_MODULE(_lcollision, m) {
       .def_property_readonly("mesh_before", [](const ResolveResult& r) { return vertices_to_numpy(r.mesh_before); })
       .def_property_readonly("mesh_after", [](const ResolveResult& r) { return vertices_to_numpy(r.mesh_after); })
       .def("__repr__", [](const ResolveResult& r) {
-        return "ResolveResult(certified=" + std::string(r.certified ? "True" : "False") +
-               ", iterations=" + std::to_string(r.iterations) + ", distance=" + std::to_string(r.distance) +
-               ", pairs " + std::to_string(r.pairs_before) + " -> " + std::to_string(r.pairs_after) + ")";
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "ResolveResult(certified=%s, iterations=%d, distance=%.6g, pairs %d -> %d)",
+                      r.certified ? "True" : "False", r.iterations, r.distance, r.pairs_before, r.pairs_after);
+        return std::string(buf);
       });
 
   m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,

@@ -241,3 +241,15 @@ def test_learned_errors(net, space, model, tmp_path):
     junk.write_bytes(b"not a detector")
     with pytest.raises((RuntimeError, ValueError, OSError)):
         lcollision.Detector(str(junk))
+
+
+def test_example_fit_pose(model):
+    """examples/fit_pose.py runs and ends collision-free by the exact detector."""
+    import sys
+    here = os.path.dirname(os.path.abspath(__file__))
+    script = os.path.join(here, "..", "..", "examples", "fit_pose.py")
+    r = subprocess.run([sys.executable, script, "--model", model[0], "--detector", model[1]],
+                       capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert r.returncode == 0, r.stderr
+    assert "PyTorch fit: collision-free (exact detector)" in r.stdout, r.stdout
+    assert "lcollision.resolve: certified True" in r.stdout, r.stdout
