@@ -67,8 +67,29 @@ add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp)
 target_link_libraries(lcol_response PUBLIC lcol_nn lcol_core PRIVATE PkgConfig::NLOPT)
 
 # --- reports: plots and pages (no dependencies beyond the core) ---
-add_library(lcol_report src/report/plots.cpp)
-target_link_libraries(lcol_report PUBLIC lcol_core)
+add_library(lcol_report src/report/plots.cpp src/report/html_report.cpp src/report/report_assets.cpp)
+target_link_libraries(lcol_report PUBLIC lcol_core PRIVATE nlohmann_json::nlohmann_json)
+
+# three.js for the HTML report's 3D views, from the npm registry at build time (the version
+# pinned in src/report/web/package-lock.json; never a CDN). `lcollision report` copies it
+# into each report folder. Without npm (or network) the build still succeeds and the report
+# says that its 3D viewer is unavailable.
+set(LCOL_THREE_PREFIX "${CMAKE_BINARY_DIR}/third_party/three")
+target_compile_definitions(lcol_report PRIVATE LCOL_THREE_DIR="${LCOL_THREE_PREFIX}/node_modules/three")
+find_program(LCOL_NPM npm)
+if(LCOL_NPM)
+  add_custom_command(
+    OUTPUT ${LCOL_THREE_PREFIX}/install.stamp
+    COMMAND ${CMAKE_COMMAND} -DNPM=${LCOL_NPM} -DSRC=${CMAKE_SOURCE_DIR}/src/report/web
+            -DDEST=${LCOL_THREE_PREFIX} -P ${CMAKE_SOURCE_DIR}/src/report/web/install_three.cmake
+    DEPENDS ${CMAKE_SOURCE_DIR}/src/report/web/package.json
+            ${CMAKE_SOURCE_DIR}/src/report/web/package-lock.json
+            ${CMAKE_SOURCE_DIR}/src/report/web/install_three.cmake
+    COMMENT "three.js for the report (npm ci)")
+  add_custom_target(lcol_three ALL DEPENDS ${LCOL_THREE_PREFIX}/install.stamp)
+else()
+  message(STATUS "npm not found: `lcollision report` will have no 3D viewer")
+endif()
 
 # --- FCL baselines (paper's Table 3 and the benchmarks) ---
 add_library(lcol_fcl src/collision/fcl_baseline.cpp)
@@ -93,14 +114,18 @@ target_compile_definitions(lcol_body PRIVATE LCOL_ASSET_DIR="${CMAKE_SOURCE_DIR}
 # --- command-line tool ---
 # lcollision: the geometry commands (no libtorch, starts at once); it runs lcollision-learn,
 # built beside it, for the learning commands.
-add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.cpp apps/cmd_acap.cpp)
-target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap CLI11::CLI11
+add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.cpp apps/cmd_acap.cpp
+               apps/cmd_report.cpp)
+target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap lcol_report CLI11::CLI11
                       nlohmann_json::nlohmann_json TBB::tbb)
 add_executable(lcollision-learn apps/lcollision_learn.cpp apps/cmd_embedding.cpp apps/cmd_data.cpp
                apps/cmd_detector.cpp apps/cmd_response.cpp)
 target_link_libraries(lcollision-learn PRIVATE lcol_nn lcol_data lcol_response lcol_report
                       lcol_acap lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 add_dependencies(lcollision lcollision-learn)
+if(TARGET lcol_three)
+  add_dependencies(lcollision lcol_three)
+endif()
 
 if(LCOL_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,1014 @@
+// The offline HTML report of a run folder; see html_report.h.
+#include "report/html_report.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "collision/self_collision.h"
+#include "mesh/errors.h"
+#include "mesh/io.h"
+#include "report/plots.h"
+#include "report/report_assets.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace lcol {
+
+// ======================================================================================
+// base64, PLY colours
+// ======================================================================================
+
+std::string base64(const void* data, size_t bytes) {
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  const auto* p = static_cast<const unsigned char*>(data);
+  std::string out;
+  out.reserve((bytes + 2) / 3 * 4);
+  size_t i = 0;
+  for (; i + 2 < bytes; i += 3) {
+    const unsigned v = (unsigned(p[i]) << 16) | (unsigned(p[i + 1]) << 8) | p[i + 2];
+    out += kAlphabet[v >> 18];
+    out += kAlphabet[(v >> 12) & 63];
+    out += kAlphabet[(v >> 6) & 63];
+    out += kAlphabet[v & 63];
+  }
+  if (i < bytes) {
+    const unsigned v = (unsigned(p[i]) << 16) | (i + 1 < bytes ? unsigned(p[i + 1]) << 8 : 0u);
+    out += kAlphabet[v >> 18];
+    out += kAlphabet[(v >> 12) & 63];
+    out += i + 1 < bytes ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+namespace {
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path, "cannot open");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw IoError(path, "read failed");
+  return ss.str();
+}
+
+struct PlyProperty {
+  std::string name, type;   // scalar type, or the item type of a list
+  std::string count_type;   // non-empty for a list
+};
+struct PlyElement {
+  std::string name;
+  long long count = 0;
+  std::vector<PlyProperty> props;
+};
+
+int ply_type_size(const std::string& t) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+  if (t == "double" || t == "float64") return 8;
+  return 0;
+}
+bool ply_float_type(const std::string& t) {
+  return t == "float" || t == "float32" || t == "double" || t == "float64";
+}
+
+double ply_read_binary(const std::string& t, const unsigned char* p) {
+  auto get = [&](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return double(v);
+  };
+  if (t == "char" || t == "int8") return get(std::int8_t());
+  if (t == "uchar" || t == "uint8") return get(std::uint8_t());
+  if (t == "short" || t == "int16") return get(std::int16_t());
+  if (t == "ushort" || t == "uint16") return get(std::uint16_t());
+  if (t == "int" || t == "int32") return get(std::int32_t());
+  if (t == "uint" || t == "uint32") return get(std::uint32_t());
+  if (t == "float" || t == "float32") return get(float());
+  return get(double());
+}
+
+unsigned char colour_byte(double v, bool is_float) {
+  if (!std::isfinite(v)) return 0;
+  if (is_float) v *= 255.0;
+  return (unsigned char)std::lround(std::clamp(v, 0.0, 255.0));
+}
+
+}  // namespace
+
+ColouredMesh read_ply_coloured(const std::string& path) {
+  ColouredMesh out;
+  {
+    TriMesh m = read_ply(path);  // geometry, validated (counts against the file size, indices)
+    out.V = std::move(m.V);
+    out.F = std::move(m.F);
+  }
+  const std::string data = read_file(path);
+  const size_t end = data.find("end_header");
+  if (end == std::string::npos) throw ParseError(path, 0, "no end_header");
+  size_t body = data.find('\n', end);
+  if (body == std::string::npos) throw ParseError(path, 0, "nothing after end_header");
+  ++body;
+  std::istringstream header(data.substr(0, end));
+  std::string line, format;
+  std::vector<PlyElement> elements;
+  while (std::getline(header, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    if (word == "format") {
+      ls >> format;
+    } else if (word == "element") {
+      PlyElement e;
+      ls >> e.name >> e.count;
+      elements.push_back(e);
+    } else if (word == "property" && !elements.empty()) {
+      PlyProperty p;
+      ls >> p.type;
+      if (p.type == "list") {
+        ls >> p.count_type >> p.type;
+      }
+      ls >> p.name;
+      elements.back().props.push_back(p);
+    }
+  }
+  const PlyElement* vertex = nullptr;
+  size_t vertex_index = 0;
+  for (size_t i = 0; i < elements.size(); ++i)
+    if (elements[i].name == "vertex") {
+      vertex = &elements[i];
+      vertex_index = i;
+      break;
+    }
+  if (!vertex) return out;
+  int channel[3] = {-1, -1, -1};
+  const char* names[3][3] = {{"red", "r", "diffuse_red"}, {"green", "g", "diffuse_green"},
+                             {"blue", "b", "diffuse_blue"}};
+  for (size_t j = 0; j < vertex->props.size(); ++j)
+    for (int c = 0; c < 3; ++c)
+      for (const char* n : names[c])
+        if (vertex->props[j].name == n && vertex->props[j].count_type.empty()) channel[c] = int(j);
+  if (channel[0] < 0 || channel[1] < 0 || channel[2] < 0) return out;
+  if (vertex->count != out.V.rows())
+    throw ParseError(path, 0, "vertex count disagrees with the geometry");
+  out.colours.resize(size_t(vertex->count));
+
+  if (format == "ascii") {
+    // One element item per line; header lines + 1 is the first data line.
+    long long line_no = 1;
+    for (char ch : data.substr(0, body)) line_no += ch == '\n';
+    std::istringstream in(data.substr(body));
+    for (size_t e = 0; e < vertex_index; ++e)
+      for (long long i = 0; i < elements[e].count; ++i, ++line_no) std::getline(in, line);
+    for (long long i = 0; i < vertex->count; ++i, ++line_no) {
+      if (!std::getline(in, line)) throw ParseError(path, line_no, "truncated vertex colours");
+      std::istringstream ls(line);
+      std::vector<double> values;
+      for (const PlyProperty& p : vertex->props) {
+        double v = 0;
+        int items = 1;
+        if (!p.count_type.empty()) {
+          if (!(ls >> items) || items < 0) throw ParseError(path, line_no, "bad list count");
+          for (int k = 0; k < items; ++k) ls >> v;
+          values.push_back(0);
+          continue;
+        }
+        if (!(ls >> v)) throw ParseError(path, line_no, "expected " + p.name);
+        values.push_back(v);
+      }
+      for (int c = 0; c < 3; ++c)
+        out.colours[size_t(i)][c] =
+            colour_byte(values[size_t(channel[c])], ply_float_type(vertex->props[size_t(channel[c])].type));
+    }
+    return out;
+  }
+  if (format != "binary_little_endian") throw ParseError(path, 0, "unsupported PLY format " + format);
+  const auto* p = reinterpret_cast<const unsigned char*>(data.data());
+  size_t pos = body;
+  auto need = [&](size_t n) {
+    if (pos + n > data.size()) throw ParseError(path, 0, "truncated binary data");
+  };
+  auto skip_item = [&](const PlyElement& e, std::vector<double>* values) {
+    for (const PlyProperty& pr : e.props) {
+      const int size = ply_type_size(pr.type);
+      if (!size) throw ParseError(path, 0, "unknown property type " + pr.type);
+      if (pr.count_type.empty()) {
+        need(size_t(size));
+        if (values) values->push_back(ply_read_binary(pr.type, p + pos));
+        pos += size_t(size);
+      } else {
+        const int cs = ply_type_size(pr.count_type);
+        if (!cs) throw ParseError(path, 0, "unknown list count type " + pr.count_type);
+        need(size_t(cs));
+        const double n = ply_read_binary(pr.count_type, p + pos);
+        pos += size_t(cs);
+        if (!(n >= 0) || n > double(data.size())) throw ParseError(path, 0, "bad list count");
+        need(size_t(n) * size_t(size));
+        pos += size_t(n) * size_t(size);
+        if (values) values->push_back(0);
+      }
+    }
+  };
+  for (size_t e = 0; e < vertex_index; ++e)
+    for (long long i = 0; i < elements[e].count; ++i) skip_item(elements[e], nullptr);
+  std::vector<double> values;
+  for (long long i = 0; i < vertex->count; ++i) {
+    values.clear();
+    skip_item(*vertex, &values);
+    for (int c = 0; c < 3; ++c)
+      out.colours[size_t(i)][c] =
+          colour_byte(values[size_t(channel[c])], ply_float_type(vertex->props[size_t(channel[c])].type));
+  }
+  return out;
+}
+
+// ======================================================================================
+// The report
+// ======================================================================================
+
+namespace {
+
+// ---- JSON input ------------------------------------------------------------------------
+
+json load_json(const std::string& path) {
+  const std::string text = read_file(path);
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    const size_t at = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    const long long line = 1 + std::count(text.begin(), text.begin() + std::ptrdiff_t(at), '\n');
+    std::string what = e.what();
+    const size_t colon = what.rfind(": ");
+    throw ParseError(path, line, "invalid JSON: " + (colon == std::string::npos ? what : what.substr(colon + 2)));
+  }
+}
+
+// A number at key (NaN when absent or null); a non-number is a ParseError.
+double num(const json& j, const char* key, const std::string& file) {
+  if (!j.is_object()) return NAN;
+  const auto it = j.find(key);
+  if (it == j.end() || it->is_null()) return NAN;
+  if (it->is_boolean()) return it->get<bool>() ? 1.0 : 0.0;
+  if (!it->is_number()) throw ParseError(file, 0, std::string("\"") + key + "\" is not a number");
+  return it->get<double>();
+}
+std::string str(const json& j, const char* key) {
+  if (!j.is_object()) return "";
+  const auto it = j.find(key);
+  if (it == j.end() || it->is_null()) return "";
+  if (it->is_string()) return it->get<std::string>();
+  return it->dump();
+}
+void expect_object(const json& j, const std::string& file) {
+  if (!j.is_object()) throw ParseError(file, 0, "expected a JSON object at the top level");
+}
+
+// ---- HTML helpers ------------------------------------------------------------------------
+
+std::string esc(const std::string& s) {
+  std::string o;
+  o.reserve(s.size());
+  for (char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      case '\'': o += "&#39;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+const char* kDash = "&mdash;";
+
+std::string fmt_g(double x, int sig = 3) {
+  if (!std::isfinite(x)) return kDash;
+  char b[64];
+  if (x != 0 && (std::fabs(x) < 1e-3 || std::fabs(x) >= 1e6)) {
+    std::snprintf(b, sizeof b, "%.*e", sig - 1, x);
+    // 6.72e-04 -> 6.72e-4
+    std::string s(b);
+    const size_t e = s.find('e');
+    if (e != std::string::npos) {
+      std::string mant = s.substr(0, e), ex = s.substr(e + 1);
+      const bool neg = ex[0] == '-';
+      size_t k = (ex[0] == '-' || ex[0] == '+') ? 1 : 0;
+      while (k + 1 < ex.size() && ex[k] == '0') ++k;
+      s = mant + "&times;10<sup>" + (neg ? "&minus;" : "") + ex.substr(k) + "</sup>";
+    }
+    return s;
+  }
+  std::snprintf(b, sizeof b, "%.*g", sig, x);
+  return b;
+}
+std::string fmt_pct(double share, int decimals = 1) {
+  if (!std::isfinite(share)) return kDash;
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f%%", decimals, 100 * share);
+  return b;
+}
+std::string fmt_int(double x) {
+  if (!std::isfinite(x)) return kDash;
+  char b[64];
+  std::snprintf(b, sizeof b, "%.0f", x);
+  std::string s = b, o;
+  // thin-space thousands separators
+  const bool neg = !s.empty() && s[0] == '-';
+  if (neg) s = s.substr(1);
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (i && (s.size() - i) % 3 == 0) o += "&#8201;";
+    o += s[i];
+  }
+  return (neg ? "-" : "") + o;
+}
+std::string fmt_s(double seconds) {
+  if (!std::isfinite(seconds)) return kDash;
+  char b[64];
+  if (seconds < 1) std::snprintf(b, sizeof b, "%.3g ms", 1e3 * seconds);
+  else if (seconds < 120) std::snprintf(b, sizeof b, "%.3g s", seconds);
+  else std::snprintf(b, sizeof b, "%.0fm %02.0fs", std::floor(seconds / 60), std::fmod(seconds, 60));
+  return b;
+}
+std::string fmt_x(double x) {
+  if (!std::isfinite(x)) return kDash;
+  char b[64];
+  std::snprintf(b, sizeof b, x >= 100 ? "%.0f&times;" : "%.3g&times;", x);
+  return b;
+}
+
+// A key figure card.
+std::string card(const std::string& value, const std::string& label, const std::string& note = "") {
+  return "<div class=\"card\"><div class=\"value\">" + value + "</div><div class=\"label\">" +
+         label + "</div>" + (note.empty() ? "" : "<div class=\"note\">" + note + "</div>") + "</div>";
+}
+
+std::string missing_note(const std::string& what) {
+  return "<p class=\"missing\">Not in this run: <code>" + esc(what) + "</code>.</p>";
+}
+
+// The SVG file's document without an XML declaration (inline in the page), or empty.
+std::string inline_svg(const std::string& path) {
+  std::string s = read_file(path);
+  const size_t at = s.find("<svg");
+  if (at == std::string::npos) return "";
+  s = s.substr(at);
+  const size_t end = s.rfind("</svg>");
+  if (end == std::string::npos) return "";
+  return s.substr(0, end + 6);
+}
+
+// ---- run contents ------------------------------------------------------------------------
+
+struct Run {
+  std::string dir;
+  std::vector<std::string> found, missing;
+  json run, evaluate, tables, bench, summary, poses;
+  bool has_run = false, has_eval = false, has_tables = false, has_bench = false,
+       has_summary = false, has_poses = false;
+  std::string fig4, fig5;
+
+  std::string path(const std::string& rel) const { return (fs::path(dir) / rel).string(); }
+  bool exists(const std::string& rel) const {
+    std::error_code ec;
+    return fs::is_regular_file(path(rel), ec);
+  }
+  // Loads an optional JSON file; records it as found or missing.
+  bool load(const std::string& rel, json& into) {
+    if (!exists(rel)) {
+      missing.push_back(rel);
+      return false;
+    }
+    into = load_json(path(rel));
+    found.push_back(rel);
+    return true;
+  }
+};
+
+// ---- 3D data -----------------------------------------------------------------------------
+
+struct Topology {
+  Faces F;
+  Vertices reference;
+  std::unique_ptr<SelfCollisionDetector> detector;
+};
+
+int topology_of(std::vector<Topology>& topos, const Faces& F, const Vertices& V) {
+  for (size_t i = 0; i < topos.size(); ++i)
+    if (topos[i].F.rows() == F.rows() && topos[i].F == F && topos[i].reference.rows() == V.rows())
+      return int(i);
+  Topology t;
+  t.F = F;
+  t.reference = V;
+  topos.push_back(std::move(t));
+  return int(topos.size()) - 1;
+}
+
+std::string positions_b64(const Vertices& V) {
+  std::vector<float> f(size_t(V.rows()) * 3);
+  for (Eigen::Index i = 0; i < V.rows(); ++i)
+    for (int k = 0; k < 3; ++k) f[size_t(i) * 3 + size_t(k)] = float(V(i, k));
+  return base64(f.data(), f.size() * sizeof(float));
+}
+std::string faces_b64(const Faces& F) {
+  std::vector<std::uint32_t> f(size_t(F.rows()) * 3);
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int k = 0; k < 3; ++k) f[size_t(i) * 3 + size_t(k)] = std::uint32_t(F(i, k));
+  return base64(f.data(), f.size() * sizeof(std::uint32_t));
+}
+
+// The exact detector's colliding triangles of V (sorted, unique) and the pair count.
+json mesh_json(Topology& t, const Vertices& V) {
+  if (!t.detector) t.detector = std::make_unique<SelfCollisionDetector>(t.F, t.reference);
+  CollisionRequest req;
+  req.compute_energy = true;
+  const CollisionResult r = t.detector->detect(V, req);
+  std::set<std::uint32_t> tris;
+  for (const auto& pr : r.pairs) {
+    tris.insert(std::uint32_t(pr[0]));
+    tris.insert(std::uint32_t(pr[1]));
+  }
+  const std::vector<std::uint32_t> hits(tris.begin(), tris.end());
+  return {{"v", positions_b64(V)},
+          {"hits", base64(hits.data(), hits.size() * sizeof(std::uint32_t))},
+          {"nhits", hits.size()},
+          {"pairs", r.pairs.size()},
+          {"energy", r.energy}};
+}
+
+struct ShownPose {
+  std::string id;
+  json stats;  // the poses.json entry (or {})
+  int pairs_before = 0, pairs_after = 0;
+};
+
+// ---- page sections -------------------------------------------------------------------------
+
+std::string section(const std::string& id, const std::string& title, const std::string& body,
+                    const std::string& lead = "") {
+  return "<section id=\"" + id + "\"><h2>" + title + "</h2>" +
+         (lead.empty() ? "" : "<p class=\"lead\">" + lead + "</p>") + body + "</section>\n";
+}
+
+// Paper Table 1 (SCAPE, 5e4 samples): MSE, RANK, CLASSIFY per variant (NaN: not reported).
+struct PaperRow {
+  const char* variant;
+  double mse, rank, classify;
+};
+const PaperRow kPaperTable1[] = {{"ours", 6.72e-4, 6.5e-3, 0.828},
+                                 {"entropy+pd", 5.06e-4, 9.4e-3, 0.811},
+                                 {"entropy+rank", NAN, 4.7e-3, 0.807},
+                                 {"entropy", NAN, NAN, 0.804},
+                                 {"nd", 6.9e-4, 6.7e-3, 0.802}};
+const PaperRow* paper_row(const std::string& variant) {
+  for (const PaperRow& r : kPaperTable1)
+    if (variant == r.variant) return &r;
+  return nullptr;
+}
+
+std::string vs(const std::string& ours, const std::string& paper) {
+  return "<td class=\"num ours\">" + ours + "</td><td class=\"num paper\">" + paper + "</td>";
+}
+
+std::string evaluation_section(const Run& run) {
+  std::string b;
+  if (run.has_eval) {
+    const json& e = run.evaluate;
+    const std::string f = run.path("evaluate.json");
+    const std::string variant = str(e, "variant").empty() ? "ours" : str(e, "variant");
+    const PaperRow* pr = paper_row(variant);
+    const double nan = NAN;
+    b += "<div class=\"split\"><div><table class=\"data\"><thead><tr><th>metric</th><th>this run</th>"
+         "<th>paper (SCAPE, 5&times;10<sup>4</sup>)</th></tr></thead><tbody>";
+    b += "<tr><th>CLASSIFY (accuracy)</th>" + vs(fmt_pct(num(e, "classify", f)), fmt_pct(pr ? pr->classify : nan)) + "</tr>";
+    b += "<tr><th>MSE of the energy (normalised)</th>" + vs(fmt_g(num(e, "mse_norm", f)), fmt_g(pr ? pr->mse : nan)) + "</tr>";
+    b += "<tr><th>RANK loss</th>" + vs(fmt_g(num(e, "rank", f)), fmt_g(pr ? pr->rank : nan)) + "</tr>";
+    b += "<tr><th>false positive rate</th>" + vs(fmt_pct(num(e, "fp_rate", f)), "6.1%<sup>&dagger;</sup>") + "</tr>";
+    b += "<tr><th>false negative rate</th>" + vs(fmt_pct(num(e, "fn_rate", f)), "5.7%<sup>&dagger;</sup>") + "</tr>";
+    b += "<tr><th>rank accuracy (pairs ordered)</th>" + vs(fmt_pct(num(e, "rank_accuracy", f)), kDash) + "</tr>";
+    b += "<tr><th>domain MSE (normalised)</th>" + vs(fmt_g(num(e, "domain_mse_norm", f)), kDash) + "</tr>";
+    b += "<tr><th>MSE (raw energy units)</th>" + vs(fmt_g(num(e, "mse", f)), kDash) + "</tr>";
+    b += "<tr><th>samples evaluated</th>" + vs(fmt_int(num(e, "samples", f)), "1.5&times;10<sup>4</sup>") + "</tr>";
+    b += "<tr><th>colliding share</th>" + vs(fmt_pct(num(e, "collision_share", f)), kDash) + "</tr>";
+    b += "</tbody></table><p class=\"small\">Variant <b>" + esc(variant) + "</b>";
+    if (!str(e, "activation").empty()) b += ", activation " + esc(str(e, "activation"));
+    if (!str(e, "split").empty()) b += ", " + esc(str(e, "split")) + " split";
+    b += ". Energies are normalised by the detector's energy scale (" +
+         fmt_g(num(e, "energy_scale", f)) +
+         " raw units); the paper does not state its units. <sup>&dagger;</sup>The paper's "
+         "headline rates are for 2.5&times;10<sup>6</sup> samples (accuracy 94.1%).</p></div>";
+    // Confusion matrix
+    b += "<div><h3>Confusion matrix</h3>";
+    const auto it = e.find("confusion");
+    if (it != e.end() && it->is_array() && it->size() == 2 && (*it)[0].is_array() &&
+        (*it)[1].is_array() && (*it)[0].size() == 2 && (*it)[1].size() == 2) {
+      double c[2][2];
+      double total = 0;
+      for (int r = 0; r < 2; ++r)
+        for (int k = 0; k < 2; ++k) {
+          const json& v = (*it)[size_t(r)][size_t(k)];
+          if (!v.is_number()) throw ParseError(f, 0, "\"confusion\" must hold 4 numbers");
+          c[r][k] = v.get<double>();
+          total += c[r][k];
+        }
+      const char* names[2][2] = {{"true negative", "false positive"}, {"false negative", "true positive"}};
+      b += "<table class=\"confusion\"><tr><td></td><th colspan=\"2\">predicted</th></tr>"
+           "<tr><td></td><th>free</th><th>colliding</th></tr>";
+      for (int r = 0; r < 2; ++r) {
+        b += std::string("<tr><th class=\"rowh\">") + (r ? "actually colliding" : "actually free") + "</th>";
+        for (int k = 0; k < 2; ++k) {
+          const double share = total > 0 ? c[r][k] / total : 0;
+          char style[96];
+          std::snprintf(style, sizeof style, "--a:%.3f", std::min(1.0, 0.12 + 1.6 * share));
+          b += std::string("<td class=\"cm ") + (r == k ? "good" : "bad") + "\" style=\"" + style +
+               "\"><div class=\"cmv\">" + fmt_int(c[r][k]) + "</div><div class=\"cml\">" +
+               names[r][k] + " &middot; " + fmt_pct(share) + "</div></td>";
+        }
+        b += "</tr>";
+      }
+      b += "</table>";
+    } else {
+      b += "<p class=\"missing\">No confusion matrix in evaluate.json.</p>";
+    }
+    b += "</div></div>";
+  } else {
+    b += missing_note("evaluate.json");
+  }
+  // tables.json
+  if (run.has_tables) {
+    const std::string f = run.path("tables.json");
+    const json* rows = nullptr;
+    if (run.tables.is_object() && run.tables.contains("rows")) rows = &run.tables["rows"];
+    if (!rows || !rows->is_array()) throw ParseError(f, 0, "expected {\"rows\": [...]}");
+    b += "<h3>Variants and data sets (Tables 1 and 2)</h3><table class=\"data\"><thead><tr>"
+         "<th>data set</th><th>variant</th><th>samples</th><th>CLASSIFY</th><th>paper</th>"
+         "<th>MSE</th><th>paper</th><th>RANK</th><th>paper</th><th>FP</th><th>FN</th>"
+         "<th>training</th></tr></thead><tbody>";
+    for (const json& r : *rows) {
+      if (!r.is_object()) throw ParseError(f, 0, "every row must be an object");
+      const std::string variant = str(r, "variant"), dataset = str(r, "dataset");
+      double pm = NAN, prk = NAN, pc = NAN;
+      if (r.contains("paper") && r["paper"].is_object()) {
+        pm = num(r["paper"], "mse", f);
+        prk = num(r["paper"], "rank", f);
+        pc = num(r["paper"], "classify", f);
+      } else if (const PaperRow* p = paper_row(variant); p && dataset == "scape") {
+        pm = p->mse, prk = p->rank, pc = p->classify;
+      }
+      b += "<tr><td>" + esc(dataset) + "</td><td>" + esc(variant) + "</td><td class=\"num\">" +
+           fmt_int(num(r, "samples", f)) + "</td>" + vs(fmt_pct(num(r, "classify", f)), fmt_pct(pc)) +
+           vs(fmt_g(num(r, "mse", f)), fmt_g(pm)) + vs(fmt_g(num(r, "rank", f)), fmt_g(prk)) +
+           "<td class=\"num\">" + fmt_pct(num(r, "fp_rate", f)) + "</td><td class=\"num\">" +
+           fmt_pct(num(r, "fn_rate", f)) + "</td><td class=\"num\">" + fmt_s(num(r, "train_s", f)) +
+           "</td></tr>";
+    }
+    b += "</tbody></table>";
+  }
+  return section("evaluation", "Learned detector: evaluation (Table 1)", b,
+                 "How well the stage-2 networks predict collisions of decoded poses they did not "
+                 "train on, against the LCollision paper's SCAPE figures.");
+}
+
+std::string response_section(const Run& run, const std::vector<ShownPose>& shown) {
+  std::string b;
+  if (run.has_summary) {
+    const json& s = run.summary;
+    const std::string f = run.path("resolve/summary.json");
+    b += "<table class=\"data narrow\"><thead><tr><th></th><th>this run</th><th>paper (SCAPE, 3000 poses)</th></tr></thead><tbody>";
+    b += "<tr><th>poses resolved</th>" + vs(fmt_int(num(s, "poses", f)), "3000") + "</tr>";
+    b += "<tr><th>success (classifier &le; 0.5)</th>" + vs(fmt_pct(num(s, "classifier_success_rate", f)), "85.6%") + "</tr>";
+    b += "<tr><th>certified collision-free (exact)</th>" + vs(fmt_pct(num(s, "certified_rate", f)), "not checked") + "</tr>";
+    b += "<tr><th>solver reached its bound</th>" + vs(fmt_pct(num(s, "solver_success_rate", f)), kDash) + "</tr>";
+    b += "<tr><th>energy decrease (mean)</th>" + vs(fmt_pct(num(s, "energy_decrease", f)), "80.9%") + "</tr>";
+    b += "<tr><th>iterations (mean / median)</th>" +
+         vs(fmt_g(num(s, "mean_iterations", f)) + " / " + fmt_g(num(s, "median_iterations", f)), "2.09") + "</tr>";
+    b += "<tr><th>time per pose (mean / median)</th>" +
+         vs(fmt_s(num(s, "mean_ms", f) / 1e3) + " / " + fmt_s(num(s, "median_ms", f) / 1e3), "0.25 s") + "</tr>";
+    b += "<tr><th>mean vertex drift</th>" + vs(fmt_g(num(s, "drift_mm", f)) + " mm", kDash) + "</tr>";
+    b += "</tbody></table>";
+  } else {
+    b += missing_note("resolve/summary.json");
+  }
+  b += "<div class=\"figs\">";
+  b += "<figure>" + (run.fig4.empty() ? missing_note("resolve/fig4_iterations_time.svg") : run.fig4) +
+       "<figcaption>Figure 4: iterations and time per solve.</figcaption></figure>";
+  b += "<figure>" + (run.fig5.empty() ? missing_note("resolve/fig5_energy_change.svg") : run.fig5) +
+       "<figcaption>Figure 5: relative change of the penetration energy.</figcaption></figure>";
+  b += "</div>";
+  if (run.has_poses) {
+    const std::string f = run.path("resolve/poses.json");
+    std::set<std::string> in_view;
+    for (const ShownPose& p : shown) in_view.insert(p.id);
+    b += "<h3>Every resolved pose</h3><div class=\"scroll\"><table class=\"data poses\"><thead><tr>"
+         "<th>pose</th><th>certified</th><th>classifier</th><th>pairs in &rarr; out</th>"
+         "<th>energy in &rarr; out</th><th>iterations</th><th>rounds</th><th>time</th>"
+         "<th>drift</th></tr></thead><tbody>";
+    for (const json& p : run.poses) {
+      const std::string id = str(p, "id");
+      const bool cert = num(p, "certified", f) == 1.0;
+      const bool cls = num(p, "classifier_success", f) == 1.0;
+      const bool view = in_view.count(id) > 0;
+      b += std::string("<tr") + (view ? " class=\"viewable\" data-pose=\"" + esc(id) + "\" title=\"show in the 3D view\"" : "") +
+           "><td>" + esc(id) + (view ? " <span class=\"eye\">&#9673;</span>" : "") + "</td><td>" +
+           (cert ? "<span class=\"ok\">&#10003; yes</span>" : "<span class=\"no\">&#10007; no</span>") +
+           "</td><td>" + (cls ? "free" : "colliding") + "</td><td class=\"num\">" +
+           fmt_int(num(p, "pairs_before", f)) + " &rarr; " + fmt_int(num(p, "pairs_after", f)) +
+           "</td><td class=\"num\">" + fmt_g(num(p, "energy_before", f)) + " &rarr; " +
+           fmt_g(num(p, "energy_after", f)) + "</td><td class=\"num\">" +
+           fmt_int(num(p, "iterations", f)) + "</td><td class=\"num\">" + fmt_int(num(p, "rounds", f)) +
+           "</td><td class=\"num\">" + fmt_s(num(p, "ms", f) / 1e3) + "</td><td class=\"num\">" +
+           fmt_g(num(p, "drift_mm", f)) + " mm</td></tr>";
+    }
+    b += "</tbody></table></div>";
+  }
+  return section("response", "Collision response (Figures 4 and 5)", b,
+                 "Each colliding start code is moved to the nearest code the classifier calls "
+                 "free; the result is then checked by the exact detector (certified) or marked "
+                 "failed.");
+}
+
+std::string timing_section(const Run& run) {
+  std::string b;
+  if (run.has_bench) {
+    const json& j = run.bench;
+    const std::string f = run.path("bench_detect.json");
+    const double n = num(j, "samples", f);
+    const json ex = j.contains("exact") ? j["exact"] : json::object();
+    const json sm = j.contains("speedup_from_meshes") ? j["speedup_from_meshes"] : json::object();
+    const json sl = j.contains("speedup_from_latent") ? j["speedup_from_latent"] : json::object();
+    const double learned = num(j, "learned_s", f);
+    b += "<table class=\"data\"><thead><tr><th>method (" + fmt_int(n) +
+         " poses)</th><th>time</th><th>poses / s</th><th>learned is faster, from meshes</th>"
+         "<th>from latent codes</th></tr></thead><tbody>";
+    b += "<tr class=\"hl\"><th>learned detector (batch " + fmt_int(num(j, "batch", f)) + ")</th><td class=\"num\">" +
+         fmt_s(learned) + "</td><td class=\"num\">" + fmt_int(num(j, "learned_samples_per_s", f)) +
+         "</td><td class=\"num\">1&times;</td><td class=\"num\">1&times;</td></tr>";
+    const char* rows[3][2] = {{"ours_s", "exact detector (ours)"},
+                              {"fcl_paper_s", "FCL as in the paper (OBBRSS)"},
+                              {"fcl_self_s", "FCL self-traversal (AABB)"}};
+    const char* keys[3] = {"ours", "fcl_paper", "fcl_self"};
+    for (int r = 0; r < 3; ++r) {
+      const double t = num(ex, rows[r][0], f);
+      if (!std::isfinite(t)) continue;
+      b += std::string("<tr><th>") + rows[r][1] + "</th><td class=\"num\">" + fmt_s(t) +
+           "</td><td class=\"num\">" + fmt_int(n / t) + "</td><td class=\"num\">" +
+           fmt_x(num(sm, keys[r], f)) + "</td><td class=\"num\">" + fmt_x(num(sl, keys[r], f)) + "</td></tr>";
+    }
+    b += "</tbody></table>";
+    b += "<p class=\"small\">Decoding the latent codes to meshes (needed by the exact methods when "
+         "starting from codes): " + fmt_s(num(j, "decode_s", f)) + ". Learned detector: " +
+         fmt_g(num(j, "flops_per_sample", f)) + " FLOP per pose; at the measured SGEMM rate (" +
+         fmt_g(num(j, "sgemm_gflops", f)) + " GFLOP/s) it runs at " +
+         fmt_pct(num(j, "roofline_share", f)) + " of that bound.</p>";
+  } else {
+    b += missing_note("bench_detect.json");
+  }
+  b += "<p class=\"small\">Paper (Table 3, SCAPE, 1.5&times;10<sup>4</sup> poses, 4-core CPU): FCL 83 s; "
+       "learned 3.99 s on the CPU (21&times;), 1.02 s on a GTX 1080 Ti (81&times;).</p>";
+  return section("timing", "Detection time against FCL (Table 3)", b);
+}
+
+std::string stages_section(const Run& run) {
+  if (!run.has_run) return "";
+  const auto it = run.run.find("stages");
+  if (it == run.run.end() || !it->is_object() || it->empty()) return "";
+  double total = 0, mx = 0;
+  for (const auto& [k, v] : it->items())
+    if (v.is_number()) total += v.get<double>(), mx = std::max(mx, v.get<double>());
+  std::string b = "<div class=\"bars\">";
+  for (const auto& [k, v] : it->items()) {
+    if (!v.is_number()) throw ParseError(run.path("run.json"), 0, "stage \"" + k + "\" is not a number of seconds");
+    char w[32];
+    std::snprintf(w, sizeof w, "%.1f%%", mx > 0 ? 100 * v.get<double>() / mx : 0);
+    b += "<div class=\"bar\"><span class=\"bl\">" + esc(k) + "</span><span class=\"bt\"><span class=\"bf\" style=\"width:" +
+         w + "\"></span></span><span class=\"bv\">" + fmt_s(v.get<double>()) + "</span></div>";
+  }
+  b += "<div class=\"bar total\"><span class=\"bl\">total</span><span class=\"bt\"></span><span class=\"bv\">" +
+       fmt_s(total) + "</span></div></div>";
+  return section("stages", "Pipeline stages", b);
+}
+
+std::string summary_value(const json& v) {
+  if (v.is_number_integer() || v.is_number_unsigned()) return fmt_int(v.get<double>());
+  if (v.is_number()) {
+    const double x = v.get<double>();
+    return fmt_g(x, 4);
+  }
+  if (v.is_boolean()) return v.get<bool>() ? "yes" : "no";
+  if (v.is_string()) return esc(v.get<std::string>());
+  return esc(v.dump());
+}
+
+std::string key_label(std::string k) {
+  std::replace(k.begin(), k.end(), '_', ' ');
+  return esc(k);
+}
+
+}  // namespace
+
+std::string bundled_three_dir() {
+  std::vector<fs::path> candidates;
+  if (const char* env = std::getenv("LCOL_THREE_DIR"); env && *env) candidates.push_back(env);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) candidates.push_back(exe.parent_path() / "third_party" / "three" / "node_modules" / "three");
+#ifdef LCOL_THREE_DIR
+  candidates.push_back(LCOL_THREE_DIR);
+#endif
+  for (const fs::path& c : candidates)
+    if (fs::is_regular_file(c / "build" / "three.min.js", ec)) return c.string();
+  return "";
+}
+
+ReportSummary write_report(const ReportOptions& o) {
+  Run run;
+  run.dir = o.run;
+  {
+    std::error_code ec;
+    if (!fs::is_directory(o.run, ec)) throw IoError(o.run, "no such run folder");
+  }
+  const std::string out = o.out.empty() ? (fs::path(o.run) / "report").string() : o.out;
+  if (o.max_poses < 0) throw InvalidArgument("--poses must be >= 0");
+
+  run.has_run = run.load("run.json", run.run);
+  if (run.has_run) expect_object(run.run, run.path("run.json"));
+  run.has_eval = run.load("evaluate.json", run.evaluate);
+  if (run.has_eval) expect_object(run.evaluate, run.path("evaluate.json"));
+  run.has_tables = run.load("tables.json", run.tables);
+  run.has_bench = run.load("bench_detect.json", run.bench);
+  if (run.has_bench) expect_object(run.bench, run.path("bench_detect.json"));
+  run.has_summary = run.load("resolve/summary.json", run.summary);
+  if (run.has_summary) expect_object(run.summary, run.path("resolve/summary.json"));
+  run.has_poses = run.load("resolve/poses.json", run.poses);
+  if (run.has_poses && !run.poses.is_array())
+    throw ParseError(run.path("resolve/poses.json"), 0, "expected a JSON array of poses");
+  for (const char* svg : {"resolve/fig4_iterations_time.svg", "resolve/fig5_energy_change.svg"}) {
+    std::string& into = std::strcmp(svg, "resolve/fig4_iterations_time.svg") == 0 ? run.fig4 : run.fig5;
+    if (run.exists(svg)) {
+      into = inline_svg(run.path(svg));
+      run.found.push_back(svg);
+    } else {
+      run.missing.push_back(svg);
+    }
+  }
+
+  ReportSummary res;
+  // ---- meshes: resolved poses and the domains ----
+  std::vector<Topology> topos;
+  std::vector<ShownPose> shown;
+  json poses_js = json::array();
+  {
+    std::vector<std::pair<std::string, json>> candidates;  // id, stats
+    if (run.has_poses) {
+      for (const json& p : run.poses) {
+        if (!p.is_object()) throw ParseError(run.path("resolve/poses.json"), 0, "every pose must be an object");
+        candidates.push_back({str(p, "id"), p});
+      }
+    } else {
+      std::error_code ec;
+      std::vector<std::string> ids;
+      if (fs::is_directory(run.path("resolve"), ec))
+        for (const auto& e : fs::directory_iterator(run.path("resolve"), ec)) {
+          const std::string n = e.path().filename().string();
+          if (n.size() > 7 && n.compare(n.size() - 7, 7, "_in.obj") == 0) ids.push_back(n.substr(0, n.size() - 7));
+        }
+      std::sort(ids.begin(), ids.end());
+      for (const std::string& id : ids) candidates.push_back({id, json::object()});
+    }
+    int missing_meshes = 0;
+    for (const auto& [id, stats] : candidates) {
+      if (int(shown.size()) >= o.max_poses) break;
+      const std::string in = "resolve/" + id + "_in.obj", outp = "resolve/" + id + "_out.obj";
+      if (id.empty() || !run.exists(in) || !run.exists(outp)) {
+        ++missing_meshes;
+        continue;
+      }
+      const TriMesh a = read_obj(run.path(in));
+      const TriMesh b = read_obj(run.path(outp));
+      if (a.F.rows() != b.F.rows() || a.F != b.F || a.V.rows() != b.V.rows())
+        throw TopologyError(run.path(outp) + ": not the topology of " + run.path(in));
+      const int t = topology_of(topos, a.F, a.V);
+      json before = mesh_json(topos[size_t(t)], a.V), after = mesh_json(topos[size_t(t)], b.V);
+      const bool certified = stats.is_object() && stats.contains("certified") && stats["certified"].is_boolean() &&
+                             stats["certified"].get<bool>();
+      if (certified && after["pairs"].get<size_t>() > 0)
+        res.warnings.push_back("pose " + id + " is marked certified but the exact detector finds " +
+                               std::to_string(after["pairs"].get<size_t>()) + " colliding pairs in " + outp);
+      ShownPose sp{id, stats, int(before["pairs"].get<size_t>()), int(after["pairs"].get<size_t>())};
+      json pj = {{"id", id}, {"topology", t}, {"before", before}, {"after", after},
+                 {"certified", certified}};
+      if (stats.is_object()) {
+        for (const char* k : {"iterations", "ms", "drift_mm", "energy_before", "energy_after", "rounds"})
+          if (stats.contains(k) && stats[k].is_number()) pj[k] = stats[k];
+        if (stats.contains("certified") && stats["certified"].is_boolean()) pj["certified_known"] = true;
+      }
+      poses_js.push_back(pj);
+      shown.push_back(sp);
+      run.found.push_back(in);
+      run.found.push_back(outp);
+    }
+    if (candidates.empty()) run.missing.push_back("resolve/<id>_in.obj, resolve/<id>_out.obj");
+    else if (missing_meshes && shown.empty()) run.missing.push_back("resolve/<id>_in.obj / _out.obj of the listed poses");
+  }
+  json domains_js = nullptr;
+  if (run.exists("domains.ply")) {
+    const ColouredMesh m = read_ply_coloured(run.path("domains.ply"));
+    run.found.push_back("domains.ply");
+    const int t = topology_of(topos, m.F, m.V);
+    std::vector<unsigned char> rgb;
+    for (const auto& c : m.colours) rgb.insert(rgb.end(), c.begin(), c.end());
+    domains_js = {{"topology", t}, {"v", positions_b64(m.V)}, {"c", base64(rgb.data(), rgb.size())},
+                  {"coloured", !m.colours.empty()}};
+    res.domain_vertices = int(m.V.rows());
+    if (m.colours.empty()) res.warnings.push_back("domains.ply has no vertex colours");
+  } else {
+    run.missing.push_back("domains.ply");
+  }
+  for (const char* m : {"model/reference.obj", "model/model.json"})
+    (run.exists(m) ? run.found : run.missing).push_back(m);
+  json topo_js = json::array();
+  for (const Topology& t : topos)
+    topo_js.push_back({{"faces", faces_b64(t.F)}, {"nf", t.F.rows()}, {"nv", t.reference.rows()}});
+
+  // ---- three.js ----
+  fs::create_directories(out);
+  const fs::path three = o.three_dir;
+  const fs::path three_min = three / "build" / "three.min.js";
+  const fs::path orbit = three / "examples" / "js" / "controls" / "OrbitControls.js";
+  {
+    std::error_code ec;
+    if (o.three_dir.empty()) {
+      res.viewer_note = "three.js was not installed when lcollision was built (npm unavailable)";
+    } else if (!fs::is_regular_file(three_min, ec) || !fs::is_regular_file(orbit, ec)) {
+      res.viewer_note = "three.js is not at " + three.string() +
+                        " (npm could not install it at build time; rebuild with network access)";
+    } else {
+      write_text_atomic((fs::path(out) / "three.min.js").string(), read_file(three_min.string()));
+      write_text_atomic((fs::path(out) / "OrbitControls.js").string(), read_file(orbit.string()));
+      if (fs::is_regular_file(three / "LICENSE", ec))
+        write_text_atomic((fs::path(out) / "THREE_LICENSE").string(), read_file((three / "LICENSE").string()));
+      res.viewer = true;
+    }
+  }
+
+  // ---- data.js ----
+  const std::string name = run.has_run && !str(run.run, "name").empty() ? str(run.run, "name")
+                                                                        : fs::path(o.run).filename().string();
+  json data = {{"name", name}, {"topologies", topo_js}, {"poses", poses_js}, {"domains", domains_js},
+               {"viewer", res.viewer}, {"viewer_note", res.viewer_note}};
+  // "</" cannot end a script here: the file is loaded by src, but keep it safe anyway.
+  write_text_atomic((fs::path(out) / "data.js").string(), "window.LCOL_DATA = " + data.dump() + ";\n");
+
+  // ---- index.html ----
+  const std::string rf = run.path("run.json");
+  std::string h;
+  h += "<!DOCTYPE html>\n<html lang=\"en\" data-lcol-status=\"loading\"><head><meta charset=\"utf-8\">"
+       "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+       "<title>" + esc(name) + " &middot; lcollision report</title><style>" + std::string(kReportCss) +
+       "</style>\n<script>" + std::string(kReportErrorHook) + "</script>\n</head><body>\n";
+  h += "<div id=\"errors\" hidden></div>";
+  h += "<header><div class=\"wrap\"><div class=\"brand\">lcollision report</div><h1>" + esc(name) + "</h1><p class=\"meta\">";
+  std::vector<std::string> meta;
+  if (run.has_run) {
+    if (!str(run.run, "mesh").empty()) meta.push_back("mesh <b>" + esc(str(run.run, "mesh")) + "</b>");
+    if (std::isfinite(num(run.run, "vertices", rf))) meta.push_back(fmt_int(num(run.run, "vertices", rf)) + " vertices");
+    if (std::isfinite(num(run.run, "faces", rf))) meta.push_back(fmt_int(num(run.run, "faces", rf)) + " triangles");
+    if (std::isfinite(num(run.run, "z0", rf))) meta.push_back("|Z<sub>0</sub>| = " + fmt_int(num(run.run, "z0", rf)) + " domains");
+  } else if (!topos.empty()) {
+    meta.push_back(fmt_int(double(topos[0].reference.rows())) + " vertices");
+    meta.push_back(fmt_int(double(topos[0].F.rows())) + " triangles");
+  }
+  {
+    const std::time_t now = std::time(nullptr);
+    char tb[64];
+    std::strftime(tb, sizeof tb, "%Y-%m-%d %H:%M", std::localtime(&now));
+    meta.push_back(std::string("generated ") + tb);
+  }
+  for (size_t i = 0; i < meta.size(); ++i) h += (i ? " &middot; " : "") + meta[i];
+  h += "</p><nav><a href=\"#viewer\">poses</a><a href=\"#domains\">domains</a><a href=\"#evaluation\">evaluation</a>"
+       "<a href=\"#response\">response</a><a href=\"#timing\">timing</a><a href=\"#files\">files</a></nav></div></header>\n<main class=\"wrap\">\n";
+
+  // Key figures
+  {
+    std::string cards;
+    if (run.has_eval) {
+      const std::string f = run.path("evaluate.json");
+      cards += card(fmt_pct(num(run.evaluate, "classify", f)), "collision classification accuracy", "paper: 82.8%");
+      cards += card(fmt_pct(num(run.evaluate, "fp_rate", f)) + " / " + fmt_pct(num(run.evaluate, "fn_rate", f)),
+                    "false positives / negatives");
+    }
+    if (run.has_summary) {
+      const std::string f = run.path("resolve/summary.json");
+      cards += card(fmt_pct(num(run.summary, "certified_rate", f)), "responses certified collision-free", "exact detector");
+      cards += card(fmt_pct(num(run.summary, "classifier_success_rate", f)), "response success (classifier)", "paper: 85.6%");
+      cards += card(fmt_pct(num(run.summary, "energy_decrease", f)), "penetration energy decrease", "paper: 80.9%");
+    }
+    if (run.has_bench) {
+      const std::string f = run.path("bench_detect.json");
+      const json sm = run.bench.contains("speedup_from_meshes") ? run.bench["speedup_from_meshes"] : json::object();
+      const double x = num(sm, "fcl_paper", f);
+      if (std::isfinite(x)) cards += card(fmt_x(x), "learned detection vs FCL", "paper: 21&times; (CPU)");
+    }
+    if (run.has_run) {
+      const auto it = run.run.find("summary");
+      if (it != run.run.end() && it->is_object())
+        for (const auto& [k, v] : it->items())
+          if (!v.is_object() && !v.is_array()) cards += card(summary_value(v), key_label(k));
+    }
+    if (!cards.empty()) h += "<section id=\"key\" class=\"cards\">" + cards + "</section>\n";
+  }
+
+  const std::string no_viewer =
+      "<div class=\"noviewer\">3D viewer unavailable: " + esc(res.viewer_note) + ".</div>";
+  // Poses viewer
+  {
+    std::string b;
+    if (shown.empty()) {
+      b = missing_note("resolve/<id>_in.obj and resolve/<id>_out.obj");
+    } else {
+      b += "<div class=\"viewer-tools\"><div id=\"pose-buttons\" class=\"pills\">";
+      for (size_t i = 0; i < shown.size(); ++i) {
+        const ShownPose& p = shown[i];
+        b += "<button data-pose=\"" + esc(p.id) + "\"" + (i == 0 ? " class=\"on\"" : "") + ">pose " +
+             esc(p.id) + " <small>" + std::to_string(p.pairs_before) + "&rarr;" + std::to_string(p.pairs_after) +
+             "</small></button>";
+      }
+      b += "</div><div class=\"toggles\"><label><input type=\"checkbox\" id=\"xray\"> x-ray</label>"
+           "<label><input type=\"checkbox\" id=\"wire\"> wireframe</label>"
+           "<button id=\"upaxis\" title=\"which coordinate axis points up\">up: auto</button>"
+           "<button id=\"resetcam\">reset view</button></div></div>";
+      b += res.viewer ? "<div class=\"view\" id=\"pose-view\"><div class=\"tag l\" id=\"tag-before\"></div>"
+                        "<div class=\"tag r\" id=\"tag-after\"></div><div class=\"hint\">drag to rotate &middot; "
+                        "scroll to zoom &middot; right-drag to pan</div></div>"
+                      : no_viewer;
+      b += "<p class=\"small\" id=\"pose-caption\"></p>";
+    }
+    h += section("viewer", "Resolved poses: before and after", b,
+                 "Left: the colliding start pose; right: the response. Triangles in "
+                 "<span class=\"red\">red</span> collide with another part of the body, as found "
+                 "by the exact detector on the meshes shown. Use x-ray to see collisions inside "
+                 "the body.");
+  }
+  // Domains
+  {
+    std::string b;
+    if (domains_js.is_null()) b = missing_note("domains.ply");
+    else if (res.viewer) b = "<div class=\"view\" id=\"domain-view\"><div class=\"hint\">drag to rotate</div></div>";
+    else b = no_viewer;
+    std::string lead =
+        "The soft domain decomposition learned by the stage-1 autoencoder (paper Figure 2): each "
+        "of the |Z<sub>0</sub>| latent domains has a colour, and a vertex mixes the colours by "
+        "its attention weights M[k,i]. Each domain gets its own collision predictor.";
+    h += section("domains", "Domain decomposition (Figure 2)", b, lead);
+  }
+  h += evaluation_section(run);
+  h += response_section(run, shown);
+  h += timing_section(run);
+  h += stages_section(run);
+  // Files
+  {
+    std::string b = "<div class=\"split\"><div><h3>Used</h3><ul class=\"files\">";
+    for (const std::string& f : run.found) b += "<li><code>" + esc(f) + "</code></li>";
+    b += "</ul></div><div><h3>Missing</h3><ul class=\"files missing\">";
+    if (run.missing.empty()) b += "<li>nothing</li>";
+    for (const std::string& f : run.missing) b += "<li><code>" + esc(f) + "</code></li>";
+    b += "</ul></div></div>";
+    if (!res.warnings.empty()) {
+      b += "<h3>Warnings</h3><ul>";
+      for (const std::string& w : res.warnings) b += "<li>" + esc(w) + "</li>";
+      b += "</ul>";
+    }
+    b += "<p class=\"small\">Run folder: <code>" + esc(fs::absolute(o.run).lexically_normal().string()) +
+         "</code>. Rebuild this page with <code>lcollision report --run DIR</code>.";
+    if (res.viewer) b += " 3D views: three.js r147 (MIT, see THREE_LICENSE), bundled; no network needed.";
+    b += "</p>";
+    h += section("files", "Run files", b);
+  }
+  h += "</main>\n<footer class=\"wrap\">lcollision &middot; LCollision (Tan, Pan, Manocha, AAAI 2021) re-implemented</footer>\n";
+  h += "<script src=\"data.js\"></script>\n";
+  if (res.viewer) h += "<script src=\"three.min.js\"></script>\n<script src=\"OrbitControls.js\"></script>\n";
+  h += "<script>" + std::string(kReportJs) + "</script>\n</body></html>\n";
+  res.index = (fs::path(out) / "index.html").string();
+  write_text_atomic(res.index, h);
+
+  res.found = run.found;
+  res.missing = run.missing;
+  res.poses_shown = int(shown.size());
+  return res;
+}
+
+}  // namespace lcol

@@ -1,0 +1,447 @@
+// The HTML report of a run folder: a fixture run (tiny tube meshes, every run file), the page
+// sections and embedded data, missing files, typed errors on bad JSON, the CLI command, and
+// the page opened in headless Chromium (3D views rendered, no script error, a screenshot).
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "../common/cli.h"
+#include "../common/temp_dir.h"
+#include "../common/tube_family.h"
+#include "collision/self_collision.h"
+#include "mesh/errors.h"
+#include "mesh/io.h"
+#include "report/html_report.h"
+#include "report/plots.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void put(const std::string& path, const std::string& text) {
+  fs::create_directories(fs::path(path).parent_path());
+  std::ofstream(path, std::ios::binary) << text;
+}
+bool has(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+// window.LCOL_DATA of a report's data.js.
+json report_data(const std::string& out) {
+  std::string s = slurp(out + "/data.js");
+  const size_t a = s.find('{'), b = s.rfind('}');
+  if (a == std::string::npos || b == std::string::npos) return nullptr;
+  return json::parse(s.substr(a, b - a + 1));
+}
+
+// A run folder as `lcollision demo` writes it, on the tube family: pose "in" is pinched
+// through itself (self-colliding), pose "out" is the same tube unpinched (collision-free).
+struct Fixture {
+  std::string dir;
+  std::vector<std::string> ids = {"2", "8"};
+};
+
+Fixture make_run(const std::string& name, bool everything = true) {
+  Fixture fx;
+  fx.dir = test::fresh_temp_dir(name);
+  const test::Family pinched = test::tube_family(9, 1.0, 1.8), plain = test::tube_family(9, 1.0, 0.0);
+  const Faces& F = plain.rest.F;
+  const SelfCollisionDetector det(F, plain.rest.V);
+  json poses = json::array();
+  fs::create_directories(fx.dir + "/resolve");
+  for (const std::string& id : fx.ids) {
+    // pinch = 1.8 (0.5 + 0.5 sin(0.9 p)): p = 2 and 8 are pinched well past the axis
+    const int p = std::stoi(id);
+    EXPECT_TRUE(det.collides(pinched.poses[size_t(p)])) << id;
+    EXPECT_FALSE(det.collides(plain.poses[size_t(p)])) << id;
+    write_obj(fx.dir + "/resolve/" + id + "_in.obj", pinched.poses[size_t(p)], F);
+    write_obj(fx.dir + "/resolve/" + id + "_out.obj", plain.poses[size_t(p)], F);
+    poses.push_back({{"id", id}, {"certified", true}, {"solver_success", true},
+                     {"classifier_success", true}, {"iterations", 4 + p}, {"ms", 12.5},
+                     {"rounds", 1}, {"energy_before", 0.25}, {"energy_after", 0.0},
+                     {"pairs_before", det.detect(pinched.poses[size_t(p)]).pairs.size()},
+                     {"pairs_after", 0}, {"drift_mm", 80.0}});
+  }
+  put(fx.dir + "/resolve/poses.json", poses.dump(1));
+  if (!everything) return fx;
+  put(fx.dir + "/run.json", json{{"name", "tube fixture"}, {"mesh", "tube"},
+                                 {"vertices", plain.rest.V.rows()}, {"faces", F.rows()}, {"z0", 3},
+                                 {"stages", {{"train-embedding", 12.5}, {"augment", 30.25}, {"resolve", 2.0}}},
+                                 {"summary", {{"classify", 0.875}, {"certified_rate", 1.0}}}}
+                                .dump());
+  put(fx.dir + "/evaluate.json",
+      json{{"variant", "ours"}, {"activation", "relu"}, {"split", "validation"}, {"samples", 3000},
+           {"mse", 1.5e-9}, {"mse_norm", 7.25e-4}, {"domain_mse_norm", 2e-4}, {"rank", 5.5e-3},
+           {"rank_accuracy", 0.91}, {"classify", 0.875}, {"fp_rate", 0.07}, {"fn_rate", 0.055},
+           {"collision_share", 0.6}, {"confusion", {{1100, 100}, {275, 1525}}},
+           {"energy_scale", 1e-4}, {"rank_alpha", 0.5}, {"units", "..."}}
+          .dump());
+  put(fx.dir + "/tables.json",
+      json{{"rows", {{{"dataset", "scape"}, {"variant", "ours"}, {"samples", 50000}, {"mse", 7e-4},
+                      {"rank", 6e-3}, {"classify", 0.83}, {"fp_rate", 0.1}, {"fn_rate", 0.07},
+                      {"train_s", 321.0}}}}}
+          .dump());
+  put(fx.dir + "/bench_detect.json",
+      json{{"samples", 15000}, {"batch", 500}, {"learned_s", 1.5}, {"learned_samples_per_s", 10000},
+           {"decode_s", 20.0}, {"exact", {{"ours_s", 9.0}, {"fcl_paper_s", 900.0}, {"fcl_self_s", 80.0}}},
+           {"speedup_from_meshes", {{"ours", 6.0}, {"fcl_paper", 600.0}, {"fcl_self", 53.3}}},
+           {"speedup_from_latent", {{"ours", 19.3}, {"fcl_paper", 613.0}, {"fcl_self", 66.7}}},
+           {"flops_per_sample", 3.1e6}, {"sgemm_gflops", 50.0}, {"roofline_share", 0.4}}
+          .dump());
+  put(fx.dir + "/resolve/summary.json",
+      json{{"poses", 2}, {"solver_success_rate", 1.0}, {"certified_rate", 1.0},
+           {"classifier_success_rate", 1.0}, {"energy_decrease", 1.0}, {"drift_mm", 80.0},
+           {"median_iterations", 9}, {"median_ms", 12.5}, {"mean_iterations", 9}, {"mean_ms", 12.5}}
+          .dump());
+  write_text_atomic(fx.dir + "/resolve/fig4_iterations_time.svg",
+                    histogram2d_svg(Histogram2D::of({7, 11}, {12.5, 12.5}, 4, 4, 0, 12, 0, 20),
+                                    "Iterations and time", "iterations", "ms"));
+  write_text_atomic(fx.dir + "/resolve/fig5_energy_change.svg",
+                    histogram_svg(Histogram::of({-1, -1}, 10, -1, 0), "Energy change", "relative change"));
+  // Domains: 3 bands along the tube.
+  std::vector<std::array<unsigned char, 3>> colours;
+  for (Eigen::Index i = 0; i < plain.rest.V.rows(); ++i) {
+    const double z = plain.rest.V(i, 2);
+    colours.push_back(z < 1.5 ? std::array<unsigned char, 3>{230, 60, 40}
+                      : z < 3 ? std::array<unsigned char, 3>{40, 170, 90}
+                              : std::array<unsigned char, 3>{50, 90, 230});
+  }
+  write_ply_vertex_colours(fx.dir + "/domains.ply", plain.rest.V, F, colours);
+  fs::create_directories(fx.dir + "/model");
+  write_obj(fx.dir + "/model/reference.obj", plain.rest.V, F);
+  put(fx.dir + "/model/model.json", "{}");
+  return fx;
+}
+
+ReportOptions options_for(const Fixture& fx) {
+  ReportOptions o;
+  o.run = fx.dir;
+  o.three_dir = bundled_three_dir();
+  return o;
+}
+
+}  // namespace
+
+TEST(Report, Base64MatchesTheStandardVectors) {
+  EXPECT_EQ(base64("", 0), "");
+  EXPECT_EQ(base64("f", 1), "Zg==");
+  EXPECT_EQ(base64("fo", 2), "Zm8=");
+  EXPECT_EQ(base64("foo", 3), "Zm9v");
+  EXPECT_EQ(base64("foobar", 6), "Zm9vYmFy");
+  const unsigned char hi[3] = {0xff, 0xfe, 0x00};
+  EXPECT_EQ(base64(hi, 3), "//4A");
+}
+
+TEST(Report, PlyVertexColoursRoundTrip) {
+  const std::string d = test::fresh_temp_dir("report_ply");
+  const test::Family fam = test::tube_family(1);
+  std::vector<std::array<unsigned char, 3>> c;
+  for (Eigen::Index i = 0; i < fam.rest.V.rows(); ++i)
+    c.push_back({(unsigned char)(i % 256), (unsigned char)(3 * i % 256), (unsigned char)(255 - i % 256)});
+  for (bool ascii : {false, true}) {
+    const std::string p = d + (ascii ? "/a.ply" : "/b.ply");
+    write_ply_vertex_colours(p, fam.rest.V, fam.rest.F, c, ascii);
+    const ColouredMesh m = read_ply_coloured(p);
+    EXPECT_EQ(m.V.rows(), fam.rest.V.rows());
+    EXPECT_EQ(m.F, fam.rest.F);
+    EXPECT_EQ(m.colours, c) << (ascii ? "ascii" : "binary");
+  }
+  write_ply(d + "/plain.ply", fam.rest.V, fam.rest.F);
+  EXPECT_TRUE(read_ply_coloured(d + "/plain.ply").colours.empty());
+  // Float colours in [0, 1], an element before the vertices.
+  put(d + "/f.ply",
+      "ply\nformat ascii 1.0\nelement note 1\nproperty int x\nelement vertex 3\nproperty float x\n"
+      "property float y\nproperty float z\nproperty float red\nproperty float green\nproperty float blue\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n7\n0 0 0 1 0 0.5\n"
+      "1 0 0 0 1 0\n0 1 0 0 0 1\n3 0 1 2\n");
+  const ColouredMesh f = read_ply_coloured(d + "/f.ply");
+  ASSERT_EQ(f.colours.size(), 3u);
+  EXPECT_EQ(f.colours[0], (std::array<unsigned char, 3>{255, 0, 128}));
+  EXPECT_EQ(f.colours[2], (std::array<unsigned char, 3>{0, 0, 255}));
+}
+
+TEST(Report, FullRunHasEverySection) {
+  const Fixture fx = make_run("report_full");
+  const ReportSummary s = write_report(options_for(fx));
+  const std::string out = fx.dir + "/report";
+  EXPECT_EQ(s.index, out + "/index.html");
+  ASSERT_TRUE(fs::is_regular_file(out + "/index.html"));
+  ASSERT_TRUE(fs::is_regular_file(out + "/data.js"));
+  EXPECT_EQ(s.poses_shown, 2);
+  EXPECT_GT(s.domain_vertices, 0);
+  EXPECT_TRUE(s.warnings.empty());
+  EXPECT_TRUE(s.missing.empty()) << s.missing[0];
+  for (const auto& e : fs::directory_iterator(out))  // atomic writes leave no .tmp behind
+    EXPECT_NE(e.path().extension(), ".tmp") << e.path();
+
+  const std::string h = slurp(out + "/index.html");
+  for (const char* id : {"id=\"key\"", "id=\"viewer\"", "id=\"pose-view\"", "id=\"domains\"",
+                         "id=\"domain-view\"", "id=\"evaluation\"", "class=\"confusion\"",
+                         "id=\"response\"", "id=\"timing\"", "id=\"stages\"", "id=\"files\""}) {
+    if (!s.viewer && (std::string(id) == "id=\"pose-view\"" || std::string(id) == "id=\"domain-view\"")) continue;
+    EXPECT_TRUE(has(h, id)) << id;
+  }
+  EXPECT_TRUE(has(h, "tube fixture"));
+  EXPECT_TRUE(has(h, "82.8%"));    // paper CLASSIFY beside ours
+  EXPECT_TRUE(has(h, "87.5%"));    // ours
+  EXPECT_TRUE(has(h, "85.6%"));    // paper response success
+  EXPECT_TRUE(has(h, "80.9%"));    // paper energy decrease
+  EXPECT_TRUE(has(h, "600&times;"));  // learned vs FCL
+  EXPECT_TRUE(has(h, "1&#8201;525"));  // confusion tp
+  EXPECT_TRUE(has(h, "class=\"bar\""));   // Figure 5 inline
+  EXPECT_TRUE(has(h, "class=\"cell\""));  // Figure 4 inline
+  EXPECT_FALSE(has(h, "<?xml"));
+  EXPECT_FALSE(has(h, "Not in this run"));
+  EXPECT_FALSE(has(h, "http://") && has(h, "<script src=\"http"));  // no CDN
+  EXPECT_FALSE(has(h, "type=\"module\""));  // file:// blocks module imports
+  EXPECT_EQ(s.viewer, fs::is_regular_file(out + "/three.min.js"));
+  if (s.viewer) {
+    EXPECT_TRUE(fs::is_regular_file(out + "/OrbitControls.js"));
+    EXPECT_TRUE(has(h, "<script src=\"three.min.js\"></script>"));
+  } else {
+    EXPECT_TRUE(has(h, "3D viewer unavailable"));
+  }
+
+  // Embedded meshes: the exact detector's colliding triangles, none after the response.
+  const json d = report_data(out);
+  ASSERT_TRUE(d.is_object());
+  ASSERT_EQ(d["poses"].size(), 2u);
+  ASSERT_EQ(d["topologies"].size(), 1u);  // one topology shared by poses and domains
+  const test::Family pinched = test::tube_family(9, 1.0, 1.8);
+  const SelfCollisionDetector det(pinched.rest.F, pinched.rest.V);
+  for (const json& p : d["poses"]) {
+    const CollisionResult r = det.detect(pinched.poses[size_t(std::stoi(p["id"].get<std::string>()))]);
+    std::set<int> tris;
+    for (const auto& pr : r.pairs) tris.insert(pr[0]), tris.insert(pr[1]);
+    EXPECT_EQ(p["before"]["pairs"].get<size_t>(), r.pairs.size());
+    EXPECT_EQ(p["before"]["nhits"].get<size_t>(), tris.size());
+    EXPECT_GT(tris.size(), 0u);
+    EXPECT_EQ(p["after"]["pairs"], 0);
+    EXPECT_EQ(p["after"]["nhits"], 0);
+    EXPECT_TRUE(p["certified"].get<bool>());
+    // 4 bytes per coordinate, base64
+    EXPECT_EQ(p["before"]["v"].get<std::string>().size(), size_t((pinched.rest.V.rows() * 12 + 2) / 3 * 4));
+  }
+  EXPECT_TRUE(d["domains"]["coloured"].get<bool>());
+
+  // --poses limits the 3D selection; --out elsewhere.
+  ReportOptions o = options_for(fx);
+  o.max_poses = 1;
+  o.out = fx.dir + "/other";
+  EXPECT_EQ(write_report(o).poses_shown, 1);
+  EXPECT_EQ(report_data(o.out)["poses"].size(), 1u);
+}
+
+TEST(Report, EmptyRunSaysWhatIsMissing) {
+  const std::string dir = test::fresh_temp_dir("report_empty");
+  ReportOptions o;
+  o.run = dir;
+  const ReportSummary s = write_report(o);
+  EXPECT_EQ(s.poses_shown, 0);
+  const std::set<std::string> missing(s.missing.begin(), s.missing.end());
+  for (const char* f : {"run.json", "evaluate.json", "bench_detect.json", "resolve/summary.json",
+                        "resolve/poses.json", "domains.ply", "resolve/fig4_iterations_time.svg"})
+    EXPECT_TRUE(missing.count(f)) << f;
+  const std::string h = slurp(dir + "/report/index.html");
+  EXPECT_TRUE(has(h, "Not in this run"));
+  EXPECT_TRUE(has(h, "evaluate.json"));
+  // Only the meshes (no JSON): the poses are found from the OBJ files.
+  const Fixture fx = make_run("report_meshes_only", false);
+  fs::remove(fx.dir + "/resolve/poses.json");
+  o.run = fx.dir;
+  EXPECT_EQ(write_report(o).poses_shown, 2);
+}
+
+TEST(Report, BadInputIsATypedErrorNamingTheFile) {
+  const Fixture fx = make_run("report_bad");
+  ReportOptions o = options_for(fx);
+  put(fx.dir + "/evaluate.json", "{\n  \"classify\": 0.8,\n  oops\n}");
+  try {
+    write_report(o);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.file(), fx.dir + "/evaluate.json");
+    EXPECT_EQ(e.line(), 3);
+    EXPECT_TRUE(has(e.what(), "invalid JSON")) << e.what();
+  }
+  put(fx.dir + "/evaluate.json", "{\"classify\": \"high\"}");
+  EXPECT_THROW(write_report(o), ParseError);
+  put(fx.dir + "/evaluate.json", "[1, 2]");
+  EXPECT_THROW(write_report(o), ParseError);
+  fs::remove(fx.dir + "/evaluate.json");
+  put(fx.dir + "/resolve/poses.json", "{\"id\": 1}");
+  EXPECT_THROW(write_report(o), ParseError);
+  fs::remove(fx.dir + "/resolve/poses.json");  // the OBJ files are found by name
+  put(fx.dir + "/resolve/2_out.obj", "v 0 0 0\nf 1 2 3\n");
+  EXPECT_THROW(write_report(o), ParseError);
+  o.run = fx.dir + "/nope";
+  EXPECT_THROW(write_report(o), IoError);
+}
+
+TEST(ReportCli, WritesTheReportAndOneLineErrors) {
+  const Fixture fx = make_run("report_cli");
+  const test::CmdResult r = test::run_cli("report --run " + fx.dir);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(has(r.out, fx.dir + "/report/index.html")) << r.out;
+  EXPECT_TRUE(has(r.out, "2 resolved poses")) << r.out;
+  if (bundled_three_dir().empty()) {
+    EXPECT_TRUE(has(r.out, "3D viewer unavailable")) << r.out;
+  }
+  EXPECT_TRUE(fs::is_regular_file(fx.dir + "/report/index.html"));
+  const test::CmdResult q = test::run_cli("report --quiet --run " + fx.dir + " --out " + fx.dir + "/r2");
+  EXPECT_EQ(q.status, 0) << q.out;
+  EXPECT_TRUE(fs::is_regular_file(fx.dir + "/r2/index.html"));
+  put(fx.dir + "/bench_detect.json", "{\"samples\": ");
+  test::expect_one_line_error("report --run " + fx.dir, "truncated bench_detect.json");
+  test::expect_one_line_error("report --run " + fx.dir + "/missing", "no run folder");
+}
+
+// ---- headless Chromium -------------------------------------------------------------------
+
+namespace {
+
+std::string find_chromium() {
+  if (const char* e = std::getenv("LCOL_CHROMIUM"); e && *e) return e;
+  for (const char* c : {"/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"})
+    if (fs::exists(c)) return c;
+  return "";
+}
+
+std::string run_capture(const std::string& cmd, int* status) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = pclose(p);
+  *status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return out;
+}
+
+std::string attr(const std::string& dom, const std::string& name) {
+  const size_t a = dom.find(name + "=\"");
+  if (a == std::string::npos) return "";
+  const size_t b = dom.find('"', a + name.size() + 2);
+  return dom.substr(a + name.size() + 2, b - a - name.size() - 2);
+}
+
+uint32_t be32(const unsigned char* p) { return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3]; }
+
+// Decodes an 8-bit RGB/RGBA non-interlaced PNG; returns false otherwise.
+bool decode_png(const std::string& file, int& w, int& h, std::vector<unsigned char>& rgb) {
+  const std::string s = slurp(file);
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  if (s.size() < 33 || s.compare(1, 3, "PNG") != 0) return false;
+  std::string idat;
+  int depth = 0, type = 0, interlace = 0;
+  for (size_t at = 8; at + 12 <= s.size();) {
+    const uint32_t len = be32(p + at);
+    const std::string t = s.substr(at + 4, 4);
+    if (at + 12 + len > s.size()) return false;
+    if (t == "IHDR") {
+      w = int(be32(p + at + 8)), h = int(be32(p + at + 12));
+      depth = p[at + 16], type = p[at + 17], interlace = p[at + 20];
+    } else if (t == "IDAT") {
+      idat.append(s, at + 8, len);
+    }
+    at += 12 + len;
+  }
+  if (depth != 8 || (type != 2 && type != 6) || interlace) return false;
+  const int bpp = type == 6 ? 4 : 3;
+  const size_t stride = size_t(w) * bpp;
+  std::vector<unsigned char> raw((stride + 1) * size_t(h));
+  uLongf n = raw.size();
+  if (uncompress(raw.data(), &n, reinterpret_cast<const Bytef*>(idat.data()), idat.size()) != Z_OK) return false;
+  std::vector<unsigned char> img(stride * size_t(h)), prev(stride, 0);
+  for (int y = 0; y < h; ++y) {
+    const unsigned char f = raw[size_t(y) * (stride + 1)];
+    const unsigned char* in = &raw[size_t(y) * (stride + 1) + 1];
+    unsigned char* row = &img[size_t(y) * stride];
+    for (size_t x = 0; x < stride; ++x) {
+      const int a = x >= size_t(bpp) ? row[x - bpp] : 0, b = prev[x], c = x >= size_t(bpp) ? prev[x - bpp] : 0;
+      int v = in[x];
+      if (f == 1) v += a;
+      else if (f == 2) v += b;
+      else if (f == 3) v += (a + b) / 2;
+      else if (f == 4) {
+        const int pp = a + b - c, pa = std::abs(pp - a), pb = std::abs(pp - b), pc = std::abs(pp - c);
+        v += (pa <= pb && pa <= pc) ? a : pb <= pc ? b : c;
+      }
+      row[x] = (unsigned char)v;
+    }
+    std::copy(row, row + stride, prev.begin());
+  }
+  rgb.resize(size_t(w) * size_t(h) * 3);
+  for (size_t i = 0; i < size_t(w) * size_t(h); ++i)
+    for (int k = 0; k < 3; ++k) rgb[3 * i + size_t(k)] = img[i * size_t(bpp) + size_t(k)];
+  return true;
+}
+
+}  // namespace
+
+// Opens the report from file:// in headless Chromium (WebGL on SwiftShader): the page sets
+// data-lcol-status="ok" on <html> once both 3D views drew a non-empty first frame and no
+// script error happened; --dump-dom returns the DOM after the scripts ran. Then a
+// screenshot, saved in the build folder, decoded and checked for content (not blank).
+TEST(ReportBrowser, RendersInHeadlessChromiumWithoutScriptErrors) {
+  const std::string chromium = find_chromium();
+  if (chromium.empty()) GTEST_SKIP() << "no chromium (apt-get install chromium; or set LCOL_CHROMIUM)";
+  if (bundled_three_dir().empty()) GTEST_SKIP() << "three.js was not installed at build time: no 3D viewer to test";
+  const Fixture fx = make_run("report_browser");
+  const ReportSummary s = write_report(options_for(fx));
+  ASSERT_TRUE(s.viewer);
+  const std::string url = "file://" + fs::absolute(s.index).string();
+  const std::string profile = test::fresh_temp_dir("report_chromium_profile");
+  const std::string flags =
+      " --headless --no-sandbox --disable-gpu --use-angle=swiftshader --enable-unsafe-swiftshader"
+      " --no-first-run --no-default-browser-check --disable-extensions --mute-audio"
+      " --user-data-dir=" + profile + " --window-size=1280,900 --virtual-time-budget=20000 ";
+  int status = -1;
+  const std::string dom = run_capture("timeout 120 " + chromium + flags + "--dump-dom '" + url + "' 2>/dev/null", &status);
+  ASSERT_EQ(status, 0) << "chromium --dump-dom failed";
+  ASSERT_TRUE(has(dom, "data-lcol-status")) << dom.substr(0, 400);
+  EXPECT_EQ(attr(dom, "data-lcol-errors"), "");
+  EXPECT_EQ(attr(dom, "data-lcol-status"), "ok") << "errors: " << attr(dom, "data-lcol-errors");
+  EXPECT_TRUE(has(dom, "[rendered]"));
+  const std::string poses_px = attr(dom, "data-lcol-pixels-poses"), dom_px = attr(dom, "data-lcol-pixels-domains");
+  ASSERT_FALSE(poses_px.empty());
+  ASSERT_FALSE(dom_px.empty());
+  EXPECT_GT(std::stoi(poses_px), 500);  // of ~29000 sampled pixels of a 1180x520 view
+  EXPECT_GT(std::stoi(dom_px), 500);
+
+  const std::string shot = std::string(LCOL_TEST_OUT) + "/report_screenshot.png";
+  fs::remove(shot);
+  run_capture("timeout 120 " + chromium + flags + "--screenshot=" + shot + " '" + url + "' 2>/dev/null", &status);
+  ASSERT_EQ(status, 0) << "chromium --screenshot failed";
+  int w = 0, h = 0;
+  std::vector<unsigned char> rgb;
+  ASSERT_TRUE(decode_png(shot, w, h, rgb)) << shot;
+  EXPECT_EQ(w, 1280);
+  EXPECT_EQ(h, 900);
+  // Not blank: many colours, and the viewer area (below the header) holds the body colour
+  // (light blue-grey, lit) and the red of the colliding triangles or the page's own inks.
+  std::set<int> colours;
+  long long bodyish = 0;
+  for (size_t i = 0; i < rgb.size(); i += 3) {
+    colours.insert((rgb[i] >> 3) << 10 | (rgb[i + 1] >> 3) << 5 | (rgb[i + 2] >> 3));
+    const int r = rgb[i], g = rgb[i + 1], b = rgb[i + 2];
+    if (b > r + 8 && b >= g && b > 90 && b < 235 && r > 60) ++bodyish;
+  }
+  EXPECT_GT(colours.size(), 200u);
+  EXPECT_GT(bodyish, 2000);
+  std::printf("screenshot: %s (%zu colours)\n", shot.c_str(), colours.size());
+}
