@@ -119,8 +119,8 @@ add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.c
 target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap lcol_report CLI11::CLI11
                       nlohmann_json::nlohmann_json TBB::tbb)
 add_executable(lcollision-learn apps/lcollision_learn.cpp apps/cmd_embedding.cpp apps/cmd_data.cpp
-               apps/cmd_detector.cpp apps/cmd_response.cpp)
-target_link_libraries(lcollision-learn PRIVATE lcol_nn lcol_data lcol_response lcol_report
+               apps/cmd_detector.cpp apps/cmd_response.cpp apps/cmd_bench.cpp)
+target_link_libraries(lcollision-learn PRIVATE lcol_nn lcol_data lcol_response lcol_report lcol_fcl
                       lcol_acap lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 add_dependencies(lcollision lcollision-learn)
 if(TARGET lcol_three)

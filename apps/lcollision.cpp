@@ -18,7 +18,7 @@ namespace {
 
 constexpr const char* kLearningCommands[] = {
     "train-embedding", "sample-poses", "domains", "augment", "merge",
-    "decode",          "train-detector", "evaluate", "resolve"};
+    "decode",          "train-detector", "evaluate", "bench-detect", "resolve"};
 
 int run_learning(char** argv) {
   char self[PATH_MAX];
@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_report(app);
   app.footer(
       "Learning commands (each has --help): train-embedding, sample-poses, domains (stage 1); "
-      "augment, merge, decode (labelled data); train-detector, evaluate (stage 2); resolve "
+      "augment, merge, decode (labelled data); train-detector, evaluate, bench-detect (stage 2); resolve "
       "(collision response).");
   return lcol::cli::run_app(app, argc, argv);
 }

@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -674,6 +675,27 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   ev.rank = pairs ? hinge / double(pairs) : 0.0;
   ev.rank_accuracy = pairs ? double(good) / double(pairs) : 0.0;
   return ev;
+}
+
+std::int64_t CollisionDetectorNet::flops_per_sample() const {
+  std::int64_t f = 0;
+  for (const auto* ws : {&impl_->cse_w, &impl_->cp_w, &impl_->cls_w})
+    for (const torch::Tensor& w : *ws) f += 2 * w.numel();  // [in, out] or [K, in, out]
+  if (impl_->nd()) f += 2 * impl_->nd_w.numel();
+  return f;
+}
+
+double measure_sgemm_gflops(int n, int repeats) {
+  torch::NoGradGuard ng;
+  const torch::Tensor a = torch::rand({n, n}), b = torch::rand({n, n});
+  torch::Tensor c = torch::mm(a, b);  // warm-up
+  double best = INFINITY;
+  for (int r = 0; r < std::max(1, repeats); ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    torch::mm_out(c, a, b);
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return 2.0 * double(n) * n * n / best / 1e9;
 }
 
 void set_detector_threads(int n) {

@@ -125,6 +125,9 @@ class CollisionDetectorNet {
 
   int latent_dim() const;  // L
   int z0() const;          // K
+  // Floating-point operations of one code's forward pass: 2 x the multiply-adds of the dense
+  // layers (biases and activations not counted).
+  std::int64_t flops_per_sample() const;
   DetectorVariant variant() const;
   Activation activation() const;
   const DetectorNetOptions& options() const;  // as trained (threads/checkpoint_every not stored)
@@ -171,5 +174,10 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
 
 // libtorch intra-op and OpenBLAS threads for inference (train() sets them from its options).
 void set_detector_threads(int n);
+
+// The machine's single-precision matrix product rate (GFLOP/s) through the same libtorch and
+// BLAS the detector uses, on the current thread count: the best of `repeats` products of
+// n x n matrices (the roofline that bench-detect compares the detector's rate with).
+double measure_sgemm_gflops(int n = 1024, int repeats = 5);
 
 }  // namespace lcol

@@ -1,0 +1,191 @@
+// The paper's Table 3 in one run:
+//   lcollision bench-detect --model MODEL_DIR --detector DETECTOR [--samples 15000] [--seed S]
+//                           [--batch 500] [--fcl-samples 1000] [--json]
+// For the same latent samples (uniform in the model's 1.2x box): the learned detector on one
+// core in batches, against exact detection by (a) FCL as the paper used it (the model
+// collided with itself through the public API), (b) FCL with a self-traversal and (c) our
+// exact detector, all on one core. Exact times are per pose, from meshes (decode excluded)
+// and from latent codes (decode added); the FCL baselines run on the first --fcl-samples
+// poses (FCL as the paper used it takes ~64 ms per SCAPE pose) and are scaled per pose.
+// Also: the network's FLOP count, the machine's sgemm rate measured in the same run, the
+// share of it the detector reaches, and the detector's accuracy on these samples against
+// the exact labels (an independent uniform test set when the seed differs from augment's).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "collision/fcl_baseline.h"
+#include "collision/self_collision.h"
+#include "commands.h"
+#include "mesh/errors.h"
+#include "nn/detector.h"
+#include "nn/pose_space.h"
+#include "progress.h"
+
+namespace lcol::cli {
+namespace {
+
+struct BenchCli {
+  std::string model, detector;
+  long long samples = 15000, fcl_samples = 1000;
+  unsigned long long seed = 12345;
+  int batch = 500, repeats = 3;
+  bool json = false;
+};
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void run_bench(const BenchCli& c) {
+  if (c.samples < 1 || c.batch < 1 || c.fcl_samples < 0 || c.repeats < 1)
+    throw InvalidArgument("bench-detect: need --samples >= 1, --batch >= 1, --fcl-samples >= 0, --repeats >= 1");
+  set_detector_threads(1);
+  const PoseSpace space = PoseSpace::load(c.model);
+  const CollisionDetectorNet net =
+      CollisionDetectorNet::load(c.detector, space.latent_dim(), space.embedding().z0());
+  const MatrixXfR Z = space.box().sample(c.seed, 0, c.samples);
+  const std::int64_t M = Z.rows();
+
+  // Learned: batches of c.batch codes, best of c.repeats passes over all samples.
+  Eigen::VectorXf prob(M);
+  double learned_s = INFINITY;
+  for (int r = 0; r < c.repeats; ++r) {
+    const auto t0 = Clock::now();
+    for (std::int64_t b = 0; b < M; b += c.batch) {
+      const std::int64_t n = std::min<std::int64_t>(c.batch, M - b);
+      prob.segment(b, n) = net.probabilities(Z.middleRows(b, n));
+    }
+    learned_s = std::min(learned_s, seconds_since(t0));
+  }
+  const double sgemm = measure_sgemm_gflops();
+  const double flops = double(net.flops_per_sample());
+  const double learned_rate = double(M) / learned_s;
+  const double achieved = flops * learned_rate / 1e9;
+
+  // Exact, one pose at a time on this thread: decode, ours, then FCL on the first poses.
+  const SelfCollisionDetector ours(space.faces(), space.reference());
+  const std::int64_t nf = std::min<std::int64_t>(c.fcl_samples, M);
+  double decode_s = 0, ours_s = 0, paper_s = 0, self_s = 0;
+  std::int64_t colliding = 0, agree = 0, fn = 0, fp = 0, fcl_disagree = 0;
+  Progress progress("bench-detect exact", M, "poses");
+  for (std::int64_t i = 0; i < M; ++i) {
+    auto t0 = Clock::now();
+    const Vertices V = space.decode_one(Z.row(i).data());
+    decode_s += seconds_since(t0);
+    t0 = Clock::now();
+    const CollisionResult r = ours.detect(V);
+    ours_s += seconds_since(t0);
+    const bool truth = r.colliding(), said = prob[i] > 0.5f;
+    colliding += truth;
+    agree += truth == said;
+    fn += truth && !said;
+    fp += !truth && said;
+    if (i < nf) {
+      t0 = Clock::now();
+      const auto a = fcl_paper_self_collisions(V, space.faces());
+      paper_s += seconds_since(t0);
+      t0 = Clock::now();
+      const auto b = fcl_self_traversal_collisions(V, space.faces());
+      self_s += seconds_since(t0);
+      fcl_disagree += (a != r.pairs) + (b != r.pairs);
+    }
+    progress.add();
+    progress.draw();
+  }
+  progress.finish();
+  const double per_ours = ours_s / M, per_decode = decode_s / M;
+  const double per_paper = nf ? paper_s / nf : NAN, per_self = nf ? self_s / nf : NAN;
+  const double per_learned = learned_s / M;
+  auto speed = [&](double per_pose, bool with_decode) {
+    return (per_pose + (with_decode ? per_decode : 0.0)) / per_learned;
+  };
+  nlohmann::ordered_json js = {
+      {"samples", M},
+      {"seed", c.seed},
+      {"batch", c.batch},
+      {"threads", 1},
+      {"vertices", space.reference().rows()},
+      {"faces", space.faces().rows()},
+      {"learned_s", learned_s},
+      {"learned_samples_per_s", learned_rate},
+      {"learned_us_per_sample", 1e6 * per_learned},
+      {"flops_per_sample", flops},
+      {"learned_gflops", achieved},
+      {"sgemm_gflops", sgemm},
+      {"roofline_share", achieved / sgemm},
+      {"decode_s", decode_s},
+      {"decode_ms_per_pose", 1e3 * per_decode},
+      {"fcl_samples", nf},
+      {"exact",
+       {{"ours_s", ours_s},
+        {"fcl_paper_s", per_paper * M},
+        {"fcl_self_s", per_self * M},
+        {"ours_ms_per_pose", 1e3 * per_ours},
+        {"fcl_paper_ms_per_pose", 1e3 * per_paper},
+        {"fcl_self_ms_per_pose", 1e3 * per_self}}},
+      {"speedup_from_meshes",
+       {{"ours", speed(per_ours, false)},
+        {"fcl_paper", speed(per_paper, false)},
+        {"fcl_self", speed(per_self, false)}}},
+      {"speedup_from_latent",
+       {{"ours", speed(per_ours, true)},
+        {"fcl_paper", speed(per_paper, true)},
+        {"fcl_self", speed(per_self, true)}}},
+      {"fcl_pair_disagreements", fcl_disagree},
+      {"accuracy",
+       {{"collision_share", double(colliding) / M},
+        {"classify", double(agree) / M},
+        {"fp_rate", double(fp) / M},
+        {"fn_rate", double(fn) / M}}},
+      {"notes",
+       "one core for everything; exact times per pose, FCL times from the first fcl_samples "
+       "poses scaled to all; from_latent adds the decode (ACAP + sparse solve) to the exact "
+       "detectors; learned: best of repeats passes; accuracy against our exact labels"}};
+  if (c.json) {
+    std::printf("%s\n", js.dump().c_str());
+    return;
+  }
+  std::printf("bench-detect: %lld samples (%lld vertices), one core\n", (long long)M,
+              (long long)space.reference().rows());
+  std::printf("  learned detector   %10.3f s  %9.1f samples/s  %6.1f us/sample\n", learned_s,
+              learned_rate, 1e6 * per_learned);
+  std::printf("    %.3g FLOP/sample = %.1f GFLOP/s of the measured sgemm %.1f GFLOP/s (%.0f%%)\n",
+              flops, achieved, sgemm, 100 * achieved / sgemm);
+  std::printf("  exact, per pose      from meshes   speed-up   from latent   speed-up\n");
+  auto row = [&](const char* name, double per) {
+    std::printf("  %-18s %9.3f ms  %8.1fx  %9.3f ms  %8.1fx\n", name, 1e3 * per,
+                speed(per, false), 1e3 * (per + per_decode), speed(per, true));
+  };
+  row("FCL (paper's way)", per_paper);
+  row("FCL self-traversal", per_self);
+  row("ours (exact)", per_ours);
+  std::printf("  decode %.3f ms per pose; FCL on %lld poses (%lld pair-list disagreements)\n",
+              1e3 * per_decode, (long long)nf, (long long)fcl_disagree);
+  std::printf("  learned vs exact labels: classify %.1f%%, fp %.1f%%, fn %.1f%% (collision share %.1f%%)\n",
+              100.0 * agree / M, 100.0 * fp / M, 100.0 * fn / M, 100.0 * colliding / M);
+}
+
+}  // namespace
+
+void register_bench(CLI::App& app) {
+  auto c = std::make_shared<BenchCli>();
+  CLI::App* b = app.add_subcommand(
+      "bench-detect",
+      "the paper's Table 3: learned detector vs FCL (paper's way, self-traversal) and our exact "
+      "detector on the same latent samples, one core");
+  b->add_option("--model", c->model, "model folder from train-embedding")->required();
+  b->add_option("--detector", c->detector, "detector file from train-detector")->required();
+  b->add_option("--samples", c->samples, "latent samples (uniform in the 1.2x box)")->capture_default_str();
+  b->add_option("--seed", c->seed, "seed of the samples")->capture_default_str();
+  b->add_option("--batch", c->batch, "learned detector batch size")->capture_default_str();
+  b->add_option("--fcl-samples", c->fcl_samples,
+                "poses timed with the FCL baselines (the first ones; 0: none)")->capture_default_str();
+  b->add_option("--repeats", c->repeats, "passes of the learned detector (best counts)")->capture_default_str();
+  b->add_flag("--json", c->json, "print one JSON object");
+  b->callback([c] { run_bench(*c); });
+}
+
+}  // namespace lcol::cli
