@@ -821,6 +821,20 @@ ReportSummary write_report(const ReportOptions& o) {
       run.found.push_back(in);
       run.found.push_back(outp);
     }
+    // The pose shown first: the certified one with the most colliding pairs before.
+    size_t best = 0;
+    for (size_t i = 0; i < shown.size(); ++i)
+      if (shown[i].pairs_after == 0 && poses_js[i]["certified"].get<bool>() &&
+          (!(shown[best].pairs_after == 0 && poses_js[best]["certified"].get<bool>()) ||
+           shown[i].pairs_before > shown[best].pairs_before))
+        best = i;
+    if (best > 0) {
+      std::rotate(shown.begin(), shown.begin() + std::ptrdiff_t(best), shown.begin() + std::ptrdiff_t(best) + 1);
+      json reordered = json::array({poses_js[best]});
+      for (size_t i = 0; i < poses_js.size(); ++i)
+        if (i != best) reordered.push_back(poses_js[i]);
+      poses_js = reordered;
+    }
     if (candidates.empty()) run.missing.push_back("resolve/<id>_in.obj, resolve/<id>_out.obj");
     else if (missing_meshes && shown.empty()) run.missing.push_back("resolve/<id>_in.obj / _out.obj of the listed poses");
   }

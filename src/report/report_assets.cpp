@@ -143,29 +143,50 @@ if(typeof THREE.OrbitControls==='undefined'){fail('OrbitControls.js did not load
 
 var BG=0xeef1f6, BODY=0xc3cee0, HIT=0xe5322d;
 var topo=D.topologies.map(function(t){return {index:u32(t.faces)};});
-var upSetting='auto', autoUp=1, views=[], pending=0;
+var views=[], pending=0;
 var xray=false, wire=false;
 
-function largestAxis(pos){
+// Orientation: the up axis is the longest extent of the reference mesh (the domain mesh,
+// else the first start pose), pointing to its narrower end (the head, not the feet); the
+// shortest extent (body depth) faces the camera. The "up" button cycles auto, +x ... -z.
+function extents(pos){
   var lo=[Infinity,Infinity,Infinity],hi=[-Infinity,-Infinity,-Infinity];
   for(var i=0;i<pos.length;i+=3)for(var k=0;k<3;k++){var v=pos[i+k];if(v<lo[k])lo[k]=v;if(v>hi[k])hi[k]=v;}
-  var e=[hi[0]-lo[0],hi[1]-lo[1],hi[2]-lo[2]];return e[0]>=e[1]&&e[0]>=e[2]?0:(e[1]>=e[2]?1:2);
+  return {lo:lo,hi:hi,e:[hi[0]-lo[0],hi[1]-lo[1],hi[2]-lo[2]]};
 }
-if(D.poses.length)autoUp=largestAxis(f32(D.poses[0].before.v));else if(D.domains)autoUp=largestAxis(f32(D.domains.v));
-function upAxis(){return upSetting==='auto'?autoUp:upSetting;}
+var refPos=D.domains?f32(D.domains.v):(D.poses.length?f32(D.poses[0].before.v):new Float32Array(9));
+var refExt=extents(refPos);
+function autoUp(){
+  var e=refExt.e,a=e[0]>=e[1]&&e[0]>=e[2]?0:(e[1]>=e[2]?1:2),b=(a+1)%3,c=(a+2)%3,t=0.12*e[a];
+  var w=[[Infinity,-Infinity,Infinity,-Infinity],[Infinity,-Infinity,Infinity,-Infinity]];
+  for(var i=0;i<refPos.length;i+=3){
+    var v=refPos[i+a],s=v>refExt.hi[a]-t?0:(v<refExt.lo[a]+t?1:-1);if(s<0)continue;
+    var q=w[s];q[0]=Math.min(q[0],refPos[i+b]);q[1]=Math.max(q[1],refPos[i+b]);q[2]=Math.min(q[2],refPos[i+c]);q[3]=Math.max(q[3],refPos[i+c]);
+  }
+  var top=Math.max(w[0][1]-w[0][0],w[0][3]-w[0][2]),bot=Math.max(w[1][1]-w[1][0],w[1][3]-w[1][2]);
+  return {axis:a,sign:top<=bot?1:-1};
+}
+var AUTO=autoUp(),upSetting='auto';
+var UPS=['auto','+x','-x','+y','-y','+z','-z'];
+function upAxis(){if(upSetting==='auto')return AUTO;return {axis:'xyz'.indexOf(upSetting[1]),sign:upSetting[0]==='+'?1:-1};}
 function applyUp(obj){
-  obj.rotation.set(0,0,0);var a=upAxis();
-  if(a===0)obj.rotation.z=Math.PI/2; else if(a===2)obj.rotation.x=-Math.PI/2;
+  var u=upAxis(),e=refExt.e,o=[0,1,2].filter(function(k){return k!==u.axis;}),d=e[o[0]]<=e[o[1]]?o[0]:o[1];
+  var up=new THREE.Vector3(),depth=new THREE.Vector3();up.setComponent(u.axis,u.sign);depth.setComponent(d,1);
+  var side=new THREE.Vector3().crossVectors(up,depth);
+  var m=new THREE.Matrix4().makeBasis(side,up,depth).transpose();
+  obj.setRotationFromMatrix(m);
 }
 
 var bodyMat=new THREE.MeshStandardMaterial({color:BODY,roughness:0.72,metalness:0.0,side:THREE.DoubleSide});
 var hitMat=new THREE.MeshStandardMaterial({color:HIT,emissive:0x6a0c08,roughness:0.6,side:THREE.DoubleSide,
   polygonOffset:true,polygonOffsetFactor:-2,polygonOffsetUnits:-2});
+// Colliding triangles hidden inside the body still show, faintly, through it.
+var ghostMat=new THREE.MeshBasicMaterial({color:HIT,transparent:true,opacity:0.35,depthTest:false,depthWrite:false,side:THREE.DoubleSide});
 var domMat=new THREE.MeshStandardMaterial({vertexColors:true,roughness:0.8,metalness:0.0,side:THREE.DoubleSide});
 function updateMaterials(){
   bodyMat.transparent=xray;bodyMat.opacity=xray?0.22:1;bodyMat.depthWrite=!xray;bodyMat.wireframe=wire;
-  hitMat.depthTest=!xray;domMat.wireframe=wire;
-  [bodyMat,hitMat,domMat].forEach(function(m){m.needsUpdate=true;});
+  hitMat.depthTest=!xray;ghostMat.visible=!xray;domMat.wireframe=wire;
+  [bodyMat,hitMat,ghostMat,domMat].forEach(function(m){m.needsUpdate=true;});
 }
 
 function baseGeometry(t,vb64){
@@ -184,7 +205,7 @@ function hitGeometry(base,t,hb64){
   g.setIndex(new THREE.BufferAttribute(idx,1));
   return g;
 }
-function disposeTree(o){o.traverse(function(c){if(c.geometry)c.geometry.dispose();});}
+function disposeTree(o){o.traverse(function(c){if(c.geometry)c.geometry.dispose();});}  // shared geometries: dispose() twice is harmless
 
 function View(el,name){
   var self=this;this.el=el;this.name=name;this.first=true;
@@ -257,7 +278,10 @@ function showPose(id){
     var g=baseGeometry(p.topology,sd[1].v);
     if(!center){g.computeBoundingBox();center=new THREE.Vector3();g.boundingBox.getCenter(center);}
     var ms=[new THREE.Mesh(g,bodyMat)];
-    if(sd[1].nhits>0)ms.push(new THREE.Mesh(hitGeometry(g,p.topology,sd[1].hits),hitMat));
+    if(sd[1].nhits>0){
+      var hg=hitGeometry(g,p.topology,sd[1].hits),ghost=new THREE.Mesh(hg,ghostMat);
+      ghost.renderOrder=2;ms.push(new THREE.Mesh(hg,hitMat));ms.push(ghost);
+    }
     groups.push(wrapMesh(ms,center));
   });
   groups[0].updateMatrixWorld(true);
@@ -307,8 +331,8 @@ var xr=document.getElementById('xray');if(xr)xr.addEventListener('change',functi
 var wr=document.getElementById('wire');if(wr)wr.addEventListener('change',function(){wire=wr.checked;updateMaterials();views.forEach(function(v){v.request();});});
 var ub=document.getElementById('upaxis');
 if(ub)ub.addEventListener('click',function(){
-  var order=['auto',0,1,2],i=order.indexOf(upSetting);upSetting=order[(i+1)%4];
-  ub.textContent='up: '+(upSetting==='auto'?'auto':'xyz'[upSetting]);
+  upSetting=UPS[(UPS.indexOf(upSetting)+1)%UPS.length];
+  ub.textContent='up: '+upSetting;
   if(poseView)showPose(current);if(domView)showDomains();
 });
 var rc=document.getElementById('resetcam');
