@@ -12,7 +12,6 @@ packages=(
   libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   chromium  # headless-browser test of the HTML report (tests/report)
-  chromium  # headless-browser test of the HTML report (tests/report)
   pybind11-dev python3-dev python3-numpy python3-torch python3-pytest
 )
 # `setup.sh fuzz`: only the libFuzzer toolchain (clang-14 and its runtimes; scripts/fuzz.sh

@@ -29,13 +29,6 @@ if(TARGET test_report)  # also runs `report` through the CLI and opens the page 
   target_link_libraries(test_report PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
   add_dependencies(test_report lcollision)
 endif()
-if(TARGET test_report)  # also runs `report` through the CLI and opens the page in headless Chromium
-  find_package(ZLIB REQUIRED)  # decodes the screenshot PNG
-  target_compile_definitions(test_report PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>"
-                             LCOL_TEST_OUT="${CMAKE_CURRENT_BINARY_DIR}")
-  target_link_libraries(test_report PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
-  add_dependencies(test_report lcollision)
-endif()
 lcol_stage_tests(acap lcol_acap lcol_core)
 lcol_stage_tests(nn lcol_nn lcol_acap lcol_core)
 lcol_stage_tests(detector lcol_nn lcol_core)
