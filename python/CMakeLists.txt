@@ -50,7 +50,8 @@ set(LCOL_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_
 install(TARGETS _lcollision LIBRARY DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
 install(FILES ${LCOL_PY_SOURCES} DESTINATION "${LCOL_PYTHON_INSTALL_DIR}/lcollision")
 
-# --- tests: pytest, registered with ctest (label python) ---
+# --- tests: pytest, registered with ctest (label python); with LCOL_BUILD_TESTS, or alone with
+# -DLCOL_BUILD_PYTHON_TESTS=ON (then: ctest --test-dir <build>/python) ---
 if(LCOL_BUILD_TESTS OR LCOL_BUILD_PYTHON_TESTS)
   execute_process(COMMAND "${Python_EXECUTABLE}" -c "import pytest, numpy, torch"
                   RESULT_VARIABLE LCOL_PY_TEST_DEPS OUTPUT_QUIET ERROR_QUIET)

@@ -16,8 +16,10 @@ SHARED = os.environ.get("LCOL_SHARED_DATA", os.path.join(HERE, "..", "..", "..",
 
 def _tool(var):
     path = os.environ.get(var)
-    if not path or not os.path.exists(path):
-        pytest.skip(f"{var} not set or missing (run through ctest -L python)")
+    if not path:
+        pytest.skip(f"{var} not set (run through ctest -L python)")
+    if not os.path.exists(path):  # set by ctest: the build is incomplete
+        pytest.fail(f"{var}={path} does not exist")
     return path
 
 

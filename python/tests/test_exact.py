@@ -108,6 +108,34 @@ def test_threads_share_a_detector(scape, scape_detector):
     assert got == expected
 
 
+def test_check_releases_the_gil(scape, scape_detector):
+    """With a huge switch interval the main thread gets the GIL back during the worker's long
+    check() only if the call releases it: main wakes while the worker is still inside C++."""
+    import sys
+    import time
+    poses = np.ascontiguousarray(np.concatenate([scape[0]] * 3))  # 213 poses, well over 50 ms
+    done = threading.Event()
+
+    def work():
+        scape_detector.check(poses)
+        done.set()
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1000.0)
+    try:
+        t = threading.Thread(target=work)
+        t0 = time.perf_counter()
+        t.start()
+        time.sleep(0.005)
+        woke_while_running = not done.is_set()
+        woke_after = time.perf_counter() - t0
+        t.join()
+        total = time.perf_counter() - t0
+    finally:
+        sys.setswitchinterval(old)
+    assert woke_while_running, (woke_after, total)
+
+
 def test_read_mesh_matches_family(scape_dir, scape):
     poses, faces, files = scape
     V, F = lcollision.read_mesh(files[3])

@@ -44,6 +44,24 @@ def test_pose_space_decode_encode(space, model):
         assert det.check(M[i]).energy == fresh.check(M[i]).energy
 
 
+def test_exact_batch_on_decoded_poses(space):
+    """Batch == loop on decoded tube poses (no real data needed; many self-collide)."""
+    det = space.exact_detector()
+    M = space.decode(space.sample_box(11, 0, 60))
+    batch = det.check(M)
+    flags = det.collides(M)
+    n = 0
+    for i, b in enumerate(batch):
+        one = det.check(M[i])
+        np.testing.assert_array_equal(b.pairs, one.pairs)
+        np.testing.assert_array_equal(b.depths, one.depths)
+        np.testing.assert_array_equal(b.vertex_energy, one.vertex_energy)
+        assert b.energy == one.energy and flags[i] == one.colliding
+        assert b.vertex_energy.sum() == pytest.approx(b.energy, rel=1e-9, abs=1e-300)
+        n += b.colliding
+    assert 0 < n < len(batch)
+
+
 def test_detector_values(net, space, model):
     assert net.latent_dim == space.latent_dim and net.z0 == space.z0
     assert net.activation == "softplus"
