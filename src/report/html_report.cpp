@@ -673,7 +673,17 @@ std::string timing_section(const Run& run) {
          "starting from codes): " + fmt_s(num(j, "decode_s", f)) + ". Learned detector: " +
          fmt_g(num(j, "flops_per_sample", f)) + " FLOP per pose; at the measured SGEMM rate (" +
          fmt_g(num(j, "sgemm_gflops", f)) + " GFLOP/s) it runs at " +
-         fmt_pct(num(j, "roofline_share", f)) + " of that bound.</p>";
+         fmt_pct(num(j, "roofline_share", f)) + " of that bound.";
+    const double nf = num(j, "fcl_samples", f);
+    if (std::isfinite(nf) && std::isfinite(n) && nf < n)
+      b += " FCL was timed on the first " + fmt_int(nf) + " poses and scaled to all.";
+    if (j.contains("accuracy") && j["accuracy"].is_object()) {
+      const json& a = j["accuracy"];
+      b += " On these poses the learned detector agrees with the exact labels on " +
+           fmt_pct(num(a, "classify", f)) + " (false positives " + fmt_pct(num(a, "fp_rate", f)) +
+           ", false negatives " + fmt_pct(num(a, "fn_rate", f)) + " of all poses).";
+    }
+    b += "</p>";
   } else {
     b += missing_note("bench_detect.json");
   }

@@ -25,7 +25,7 @@ section h3{margin:18px 0 8px;font-size:16px;font-weight:600}
 .small{font-size:13px;color:var(--mute)}
 .missing{color:#9a6a00;background:#fff7e0;border:1px solid #f3e0a8;border-radius:8px;padding:8px 12px;display:inline-block}
 .red{color:var(--red);font-weight:600}
-.cards{display:grid;grid-template-columns:repeat(auto-fill,minmax(200px,1fr));gap:14px;background:none;border:0;box-shadow:none;padding:0}
+.cards{display:grid;grid-template-columns:repeat(auto-fit,minmax(165px,1fr));gap:14px;background:none;border:0;box-shadow:none;padding:0}
 .card{background:var(--card);border:1px solid var(--line);border-radius:14px;padding:16px 18px}
 .card .value{font-size:26px;font-weight:680;letter-spacing:-.01em;font-variant-numeric:tabular-nums}
 .card .label{color:var(--ink);font-size:14px}
