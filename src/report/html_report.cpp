@@ -876,10 +876,12 @@ ReportSummary write_report(const ReportOptions& o) {
   {
     std::error_code ec;
     if (o.three_dir.empty()) {
-      res.viewer_note = "three.js was not installed when lcollision was built (npm unavailable)";
+      res.viewer_note =
+          "three.js was not installed when lcollision was built (npm or the registry was "
+          "unavailable; rebuild with network access, or pass --three DIR)";
     } else if (!fs::is_regular_file(three_min, ec) || !fs::is_regular_file(orbit, ec)) {
       res.viewer_note = "three.js is not at " + three.string() +
-                        " (npm could not install it at build time; rebuild with network access)";
+                        " (no build/three.min.js and examples/js/controls/OrbitControls.js there)";
     } else {
       write_text_atomic((fs::path(out) / "three.min.js").string(), read_file(three_min.string()));
       write_text_atomic((fs::path(out) / "OrbitControls.js").string(), read_file(orbit.string()));

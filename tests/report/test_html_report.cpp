@@ -205,7 +205,7 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "class=\"cell\""));  // Figure 4 inline
   EXPECT_FALSE(has(h, "<?xml"));
   EXPECT_FALSE(has(h, "Not in this run"));
-  EXPECT_FALSE(has(h, "http://") && has(h, "<script src=\"http"));  // no CDN
+  EXPECT_FALSE(has(h, "src=\"http") || has(h, "src=\"//") || has(h, "href=\"http"));  // no CDN
   EXPECT_FALSE(has(h, "type=\"module\""));  // file:// blocks module imports
   EXPECT_EQ(s.viewer, fs::is_regular_file(out + "/three.min.js"));
   if (s.viewer) {
