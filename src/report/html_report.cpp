@@ -728,6 +728,58 @@ std::string key_label(std::string k) {
   return esc(k);
 }
 
+// The colour of domain k in `lcollision domains` (apps/cmd_embedding.cpp: golden-angle
+// hues, 0.15 + 0.85 rgb); keep the two in step.
+std::string domain_colour(int k) {
+  const float h = std::fmod(float(k) * 0.618034f, 1.0f) * 6.0f;
+  const float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
+  float c[3];
+  if (h < 1) c[0] = 1, c[1] = x, c[2] = 0;
+  else if (h < 2) c[0] = x, c[1] = 1, c[2] = 0;
+  else if (h < 3) c[0] = 0, c[1] = 1, c[2] = x;
+  else if (h < 4) c[0] = 0, c[1] = x, c[2] = 1;
+  else if (h < 5) c[0] = x, c[1] = 0, c[2] = 1;
+  else c[0] = 1, c[1] = 0, c[2] = x;
+  char b[16];
+  std::snprintf(b, sizeof b, "#%02x%02x%02x", int(std::lround(255 * (0.15f + 0.85f * c[0]))),
+                int(std::lround(255 * (0.15f + 0.85f * c[1]))), int(std::lround(255 * (0.15f + 0.85f * c[2]))));
+  return b;
+}
+
+// Legend of the domains (vertices whose strongest domain is k) and the stage-1
+// reconstruction errors, from model.json's "report" (train-embedding).
+std::string stage1_block(const json& model, const std::string& f) {
+  const json rep = model.contains("report") && model["report"].is_object() ? model["report"] : json::object();
+  std::string b;
+  const auto sizes = rep.find("domain_sizes");
+  if (sizes != rep.end() && sizes->is_array() && !sizes->empty()) {
+    b += "<h3>Domains</h3><div class=\"legend\">";
+    for (size_t k = 0; k < sizes->size(); ++k) {
+      const json& v = (*sizes)[k];
+      if (!v.is_number()) throw ParseError(f, 0, "\"domain_sizes\" must hold numbers");
+      b += "<span class=\"lg\"><i style=\"background:" + domain_colour(int(k)) + "\"></i>" +
+           std::to_string(k + 1) + " <small>" + fmt_int(v.get<double>()) + " v</small></span>";
+    }
+    b += "</div><p class=\"small\">Pure domain colours and the vertices whose strongest domain each is; "
+         "the mesh mixes them by weight (mean strongest weight " +
+         fmt_pct(num(rep, "mean_max_attention", f)) + ").</p>";
+  }
+  const auto row = [&](const char* key, const char* label) {
+    if (!rep.contains(key) || !rep[key].is_object()) return std::string();
+    const json& e = rep[key];
+    return std::string("<tr><th>") + label + " (" + fmt_int(num(e, "poses", f)) + " poses)</th><td class=\"num\">" +
+           fmt_g(num(e, "level1_mm", f)) + "</td><td class=\"num ours\">" + fmt_g(num(e, "bilevel_mm", f)) +
+           "</td><td class=\"num\">" + fmt_g(num(e, "pca_mm", f)) + "</td></tr>";
+  };
+  const std::string rows = row("train", "training") + row("heldout", "held out");
+  if (!rows.empty())
+    b += "<h3>Stage-1 reconstruction</h3><table class=\"data narrow\"><thead><tr><th>RMS vertex error (mm)</th>"
+         "<th>level 1 (" + fmt_int(num(model, "z0", f)) + " dims)</th><th>bilevel (" +
+         fmt_int(num(model, "latent_dim", f)) + " dims)</th><th>PCA (" + fmt_int(num(rep, "pca_dims", f)) +
+         " dims)</th></tr></thead><tbody>" + rows + "</tbody></table>";
+  return b;
+}
+
 }  // namespace
 
 std::string bundled_three_dir() {
@@ -862,8 +914,10 @@ ReportSummary write_report(const ReportOptions& o) {
   } else {
     run.missing.push_back("domains.ply");
   }
-  for (const char* m : {"model/reference.obj", "model/model.json"})
-    (run.exists(m) ? run.found : run.missing).push_back(m);
+  json model;
+  const bool has_model = run.load("model/model.json", model);
+  if (has_model) expect_object(model, run.path("model/model.json"));
+  (run.exists("model/reference.obj") ? run.found : run.missing).push_back("model/reference.obj");
   json topo_js = json::array();
   for (const Topology& t : topos)
     topo_js.push_back({{"faces", faces_b64(t.F)}, {"nf", t.F.rows()}, {"nv", t.reference.rows()}});
@@ -999,6 +1053,7 @@ ReportSummary write_report(const ReportOptions& o) {
         "The soft domain decomposition learned by the stage-1 autoencoder (paper Figure 2): each "
         "of the |Z<sub>0</sub>| latent domains has a colour, and a vertex mixes the colours by "
         "its attention weights M[k,i]. Each domain gets its own collision predictor.";
+    if (has_model) b += stage1_block(model, run.path("model/model.json"));
     h += section("domains", "Domain decomposition (Figure 2)", b, lead);
   }
   h += evaluation_section(run);

@@ -74,6 +74,9 @@ td.cm.bad{background:rgba(229,50,45,var(--a))}
 figure{margin:0;background:#fff;border:1px solid var(--line);border-radius:10px;padding:10px}
 figure svg{width:100%;height:auto;display:block}
 figcaption{font-size:13px;color:var(--mute);margin-top:6px}
+.legend{display:flex;flex-wrap:wrap;gap:6px 14px;font-size:13px}
+.lg{display:inline-flex;align-items:center;gap:6px}.lg i{width:14px;height:14px;border-radius:4px;display:inline-block;border:1px solid rgba(0,0,0,.15)}
+.lg small{color:var(--mute)}
 .bars{display:grid;gap:6px;max-width:820px}
 .bar{display:grid;grid-template-columns:180px 1fr 90px;gap:10px;align-items:center;font-size:14px}
 .bt{background:#eef1f6;border-radius:6px;height:14px;overflow:hidden}

@@ -122,7 +122,11 @@ Fixture make_run(const std::string& name, bool everything = true) {
   write_ply_vertex_colours(fx.dir + "/domains.ply", plain.rest.V, F, colours);
   fs::create_directories(fx.dir + "/model");
   write_obj(fx.dir + "/model/reference.obj", plain.rest.V, F);
-  put(fx.dir + "/model/model.json", "{}");
+  put(fx.dir + "/model/model.json",
+      json{{"z0", 3}, {"latent_dim", 15},
+           {"report", {{"domain_sizes", {30, 26, 26}}, {"mean_max_attention", 0.8}, {"pca_dims", 15},
+                       {"train", {{"poses", 8}, {"level1_mm", 50.0}, {"bilevel_mm", 9.5}, {"pca_mm", 8.0}}}}}}
+          .dump());
   return fx;
 }
 
@@ -201,6 +205,8 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "80.9%"));    // paper energy decrease
   EXPECT_TRUE(has(h, "600&times;"));  // learned vs FCL
   EXPECT_TRUE(has(h, "1&#8201;525"));  // confusion tp
+  EXPECT_TRUE(has(h, "class=\"legend\""));  // domain legend from model.json
+  EXPECT_TRUE(has(h, "9.5"));                 // stage-1 bilevel error
   EXPECT_TRUE(has(h, "class=\"bar\""));   // Figure 5 inline
   EXPECT_TRUE(has(h, "class=\"cell\""));  // Figure 4 inline
   EXPECT_FALSE(has(h, "<?xml"));
