@@ -246,6 +246,29 @@ std::string index_out_of_range(std::int64_t v, std::int64_t num_vertices) {
          ")";
 }
 
+// A vertex index that occurs more than once among a face's corners, or -1. Such a face has
+// a corner with no area and no edges of its own: the detector's vertex-sharing tests and the
+// ACAP features assume three distinct corners, so it is rejected (found by fuzzing:
+// `f 1 4 1` read an out-of-bounds vertex in the detector). O(n log n) for long polygons.
+std::int64_t repeated_corner(const std::vector<int>& corners) {
+  const std::size_t n = corners.size();
+  if (n <= 16) {
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t j = i + 1; j < n; ++j)
+        if (corners[i] == corners[j]) return corners[i];
+    return -1;
+  }
+  std::vector<int> sorted(corners);
+  std::sort(sorted.begin(), sorted.end());
+  const auto it = std::adjacent_find(sorted.begin(), sorted.end());
+  return it == sorted.end() ? -1 : *it;
+}
+// `base`: 1 for OBJ (1-based indices in the file), 0 for PLY and OFF.
+std::string repeated_corner_message(std::int64_t v, int base) {
+  return "face repeats vertex index " + std::to_string(v + base) +
+         " (a face needs distinct corners)";
+}
+
 // ======================================================================================
 // OBJ
 // ======================================================================================
@@ -333,6 +356,8 @@ TriMesh read_obj(const std::string& path) {
       }
       if (corners.size() < 3) in.fail(too_few_corners(corners.size()));
       if (max_forward > 0) forward_refs.emplace_back(in.line(), max_forward);
+      if (const std::int64_t r = repeated_corner(corners); r >= 0)
+        in.fail(repeated_corner_message(r, 1));
       detail::append_fan(tris, corners.data(), corners.size());
     } else if (!is_ignored_obj_statement(tok)) {
       in.fail("unknown statement " + quote(tok));
@@ -436,6 +461,8 @@ TriMesh read_off(const std::string& path) {
       corners.push_back(int(v));
     }
     while (t.next(tok)) require_number(tok, in);  // optional face colour
+    if (const std::int64_t r = repeated_corner(corners); r >= 0)
+      in.fail(repeated_corner_message(r, 0));
     detail::append_fan(tris, corners.data(), corners.size());
   }
   if (next_content_line(in, line)) in.fail("unexpected content after the last face");
@@ -785,6 +812,8 @@ class PlyBodyReader {
           in_.fail_binary(record_name(e, r, start) + ": " + index_out_of_range(v, num_vertices_));
         corners_.push_back(int(v));
       }
+      if (const std::int64_t rep = repeated_corner(corners_); rep >= 0)
+        in_.fail_binary(record_name(e, r, start) + ": " + repeated_corner_message(rep, 0));
       detail::append_fan(tris, corners_.data(), corners_.size());
     }
     if (is_vertex) coords.insert(coords.end(), xyz, xyz + 3);
@@ -836,6 +865,8 @@ class PlyBodyReader {
         if (!index_in_range(v, num_vertices_)) in_.fail(index_out_of_range(v, num_vertices_));
         corners_.push_back(int(v));
       }
+      if (const std::int64_t rep = repeated_corner(corners_); rep >= 0)
+        in_.fail(repeated_corner_message(rep, 0));
       detail::append_fan(tris, corners_.data(), corners_.size());
     }
     if (!t.at_end()) {
@@ -1123,6 +1154,12 @@ void validate_mesh(const Vertices& V, const Faces& F, const std::string& what) {
       if (F(f, k) < 0 || F(f, k) >= nv)
         throw InvalidArgument(what + ": face " + std::to_string(f) + " has vertex index " +
                               std::to_string(F(f, k)) + " outside [0, " + std::to_string(nv) + ")");
+  // Distinct corners (the readers reject such faces too; the detector's vertex-sharing
+  // tests assume them).
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    if (F(f, 0) == F(f, 1) || F(f, 1) == F(f, 2) || F(f, 0) == F(f, 2))
+      throw InvalidArgument(what + ": face " + std::to_string(f) + " repeats vertex index " +
+                            std::to_string(F(f, 1) == F(f, 2) ? F(f, 1) : F(f, 0)));
 }
 
 }  // namespace lcol

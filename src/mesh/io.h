@@ -13,9 +13,9 @@
 //
 // Every malformed input throws ParseError naming the file, the line (ASCII formats) and what
 // was expected against what was found: empty files, garbage, indices 0 or out of range,
-// NaN/Inf coordinates, truncated data, lines longer than 1 MiB, counts in a header that the
-// file size cannot hold (checked before any allocation). A file that cannot be opened
-// throws IoError. Lines may end in "\n" or "\r\n".
+// a face that repeats a vertex index, NaN/Inf coordinates, truncated data, lines longer than
+// 1 MiB, counts in a header that the file size cannot hold (checked before any allocation).
+// A file that cannot be opened throws IoError. Lines may end in "\n" or "\r\n".
 #pragma once
 #include <array>
 #include <string>

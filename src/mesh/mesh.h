@@ -20,8 +20,9 @@ struct TriMesh {
   Faces F;     // #F x 3
 };
 
-// Throws InvalidArgument unless every index of F is in [0, #V) and every coordinate of V is
-// finite. `what` names the object in the message (e.g. a file name).
+// Throws InvalidArgument unless every index of F is in [0, #V), the three indices of every
+// face are distinct and every coordinate of V is finite. `what` names the object in the
+// message (e.g. a file name).
 void validate_mesh(const Vertices& V, const Faces& F, const std::string& what);
 
 }  // namespace lcol

@@ -73,7 +73,9 @@ inline TriMesh awkward_mesh(int nv = 50, int nf = 80, unsigned seed = 7) {
   for (std::size_t s = 0; s < std::size(special); ++s) m.V(int(s) % nv, int(s) % 3) = special[s];
   m.F.resize(nf, 3);
   for (int f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) m.F(f, k) = int(rng() % std::uint64_t(nv));
+    do {  // three distinct corners (the readers reject a face that repeats a vertex)
+      for (int k = 0; k < 3; ++k) m.F(f, k) = int(rng() % std::uint64_t(nv));
+    } while (m.F(f, 0) == m.F(f, 1) || m.F(f, 1) == m.F(f, 2) || m.F(f, 0) == m.F(f, 2));
   return m;
 }
 
