@@ -48,7 +48,7 @@ if(TARGET test_response)  # also runs `resolve` through the CLI
 endif()
 
 # The command-line tool as a user runs it.
-add_executable(test_apps apps/test_cli_check.cpp)
+add_executable(test_apps apps/test_cli_check.cpp apps/test_cli_malformed.cpp)
 target_link_libraries(test_apps PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_apps PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>"
   LCOL_SHARED_DATA="${LCOL_SHARED_DATA}" LCOL_TEST_DATA="${LCOL_TEST_DATA}")
