@@ -29,7 +29,8 @@ add_library(lcol_fuzz_mesh STATIC ${src}/mesh/errors.cpp ${src}/mesh/io.cpp
 add_library(lcol_fuzz_collision STATIC ${src}/collision/predicates.cpp
             ${src}/collision/tri_tri.cpp ${src}/collision/penetration.cpp
             ${src}/collision/self_collision.cpp)
-foreach(lib lcol_fuzz_mesh lcol_fuzz_collision)
+add_library(lcol_fuzz_acap STATIC ${src}/acap/deformation.cpp ${src}/acap/features.cpp)
+foreach(lib lcol_fuzz_mesh lcol_fuzz_collision lcol_fuzz_acap)
   # The libraries get coverage and sanitizers, but no libFuzzer main (fuzzer-no-link).
   target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link,address,undefined
                          -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
@@ -37,6 +38,7 @@ foreach(lib lcol_fuzz_mesh lcol_fuzz_collision)
   target_link_libraries(${lib} PUBLIC Eigen3::Eigen TBB::tbb)
 endforeach()
 target_link_libraries(lcol_fuzz_collision PUBLIC lcol_fuzz_mesh PRIVATE PkgConfig::GMPXX)
+target_link_libraries(lcol_fuzz_acap PUBLIC lcol_fuzz_mesh)
 
 function(lcol_fuzzer name source)
   add_executable(${name} ${source})
@@ -51,3 +53,4 @@ lcol_fuzzer(fuzz_ply_ascii fuzz_ply.cpp lcol_fuzz_mesh)
 lcol_fuzzer(fuzz_ply_binary fuzz_ply.cpp lcol_fuzz_mesh)
 lcol_fuzzer(fuzz_family fuzz_family.cpp lcol_fuzz_mesh)
 lcol_fuzzer(fuzz_check fuzz_check.cpp lcol_fuzz_collision)
+lcol_fuzzer(fuzz_acap fuzz_acap.cpp lcol_fuzz_acap)

@@ -116,3 +116,15 @@ write("check", "coplanar.obj",
 write("check", "fan.obj",
       "v 0 0 0\nv 1 0 0\nv 0 1 0\nv -1 0 0\nv 0 -1 0\nv 0 0 1\n"
       "f 1 2 3\nf 1 3 4\nf 1 4 5\nf 1 5 2\nf 1 2 6\nf 1 6 3\nf 2 3 6\n")
+
+# ---- acap: OBJ meshes for the ACAP model (the check seeds and a small open grid) ----
+for name in ("tet.obj", "degenerate.obj", "coplanar.obj", "fan.obj"):
+    with open(os.path.join(HERE, "corpus", "check", "seed_" + name), "rb") as f:
+        write("acap", name, f.read())
+N = 4
+grid = "".join(f"v {i} {j} {0.1 * ((i * j) % 3)}\n" for j in range(N) for i in range(N))
+for j in range(N - 1):
+    for i in range(N - 1):
+        a = j * N + i + 1
+        grid += f"f {a} {a + 1} {a + N + 1}\nf {a} {a + N + 1} {a + N}\n"
+write("acap", "grid.obj", grid)

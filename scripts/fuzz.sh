@@ -9,7 +9,7 @@
 #   bash scripts/fuzz.sh 30                                 # what CI runs
 #   bash scripts/fuzz.sh 600 ply_binary                     # one target, longer
 #
-# Targets: obj off ply_ascii ply_binary family check. Targets run $LCOL_FUZZ_JOBS at a time
+# Targets: obj off ply_ascii ply_binary family check acap. Targets run $LCOL_FUZZ_JOBS at a time
 # (default: the number of cores). New inputs that grow coverage go to build-fuzz/corpus/
 # (kept between local runs, never committed).
 set -euo pipefail
@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 secs="${1:-60}"
 [ $# -gt 0 ] && shift
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(obj off ply_ascii ply_binary family check)
+[ ${#targets[@]} -gt 0 ] || targets=(obj off ply_ascii ply_binary family check acap)
 build="${LCOL_FUZZ_BUILD_DIR:-build-fuzz}"
 jobs="${LCOL_FUZZ_JOBS:-$(nproc)}"
 
@@ -29,7 +29,7 @@ echo "fuzz: build $(($(date +%s) - start)) s"
 
 dict_for() {
   case "$1" in
-    obj | check) echo fuzz/dict/obj.dict ;;
+    obj | check | acap) echo fuzz/dict/obj.dict ;;
     off) echo fuzz/dict/off.dict ;;
     ply_*) echo fuzz/dict/ply.dict ;;
     family) cat fuzz/dict/obj.dict fuzz/dict/off.dict fuzz/dict/ply.dict > "$build/family.dict"
