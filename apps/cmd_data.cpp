@@ -7,6 +7,8 @@
 #include <exception>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -20,6 +22,7 @@ struct AugmentCli {
   long long samples = 0, block = 256, vertex_energy = 0;
   unsigned long long seed = 0;
   int threads = 0;
+  bool json = false;
 };
 
 void parse_shard(const std::string& s, AugmentOptions& o) {
@@ -75,6 +78,20 @@ void run_augment(const AugmentCli& c) {
   progress.finish();
   if (error) std::rethrow_exception(error);
   const double rate = sum.seconds > 0 ? double(sum.computed) / sum.seconds : 0.0;
+  if (c.json) {
+    const nlohmann::ordered_json js = {{"file", c.out},
+                                       {"first", sum.first},
+                                       {"rows", sum.rows},
+                                       {"computed", sum.computed},
+                                       {"resumed_at", sum.resumed_at},
+                                       {"colliding", sum.colliding},
+                                       {"seconds", sum.seconds},
+                                       {"samples_per_s", rate},
+                                       {"threads", c.threads},
+                                       {"complete", sum.complete}};
+    std::printf("%s\n", js.dump().c_str());
+    return;
+  }
   if (sum.computed == 0)
     std::printf("%s: samples [%lld, %lld) already complete\n", c.out.c_str(), (long long)sum.first,
                 (long long)(sum.first + sum.rows));
@@ -125,6 +142,9 @@ void register_data(CLI::App& app) {
     cmd->add_option("--vertex-energy", c->vertex_energy,
                     "also store the per-vertex energy of samples 0..S-1 (default 0)")
         ->check(CLI::NonNegativeNumber);
+    cmd->add_flag("--json", c->json,
+                  "print one JSON object: file, first, rows, computed, resumed_at, colliding, "
+                  "seconds, samples_per_s, threads, complete");
     cmd->callback([c] { run_augment(*c); });
   }
   {

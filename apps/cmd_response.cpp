@@ -170,7 +170,11 @@ void run_resolve(ResolveCli c) {
       {"certified_rate", certified / n},
       {"classifier_success_rate", classified / n},
       {"energy_decrease", mean(decrease)},
+      // The mean is dominated by the few uncertified poses whose energy grew; the median is
+      // the typical pose.
+      {"energy_decrease_median", median(decrease)},
       {"drift_mm", mean(drift)},
+      {"drift_mm_median", median(drift)},
       {"median_iterations", median(iters)},
       {"median_ms", median(ms)},
       {"mean_iterations", mean(iters)},
@@ -179,6 +183,8 @@ void run_resolve(ResolveCli c) {
       {"min_threshold", c.opt.min_threshold},
       {"max_rounds", c.opt.max_rounds},
       {"algorithm", to_string(c.opt.algorithm)},
+      {"keep_in_box", c.opt.keep_in_box},
+      {"activation", to_string(net.activation())},
       {"latent_dim", L}};
   if (!c.input.empty()) sum["embedding_rms"] = poses[0]["embedding_rms"];
   else {
@@ -243,6 +249,9 @@ void register_response(CLI::App& app) {
   r->add_option("--algorithm", c->algorithm, "slsqp | auglag (NLopt)")->capture_default_str();
   r->add_option("--threads", c->threads, "libtorch threads")->capture_default_str();
   r->add_flag("--json", c->json, "print the summary as one JSON object");
+  r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
+              "let the code leave the latent box the detector was trained on (default: Z is "
+              "bounded to the box, widened to contain Z*)");
   r->callback([c] { run_resolve(*c); });
 }
 

@@ -113,7 +113,8 @@ const char* result_name(nlopt::result r) {
 
 // One constrained solve from x (in place); returns the evaluations used.
 int solve_round(std::string& status, const CollisionDetectorNet& net, const float* z_star, std::vector<double>& x,
-                double threshold, const ResolveOptions& o) {
+                double threshold, const ResolveOptions& o, const std::vector<double>& lo,
+                const std::vector<double>& hi) {
   const unsigned n = unsigned(x.size());
   RoundState s;
   s.net = &net;
@@ -142,6 +143,10 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
   opt.set_xtol_rel(o.tolerance);
   opt.set_ftol_rel(o.ftol ? o.tolerance : 0);
   opt.set_maxeval(o.max_iterations);
+  if (!lo.empty()) {
+    opt.set_lower_bounds(lo);
+    opt.set_upper_bounds(hi);
+  }
   double f = 0;
   try {
     status = result_name(opt.optimize(x, f));
@@ -189,11 +194,21 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
   r.pairs_before = before.pairs;
 
   std::vector<double> x(z_star, z_star + L);
+  // Bounds: the latent box the detector was trained on, widened where needed to hold Z*.
+  std::vector<double> lo, hi;
+  if (options.keep_in_box) {
+    lo.resize(L);
+    hi.resize(L);
+    for (int i = 0; i < L; ++i) {
+      lo[i] = std::min(double(space.box().lo[i]), x[i]);
+      hi[i] = std::max(double(space.box().hi[i]), x[i]);
+    }
+  }
   double t = options.threshold;
   for (int round = 1; round <= options.max_rounds; ++round) {
     r.rounds = round;
     r.threshold = t;
-    r.iterations += solve_round(r.solver_status, classifier, z_star, x, t, options);
+    r.iterations += solve_round(r.solver_status, classifier, z_star, x, t, options, lo, hi);
     r.Z.resize(L);
     for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
     r.constraint = classifier.probability(r.Z.data());

@@ -49,6 +49,10 @@ struct ResolveOptions {
   bool ftol = false;  // also stop on a relative objective change below `tolerance`
                       // (off: SLSQP then stops early at infeasible points of relu networks)
   ResolveAlgorithm algorithm = ResolveAlgorithm::Slsqp;
+  // Bound Z to the pose space's latent box (where the detector was trained; widened per
+  // coordinate to contain Z* when Z* lies outside it), so the answer never leaves the region
+  // the classifier knows.
+  bool keep_in_box = true;
 };
 
 struct ResolveResult {

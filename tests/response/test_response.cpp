@@ -187,6 +187,12 @@ TEST(Resolve, ReachesTheClassifierBoundAndCertifies) {
       EXPECT_EQ(r.energy_after, 0);
       EXPECT_EQ(r.pairs_after, 0);
     }
+    // keep_in_box (default): every coordinate stays in the latent box, widened to hold Z*.
+    const float* zs = w.colliding.row(i).data();
+    for (int k = 0; k < int(r.Z.size()); ++k) {
+      EXPECT_GE(r.Z[k], std::min(w.space->box().lo[k], zs[k]) - 1e-6f) << "start " << i;
+      EXPECT_LE(r.Z[k], std::max(w.space->box().hi[k], zs[k]) + 1e-6f) << "start " << i;
+    }
     solved += r.solver_success;
     certified += r.certified;
   }
@@ -246,6 +252,7 @@ TEST(Resolve, NoFartherThanSimpleBaselines) {
   ResolveOptions o;
   o.max_rounds = 1;  // compare one solve at the 0.5 bound
   o.max_iterations = 1000;
+  o.keep_in_box = false;  // the baselines are unbounded too
   int rays = 0, paths = 0;
   double ray_ratio = 0, path_ratio = 0, auglag_ratio = 0;
   int auglag_ok = 0;
