@@ -25,16 +25,57 @@ if(NOT pybind11_FOUND)
 endif()
 message(STATUS "lcollision Python module: pybind11 ${pybind11_VERSION}, ${Python_EXECUTABLE} ${Python_VERSION}")
 
-# The static libraries end up in a shared object.
-foreach(lib lcol_core lcol_acap lcol_nn lcol_response)
-  set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
-  # -fPIC alone would let GCC assume interposable global functions (no inlining across them).
-  target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
+# The extension is a shared object, so the libraries it links must be position-independent
+# code. Rather than make lcol_core & co. PIC for every program (-fPIC measured ~3% slower
+# self-collision detection on SCAPE), the module links PIC copies built here from the same
+# sources with the same include paths, definitions, options and dependencies (read from the
+# original targets, so sources added there follow).
+set(LCOL_PY_LIBS lcol_core lcol_acap lcol_nn lcol_response)
+function(lcol_py_map out)  # lcol_<x> -> lcol_<x>_py in a list of link items (genexes too)
+  set(items)
+  foreach(it IN LISTS ARGN)
+    foreach(lib IN LISTS LCOL_PY_LIBS)
+      string(REGEX REPLACE "(^|[:<>,;])${lib}($|[:<>,;])" "\\1${lib}_py\\2" it "${it}")
+    endforeach()
+    list(APPEND items "${it}")
+  endforeach()
+  set(${out} "${items}" PARENT_SCOPE)
+endfunction()
+foreach(lib IN LISTS LCOL_PY_LIBS)
+  get_target_property(srcs ${lib} SOURCES)
+  get_target_property(src_dir ${lib} SOURCE_DIR)
+  set(abs)
+  foreach(f IN LISTS srcs)
+    if(IS_ABSOLUTE "${f}")
+      list(APPEND abs "${f}")
+    else()
+      list(APPEND abs "${src_dir}/${f}")
+    endif()
+  endforeach()
+  add_library(${lib}_py STATIC ${abs})
+  set_target_properties(${lib}_py PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  foreach(prop INCLUDE_DIRECTORIES INTERFACE_INCLUDE_DIRECTORIES COMPILE_DEFINITIONS
+               INTERFACE_COMPILE_DEFINITIONS COMPILE_OPTIONS INTERFACE_COMPILE_OPTIONS
+               COMPILE_FEATURES CXX_STANDARD)
+    get_target_property(v ${lib} ${prop})
+    if(v)
+      set_property(TARGET ${lib}_py PROPERTY ${prop} "${v}")
+    endif()
+  endforeach()
+  # -fPIC alone would let GCC treat global functions as interposable (no inlining across them).
+  target_compile_options(${lib}_py PRIVATE -fno-semantic-interposition)
+  foreach(prop LINK_LIBRARIES INTERFACE_LINK_LIBRARIES)
+    get_target_property(v ${lib} ${prop})
+    if(v)
+      lcol_py_map(v ${v})
+      set_property(TARGET ${lib}_py PROPERTY ${prop} "${v}")
+    endif()
+  endforeach()
 endforeach()
 
 set(LCOL_PY_PACKAGE_DIR "${CMAKE_CURRENT_BINARY_DIR}/lcollision")
 pybind11_add_module(_lcollision MODULE NO_EXTRAS src/module.cpp)  # no LTO (static libs without it)
-target_link_libraries(_lcollision PRIVATE lcol_response lcol_nn lcol_acap lcol_core TBB::tbb)
+target_link_libraries(_lcollision PRIVATE lcol_response_py lcol_nn_py lcol_acap_py lcol_core_py TBB::tbb)
 set_target_properties(_lcollision PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${LCOL_PY_PACKAGE_DIR}")
 
 # The pure-Python part of the package, copied next to the extension on every build.

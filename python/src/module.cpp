@@ -13,7 +13,8 @@
 #include <pybind11/stl.h>
 #include <tbb/parallel_for.h>
 
-#include <chrono>
+#include <time.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -275,15 +276,30 @@ py::object collides(PyDetector& d, const py::handle& vertices) {
 
 // For bench/bench_python.py: the same detections timed inside C++ (no Python, no array
 // conversion). Returns the seconds of `repeats` passes over the batch: detect() pose after
-// pose (parallel = False) or detect_many (parallel = True).
-double time_detect(PyDetector& d, const py::handle& vertices, int repeats, bool parallel) {
+// pose (parallel = False) or detect_many (parallel = True), by clock "wall" (steady_clock),
+// "thread" (CPU time of the calling thread: immune to preemption on a loaded machine) or
+// "process" (CPU time of all threads, for the parallel batch).
+double time_detect(PyDetector& d, const py::handle& vertices, int repeats, bool parallel,
+                   const std::string& clock) {
   bool batch = false;
   const std::vector<Vertices> poses = poses_for(d, vertices, batch);
   if (repeats < 1) bad("repeats", "must be >= 1");
+  clockid_t id = CLOCK_MONOTONIC;
+  if (clock == "thread")
+    id = CLOCK_THREAD_CPUTIME_ID;
+  else if (clock == "process")
+    id = CLOCK_PROCESS_CPUTIME_ID;
+  else if (clock != "wall")
+    bad("clock", "must be \"wall\", \"thread\" or \"process\", got \"" + clock + "\"");
+  auto now = [id] {
+    timespec ts;
+    clock_gettime(id, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+  };
   py::gil_scoped_release nogil;
   const SelfCollisionDetector& det = d.get(poses[0]);
   volatile double sink = 0;
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = now();
   for (int r = 0; r < repeats; ++r) {
     if (parallel) {
       for (const auto& res : det.detect_many(poses)) sink = sink + res.energy;
@@ -291,7 +307,7 @@ double time_detect(PyDetector& d, const py::handle& vertices, int repeats, bool 
       for (const Vertices& V : poses) sink = sink + det.detect(V).energy;
     }
   }
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return now() - t0;
 }
 
 // --- learned side -----------------------------------------------------------------------
@@ -446,7 +462,8 @@ PYBIND11_MODULE(_lcollision, m) {
       .def("collides", &collides, py::arg("vertices"),
            "early-exit query: [#V, 3] -> bool; [B, #V, 3] -> bool array [B] (in parallel)")
       .def("_time_detect", &time_detect, py::arg("vertices"), py::arg("repeats") = 1,
-           py::arg("parallel") = false, "seconds of C++-side detect() over the batch (benchmarks)")
+           py::arg("parallel") = false, py::arg("clock") = "wall",
+           "seconds of C++-side detect() over the batch (benchmarks); clock: wall | thread | process")
       .def_property_readonly("num_vertices", [](const PyDetector& d) -> py::object {
         if (d.nv < 0) return py::none();
         return py::int_(d.nv);
