@@ -52,7 +52,7 @@ __all__ = [
 
 
 def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=5,
-            max_iterations=200, algorithm="slsqp"):
+            max_iterations=200, algorithm="slsqp", keep_in_box=True):
     """Collision response: the nearest code to ``z`` (float [L]; a torch tensor is detached)
     that the classifier calls collision-free (probability <= threshold, tightened over up to
     ``max_rounds`` rounds towards ``min_threshold``), certified by the exact detector.
@@ -60,10 +60,12 @@ def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=5,
     Returns a ResolveResult: certified, solver_success, classifier_success, solver_status,
     iterations, ms, probability, threshold, distance, rounds, energy_before/_after,
     pairs_before/_after, z (float32 [L]), mesh_before/mesh_after (float64 [#V, 3]).
-    ``algorithm``: "slsqp" or "auglag". Releases the GIL while it runs.
+    ``algorithm``: "slsqp" or "auglag". ``keep_in_box``: bound z to the latent box the
+    detector was trained on (widened to contain z*; the CLI's default, ``--no-box`` lifts it).
+    Releases the GIL while it runs.
     """
     return _lcollision._resolve(space, detector, _as_numpy_code(z, "z"), threshold,
-                                min_threshold, max_rounds, max_iterations, algorithm)
+                                min_threshold, max_rounds, max_iterations, algorithm, keep_in_box)
 
 
 def _as_numpy_code(z, arg):

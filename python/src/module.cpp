@@ -588,15 +588,17 @@ PYBIND11_MODULE(_lcollision, m) {
       });
 
   m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
-                       double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm) {
+                       double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm,
+                       bool keep_in_box) {
         ResolveOptions o;
         o.threshold = threshold;
         o.min_threshold = min_threshold;
         o.max_rounds = max_rounds;
         o.max_iterations = max_iterations;
         o.algorithm = parse_resolve_algorithm(algorithm);
+        o.keep_in_box = keep_in_box;
         return run_resolve(s, n, z, o);
       }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
       py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 5, py::arg("max_iterations") = 200,
-      py::arg("algorithm") = "slsqp");
+      py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true);
 }

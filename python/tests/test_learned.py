@@ -200,6 +200,12 @@ def test_resolve_is_certified(net, space, model):
     # A torch tensor is accepted (detached).
     r2 = lcollision.resolve(space, net, torch.from_numpy(starts[0].copy()).requires_grad_(True))
     assert r2.iterations == lcollision.resolve(space, net, starts[0]).iterations
+    # Bounded to the box (widened to hold z*) by default.
+    lo, hi = space.box
+    for zs in starts[:4]:
+        z = lcollision.resolve(space, net, zs).z
+        assert (z >= np.minimum(lo, zs) - 1e-5).all() and (z <= np.maximum(hi, zs) + 1e-5).all()
+    lcollision.resolve(space, net, starts[0], keep_in_box=False)  # the option is accepted
 
 
 def test_resolve_agrees_with_cli(cli, net, space, model, tmp_path):
