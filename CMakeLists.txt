@@ -66,6 +66,10 @@ pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt_cxx)
 add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp)
 target_link_libraries(lcol_response PUBLIC lcol_nn lcol_core PRIVATE PkgConfig::NLOPT)
 
+# --- active learning of the collision boundary (labels, detector, response rays) ---
+add_library(lcol_active src/data/active.cpp)
+target_link_libraries(lcol_active PUBLIC lcol_data lcol_nn lcol_core PRIVATE lcol_response nlohmann_json::nlohmann_json)
+
 # --- reports: plots and pages (no dependencies beyond the core) ---
 add_library(lcol_report src/report/plots.cpp src/report/html_report.cpp src/report/report_assets.cpp)
 target_link_libraries(lcol_report PUBLIC lcol_core PRIVATE nlohmann_json::nlohmann_json)
@@ -119,8 +123,8 @@ add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.c
 target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap lcol_report CLI11::CLI11
                       nlohmann_json::nlohmann_json TBB::tbb)
 add_executable(lcollision-learn apps/lcollision_learn.cpp apps/cmd_embedding.cpp apps/cmd_data.cpp
-               apps/cmd_detector.cpp apps/cmd_response.cpp apps/cmd_bench.cpp)
-target_link_libraries(lcollision-learn PRIVATE lcol_nn lcol_data lcol_response lcol_report lcol_fcl
+               apps/cmd_detector.cpp apps/cmd_response.cpp apps/cmd_bench.cpp apps/cmd_active.cpp)
+target_link_libraries(lcollision-learn PRIVATE lcol_active lcol_nn lcol_data lcol_response lcol_report lcol_fcl
                       lcol_acap lcol_core CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 add_dependencies(lcollision lcollision-learn)
 if(TARGET lcol_three)

@@ -9,6 +9,7 @@
 
 #include "commands.h"
 #include "data/samples.h"
+#include "detector_cli.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
 #include "progress.h"
@@ -20,6 +21,7 @@ namespace {
 
 struct ModelDims {
   int latent_dim = 0, z0 = 0;
+  std::string dir, fingerprint;  // the model folder and its fingerprint (samples.h)
 };
 
 // latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
@@ -43,10 +45,18 @@ ModelDims model_dims(const std::string& model_dir) {
   if (d.z0 < 1 || d.latent_dim <= d.z0)
     throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
                                   std::to_string(d.z0));
+  d.dir = model_dir;
+  d.fingerprint = model_fingerprint(model_dir);
   return d;
 }
 
 LabelledSamples samples_for(const std::string& data, const ModelDims& d) {
+  // Samples of another model (same sizes, other embedding) would train or evaluate silently
+  // on meaningless codes.
+  const SamplesInfo info = read_samples_info(data);
+  if (info.model_fingerprint != d.fingerprint)
+    throw InvalidArgument(data + ": labelled with another model (fingerprint " +
+                          info.model_fingerprint + ", " + d.dir + " has " + d.fingerprint + ")");
   LabelledSamples s = read_samples(data);
   if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
     throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +
@@ -88,6 +98,7 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
 struct TrainCli {
   std::string model, data, variant = "ours", out, activation = "relu";
   DetectorNetOptions det;
+  ArchitectureCli arch;
   bool json = false;
 };
 
@@ -95,6 +106,7 @@ void run_train(TrainCli c) {
   const auto t0 = std::chrono::steady_clock::now();
   c.det.variant = parse_detector_variant(c.variant);
   c.det.activation = parse_activation(c.activation);
+  apply_architecture(c.arch, c.det);
   const ModelDims dims = model_dims(c.model);
   const LabelledSamples s = samples_for(c.data, dims);
   const fs::path outp(c.out);
@@ -120,6 +132,12 @@ void run_train(TrainCli c) {
                                  {"epochs", c.det.epochs},
                                  {"seed", c.det.seed},
                                  {"final_loss", last.loss},
+                                 {"cse_hidden", net.options().cse_hidden},
+                                 {"cp_hidden", net.options().cp_hidden},
+                                 {"classifier_hidden", net.options().classifier_hidden},
+                                 {"flops_per_sample", net.flops_per_sample()},
+                                 {"init", c.det.init},
+                                 {"teacher", c.det.teacher},
                                  {"seconds", seconds},
                                  {"validation", evaluation_json(net, ev, "validation")}};
     std::printf("%s\n", js.dump().c_str());
@@ -127,6 +145,13 @@ void run_train(TrainCli c) {
     std::printf("trained %s (%s, %s): %zu training / %zu validation samples, %d epochs, %.1f s\n",
                 c.out.c_str(), to_string(net.variant()).c_str(), to_string(net.activation()).c_str(),
                 net.train_indices().size(), net.validation_indices().size(), c.det.epochs, seconds);
+    std::printf("  layers: CSE %s, CP %s, classifier %s; %lld FLOPs per sample%s%s\n",
+                widths_string(net.options().cse_hidden).c_str(),
+                widths_string(net.options().cp_hidden).c_str(),
+                widths_string(net.options().classifier_hidden).c_str(),
+                (long long)net.flops_per_sample(),
+                c.det.init.empty() ? "" : ("; warm start from " + c.det.init).c_str(),
+                c.det.teacher.empty() ? "" : ("; distilled from " + c.det.teacher).c_str());
     std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
                 "mse %.4g (normalised %.4g)\n",
                 100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
@@ -192,6 +217,15 @@ void register_detector(CLI::App& app) {
   train->add_flag("--total-abs", t->det.total_abs,
                   "|Ssum - PDe_sum| in L_PD as the paper writes it (default: squared)");
   train->add_option("--threads", t->det.threads, "libtorch threads (results reproducible per count)")
+      ->capture_default_str();
+  add_architecture_options(train, t->arch);
+  train->add_option("--init", t->det.init,
+                    "warm start: a detector of the same architecture to start from (its weights "
+                    "and normalisation)");
+  train->add_option("--teacher", t->det.teacher,
+                    "distillation: a detector whose probabilities soften the classifier's labels");
+  train->add_option("--distill", t->det.distill,
+                    "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
       ->capture_default_str();
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });

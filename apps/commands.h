@@ -11,6 +11,7 @@ void register_acap(CLI::App& app);
 void register_embedding(CLI::App& app);
 void register_data(CLI::App& app);
 void register_detector(CLI::App& app);
+void register_active(CLI::App& app);
 void register_response(CLI::App& app);
 void register_bench(CLI::App& app);
 void register_report(CLI::App& app);

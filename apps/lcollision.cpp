@@ -18,7 +18,8 @@ namespace {
 
 constexpr const char* kLearningCommands[] = {
     "train-embedding", "sample-poses", "domains", "augment", "merge",
-    "decode",          "train-detector", "evaluate", "bench-detect", "resolve"};
+    "decode",          "train-detector", "evaluate", "bench-detect", "resolve",
+    "active"};
 
 int run_learning(char** argv) {
   char self[PATH_MAX];

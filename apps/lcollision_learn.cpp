@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_embedding(app);
   lcol::cli::register_data(app);
   lcol::cli::register_detector(app);
+  lcol::cli::register_active(app);
   lcol::cli::register_bench(app);
   lcol::cli::register_response(app);
   return lcol::cli::run_app(app, argc, argv);

@@ -37,6 +37,7 @@ lcol_stage_tests(body lcol_body lcol_core)
 lcol_stage_tests(dataset lcol_data lcol_nn lcol_acap lcol_core)
 if(TARGET test_dataset)  # also runs augment/merge/decode through the CLI
   target_compile_definitions(test_dataset PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>")
+  target_link_libraries(test_dataset PRIVATE lcol_active)  # active learning (test_active.cpp)
   add_dependencies(test_dataset lcollision)
 endif()
 

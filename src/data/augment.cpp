@@ -62,6 +62,29 @@ void parallel_rows(tbb::task_arena& arena, std::int64_t n, F&& f) {
   if (error) std::rethrow_exception(error);
 }
 
+// Labels rows.zall (n codes) into rows: decoded kDecodeRows at a time, exact detector, pairs,
+// colliding, energy, per-domain energies attention * vertex_energy (and the per-vertex
+// energies of the first nve rows). The one labelling routine of augment and label_codes.
+void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
+                const Eigen::MatrixXd& attention, tbb::task_arena& arena, SampleRows& rows,
+                std::int64_t nve, const std::function<void()>& on_sample) {
+  const std::int64_t n = rows.zall.rows();
+  parallel_rows(arena, (n + kDecodeRows - 1) / kDecodeRows, [&](std::int64_t mb) {
+    const std::int64_t i0 = mb * kDecodeRows, m = std::min(kDecodeRows, n - i0);
+    const MatrixXfR X = space.decoder().decode(rows.zall.middleRows(i0, m));
+    for (std::int64_t i = i0; i < i0 + m; ++i) {
+      const Vertices V = space.mesh_from_features(X.row(i - i0).transpose());
+      const CollisionResult r = detector.detect(V);
+      rows.energy[i] = r.energy;
+      rows.pairs[i] = int(r.pairs.size());
+      rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
+      rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
+      if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
+      if (on_sample) on_sample();
+    }
+  });
+}
+
 void check_model_matches(const std::string& data, const SamplesInfo& in, const PoseSpace& space,
                          const std::string& fingerprint, const std::string& model_dir) {
   if (in.model_fingerprint != fingerprint)
@@ -121,20 +144,7 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     rows.zall = space.box().sample(want.seed, want.first + b, n);
     const std::int64_t nve = std::clamp<std::int64_t>(S - b, 0, n);
     rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
-    parallel_rows(arena, (n + kDecodeRows - 1) / kDecodeRows, [&](std::int64_t mb) {
-      const std::int64_t i0 = mb * kDecodeRows, m = std::min(kDecodeRows, n - i0);
-      const MatrixXfR X = space.decoder().decode(rows.zall.middleRows(i0, m));
-      for (std::int64_t i = i0; i < i0 + m; ++i) {
-        const Vertices V = space.mesh_from_features(X.row(i - i0).transpose());
-        const CollisionResult r = detector.detect(V);
-        rows.energy[i] = r.energy;
-        rows.pairs[i] = int(r.pairs.size());
-        rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
-        rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
-        if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
-        if (o.on_sample) o.on_sample();
-      }
-    });
+    label_rows(space, detector, attention, arena, rows, nve, o.on_sample);
     file.write_rows(b, rows);
     file.flush();
     file.mark_done(b, b + n);
@@ -147,6 +157,97 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   file.commit();
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
+}
+
+LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads,
+                            const std::function<void()>& on_sample) {
+  const int L = space.latent_dim(), K = space.embedding().z0();
+  if (Z.cols() != L)
+    throw InvalidArgument("label_codes: codes have " + std::to_string(Z.cols()) +
+                          " columns, the model's latent_dim is " + std::to_string(L));
+  if (!Z.allFinite()) throw InvalidArgument("label_codes: codes contain NaN or infinite values");
+  const SelfCollisionDetector detector(space.faces(), space.reference());
+  const Eigen::MatrixXd attention = space.embedding().attention().cast<double>();  // z0 x #V
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  one_blas_thread();
+  SampleRows rows;
+  rows.resize(Z.rows(), L, K);
+  rows.zall = Z;
+  rows.vertex_energy.resize(0, 0);
+  label_rows(space, detector, attention, arena, rows, 0, on_sample);
+  LabelledSamples s;
+  s.zall = std::move(rows.zall);
+  s.domain_energy = std::move(rows.domain_energy);
+  s.energy = std::move(rows.energy);
+  s.pairs = std::move(rows.pairs);
+  s.colliding = Eigen::Map<const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>>(
+      rows.colliding.data(), Eigen::Index(rows.colliding.size()));
+  return s;
+}
+
+void create_codes_file(const std::string& path, const std::string& model_dir,
+                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed) {
+  if (capacity <= 0) throw InvalidArgument(path + ": a codes file needs a positive capacity");
+  SamplesInfo in;
+  in.source = kCodesSource;
+  in.seed = seed;
+  in.first = 0;
+  in.total = capacity;
+  in.rows = capacity;
+  in.latent_dim = space.latent_dim();
+  in.z0 = space.embedding().z0();
+  in.vertices = int(space.reference().rows());
+  in.model_fingerprint = model_fingerprint(model_dir);
+  SamplesFile f = SamplesFile::create(path, in);
+  f.commit();
+}
+
+void write_codes_rows(const std::string& path, std::int64_t begin, const LabelledSamples& s) {
+  SamplesFile f = SamplesFile::open(path, true);
+  const SamplesInfo& in = f.info();
+  if (in.source != kCodesSource)
+    throw InvalidArgument(path + ": not a codes file (source \"" + in.source +
+                          "\"); augment files are written by augment only");
+  const std::int64_t n = s.size();
+  if (begin < 0 || begin + n > in.rows)
+    throw InvalidArgument(path + ": rows [" + std::to_string(begin) + ", " +
+                          std::to_string(begin + n) + ") outside its capacity " +
+                          std::to_string(in.rows));
+  if (s.zall.cols() != in.latent_dim || s.domain_energy.cols() != in.z0 || s.energy.size() != n ||
+      s.pairs.size() != n || s.colliding.size() != n || s.domain_energy.rows() != n)
+    throw InvalidArgument(path + ": samples do not match the file's latent_dim/z0");
+  // Rows after the new ones are no longer valid (a resumed run rewrites from `begin` on).
+  const std::vector<std::uint8_t> done = f.read_done();
+  const auto last = std::find(done.rbegin(), done.rend(), std::uint8_t(1));
+  const std::int64_t end_done = std::int64_t(done.rend() - last);
+  if (end_done > begin + n) {
+    f.clear_done(begin + n, end_done);
+    f.flush();
+  }
+  SampleRows rows;
+  rows.resize(n, in.latent_dim, in.z0);
+  rows.zall = s.zall;
+  rows.domain_energy = s.domain_energy;
+  rows.energy = s.energy;
+  rows.pairs = s.pairs;
+  rows.colliding.assign(s.colliding.data(), s.colliding.data() + n);
+  rows.vertex_energy.resize(0, 0);
+  f.write_rows(begin, rows);
+  f.flush();
+  f.mark_done(begin, begin + n);
+  f.flush();
+  f.commit();
+}
+
+void write_codes_file(const std::string& path, const std::string& model_dir,
+                      const PoseSpace& space, const LabelledSamples& s, std::uint64_t seed) {
+  const std::string tmp = path + ".part";
+  std::error_code ec;
+  fs::remove(tmp, ec);
+  create_codes_file(tmp, model_dir, space, std::max<std::int64_t>(1, s.size()), seed);
+  if (s.size() > 0) write_codes_rows(tmp, 0, s);
+  fs::rename(tmp, path, ec);
+  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
 }
 
 void decode_samples(const std::string& model_dir, const std::string& data, std::int64_t a,

@@ -186,6 +186,9 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
   write_string_attr(path, root, "model_fingerprint", info.model_fingerprint);
   write_attr(path, root, "vertex_energy_samples", H5T_STD_I64LE, H5T_NATIVE_INT64,
              &info.vertex_energy_samples);
+  // Augment's files carry no source attribute (their bytes stay what they always were).
+  if (!info.source.empty() && info.source != "uniform")
+    write_string_attr(path, root, "source", info.source);
   const std::int64_t M = info.rows;
   f.zall_ = make_dataset(path, root, "zall", H5T_IEEE_F32LE, M, info.latent_dim, kChunkRows2);
   f.domain_ = make_dataset(path, root, "domain_energy", H5T_IEEE_F32LE, M, info.z0, kChunkRows2);
@@ -224,6 +227,9 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   in.vertices = read_attr<int>(path, root, "vertices", H5T_NATIVE_INT);
   in.model_fingerprint = read_string_attr(path, root, "model_fingerprint");
   in.vertex_energy_samples = read_attr<std::int64_t>(path, root, "vertex_energy_samples", H5T_NATIVE_INT64);
+  in.source = H5Aexists(root, "source") > 0 ? read_string_attr(path, root, "source") : "uniform";
+  if (in.source != "uniform" && in.source != kCodesSource)
+    throw ParseError(path, 0, "unknown source \"" + in.source + "\" (expected uniform or codes)");
   if (H5Lexists(root, "done", H5P_DEFAULT) <= 0) throw ParseError(path, 0, "missing dataset /done");
   {
     h5::Id d(H5Dopen2(root, "done", H5P_DEFAULT), H5Dclose);
@@ -277,6 +283,11 @@ void SamplesFile::write_rows(std::int64_t begin, const SampleRows& r) {
 void SamplesFile::mark_done(std::int64_t begin, std::int64_t end) {
   const std::vector<std::uint8_t> ones(size_t(std::max<std::int64_t>(0, end - begin)), 1);
   write_slab(path_, done_, H5T_NATIVE_UINT8, begin, end - begin, 0, ones.data());
+}
+
+void SamplesFile::clear_done(std::int64_t begin, std::int64_t end) {
+  const std::vector<std::uint8_t> zeros(size_t(std::max<std::int64_t>(0, end - begin)), 0);
+  write_slab(path_, done_, H5T_NATIVE_UINT8, begin, end - begin, 0, zeros.data());
 }
 
 void SamplesFile::read_rows(std::int64_t begin, std::int64_t n, SampleRows& r, bool ve) const {
@@ -364,6 +375,7 @@ std::string attribute_difference(const SamplesInfo& a, const SamplesInfo& b, boo
   };
   if (a.model_fingerprint != b.model_fingerprint)
     return d("model_fingerprint", a.model_fingerprint, b.model_fingerprint);
+  if (a.source != b.source) return d("source", a.source, b.source);
   if (a.seed != b.seed) return d("seed", a.seed, b.seed);
   if (a.total != b.total) return d("total", a.total, b.total);
   if (!ignore_first && a.first != b.first) return d("first", a.first, b.first);
@@ -399,13 +411,14 @@ std::string model_fingerprint(const std::string& model_dir) {
 LabelledSamples read_samples(const std::string& path) {
   const SamplesFile f = SamplesFile::open(path, false);
   const SamplesInfo& in = f.info();
-  if (in.first_missing >= 0)
+  const bool codes = in.source == kCodesSource;
+  if (in.first_missing >= 0 && !codes)
     throw ParseError(path, 0, "row " + std::to_string(in.first_missing) + " (sample " +
                                   std::to_string(in.first + in.first_missing) + ") is not done; " +
                                   std::to_string(in.done) + " of " + std::to_string(in.rows) +
                                   " rows are (rerun augment with the same arguments to finish)");
   SampleRows r;
-  f.read_rows(0, in.rows, r, false);
+  f.read_rows(0, codes && in.first_missing >= 0 ? in.first_missing : in.rows, r, false);
   LabelledSamples s;
   s.zall = std::move(r.zall);
   s.domain_energy = std::move(r.domain_energy);
@@ -424,6 +437,9 @@ void merge_samples(const std::vector<std::string>& shards, const std::string& ou
       throw InvalidArgument("merge: output " + out + " is one of the shards");
     files.push_back(SamplesFile::open(p, false));
     const SamplesInfo& in = files.back().info();
+    if (in.source != "uniform")
+      throw InvalidArgument(p + ": holds arbitrary codes (source \"" + in.source +
+                            "\"), not a shard of an augment run");
     if (in.first_missing >= 0)
       throw InvalidArgument(p + ": incomplete shard, row " + std::to_string(in.first_missing) +
                             " (sample " + std::to_string(in.first + in.first_missing) +

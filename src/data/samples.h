@@ -13,6 +13,12 @@
 // total (M of the whole run), latent_dim, z0, vertices, model_fingerprint (hash of the
 // model's embedding file, so files of different models are never mixed), vertex_energy_samples
 // (S; a shard holds the vertex_energy rows of its own samples below S).
+//   Optional root attribute source: absent (or "uniform") for augment's files, whose row i is
+// code i of the box for `seed`; "codes" for files of arbitrary labelled codes (label_codes,
+// `lcollision active`): their rows were chosen by whoever wrote them (seed: that run's seed),
+// `total` = `rows` is the capacity allocated at creation, and the rows are filled in order,
+// so the done rows are a prefix. Such files are read (read_samples: the done prefix),
+// trained on, evaluated and decoded like augment's, but never resumed by augment or merged.
 //
 // Writing: the datasets are created at full size with every chunk allocated (and zero-filled)
 // up front, fixed chunk sizes, no time stamps, and the file is created under PATH.tmp and
@@ -31,6 +37,11 @@
 
 namespace lcol {
 
+class PoseSpace;
+
+// The `source` attribute of files of arbitrary labelled codes.
+inline constexpr const char* kCodesSource = "codes";
+
 struct LabelledSamples {
   MatrixXfR zall;                                            // M x L
   MatrixXfR domain_energy;                                   // M x K
@@ -41,7 +52,8 @@ struct LabelledSamples {
 };
 
 // Reads the finished rows of a samples file (all rows must be done; ParseError otherwise,
-// naming the first missing row). Throws IoError/ParseError on unreadable or foreign files.
+// naming the first missing row; a "codes" file gives its done prefix, possibly empty).
+// Throws IoError/ParseError on unreadable or foreign files.
 LabelledSamples read_samples(const std::string& path);
 
 // The root attributes of a samples file, and how many of its rows are done.
@@ -51,6 +63,7 @@ struct SamplesInfo {
   int latent_dim = 0, z0 = 0, vertices = 0;
   std::int64_t vertex_energy_samples = 0;
   std::string model_fingerprint;
+  std::string source = "uniform";  // "uniform" (augment) or kCodesSource
   std::int64_t done = 0;           // rows done
   std::int64_t first_missing = -1;  // first row not done, -1 when complete
 };
@@ -93,6 +106,26 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
 // [0, total) exactly) into one file byte-identical to what a single run writes.
 // InvalidArgument on overlaps, gaps, incomplete or mismatching shards.
 void merge_samples(const std::vector<std::string>& shards, const std::string& out);
+
+// Labels arbitrary codes (rows of Z, latent_dim() floats each) exactly as augment labels its
+// box samples: PoseSpace decoding (bit-identical per row), the exact detector on the decoded
+// mesh, pairs, colliding, energy and per-domain energies attention * vertex_energy. A row's
+// labels depend on that row only (not on the others, the thread count or the order).
+// `threads`: TBB workers (0: all cores); `on_sample` is called from the workers after each.
+LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads = 0,
+                            const std::function<void()>& on_sample = {});
+
+// Files of arbitrary labelled codes (source "codes", the layout above): created empty with
+// room for `capacity` rows (attributes from the model, seed recorded as given) ...
+void create_codes_file(const std::string& path, const std::string& model_dir,
+                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed);
+// ... rows [begin, begin + s.size()) written, flushed, then marked done (done rows after them
+// are cleared first: a resumed writer continues from `begin`). InvalidArgument on a file
+// that is not a codes file, rows beyond its capacity or mismatching columns.
+void write_codes_rows(const std::string& path, std::int64_t begin, const LabelledSamples& s);
+// ... or written in one go (capacity = s.size(); PATH.part, then renamed).
+void write_codes_file(const std::string& path, const std::string& model_dir,
+                      const PoseSpace& space, const LabelledSamples& s, std::uint64_t seed);
 
 // `lcollision decode`: meshes of samples [a, b) (indices of the run, inside the file's range,
 // all done) to DIR/<index>.obj and DIR/labels.json {"<index>": {colliding, pairs, energy}}.

@@ -36,6 +36,8 @@ class SamplesFile {
   void write_rows(std::int64_t begin, const SampleRows& rows);
   // Sets done[begin, end) = 1.
   void mark_done(std::int64_t begin, std::int64_t end);
+  // Sets done[begin, end) = 0 (codes files: rows a resumed run rewrites).
+  void clear_done(std::int64_t begin, std::int64_t end);
   void read_rows(std::int64_t begin, std::int64_t n, SampleRows& rows, bool vertex_energy) const;
   std::vector<std::uint8_t> read_done() const;
   void flush();

@@ -37,6 +37,45 @@ int64_t double_bits(double x) {
 
 }  // namespace
 
+void apply_detector_size(const std::string& name, DetectorNetOptions& o) {
+  if (name == "full") {
+    o.cse_hidden = {512, 256, 256};
+    o.cp_hidden = {512, 256, 256, 128};
+    o.classifier_hidden = {64, 64};
+  } else if (name == "compact") {
+    o.cse_hidden = {256, 128};
+    o.cp_hidden = {128, 64};
+    o.classifier_hidden = {32};
+  } else {
+    throw InvalidArgument("unknown detector size '" + name + "' (full, compact)");
+  }
+}
+
+std::vector<int> parse_widths(const std::string& list, bool allow_empty) {
+  std::vector<int> w;
+  if (list.empty()) {
+    if (allow_empty) return w;
+    throw InvalidArgument("layer widths: empty list (expected e.g. 256,128)");
+  }
+  size_t at = 0;
+  while (at <= list.size()) {
+    const size_t comma = std::min(list.find(',', at), list.size());
+    const std::string item = list.substr(at, comma - at);
+    size_t used = 0;
+    long v = 0;
+    try {
+      v = std::stol(item, &used);
+    } catch (const std::logic_error&) {
+      used = 0;
+    }
+    if (item.empty() || used != item.size() || v <= 0 || v > (1 << 20))
+      throw InvalidArgument("layer widths '" + list + "': expected positive integers separated by commas");
+    w.push_back(int(v));
+    at = comma + 1;
+  }
+  return w;
+}
+
 DetectorVariant parse_detector_variant(const std::string& n) {
   if (n == "ours") return DetectorVariant::Ours;
   if (n == "entropy+pd") return DetectorVariant::EntropyPD;
@@ -273,6 +312,21 @@ double data_signature(const LabelledSamples& s) {
   return a;
 }
 
+// A checksum of a detector's weights and buffers (guards checkpoints of warm-started or
+// distilled runs against another init or teacher).
+double weights_signature(const torch::nn::Module& m) {
+  torch::NoGradGuard ng;
+  double a = 0;
+  int i = 0;
+  for (const auto& p : m.named_parameters()) {
+    const torch::Tensor t = p.value().to(torch::kFloat64);
+    a += (++i) * t.sum().item<double>() + 0.5 * t.abs().sum().item<double>();
+  }
+  for (const auto& b : m.named_buffers())
+    a += (++i) * b.value().to(torch::kFloat64).sum().item<double>();
+  return a;
+}
+
 }  // namespace
 
 CollisionDetectorNet CollisionDetectorNet::train(
@@ -289,11 +343,55 @@ CollisionDetectorNet CollisionDetectorNet::train(
   torch::set_num_threads(std::max(1, o.threads));
   set_blas_threads(std::max(1, o.threads));
 
+  if (!o.teacher.empty() && !(o.distill >= 0 && o.distill <= 1))
+    throw InvalidArgument("train-detector: distillation weight must be in [0, 1]");
+  // Warm start: the same architecture, checked before anything is trained.
+  std::unique_ptr<CollisionDetectorNet> init;
+  if (!o.init.empty()) {
+    init = std::make_unique<CollisionDetectorNet>(load(o.init, L, K));
+    const DetectorNetOptions& io = init->options();
+    auto widths = [](const std::vector<int>& v) {
+      std::string s;
+      for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
+      return s;
+    };
+    std::string diff;
+    if (io.variant != o.variant) diff = "variant " + to_string(io.variant) + " vs " + to_string(o.variant);
+    else if (io.activation != o.activation)
+      diff = "activation " + to_string(io.activation) + " vs " + to_string(o.activation);
+    else if (io.cse_hidden != o.cse_hidden)
+      diff = "CSE widths " + widths(io.cse_hidden) + " vs " + widths(o.cse_hidden);
+    else if (io.cp_hidden != o.cp_hidden)
+      diff = "CP widths " + widths(io.cp_hidden) + " vs " + widths(o.cp_hidden);
+    else if (io.classifier_hidden != o.classifier_hidden)
+      diff = "classifier widths " + widths(io.classifier_hidden) + " vs " + widths(o.classifier_hidden);
+    if (!diff.empty())
+      throw InvalidArgument("train-detector: --init " + o.init + " has another architecture (" + diff +
+                            "); a warm start needs the same one");
+  }
+  std::unique_ptr<CollisionDetectorNet> teacher;
+  if (!o.teacher.empty()) teacher = std::make_unique<CollisionDetectorNet>(load(o.teacher, L, K));
+  Eigen::VectorXf teacher_p;
+  if (teacher) {
+    teacher_p.resize(M);
+    for (int64_t b = 0; b < M; b += 4096) {
+      const int64_t c = std::min<int64_t>(4096, M - b);
+      teacher_p.segment(b, c) = teacher->probabilities(samples.zall.middleRows(b, c));
+    }
+  }
   CollisionDetectorNet net;
   net.impl_ = std::make_unique<Impl>();
   Impl& m = *net.impl_;
   m.init(L, K, o);
   m.n_samples = M;
+  if (init) {
+    torch::NoGradGuard ng;
+    const Impl& src = *init->impl_;
+    const auto sp = src.named_parameters(), dp = m.named_parameters();
+    for (const auto& p : dp) p.value().copy_(sp[p.key()]);
+    const auto sb = src.named_buffers(), db = m.named_buffers();
+    for (const auto& b : db) b.value().copy_(sb[b.key()]);
+  }
 
   // Seeded split (stored with the detector).
   {
@@ -308,15 +406,19 @@ CollisionDetectorNet CollisionDetectorNet::train(
   }
   const int64_t ntr = int64_t(m.train_idx.size());
 
-  // Energy scale: the mean energy of the colliding (energy > 0) training samples.
-  {
+  // Energy scale: the mean energy of the colliding (energy > 0) training samples (a warm
+  // start keeps the init's scale, margin and standardisation).
+  if (init) {
+    m.scale = init->impl_->scale;
+    m.alpha = init->impl_->alpha;
+  } else {
     double s = 0;
     int64_t n = 0;
     for (int64_t i : m.train_idx)
       if (samples.energy[i] > 0) s += samples.energy[i], ++n;
     m.scale = n > 0 && s > 0 ? s / double(n) : 1.0;
   }
-  {
+  if (!init) {
     std::vector<double> e;
     e.reserve(size_t(ntr));
     for (int64_t i : m.train_idx) e.push_back(samples.energy[i] / m.scale);
@@ -325,7 +427,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
 
   const torch::Tensor Zraw = to_tensor(samples.zall);
   const torch::Tensor tr_idx = torch::tensor(m.train_idx, torch::kInt64);
-  {
+  if (!init) {
     torch::NoGradGuard ng;
     const torch::Tensor Ztr = Zraw.index_select(0, tr_idx);
     m.zmean.copy_(Ztr.mean(0));
@@ -342,14 +444,28 @@ CollisionDetectorNet CollisionDetectorNet::train(
     float* y = Y.data_ptr<float>();
     for (int64_t i = 0; i < M; ++i) y[i] = float(samples.colliding[i] != 0);
   }
+  const torch::Tensor Yhard = Y;  // validation accuracy: against the exact labels
+  if (teacher) {
+    Y = torch::empty({M}, torch::kFloat32);
+    float* y = Y.data_ptr<float>();
+    const double w = o.distill;
+    for (int64_t i = 0; i < M; ++i)
+      y[i] = float((1 - w) * double(samples.colliding[i] != 0) + w * double(teacher_p[i]));
+  }
   const torch::Tensor val_idx = torch::tensor(m.val_idx, torch::kInt64);
 
   const torch::Tensor meta = m.meta();
-  const torch::Tensor reals = torch::tensor(
-      {double_bits(m.scale), double_bits(data_signature(samples)), double_bits(o.lr),
-       double_bits(o.train_fraction), double_bits(o.w_pd), double_bits(o.w_rank),
-       double_bits(o.w_entropy)},
-      torch::kInt64);
+  std::vector<int64_t> real_bits = {
+      double_bits(m.scale), double_bits(data_signature(samples)), double_bits(o.lr),
+      double_bits(o.train_fraction), double_bits(o.w_pd), double_bits(o.w_rank),
+      double_bits(o.w_entropy)};
+  // Only warm-started or distilled runs record more (plain checkpoints stay as they were).
+  if (init) real_bits.push_back(double_bits(weights_signature(*init->impl_)));
+  if (teacher) {
+    real_bits.push_back(double_bits(weights_signature(*teacher->impl_)));
+    real_bits.push_back(double_bits(o.distill));
+  }
+  const torch::Tensor reals = torch::tensor(real_bits, torch::kInt64);
 
   torch::optim::Adam opt(m.parameters(), torch::optim::AdamOptions(o.lr));
   int start_epoch = 0;
@@ -364,7 +480,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
       throw Error(checkpoint + ": not a detector training checkpoint");
     }
     if (!saved_meta.sizes().equals(meta.sizes()) || !saved_meta.equal(meta) ||
-        !saved_reals.equal(reals))
+        !saved_reals.sizes().equals(reals.sizes()) || !saved_reals.equal(reals))
       throw Error(checkpoint + ": checkpoint is for other data or options; remove it to restart");
     ar.read("where", where);
     start_epoch = int(where[0].item<int64_t>());
@@ -434,7 +550,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
       torch::NoGradGuard ng;
       const torch::Tensor logit = m.forward(Z.index_select(0, val_idx)).logit;
       p.val_accuracy =
-          ((logit >= 0).to(torch::kFloat32) == Y.index_select(0, val_idx)).to(torch::kFloat64).mean().item<double>();
+          ((logit >= 0).to(torch::kFloat32) == Yhard.index_select(0, val_idx)).to(torch::kFloat64).mean().item<double>();
     }
     if ((epoch + 1) % std::max(1, o.checkpoint_every) == 0 || epoch + 1 == o.epochs)
       save_checkpoint(epoch + 1);

@@ -77,7 +77,28 @@ struct DetectorNetOptions {
   std::uint64_t seed = 0;          // weights, split, batch order, rank pairs
   int threads = 1;                 // libtorch/OpenBLAS threads (results reproducible per count)
   int checkpoint_every = 1;        // epochs
+  // Warm start: a detector file training starts from instead of fresh weights: its weights
+  // and its normalisation (code mean/std, energy scale, ranking margin) are kept, so before
+  // the first step the network computes exactly the init's function. It must have this
+  // architecture (variant, activation, widths; InvalidArgument otherwise) and these codes
+  // (TopologyError for another latent_dim / z0). Empty: fresh weights from `seed`.
+  std::string init;
+  // Distillation: a detector file (any architecture, same codes) whose classifier
+  // probabilities p_T soften the labels of L_entropy: target = (1 - distill) y + distill p_T.
+  // Validation accuracy stays against the exact labels. Empty: hard labels only.
+  std::string teacher;
+  double distill = 1.0;            // 0..1, the weight of the teacher's soft targets
+  // init, teacher and distill are not stored with the detector (nor are threads and
+  // checkpoint_every); a checkpoint records the weights of init and teacher it was made with.
 };
+
+// Layer widths of the paper's network ("full": CSE 512-256-256, CP 512-256-256-128,
+// classifier 64-64) and of a compact one ("compact": CSE 256-128, CP 128-64, classifier 32,
+// about 13x fewer FLOPs at |Z0| = 10, |Zk| = 4). InvalidArgument for another name.
+void apply_detector_size(const std::string& name, DetectorNetOptions& o);
+// "256,128" -> {256, 128}; InvalidArgument unless a comma-separated list of positive integers
+// (empty allowed only when allow_empty, for a classifier or predictor without hidden layers).
+std::vector<int> parse_widths(const std::string& list, bool allow_empty = false);
 
 struct DetectorProgress {
   int epoch = 0, epochs = 0;

@@ -1,0 +1,175 @@
+// lcollision active: active learning of the collision boundary (src/data/active.h).
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "data/active.h"
+#include "detector_cli.h"
+#include "mesh/errors.h"
+#include "progress.h"
+
+namespace lcol::cli {
+namespace {
+
+struct ActiveCli {
+  std::string model, out, variant = "ours", activation = "relu";
+  long long budget = 0, initial = 0, candidates = 0, block = 256;
+  int rounds = 0;
+  unsigned long long seed = 0;
+  ActiveOptions o;
+  ArchitectureCli arch;
+  bool json = false;
+};
+
+nlohmann::ordered_json round_line(const ActiveRound& r, const ActiveSummary& s) {
+  nlohmann::ordered_json js = {{"round", r.round},
+                               {"labels", r.labels},
+                               {"labels_used", r.labels_used},
+                               {"budget", s.budget},
+                               {"candidates", r.candidates},
+                               {"reused", r.reused},
+                               {"chosen_uncertainty", r.chosen_uncertainty},
+                               {"candidate_uncertainty", r.candidate_uncertainty},
+                               {"chosen_accuracy", r.chosen_accuracy},
+                               {"colliding_share", r.colliding_share},
+                               {"validation_classify", r.validation_classify}};
+  if (r.tested) {
+    const auto& c = r.test.confusion;
+    js["test"] = {{"samples", r.test.samples},
+                  {"classify", r.test.classify},
+                  {"fp_rate", r.test.fp_rate},
+                  {"fn_rate", r.test.fn_rate},
+                  {"collision_share", r.test.collision_share},
+                  {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}}};
+  } else {
+    js["test"] = nullptr;
+  }
+  js["select_seconds"] = r.select_seconds;
+  js["label_seconds"] = r.label_seconds;
+  js["train_seconds"] = r.train_seconds;
+  js["seconds"] = r.seconds;
+  js["total_seconds"] = r.total_seconds;
+  return js;
+}
+
+void run_active(ActiveCli& c) {
+  ActiveOptions o = c.o;
+  o.budget = c.budget;
+  o.rounds = c.rounds;
+  o.seed = c.seed;
+  o.initial = c.initial;
+  o.candidates = c.candidates;
+  o.block = c.block;
+  o.det.variant = parse_detector_variant(c.variant);
+  o.det.activation = parse_activation(c.activation);
+  apply_architecture(c.arch, o.det);
+  // One progress line per stage of a round (on a terminal only).
+  std::unique_ptr<Progress> progress;
+  std::unique_ptr<ProgressTicker> ticker;
+  auto end_stage = [&] {
+    ticker.reset();
+    if (progress) progress->finish();
+    progress.reset();
+  };
+  o.on_stage = [&](int round, const std::string& stage, std::int64_t total) {
+    end_stage();
+    const std::string what = "active round " + std::to_string(round) + "/" + std::to_string(c.rounds) + " " + stage;
+    progress = std::make_unique<Progress>(what, (long long)total, stage == "label" ? "labels" : stage == "train" ? "epochs" : "members");
+    if (stage == "label") ticker = std::make_unique<ProgressTicker>(*progress);
+  };
+  o.on_label = [&] {
+    if (progress) progress->add();
+  };
+  o.on_epoch = [&](const DetectorProgress&) {
+    if (progress) {
+      progress->add();
+      progress->draw();
+    }
+  };
+  const ActiveSummary s = active_learning(c.model, c.out, o);
+  end_stage();
+  if (c.json) {
+    for (const ActiveRound& r : s.rounds) std::printf("%s\n", round_line(r, s).dump().c_str());
+    const nlohmann::ordered_json js = {{"detector", s.detector},
+                                       {"samples", s.samples},
+                                       {"state", s.state},
+                                       {"labels_used", s.labels_used},
+                                       {"budget", s.budget},
+                                       {"rounds", s.rounds.size()},
+                                       {"rounds_run", s.rounds_run},
+                                       {"complete", s.complete},
+                                       {"seconds", s.rounds.empty() ? 0.0 : s.rounds.back().total_seconds}};
+    std::printf("%s\n", js.dump().c_str());
+    return;
+  }
+  for (const ActiveRound& r : s.rounds) {
+    std::printf("round %d: %lld labels (%lld/%lld used)", r.round, (long long)r.labels,
+                (long long)r.labels_used, (long long)s.budget);
+    if (r.round > 0)
+      std::printf(", chosen |p-0.5| %.3f vs %.3f over %lld candidates, previous detector right on %.1f%%",
+                  r.chosen_uncertainty, r.candidate_uncertainty, (long long)r.candidates,
+                  100 * r.chosen_accuracy);
+    std::printf(", %.1f%% colliding, validation %.2f%%", 100 * r.colliding_share, 100 * r.validation_classify);
+    if (r.tested)
+      std::printf(", test %.2f%% (fp %.2f%%, fn %.2f%%)", 100 * r.test.classify, 100 * r.test.fp_rate,
+                  100 * r.test.fn_rate);
+    std::printf(", %.1f s\n", r.seconds);
+  }
+  std::printf("%s: %lld of %lld labels used, %zu rounds (%d run now); labels in %s\n", s.detector.c_str(),
+              (long long)s.labels_used, (long long)s.budget, s.rounds.size(), s.rounds_run, s.samples.c_str());
+}
+
+}  // namespace
+
+void register_active(CLI::App& app) {
+  auto c = std::make_shared<ActiveCli>();
+  CLI::App* cmd = app.add_subcommand(
+      "active",
+      "Active learning of the collision boundary: a uniform initial set, then rounds that label "
+      "exactly only the candidate codes the current detector is least sure of, and retrain "
+      "(warm start). Every exact label counts against --budget. Resumable: rerun the same "
+      "command to continue after the last finished round (state in DETECTOR.active.json).");
+  cmd->add_option("--model", c->model, "model folder from train-embedding")->required();
+  cmd->add_option("--budget", c->budget, "B: exact labels in all")->required()->check(CLI::PositiveNumber);
+  cmd->add_option("--rounds", c->rounds, "R: rounds after the initial set")->required()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", c->seed, "seed of the initial set (= augment --seed) and the candidates")->required();
+  cmd->add_option("--out", c->out, "detector file to write (the latest round's)")->required();
+  cmd->add_option("--data", c->o.start_data, "initial labelled set (.h5) instead of a uniform one; its rows count");
+  cmd->add_option("--initial", c->initial, "N0: uniform labels of round 0 (default B / (R + 1))")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--candidates", c->candidates, "codes scored per round (default 20 x the round's labels)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--strategy", c->o.strategy,
+                  "uncertainty (|p - 0.5|) | ensemble (and disagreement of --ensemble members) | "
+                  "boundary (endpoints of response rays of candidates called colliding)")
+      ->capture_default_str();
+  cmd->add_option("--ensemble", c->o.ensemble, "members for --strategy ensemble")->capture_default_str();
+  cmd->add_option("--uniform-share", c->o.uniform_share, "share of each round's labels drawn at random")
+      ->capture_default_str();
+  cmd->add_option("--epochs", c->o.det.epochs, "epochs of round 0")->capture_default_str();
+  cmd->add_option("--round-epochs", c->o.round_epochs, "epochs of the warm-started rounds (default --epochs)");
+  cmd->add_option("--test", c->o.test_data,
+                  "uniform test set (.h5 from augment with a seed used nowhere else), evaluated after each round");
+  cmd->add_option("--samples-out", c->o.samples_out, "samples file of the run's labels (default DETECTOR.samples.h5)");
+  cmd->add_option("--variant", c->variant, "ours | entropy+pd | entropy+rank | entropy | nd")->capture_default_str();
+  cmd->add_option("--activation", c->activation, "relu | silu | softplus")->capture_default_str();
+  add_architecture_options(cmd, c->arch);
+  cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
+  cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--train-fraction", c->o.det.train_fraction,
+                  "share of the labels trained on (the rest: the detector's validation split)")
+      ->capture_default_str();
+  cmd->add_option("--detector-seed", c->o.det.seed, "seed of the weights, split and batches")->capture_default_str();
+  cmd->add_option("--teacher", c->o.det.teacher, "distil every round from this detector's probabilities");
+  cmd->add_option("--threads", c->o.threads, "labelling and training threads")->capture_default_str();
+  cmd->add_option("--block", c->block, "labels per committed block")->check(CLI::PositiveNumber);
+  cmd->add_flag("--json", c->json, "one JSON line per round, then a summary line");
+  cmd->callback([c] {
+    c->o.det.threads = std::max(1, c->o.threads);
+    run_active(*c);
+  });
+}
+
+}  // namespace lcol::cli

@@ -1,0 +1,39 @@
+// Detector architecture options shared by train-detector and active: --size full|compact and
+// explicit layer widths (--cse-hidden 256,128 --cp-hidden 128,64 --classifier-hidden 32),
+// which override the preset's.
+#pragma once
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "nn/detector.h"
+
+namespace lcol::cli {
+
+struct ArchitectureCli {
+  std::string size = "full", cse, cp, classifier;
+};
+
+inline void add_architecture_options(CLI::App* cmd, ArchitectureCli& a) {
+  cmd->add_option("--size", a.size,
+                  "layer widths preset: full (the paper's: CSE 512,256,256, CP 512,256,256,128, "
+                  "classifier 64,64) | compact (CSE 256,128, CP 128,64, classifier 32)")
+      ->capture_default_str();
+  cmd->add_option("--cse-hidden", a.cse, "collision state encoder widths, e.g. 256,128 (last = S0)");
+  cmd->add_option("--cp-hidden", a.cp, "hidden widths of each collision predictor, e.g. 128,64");
+  cmd->add_option("--classifier-hidden", a.classifier, "hidden widths of the classifier, e.g. 32");
+}
+
+inline void apply_architecture(const ArchitectureCli& a, DetectorNetOptions& o) {
+  apply_detector_size(a.size, o);
+  if (!a.cse.empty()) o.cse_hidden = parse_widths(a.cse);
+  if (!a.cp.empty()) o.cp_hidden = parse_widths(a.cp);
+  if (!a.classifier.empty()) o.classifier_hidden = parse_widths(a.classifier);
+}
+
+inline std::string widths_string(const std::vector<int>& v) {
+  std::string s;
+  for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
+  return s;
+}
+
+}  // namespace lcol::cli

@@ -1,0 +1,516 @@
+// Active learning of the collision boundary (see active.h).
+#include "data/active.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
+
+#include "data/samples.h"
+#include "mesh/errors.h"
+#include "nn/pose_space.h"
+#include "response/resolve.h"
+
+namespace lcol {
+
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+namespace {
+
+constexpr const char* kStateFormat = "lcollision-active-1";
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// The candidate codes of round r >= 1: their own seed, never the run's seed itself (whose
+// codes 0..N0-1 are the initial set).
+std::uint64_t candidate_seed(std::uint64_t seed, int round) {
+  std::uint64_t x = seed ^ (0x9E3779B97F4A7C15ull * std::uint64_t(round));
+  x ^= x >> 31;
+  x *= 0xBF58476D1CE4E5B9ull;
+  x ^= x >> 27;
+  return x == seed ? x + 1 : x;
+}
+
+void write_json_atomic(const std::string& path, const json& js) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << js.dump(1) << "\n";
+    f.flush();
+    if (!f) throw IoError(tmp, "cannot write");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+}
+
+std::string widths(const std::vector<int>& v) {
+  std::string s;
+  for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
+  return s;
+}
+
+// Everything that determines the run's labels and detectors (not threads, not test_data).
+json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
+                    const std::string& samples, std::int64_t start_rows) {
+  const DetectorNetOptions& d = o.det;
+  return {{"model_fingerprint", fingerprint},
+          {"budget", o.budget},
+          {"rounds", o.rounds},
+          {"seed", o.seed},
+          {"initial", o.initial},
+          {"start_data", o.start_data},
+          {"start_rows", start_rows},
+          {"candidates", o.candidates},
+          {"strategy", o.strategy},
+          {"ensemble", o.strategy == "ensemble" ? o.ensemble : 0},
+          {"uniform_share", o.uniform_share},
+          {"round_epochs", o.round_epochs},
+          {"samples", samples},
+          {"variant", to_string(d.variant)},
+          {"activation", to_string(d.activation)},
+          {"cse_hidden", widths(d.cse_hidden)},
+          {"cp_hidden", widths(d.cp_hidden)},
+          {"classifier_hidden", widths(d.classifier_hidden)},
+          {"epochs", d.epochs},
+          {"batch", d.batch},
+          {"lr", d.lr},
+          {"train_fraction", d.train_fraction},
+          {"w_pd", d.w_pd},
+          {"w_rank", d.w_rank},
+          {"w_entropy", d.w_entropy},
+          {"total_abs", d.total_abs},
+          {"det_seed", d.seed},
+          {"teacher", d.teacher},
+          {"distill", d.teacher.empty() ? 0.0 : d.distill}};
+}
+
+json evaluation_json(const DetectorEvaluation& e) {
+  const auto& c = e.confusion;
+  return {{"samples", e.samples},
+          {"classify", e.classify},
+          {"fp_rate", e.fp_rate},
+          {"fn_rate", e.fn_rate},
+          {"collision_share", e.collision_share},
+          {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}}};
+}
+
+json round_json(const ActiveRound& r) {
+  json js = {{"round", r.round},
+             {"labels", r.labels},
+             {"labels_used", r.labels_used},
+             {"candidates", r.candidates},
+             {"reused", r.reused},
+             {"chosen_uncertainty", r.chosen_uncertainty},
+             {"candidate_uncertainty", r.candidate_uncertainty},
+             {"chosen_accuracy", r.chosen_accuracy},
+             {"colliding_share", r.colliding_share},
+             {"validation_classify", r.validation_classify},
+             {"test", r.tested ? evaluation_json(r.test) : json()},
+             {"select_seconds", r.select_seconds},
+             {"label_seconds", r.label_seconds},
+             {"train_seconds", r.train_seconds},
+             {"seconds", r.seconds},
+             {"total_seconds", r.total_seconds}};
+  return js;
+}
+
+ActiveRound round_from_json(const json& js) {
+  ActiveRound r;
+  r.round = js.at("round").get<int>();
+  r.labels = js.at("labels").get<std::int64_t>();
+  r.labels_used = js.at("labels_used").get<std::int64_t>();
+  r.candidates = js.at("candidates").get<std::int64_t>();
+  r.reused = js.at("reused").get<std::int64_t>();
+  r.chosen_uncertainty = js.at("chosen_uncertainty").get<double>();
+  r.candidate_uncertainty = js.at("candidate_uncertainty").get<double>();
+  r.chosen_accuracy = js.at("chosen_accuracy").get<double>();
+  r.colliding_share = js.at("colliding_share").get<double>();
+  r.validation_classify = js.at("validation_classify").get<double>();
+  if (!js.at("test").is_null()) {
+    const json& t = js.at("test");
+    r.tested = true;
+    r.test.samples = t.at("samples").get<std::int64_t>();
+    r.test.classify = t.at("classify").get<double>();
+    r.test.fp_rate = t.at("fp_rate").get<double>();
+    r.test.fn_rate = t.at("fn_rate").get<double>();
+    r.test.collision_share = t.at("collision_share").get<double>();
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b) r.test.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
+  }
+  r.select_seconds = js.at("select_seconds").get<double>();
+  r.label_seconds = js.at("label_seconds").get<double>();
+  r.train_seconds = js.at("train_seconds").get<double>();
+  r.seconds = js.at("seconds").get<double>();
+  r.total_seconds = js.at("total_seconds").get<double>();
+  return r;
+}
+
+LabelledSamples take_rows(const LabelledSamples& s, std::int64_t begin, std::int64_t n) {
+  LabelledSamples r;
+  r.zall = s.zall.middleRows(begin, n);
+  r.domain_energy = s.domain_energy.middleRows(begin, n);
+  r.energy = s.energy.segment(begin, n);
+  r.pairs = s.pairs.segment(begin, n);
+  r.colliding = s.colliding.segment(begin, n);
+  return r;
+}
+
+Eigen::VectorXf probabilities(const CollisionDetectorNet& net, const MatrixXfR& Z) {
+  Eigen::VectorXf p(Z.rows());
+  for (Eigen::Index b = 0; b < Z.rows(); b += 4096) {
+    const Eigen::Index c = std::min<Eigen::Index>(4096, Z.rows() - b);
+    p.segment(b, c) = net.probabilities(Z.middleRows(b, c));
+  }
+  return p;
+}
+
+// The n lowest scores (ties by index), then `uniform` more drawn at random from the rest.
+std::vector<std::int64_t> pick(const Eigen::VectorXd& score, std::int64_t n, std::int64_t uniform,
+                               std::uint64_t seed) {
+  const std::int64_t C = score.size();
+  std::vector<std::int64_t> idx(static_cast<size_t>(C));
+  std::iota(idx.begin(), idx.end(), std::int64_t(0));
+  std::stable_sort(idx.begin(), idx.end(), [&](std::int64_t a, std::int64_t b) { return score[a] < score[b]; });
+  std::vector<std::int64_t> chosen(idx.begin(), idx.begin() + n);
+  std::vector<std::int64_t> rest(idx.begin() + n, idx.end());
+  std::sort(rest.begin(), rest.end());
+  std::mt19937_64 g(seed);
+  for (std::int64_t k = 0; k < uniform && !rest.empty(); ++k) {
+    const size_t j = size_t(g() % rest.size());
+    chosen.push_back(rest[j]);
+    rest.erase(rest.begin() + std::ptrdiff_t(j));
+  }
+  return chosen;
+}
+
+}  // namespace
+
+std::vector<std::int64_t> active_schedule(std::int64_t budget, int rounds, std::int64_t initial) {
+  if (budget <= 0) throw InvalidArgument("active: --budget must be positive");
+  if (rounds < 0) throw InvalidArgument("active: --rounds must be >= 0");
+  const std::int64_t n0 = initial > 0 ? initial : budget / (rounds + 1);
+  if (n0 < 2) throw InvalidArgument("active: the initial set needs at least 2 labels");
+  if (n0 > budget)
+    throw InvalidArgument("active: the initial set (" + std::to_string(n0) + " labels) exceeds --budget " +
+                          std::to_string(budget));
+  std::vector<std::int64_t> s = {n0};
+  const std::int64_t rest = budget - n0;
+  for (int r = 1; r <= rounds; ++r) s.push_back(rest / rounds + (r <= rest % rounds ? 1 : 0));
+  return s;
+}
+
+ActiveSummary active_learning(const std::string& model_dir, const std::string& out,
+                              const ActiveOptions& o) {
+  const auto t_call = Clock::now();
+  if (o.strategy != "uncertainty" && o.strategy != "ensemble" && o.strategy != "boundary")
+    throw InvalidArgument("active: unknown strategy '" + o.strategy + "' (uncertainty, ensemble, boundary)");
+  if (o.strategy == "ensemble" && o.ensemble < 2)
+    throw InvalidArgument("active: --ensemble needs at least 2 members");
+  if (!(o.uniform_share >= 0 && o.uniform_share <= 1))
+    throw InvalidArgument("active: --uniform-share must be in [0, 1]");
+  if (o.block <= 0) throw InvalidArgument("active: --block must be positive");
+  if (!o.det.init.empty()) throw InvalidArgument("active: warm starts are managed by the run (no init)");
+  if (out.empty()) throw InvalidArgument("active: --out is required");
+
+  std::error_code ec;
+  for (const std::string& f : {out, o.samples_out}) {
+    const fs::path parent = fs::path(f).parent_path();
+    if (!f.empty() && !parent.empty()) fs::create_directories(parent, ec);
+  }
+  const std::string fingerprint = model_fingerprint(model_dir);
+  const PoseSpace space = PoseSpace::load(model_dir);
+  const int L = space.latent_dim(), K = space.embedding().z0();
+  const std::string samples_path = o.samples_out.empty() ? out + ".samples.h5" : o.samples_out;
+  const std::string state_path = out + ".active.json", checkpoint = out + ".checkpoint";
+  auto round_file = [&](int r) { return out + ".round" + std::to_string(r) + ".pt"; };
+
+  auto check_dims = [&](const std::string& path, const LabelledSamples& s) {
+    const SamplesInfo in = read_samples_info(path);
+    if (in.model_fingerprint != fingerprint)
+      throw InvalidArgument(path + ": written with another model (fingerprint " + in.model_fingerprint +
+                            ", " + model_dir + " has " + fingerprint + ")");
+    if (s.zall.cols() != L || s.domain_energy.cols() != K)
+      throw TopologyError(path + ": samples do not match the model's latent_dim/z0");
+  };
+  LabelledSamples start;
+  std::int64_t initial = o.initial;
+  if (!o.start_data.empty()) {
+    start = read_samples(o.start_data);
+    check_dims(o.start_data, start);
+    if (o.initial > 0 && o.initial != start.size())
+      throw InvalidArgument("active: --initial " + std::to_string(o.initial) + " and --data " +
+                            o.start_data + " (" + std::to_string(start.size()) + " samples) disagree");
+    initial = start.size();
+  }
+  const std::vector<std::int64_t> schedule = active_schedule(o.budget, o.rounds, initial);
+  std::vector<std::int64_t> cand_count(schedule.size(), 0);
+  for (size_t r = 1; r < schedule.size(); ++r) {
+    cand_count[r] = o.candidates > 0 ? o.candidates : 20 * schedule[r];
+    if (cand_count[r] < schedule[r])
+      throw InvalidArgument("active: round " + std::to_string(r) + " labels " + std::to_string(schedule[r]) +
+                            " codes but --candidates is " + std::to_string(cand_count[r]));
+  }
+  LabelledSamples test;
+  if (!o.test_data.empty()) {
+    test = read_samples(o.test_data);
+    check_dims(o.test_data, test);
+  }
+
+  // State of an earlier session.
+  ActiveSummary sum;
+  sum.budget = o.budget;
+  sum.detector = out;
+  sum.samples = samples_path;
+  sum.state = state_path;
+  const json args = arguments_json(o, fingerprint, samples_path, o.start_data.empty() ? 0 : start.size());
+  int rounds_done = 0;
+  double seconds_before = 0;
+  if (fs::exists(state_path, ec)) {
+    json st;
+    try {
+      std::ifstream f(state_path);
+      f >> st;
+      if (st.at("format").get<std::string>() != kStateFormat) throw ParseError(state_path, 0, "not an active-learning state");
+    } catch (const json::exception& e) {
+      throw ParseError(state_path, 0, std::string("damaged state: ") + e.what());
+    }
+    if (st.at("arguments") != args) {
+      std::string what;
+      for (auto it = args.begin(); it != args.end(); ++it)
+        if (!st["arguments"].contains(it.key()) || st["arguments"][it.key()] != it.value()) {
+          what = it.key() + " " + (st["arguments"].contains(it.key()) ? st["arguments"][it.key()].dump() : "none") +
+                 " vs " + it.value().dump();
+          break;
+        }
+      throw InvalidArgument(state_path + ": a run with other arguments (" + what +
+                            " here); rerun with the same arguments to resume, or remove it and " +
+                            samples_path + " to restart");
+    }
+    for (const json& r : st.at("rounds")) sum.rounds.push_back(round_from_json(r));
+    rounds_done = int(sum.rounds.size());
+    sum.labels_used = rounds_done > 0 ? sum.rounds.back().labels_used : 0;
+    seconds_before = rounds_done > 0 ? sum.rounds.back().total_seconds : 0;
+    if (rounds_done > 0 && !fs::exists(round_file(rounds_done - 1), ec))
+      throw IoError(round_file(rounds_done - 1), "missing (the run's last finished detector)");
+  }
+  if (rounds_done >= int(schedule.size())) {
+    sum.complete = true;
+    return sum;
+  }
+
+  // The samples file: created at the budget's size, or checked and reused.
+  if (fs::exists(samples_path, ec)) {
+    const SamplesInfo in = read_samples_info(samples_path);
+    if (in.source != kCodesSource || in.model_fingerprint != fingerprint || in.total != o.budget ||
+        in.seed != o.seed)
+      throw InvalidArgument(samples_path + ": exists but is not this run's samples file (source " +
+                            in.source + ", seed " + std::to_string(in.seed) + ", capacity " +
+                            std::to_string(in.total) + "); remove it to restart");
+    if (in.done < sum.labels_used)
+      throw ParseError(samples_path, 0, "holds " + std::to_string(in.done) + " labels, the state " +
+                                            std::to_string(sum.labels_used));
+  } else {
+    if (rounds_done > 0) throw IoError(samples_path, "missing (the run's labels)");
+    create_codes_file(samples_path, model_dir, space, o.budget, o.seed);
+  }
+
+  auto save_state = [&] {
+    json rounds = json::array();
+    for (const ActiveRound& r : sum.rounds) rounds.push_back(round_json(r));
+    write_json_atomic(state_path, {{"format", kStateFormat},
+                                   {"arguments", args},
+                                   {"rounds_done", sum.rounds.size()},
+                                   {"labels_used", sum.labels_used},
+                                   {"budget", o.budget},
+                                   {"complete", sum.rounds.size() == schedule.size()},
+                                   {"detector", out},
+                                   {"samples", samples_path},
+                                   {"last_round_detector", round_file(int(sum.rounds.size()) - 1)},
+                                   {"rounds", rounds}});
+  };
+
+  set_detector_threads(std::max(1, o.det.threads));
+  CollisionDetectorNet net;
+  if (rounds_done > 0) net = CollisionDetectorNet::load(round_file(rounds_done - 1), L, K);
+  const Eigen::VectorXf lo = space.box().lo, hi = space.box().hi;
+
+  for (int r = rounds_done; r < int(schedule.size()); ++r) {
+    const auto t_round = Clock::now();
+    ActiveRound rr;
+    rr.round = r;
+    const std::int64_t need = schedule[size_t(r)];
+    rr.labels = need;
+
+    // 1. The codes to label.
+    MatrixXfR chosen;
+    LabelledSamples given;  // round 0 with --data: labels already known
+    if (r == 0) {
+      if (!o.start_data.empty()) {
+        given = start;
+        chosen = start.zall;
+      } else {
+        chosen = space.box().sample(o.seed, 0, need);
+      }
+    } else {
+      const std::int64_t C = cand_count[size_t(r)];
+      const MatrixXfR cand = space.box().sample(candidate_seed(o.seed, r), 0, C);
+      rr.candidates = C;
+      Eigen::VectorXf p = probabilities(net, cand);
+      if (o.strategy == "ensemble") {
+        // Members: warm starts of this detector with other seeds, on the labels so far; the
+        // score is the uncertainty of their mean (disagreement pulls it towards 0.5).
+        if (o.on_stage) o.on_stage(r, "ensemble", o.ensemble - 1);
+        const LabelledSamples data = take_rows(read_samples(samples_path), 0, sum.labels_used);
+        Eigen::VectorXd mean = p.cast<double>();
+        for (int m = 1; m < o.ensemble; ++m) {
+          DetectorNetOptions d = o.det;
+          d.init = round_file(r - 1);
+          d.seed = o.det.seed + 1000003ull * std::uint64_t(m);
+          d.epochs = std::max(1, (o.round_epochs >= 0 ? o.round_epochs : o.det.epochs) / 2);
+          const CollisionDetectorNet member = CollisionDetectorNet::train(data, K, d);
+          mean += probabilities(member, cand).cast<double>();
+        }
+        set_detector_threads(std::max(1, o.det.threads));
+        p = (mean / double(o.ensemble)).cast<float>();
+      }
+      const Eigen::VectorXd unc = (p.cast<double>().array() - 0.5).abs().matrix();
+      rr.candidate_uncertainty = unc.mean();
+      const std::int64_t n_uniform = std::llround(o.uniform_share * double(need));
+      const std::int64_t n_score = need - n_uniform;
+      const Eigen::VectorXd& score = unc;
+      std::vector<std::int64_t> pickidx =
+          pick(score, n_score, n_uniform, candidate_seed(o.seed, r) ^ 0x5bd1e995ull);
+      chosen.resize(need, L);
+      std::vector<double> chosen_p(static_cast<size_t>(need), 0.0);
+      std::int64_t row = 0;
+      if (o.strategy == "boundary") {
+        // Response endpoints of the candidates called colliding, in candidate order.
+        const double diag = double((hi - lo).norm());
+        std::vector<char> used(size_t(C), 0);
+        for (std::int64_t i = 0; i < C && row < n_score; ++i) {
+          if (p[i] < 0.5f) continue;
+          Eigen::VectorXf z;
+          const double dist = gradient_ray_distance(net, cand.row(i).data(), 0.5, diag, &z);
+          if (!std::isfinite(dist) || z.size() != L) continue;
+          z = z.cwiseMax(lo).cwiseMin(hi);
+          chosen.row(row) = z.transpose();
+          used[size_t(i)] = 1;
+          ++row;
+        }
+        // Too few colliding candidates: the uncertainty ranking fills up, then the uniform share.
+        std::vector<std::int64_t> fill;
+        for (std::int64_t i : pickidx)
+          if (!used[size_t(i)]) fill.push_back(i);
+        for (size_t k = 0; k < fill.size() && row < need; ++k) chosen.row(row++) = cand.row(fill[k]);
+        const Eigen::VectorXf pc = probabilities(net, chosen);
+        for (std::int64_t k = 0; k < need; ++k) chosen_p[size_t(k)] = pc[k];
+      } else {
+        for (std::int64_t i : pickidx) {
+          chosen.row(row) = cand.row(i);
+          chosen_p[size_t(row)] = p[i];
+          ++row;
+        }
+      }
+      double u = 0;
+      for (double x : chosen_p) u += std::abs(x - 0.5);
+      rr.chosen_uncertainty = u / double(need);
+      rr.select_seconds = since(t_round);
+      {
+        // 2. Exact labels (reusing what an interrupted session already wrote).
+        const auto t_label = Clock::now();
+        if (o.on_stage) o.on_stage(r, "label", need);
+        const LabelledSamples have = read_samples(samples_path);
+        std::int64_t reuse = 0;
+        while (reuse < need && sum.labels_used + reuse < have.size() &&
+               have.zall.row(sum.labels_used + reuse) == chosen.row(reuse))
+          ++reuse;
+        rr.reused = reuse;
+        for (std::int64_t k = 0; k < reuse; ++k)
+          if (o.on_label) o.on_label();
+        for (std::int64_t b = reuse; b < need; b += o.block) {
+          const std::int64_t n = std::min(o.block, need - b);
+          const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label);
+          write_codes_rows(samples_path, sum.labels_used + b, lab);
+        }
+        rr.label_seconds = since(t_label);
+        // How the previous detector did on the codes it chose (chosen_p: its probabilities).
+        const LabelledSamples now = read_samples(samples_path);
+        std::int64_t right = 0, coll = 0;
+        for (std::int64_t k = 0; k < need; ++k) {
+          const int y = now.colliding[sum.labels_used + k] != 0;
+          coll += y;
+          right += (chosen_p[size_t(k)] >= 0.5) == bool(y);
+        }
+        rr.chosen_accuracy = double(right) / double(need);
+        rr.colliding_share = double(coll) / double(need);
+      }
+    }
+    if (r == 0) {
+      const auto t_label = Clock::now();
+      if (o.on_stage) o.on_stage(r, "label", need);
+      const LabelledSamples have = read_samples(samples_path);
+      std::int64_t reuse = 0;
+      while (reuse < need && reuse < have.size() && have.zall.row(reuse) == chosen.row(reuse)) ++reuse;
+      rr.reused = reuse;
+      if (given.size() > 0) {
+        if (reuse < need) write_codes_rows(samples_path, reuse, take_rows(given, reuse, need - reuse));
+      } else {
+        for (std::int64_t k = 0; k < reuse; ++k)
+          if (o.on_label) o.on_label();
+        for (std::int64_t b = reuse; b < need; b += o.block) {
+          const std::int64_t n = std::min(o.block, need - b);
+          write_codes_rows(samples_path, b, label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label));
+        }
+      }
+      rr.label_seconds = since(t_label);
+      const LabelledSamples now = read_samples(samples_path);
+      std::int64_t coll = 0;
+      for (std::int64_t k = 0; k < need; ++k) coll += now.colliding[k] != 0;
+      rr.colliding_share = double(coll) / double(need);
+    }
+    rr.labels_used = sum.labels_used + need;
+
+    // 3. Training on every label so far (warm start after round 0).
+    const auto t_train = Clock::now();
+    const LabelledSamples all = read_samples(samples_path);
+    if (all.size() < rr.labels_used)
+      throw ParseError(samples_path, 0, "holds fewer labels than written");
+    const LabelledSamples data = all.size() == rr.labels_used ? all : take_rows(all, 0, rr.labels_used);
+    DetectorNetOptions d = o.det;
+    if (r > 0) {
+      d.init = round_file(r - 1);
+      d.epochs = o.round_epochs >= 0 ? o.round_epochs : o.det.epochs;
+    }
+    if (o.on_stage) o.on_stage(r, "train", d.epochs);
+    net = CollisionDetectorNet::train(data, K, d, checkpoint, o.on_epoch);
+    rr.train_seconds = since(t_train);
+    rr.validation_classify = evaluate(net, data, net.validation_indices()).classify;
+    if (test.size() > 0) {
+      rr.tested = true;
+      rr.test = evaluate(net, test);
+    }
+    rr.seconds = since(t_round);
+    rr.total_seconds = seconds_before + since(t_call);
+
+    // 4. Commit: the round's detector, the state, the latest detector; then clean up.
+    net.save(round_file(r));
+    sum.rounds.push_back(rr);
+    sum.labels_used = rr.labels_used;
+    save_state();
+    net.save(out);
+    fs::remove(checkpoint, ec);
+    if (r > 0) fs::remove(round_file(r - 1), ec);
+    ++sum.rounds_run;
+  }
+  sum.complete = true;
+  return sum;
+}
+
+}  // namespace lcol

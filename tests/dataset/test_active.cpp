@@ -1,0 +1,339 @@
+// Labelling arbitrary codes, files of such codes, and active learning (issue 7) on a tiny
+// pinched-tube pose space trained in memory: label_codes equals augment, the budget is spent
+// exactly, the chosen codes lie nearer the boundary than the candidates, runs are
+// deterministic and resume to the same result, and the command works through the CLI.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+
+#include "../common/cli.h"
+#include "../common/small_embedding.h"
+#include "../common/temp_dir.h"
+#include "../common/tube_family.h"
+#include "data/active.h"
+#include "data/samples.h"
+#include "mesh/errors.h"
+#include "nn/pose_space.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string temp(const std::string& name) { return test::fresh_temp_dir("active_" + name); }
+
+std::string bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+// The pinched tube of test_samples.cpp: box samples both collide and do not.
+const std::string& model_dir() {
+  static const std::string dir = [] {
+    const test::Family fam = test::tube_family(16, 1.0, 1.6);
+    const DeformationModel model(fam.rest.F, fam.poses[0]);
+    const auto feats = acap_features(model, fam.poses);
+    const FeatureScaling scaling = FeatureScaling::fit(feats);
+    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
+    for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
+    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], test::small_embedding_options(), "");
+    const MatrixXfR Z = emb.encode(X);
+    const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb), LatentBox::from_codes(Z));
+    const std::string d = temp("model");
+    space.save(d);
+    return d;
+  }();
+  return dir;
+}
+
+const PoseSpace& space() {
+  static const PoseSpace s = PoseSpace::load(model_dir());
+  return s;
+}
+
+void expect_same_data(const LabelledSamples& a, const LabelledSamples& b) {
+  EXPECT_EQ(a.zall, b.zall);
+  EXPECT_EQ(a.domain_energy, b.domain_energy);
+  EXPECT_EQ(a.energy, b.energy);
+  EXPECT_EQ(a.pairs, b.pairs);
+  EXPECT_EQ(a.colliding, b.colliding);
+}
+
+ActiveOptions small_active() {
+  ActiveOptions o;
+  o.budget = 160;
+  o.rounds = 2;
+  o.initial = 80;
+  o.seed = 3;
+  o.candidates = 600;
+  o.block = 16;
+  o.threads = 1;
+  o.det.cse_hidden = {32, 16};
+  o.det.cp_hidden = {16};
+  o.det.classifier_hidden = {8};
+  o.det.epochs = 30;
+  o.det.batch = 16;
+  o.det.lr = 1e-2;
+  o.det.variant = DetectorVariant::Entropy;  // the tube's energies are tiny: classify only
+  o.round_epochs = 15;
+  return o;
+}
+
+struct Stop {};
+
+}  // namespace
+
+TEST(LabelCodes, AgreesWithAugmentAndIgnoresOrderAndThreads) {
+  const std::string dir = temp("label");
+  AugmentOptions a;
+  a.samples = 40;
+  a.seed = 9;
+  a.block = 16;
+  a.threads = 2;
+  augment_samples(model_dir(), dir + "/aug.h5", a);
+  const LabelledSamples ref = read_samples(dir + "/aug.h5");
+  const MatrixXfR Z = space().box().sample(9, 0, 40);
+  expect_same_data(label_codes(space(), Z, 1), ref);
+  // Reversed order, two threads: row for row the same labels.
+  const MatrixXfR R = Z.colwise().reverse();
+  const LabelledSamples rev = label_codes(space(), R, 2);
+  for (int i = 0; i < 40; ++i) {
+    EXPECT_EQ(rev.energy[39 - i], ref.energy[i]);
+    EXPECT_EQ(rev.pairs[39 - i], ref.pairs[i]);
+    EXPECT_EQ(rev.colliding[39 - i], ref.colliding[i]);
+    EXPECT_EQ(rev.domain_energy.row(39 - i), ref.domain_energy.row(i));
+  }
+  EXPECT_GT(ref.colliding.cast<int>().sum(), 0);
+  EXPECT_LT(ref.colliding.cast<int>().sum(), 40);
+  EXPECT_THROW(label_codes(space(), MatrixXfR::Zero(2, space().latent_dim() + 1)), InvalidArgument);
+}
+
+TEST(CodesFile, ReadTrainedDecodedLikeAugmentsButNeverMergedOrResumed) {
+  const std::string dir = temp("codes");
+  const MatrixXfR Z = space().box().sample(77, 5, 12);
+  const LabelledSamples s = label_codes(space(), Z, 1);
+  write_codes_file(dir + "/c.h5", model_dir(), space(), s, 77);
+  expect_same_data(read_samples(dir + "/c.h5"), s);
+  const SamplesInfo in = read_samples_info(dir + "/c.h5");
+  EXPECT_EQ(in.source, "codes");
+  EXPECT_EQ(in.seed, 77u);
+  EXPECT_EQ(in.rows, 12);
+  EXPECT_EQ(in.model_fingerprint, model_fingerprint(model_dir()));
+  // Augment's files keep no source attribute (read as uniform).
+  AugmentOptions a;
+  a.samples = 8;
+  a.seed = 1;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/u.h5", a);
+  EXPECT_EQ(read_samples_info(dir + "/u.h5").source, "uniform");
+  // decode reads it; merge and augment refuse it.
+  decode_samples(model_dir(), dir + "/c.h5", 3, 5, dir + "/dec");
+  EXPECT_TRUE(fs::exists(dir + "/dec/4.obj"));
+  EXPECT_THROW(merge_samples({dir + "/c.h5"}, dir + "/m.h5"), InvalidArgument);
+  a.samples = 12;
+  a.seed = 77;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/c.h5", a), InvalidArgument);
+  EXPECT_THROW(write_codes_rows(dir + "/u.h5", 0, s), InvalidArgument);
+  // A partly filled file reads as its done prefix; rewriting from a row clears the rows after.
+  create_codes_file(dir + "/p.h5", model_dir(), space(), 10, 1);
+  EXPECT_EQ(read_samples(dir + "/p.h5").size(), 0);
+  LabelledSamples four;
+  four.zall = s.zall.topRows(4);
+  four.domain_energy = s.domain_energy.topRows(4);
+  four.energy = s.energy.head(4);
+  four.pairs = s.pairs.head(4);
+  four.colliding = s.colliding.head(4);
+  write_codes_rows(dir + "/p.h5", 0, four);
+  EXPECT_EQ(read_samples(dir + "/p.h5").size(), 4);
+  LabelledSamples one;
+  one.zall = s.zall.bottomRows(1);
+  one.domain_energy = s.domain_energy.bottomRows(1);
+  one.energy = s.energy.tail(1);
+  one.pairs = s.pairs.tail(1);
+  one.colliding = s.colliding.tail(1);
+  write_codes_rows(dir + "/p.h5", 2, one);
+  const LabelledSamples p = read_samples(dir + "/p.h5");
+  ASSERT_EQ(p.size(), 3);
+  EXPECT_EQ(p.zall.row(2), s.zall.row(11));
+  EXPECT_THROW(write_codes_rows(dir + "/p.h5", 8, four), InvalidArgument);
+}
+
+TEST(Active, ScheduleSpendsTheBudgetExactly) {
+  EXPECT_EQ(active_schedule(100, 3, 10), (std::vector<std::int64_t>{10, 30, 30, 30}));
+  EXPECT_EQ(active_schedule(101, 3, 0), (std::vector<std::int64_t>{25, 26, 25, 25}));
+  EXPECT_EQ(active_schedule(7, 0, 0), (std::vector<std::int64_t>{7}));
+  EXPECT_THROW(active_schedule(10, 2, 11), InvalidArgument);
+  EXPECT_THROW(active_schedule(0, 2, 0), InvalidArgument);
+}
+
+TEST(Active, BudgetBoundaryDeterminismAndResume) {
+  const std::string dir = temp("run");
+  // A uniform test set with a seed the run never uses.
+  AugmentOptions a;
+  a.samples = 400;
+  a.seed = 1234;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/test.h5", a);
+  ActiveOptions o = small_active();
+  o.test_data = dir + "/test.h5";
+  std::atomic<long> labels{0};
+  o.on_label = [&] { ++labels; };
+  const ActiveSummary s = active_learning(model_dir(), dir + "/a/det.pt", o);
+  EXPECT_TRUE(s.complete);
+  EXPECT_EQ(s.labels_used, 160);
+  EXPECT_EQ(labels.load(), 160);  // every label computed once, none more
+  ASSERT_EQ(s.rounds.size(), 3u);
+  const LabelledSamples lab = read_samples(dir + "/a/det.pt.samples.h5");
+  EXPECT_EQ(lab.size(), 160);
+  EXPECT_EQ(read_samples_info(dir + "/a/det.pt.samples.h5").first_missing, -1);
+  // Round 0 is augment's uniform set of the same seed.
+  EXPECT_EQ(lab.zall.topRows(80), space().box().sample(3, 0, 80));
+  // The labels in the file are exact.
+  expect_same_data(label_codes(space(), lab.zall, 1), lab);
+  std::int64_t sum = 0;
+  for (const ActiveRound& r : s.rounds) {
+    sum += r.labels;
+    EXPECT_EQ(r.labels_used, sum);
+    EXPECT_TRUE(r.tested);
+    EXPECT_EQ(r.test.samples, 400);
+    std::printf("round %d: %lld labels, chosen |p-0.5| %.3f, candidates %.3f, previous right %.2f, "
+                "colliding %.2f, test classify %.3f (fn %.3f), %.2f s\n",
+                r.round, (long long)r.labels, r.chosen_uncertainty, r.candidate_uncertainty,
+                r.chosen_accuracy, r.colliding_share, r.test.classify, r.test.fn_rate, r.seconds);
+    if (r.round > 0) {
+      EXPECT_EQ(r.candidates, 600);
+      EXPECT_LT(r.chosen_uncertainty, r.candidate_uncertainty);
+    }
+  }
+  EXPECT_EQ(sum, 160);
+  EXPECT_TRUE(fs::exists(dir + "/a/det.pt"));
+  EXPECT_TRUE(fs::exists(dir + "/a/det.pt.round2.pt"));
+  EXPECT_FALSE(fs::exists(dir + "/a/det.pt.round1.pt"));
+  EXPECT_FALSE(fs::exists(dir + "/a/det.pt.checkpoint"));
+  const CollisionDetectorNet net = CollisionDetectorNet::load(dir + "/a/det.pt");
+  EXPECT_EQ(net.trained_samples(), 160);
+  // Uniform sampling at the same budget (the same detector options, no rounds), for the log.
+  {
+    const LabelledSamples uni = label_codes(space(), space().box().sample(3, 0, 160), 1);
+    const CollisionDetectorNet u = CollisionDetectorNet::train(uni, 3, o.det);
+    const DetectorEvaluation eu = evaluate(u, read_samples(dir + "/test.h5"));
+    std::printf("uniform, 160 labels: test classify %.3f (fn %.3f); active: %.3f (fn %.3f)\n", eu.classify,
+                eu.fn_rate, s.rounds.back().test.classify, s.rounds.back().test.fn_rate);
+  }
+  // Rerunning a finished run does nothing.
+  labels = 0;
+  const ActiveSummary again = active_learning(model_dir(), dir + "/a/det.pt", o);
+  EXPECT_EQ(again.rounds_run, 0);
+  EXPECT_EQ(labels.load(), 0);
+  EXPECT_EQ(again.rounds.size(), 3u);
+  EXPECT_DOUBLE_EQ(again.rounds.back().test.classify, s.rounds.back().test.classify);
+  // Other arguments are refused.
+  ActiveOptions other = o;
+  other.budget = 80;
+  EXPECT_THROW(active_learning(model_dir(), dir + "/a/det.pt", other), InvalidArgument);
+
+  // Interrupted twice: while labelling round 1 (after two committed blocks), then while
+  // training round 2 (from its checkpoint); resumed, the same labels and the same detector.
+  ActiveOptions cut = o;
+  long n = 0;
+  cut.on_label = [&] {
+    if (++n == 80 + 36) throw Stop{};
+  };
+  EXPECT_THROW(active_learning(model_dir(), dir + "/b/det.pt", cut), Stop);
+  EXPECT_EQ(read_samples_info(dir + "/b/det.pt.samples.h5").done, 80 + 32);
+  cut.on_label = {};
+  int epochs_seen = 0;
+  cut.on_epoch = [&](const DetectorProgress&) {
+    if (++epochs_seen == 17) throw Stop{};  // round 1 (15 epochs) done, round 2 in its 2nd
+  };
+  EXPECT_THROW(active_learning(model_dir(), dir + "/b/det.pt", cut), Stop);
+  long relabelled = 0;
+  ActiveOptions resume = o;
+  resume.on_label = [&] { ++relabelled; };
+  const ActiveSummary r = active_learning(model_dir(), dir + "/b/det.pt", resume);
+  EXPECT_TRUE(r.complete);
+  EXPECT_EQ(r.labels_used, 160);
+  EXPECT_EQ(r.rounds[1].reused, 32);
+  expect_same_data(read_samples(dir + "/b/det.pt.samples.h5"), lab);
+  const CollisionDetectorNet rnet = CollisionDetectorNet::load(dir + "/b/det.pt");
+  EXPECT_EQ(rnet.predict(lab.zall).probability, net.predict(lab.zall).probability);
+  EXPECT_DOUBLE_EQ(r.rounds.back().test.classify, s.rounds.back().test.classify);
+  EXPECT_EQ(bytes(dir + "/b/det.pt.samples.h5"), bytes(dir + "/a/det.pt.samples.h5"));
+}
+
+TEST(Active, EnsembleAndBoundaryStrategiesSpendTheBudget) {
+  const std::string dir = temp("strategies");
+  for (const char* strategy : {"ensemble", "boundary"}) {
+    ActiveOptions o = small_active();
+    o.budget = 120;
+    o.rounds = 1;
+    o.strategy = strategy;
+    o.ensemble = 2;
+    o.uniform_share = 0.25;
+    const std::string out = dir + "/" + strategy + ".pt";
+    const ActiveSummary s = active_learning(model_dir(), out, o);
+    EXPECT_EQ(s.labels_used, 120) << strategy;
+    ASSERT_EQ(s.rounds.size(), 2u);
+    EXPECT_EQ(s.rounds[1].labels, 40);
+    EXPECT_LT(s.rounds[1].chosen_uncertainty, s.rounds[1].candidate_uncertainty) << strategy;
+    EXPECT_EQ(read_samples(out + ".samples.h5").size(), 120);
+    std::printf("%s: chosen |p-0.5| %.3f vs candidates %.3f\n", strategy, s.rounds[1].chosen_uncertainty,
+                s.rounds[1].candidate_uncertainty);
+  }
+  ActiveOptions bad = small_active();
+  bad.strategy = "random";
+  EXPECT_THROW(active_learning(model_dir(), dir + "/x.pt", bad), InvalidArgument);
+  bad = small_active();
+  bad.candidates = 10;  // fewer than a round's labels
+  EXPECT_THROW(active_learning(model_dir(), dir + "/x.pt", bad), InvalidArgument);
+}
+
+TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
+  const std::string dir = temp("cli");
+  const std::string m = model_dir();
+  test::CmdResult h = test::run_cli("active --help");
+  EXPECT_EQ(h.status, 0) << h.out;
+  EXPECT_NE(h.out.find("--budget"), std::string::npos);
+  const std::string common = " --threads 1 --cse-hidden 16 --cp-hidden 8 --classifier-hidden 8 --batch 8 ";
+  test::CmdResult r = test::run_cli("active --model " + m + " --budget 40 --rounds 1 --seed 2 --initial 24 "
+                                    "--candidates 100 --epochs 2 --json --out " + dir + "/d.pt" + common);
+  ASSERT_EQ(r.status, 0) << r.out;
+  std::vector<nlohmann::json> lines;
+  size_t at = 0;
+  while (at < r.out.size()) {
+    const size_t nl = r.out.find('\n', at);
+    lines.push_back(nlohmann::json::parse(r.out.substr(at, nl - at)));
+    at = nl + 1;
+  }
+  ASSERT_EQ(lines.size(), 3u) << r.out;
+  EXPECT_EQ(lines[1]["labels_used"], 40);
+  EXPECT_EQ(lines[2]["labels_used"], 40);
+  EXPECT_EQ(lines[2]["complete"], true);
+  const std::string samples = dir + "/d.pt.samples.h5";
+  r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/d.pt --data " + samples + " --json");
+  EXPECT_EQ(r.status, 0) << r.out;
+  r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                    "/c.pt --epochs 1 --size compact --classifier-hidden 4 --init " + dir + "/d.pt --json" + "");
+  EXPECT_NE(r.status, 0);  // other widths than the init's
+  EXPECT_NE(r.out.find("architecture"), std::string::npos) << r.out;
+  r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                    "/c.pt --epochs 1 --size compact --json --teacher " + dir + "/d.pt");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const nlohmann::json js = nlohmann::json::parse(r.out);
+  EXPECT_EQ(js["cse_hidden"], (std::vector<int>{256, 128}));
+  EXPECT_EQ(js["classifier_hidden"], (std::vector<int>{32}));
+  r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
+  EXPECT_EQ(r.status, 0) << r.out;
+  r = test::run_cli("decode --model " + m + " --data " + samples + " --indices 30:32 --out " + dir + "/dec");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir + "/dec/31.obj"));
+  test::expect_one_line_error("active --model " + m + " --budget 10 --rounds 1 --seed 1 --out " + dir +
+                              "/e.pt --strategy nope");
+  test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                              "/f.pt --cse-hidden 16,x");
+}

@@ -1,0 +1,199 @@
+// Warm starts, compact layer widths and distillation of the stage-2 detector (issue 7), on
+// synthetic labelled sets built in memory.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <random>
+
+#include "mesh/errors.h"
+#include "nn/detector.h"
+
+using namespace lcol;
+namespace fs = std::filesystem;
+
+namespace {
+
+// K domains, D = 2: domain k collides when a fixed linear form of (Z0[k], Z_k) exceeds 0.6.
+LabelledSamples synthetic(int M, std::uint64_t seed, int K = 2) {
+  const int D = 2, L = K * (1 + D);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  LabelledSamples s;
+  s.zall.resize(M, L);
+  s.domain_energy.resize(M, K);
+  s.energy.resize(M);
+  s.pairs.resize(M);
+  s.colliding.resize(M);
+  for (int i = 0; i < M; ++i) {
+    for (int j = 0; j < L; ++j) s.zall(i, j) = u(rng);
+    double tot = 0;
+    for (int k = 0; k < K; ++k) {
+      const double a = (k % 2 ? -0.6 : 1.0) * s.zall(i, k) + 0.8 * s.zall(i, K + D * k) -
+                       0.5 * s.zall(i, K + D * k + 1) - 0.6;
+      const double e = 1e-5 * std::max(0.0, a) * std::max(0.0, a);
+      s.domain_energy(i, k) = float(e);
+      tot += double(float(e));
+    }
+    s.energy[i] = tot;
+    s.pairs[i] = tot > 0;
+    s.colliding[i] = tot > 0;
+  }
+  return s;
+}
+
+DetectorNetOptions tiny() {
+  DetectorNetOptions o;
+  o.cse_hidden = {32, 16};
+  o.cp_hidden = {16, 8};
+  o.classifier_hidden = {8};
+  o.epochs = 2;
+  return o;
+}
+
+struct TempDir {
+  fs::path p;
+  TempDir() {
+    p = fs::temp_directory_path() / ("lcol_compact_" + std::to_string(getpid()) + "_" + std::to_string(std::rand()));
+    fs::create_directories(p);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(p, ec);
+  }
+  std::string file(const std::string& n) const { return (p / n).string(); }
+};
+
+bool same(const DetectorPrediction& a, const DetectorPrediction& b) {
+  return a.probability == b.probability && a.energy == b.energy && a.domain_energy == b.domain_energy;
+}
+
+struct Stop {};
+
+}  // namespace
+
+TEST(WarmStart, StartsFromTheInitAndIsReproducible) {
+  const LabelledSamples a = synthetic(300, 1), b = synthetic(400, 2);
+  TempDir d;
+  const CollisionDetectorNet first = CollisionDetectorNet::train(a, 2, tiny());
+  first.save(d.file("first.pt"));
+  // No epochs: exactly the init's function (weights and normalisation kept), on new data.
+  DetectorNetOptions o = tiny();
+  o.init = d.file("first.pt");
+  o.epochs = 0;
+  const CollisionDetectorNet zero = CollisionDetectorNet::train(b, 2, o);
+  EXPECT_TRUE(same(zero.predict(b.zall), first.predict(b.zall)));
+  EXPECT_EQ(zero.energy_scale(), first.energy_scale());
+  EXPECT_EQ(zero.trained_samples(), 400);
+  // Training on from there: the same result twice, another one than from fresh weights.
+  o.epochs = 2;
+  const CollisionDetectorNet w1 = CollisionDetectorNet::train(b, 2, o);
+  const CollisionDetectorNet w2 = CollisionDetectorNet::train(b, 2, o);
+  EXPECT_TRUE(same(w1.predict(b.zall), w2.predict(b.zall)));
+  const CollisionDetectorNet fresh = CollisionDetectorNet::train(b, 2, tiny());
+  EXPECT_FALSE(same(w1.predict(b.zall), fresh.predict(b.zall)));
+  // Interrupted and resumed from its checkpoint: the same weights.
+  const std::string ck = d.file("ck.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(b, 2, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.epoch == 1) throw Stop{};
+                                           }),
+               Stop);
+  const CollisionDetectorNet res = CollisionDetectorNet::train(b, 2, o, ck);
+  EXPECT_TRUE(same(res.predict(b.zall), w1.predict(b.zall)));
+  // That checkpoint does not resume a run from another init.
+  w1.save(d.file("other.pt"));
+  DetectorNetOptions o2 = o;
+  o2.init = d.file("other.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(b, 2, o2, ck), Error);
+}
+
+TEST(WarmStart, OtherArchitectureOrCodesAreTypedErrors) {
+  const LabelledSamples a = synthetic(100, 3);
+  TempDir d;
+  CollisionDetectorNet::train(a, 2, tiny()).save(d.file("init.pt"));
+  DetectorNetOptions o = tiny();
+  o.init = d.file("init.pt");
+  o.cp_hidden = {16};
+  EXPECT_THROW(CollisionDetectorNet::train(a, 2, o), InvalidArgument);
+  o = tiny();
+  o.init = d.file("init.pt");
+  o.activation = Activation::SiLU;
+  EXPECT_THROW(CollisionDetectorNet::train(a, 2, o), InvalidArgument);
+  o = tiny();
+  o.init = d.file("init.pt");
+  o.variant = DetectorVariant::Entropy;
+  EXPECT_THROW(CollisionDetectorNet::train(a, 2, o), InvalidArgument);
+  o = tiny();
+  o.init = d.file("init.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(synthetic(100, 3, 3), 3, o), TopologyError);
+  o.init = d.file("missing.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(a, 2, o), IoError);
+}
+
+TEST(Compact, PresetsWidthsRoundTripAndFewerFlops) {
+  DetectorNetOptions full, compact;
+  apply_detector_size("full", full);
+  apply_detector_size("compact", compact);
+  EXPECT_EQ(full.cse_hidden, (std::vector<int>{512, 256, 256}));
+  EXPECT_EQ(full.cp_hidden, (std::vector<int>{512, 256, 256, 128}));
+  EXPECT_EQ(compact.cse_hidden, (std::vector<int>{256, 128}));
+  EXPECT_EQ(compact.cp_hidden, (std::vector<int>{128, 64}));
+  EXPECT_EQ(compact.classifier_hidden, (std::vector<int>{32}));
+  EXPECT_THROW(apply_detector_size("huge", full), InvalidArgument);
+  EXPECT_EQ(parse_widths("256,128"), (std::vector<int>{256, 128}));
+  EXPECT_EQ(parse_widths("", true), std::vector<int>{});
+  for (const char* bad : {"", "256,", ",1", "a", "0", "12x", "-3", "1,,2"})
+    EXPECT_THROW(parse_widths(bad), InvalidArgument) << bad;
+  // SCAPE's code size (|Z0| = 10, |Zk| = 4 -> L = 50), no training needed for the count.
+  const LabelledSamples s = synthetic(40, 4, 10);
+  ASSERT_EQ(s.zall.cols(), 30);  // D = 2 here
+  full.epochs = compact.epochs = 0;
+  const CollisionDetectorNet nf = CollisionDetectorNet::train(s, 10, full);
+  const CollisionDetectorNet nc = CollisionDetectorNet::train(s, 10, compact);
+  std::printf("FLOPs per sample (L = 30, K = 10): full %lld, compact %lld (%.1fx)\n",
+              (long long)nf.flops_per_sample(), (long long)nc.flops_per_sample(),
+              double(nf.flops_per_sample()) / double(nc.flops_per_sample()));
+  EXPECT_LT(5 * nc.flops_per_sample(), nf.flops_per_sample());
+  // A compact detector, trained, saved and loaded: the widths and the predictions.
+  TempDir d;
+  const LabelledSamples t = synthetic(300, 5);
+  DetectorNetOptions o = tiny();
+  o.cse_hidden = {24};
+  o.cp_hidden = {};
+  o.classifier_hidden = {};
+  const CollisionDetectorNet net = CollisionDetectorNet::train(t, 2, o);
+  net.save(d.file("c.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("c.pt"), 6, 2);
+  EXPECT_EQ(back.options().cse_hidden, o.cse_hidden);
+  EXPECT_EQ(back.options().cp_hidden, o.cp_hidden);
+  EXPECT_EQ(back.options().classifier_hidden, o.classifier_hidden);
+  EXPECT_EQ(back.flops_per_sample(), net.flops_per_sample());
+  EXPECT_TRUE(same(back.predict(t.zall), net.predict(t.zall)));
+  const DetectorEvaluation e1 = evaluate(net, t), e2 = evaluate(back, t);
+  EXPECT_EQ(e1.confusion, e2.confusion);
+}
+
+TEST(Distill, SoftTargetsFromATeacher) {
+  const LabelledSamples s = synthetic(300, 6);
+  TempDir d;
+  DetectorNetOptions big = tiny();
+  big.cse_hidden = {64, 32};
+  big.epochs = 4;
+  CollisionDetectorNet::train(s, 2, big).save(d.file("teacher.pt"));
+  DetectorNetOptions o = tiny();
+  o.teacher = d.file("teacher.pt");
+  // distill = 0: the hard labels exactly (same weights as without a teacher).
+  o.distill = 0;
+  EXPECT_TRUE(same(CollisionDetectorNet::train(s, 2, o).predict(s.zall),
+                   CollisionDetectorNet::train(s, 2, tiny()).predict(s.zall)));
+  o.distill = 1;
+  std::vector<double> acc;
+  const CollisionDetectorNet st =
+      CollisionDetectorNet::train(s, 2, o, "", [&](const DetectorProgress& p) { acc.push_back(p.val_accuracy); });
+  EXPECT_FALSE(same(st.predict(s.zall), CollisionDetectorNet::train(s, 2, tiny()).predict(s.zall)));
+  ASSERT_EQ(acc.size(), 2u);
+  EXPECT_GT(acc.back(), 0.3);  // against the exact labels, a proper share
+  o.distill = 1.5;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o), InvalidArgument);
+}
