@@ -42,15 +42,18 @@ run_target() {
   mkdir -p "$work" "$art" "$build/logs"
   local dict
   dict=$(dict_for "$t")
-  local rc=0 t0
+  local rc=0 t0 scratch
   t0=$(date +%s)
+  # Files that need a name (family target) go to a scratch folder, removed afterwards.
+  scratch=$(mktemp -d -p "$([ -d /dev/shm ] && echo /dev/shm || echo /tmp)" lcol_fuzz.XXXXXX)
   # -malloc_limit_mb: no single allocation may exceed 64 MiB (inputs are at most a few KiB;
   # the readers must bound what a header can make them allocate by the file size).
-  ASAN_OPTIONS="detect_leaks=1:${ASAN_OPTIONS:-}" \
+  LCOL_FUZZ_TMP="$scratch" ASAN_OPTIONS="detect_leaks=1:${ASAN_OPTIONS:-}" \
   "$build/fuzz_$t" -max_total_time="$secs" -timeout=10 -rss_limit_mb=1024 -malloc_limit_mb=64 \
     -print_final_stats=1 -dict="$dict" -artifact_prefix="$art/" "$work" "fuzz/corpus/$t" \
     > "$log" 2>&1 || rc=$?
   local took=$(($(date +%s) - t0))
+  rm -rf "$scratch"
   local runs cov corp
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | cut -d' ' -f2)
