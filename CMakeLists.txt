@@ -119,7 +119,7 @@ target_compile_definitions(lcol_body PRIVATE LCOL_ASSET_DIR="${CMAKE_SOURCE_DIR}
 # lcollision: the geometry commands (no libtorch, starts at once); it runs lcollision-learn,
 # built beside it, for the learning commands.
 add_executable(lcollision apps/lcollision.cpp apps/cmd_check.cpp apps/cmd_body.cpp apps/cmd_acap.cpp
-               apps/cmd_report.cpp)
+               apps/cmd_report.cpp apps/cmd_demo.cpp)
 target_link_libraries(lcollision PRIVATE lcol_core lcol_body lcol_acap lcol_report CLI11::CLI11
                       nlohmann_json::nlohmann_json TBB::tbb)
 add_executable(lcollision-learn apps/lcollision_learn.cpp apps/cmd_embedding.cpp apps/cmd_data.cpp

@@ -15,5 +15,6 @@ void register_active(CLI::App& app);
 void register_response(CLI::App& app);
 void register_bench(CLI::App& app);
 void register_report(CLI::App& app);
+void register_demo(CLI::App& app);
 
 }  // namespace lcol::cli

@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_body(app);
   lcol::cli::register_acap(app);
   lcol::cli::register_report(app);
+  lcol::cli::register_demo(app);
   app.footer(
       "Learning commands (each has --help): train-embedding, sample-poses, domains (stage 1); "
       "augment, merge, decode (labelled data); train-detector, evaluate, bench-detect (stage 2); resolve "

@@ -55,3 +55,10 @@ target_compile_definitions(test_apps PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>
   LCOL_SHARED_DATA="${LCOL_SHARED_DATA}" LCOL_TEST_DATA="${LCOL_TEST_DATA}")
 add_dependencies(test_apps lcollision)
 gtest_discover_tests(test_apps DISCOVERY_TIMEOUT 60 PROPERTIES LABELS apps)
+
+# The main job end to end: `lcollision demo --quick` on the built-in body (a few minutes),
+# its outputs, resuming, and refusing other settings in the same folder.
+add_test(NAME demo.quick
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/demo_quick.sh $<TARGET_FILE:lcollision>
+                 ${CMAKE_CURRENT_BINARY_DIR}/demo_quick)
+set_tests_properties(demo.quick PROPERTIES LABELS demo TIMEOUT 1500)

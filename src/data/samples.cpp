@@ -16,9 +16,14 @@ namespace lcol {
 namespace fs = std::filesystem;
 
 namespace h5 {
+// HDF5's automatic error printing is per thread in thread-safe builds (augment runs in a
+// worker thread of the CLI): switch it off once in every thread that touches a file.
 void quiet() {
-  static std::once_flag once;
-  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+  thread_local bool done = false;
+  if (!done) {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    done = true;
+  }
 }
 }  // namespace h5
 
@@ -211,9 +216,13 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   SamplesFile f;
   f.path_ = path;
   f.file_ = h5::Id(H5Fopen(path.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (!f.file_)
-    throw IoError(path, write ? "cannot open HDF5 file for writing (in use by another process?)"
-                              : "cannot open HDF5 file");
+  if (!f.file_) {
+    // A file HDF5 cannot even read is damaged (typically truncated), not busy.
+    const h5::Id probe(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    if (!probe)
+      throw ParseError(path, 0, "damaged HDF5 file (truncated or overwritten?); remove it to start over");
+    throw IoError(path, "cannot open HDF5 file for writing (in use by another process?)");
+  }
   const hid_t root = f.file_.get();
   const std::string format = H5Aexists(root, "format") > 0 ? read_string_attr(path, root, "format") : "";
   if (format != kFormat)

@@ -44,23 +44,26 @@ std::string bytes(const std::string& path) {
 
 // A tube family pinched so far that some poses, and decoded samples of the 1.2x box, turn
 // inside out and self-collide.
-const std::string& model_dir() {
-  static const std::string dir = [] {
+std::string make_model(std::uint64_t seed, const std::string& name) {
     const test::Family fam = test::tube_family(16, 1.0, 1.6);
     const DeformationModel model(fam.rest.F, fam.poses[0]);
     const auto feats = acap_features(model, fam.poses);
     const FeatureScaling scaling = FeatureScaling::fit(feats);
     MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
     for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    const EmbeddingOptions o = test::small_embedding_options();
+    EmbeddingOptions o = test::small_embedding_options();
+    o.seed = seed;
     BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
     const MatrixXfR Z = emb.encode(X);
     const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb),
                           LatentBox::from_codes(Z));
-    const std::string d = temp("model");
+    const std::string d = temp(name);
     space.save(d);
     return d;
-  }();
+}
+
+const std::string& model_dir() {
+  static const std::string dir = make_model(0, "model");
   return dir;
 }
 
@@ -397,4 +400,31 @@ TEST(Cli, BadInputsGiveOneLineErrors) {
   expect_one_line_error("merge --out " + dir + "/m.h5 " + dir + "/a.h5 " + dir + "/s.h5");
   expect_one_line_error("decode --model " + m + " --data " + dir + "/s.h5 --indices 10:13 --out " + dir + "/d");
   expect_one_line_error("decode --model " + m + " --data " + dir + "/none.h5 --indices 0:1 --out " + dir + "/d");
+}
+
+// A dataset labelled with another model (same sizes, other weights) and a truncated file are
+// refused by every command that reads them, with one line and a non-zero exit.
+TEST(Cli, ForeignModelAndTruncatedFilesAreOneLineErrors) {
+  const std::string dir = temp("cli_foreign"), m = model_dir();
+  const std::string other = make_model(1, "model_other");
+  ASSERT_NE(model_fingerprint(other), model_fingerprint(m));
+  ASSERT_EQ(cli("augment --model " + m + " --samples 40 --seed 3 --out " + dir + "/a.h5").status, 0);
+  expect_one_line_error("decode --model " + other + " --data " + dir + "/a.h5 --indices 0:2 --out " + dir + "/d");
+  expect_one_line_error("train-detector --model " + other + " --data " + dir + "/a.h5 --epochs 1 --out " + dir + "/x.pt");
+  EXPECT_FALSE(fs::exists(dir + "/x.pt"));
+  // Truncated copies (half, and the first 1000 bytes).
+  const std::string all = bytes(dir + "/a.h5");
+  for (size_t keep : {all.size() / 2, size_t(1000)}) {
+    const std::string t = dir + "/t" + std::to_string(keep) + ".h5";
+    {
+      std::ofstream f(t, std::ios::binary);
+      f.write(all.data(), std::streamsize(keep));
+    }
+    EXPECT_THROW(read_samples(t), Error) << keep;
+    expect_one_line_error("train-detector --model " + m + " --data " + t + " --epochs 1 --out " + dir + "/y.pt");
+    expect_one_line_error("decode --model " + m + " --data " + t + " --indices 0:2 --out " + dir + "/d2");
+    expect_one_line_error("augment --model " + m + " --samples 40 --seed 3 --out " + t);
+    expect_one_line_error("merge --out " + dir + "/m.h5 " + t);
+  }
+  EXPECT_FALSE(fs::exists(dir + "/y.pt"));
 }

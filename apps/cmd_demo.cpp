@@ -1,0 +1,293 @@
+// `lcollision demo [--out DIR] [--quick]`: the whole pipeline on the built-in MakeHuman body
+// at the decimated resolution, each stage a command of this tool run as a child process:
+//   1 poses      body sample --count P --vertices 2500         -> DIR/poses/
+//   2 stage 1    train-embedding (ACAP features, bilevel AE)   -> DIR/model/, DIR/embedding.json
+//   3 domains    domains                                       -> DIR/domains.ply
+//   4 augment    augment --samples M                           -> DIR/samples.h5
+//   5 stage 2    train-detector                                -> DIR/detector.pt, DIR/train_detector.json
+//   6 evaluate   evaluate --json (validation split)            -> DIR/evaluate.json
+//   7 timing     bench-detect                                  -> DIR/bench_detect.json
+//   8 response   resolve --random R (certified)                -> DIR/resolve/
+//   9 report     report --run DIR                              -> DIR/report/index.html
+// then DIR/run.json (stage times, key figures) and a summary on the terminal. Every stage
+// writes its outputs atomically and the stages resume (poses, checkpoints, augment blocks);
+// a finished stage is skipped on a rerun, so an interrupted demo continues where it stopped.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <climits>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "mesh/errors.h"
+
+namespace fs = std::filesystem;
+
+namespace lcol::cli {
+namespace {
+
+struct DemoCli {
+  std::string out = "out/demo";
+  bool quick = false;
+  unsigned long long seed = 1;
+  int poses = 0;        // 0: 150 (quick: 48)
+  long long samples = 0;  // 0: 20000 (quick: 3000)
+  int resolve = 0;      // 0: 100 (quick: 10)
+  std::string activation = "softplus";
+};
+
+std::string self_path() {
+  char buf[PATH_MAX];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return "lcollision";
+  buf[n] = 0;
+  return buf;
+}
+
+// Runs `lcollision args...` as a child (stderr, with its progress line, goes to ours). With
+// `stdout_to` non-empty its standard output is written there atomically (PATH.tmp, rename)
+// when it succeeds. Throws Error naming the stage when it fails.
+void run_stage(const std::string& stage, std::vector<std::string> args, const std::string& stdout_to = "") {
+  const std::string exe = self_path();
+  std::fflush(stdout);
+  const std::string tmp = stdout_to.empty() ? "" : stdout_to + ".tmp";
+  const pid_t pid = fork();
+  if (pid < 0) throw Error("demo: cannot start " + stage);
+  if (pid == 0) {
+    if (!tmp.empty()) {
+      FILE* f = std::freopen(tmp.c_str(), "w", stdout);
+      if (!f) _exit(127);
+    } else {
+      // The children's own summaries would clutter the demo's terminal: keep them in DIR.
+      if (!std::freopen("/dev/null", "w", stdout)) _exit(127);
+    }
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(exe.c_str()));
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(exe.c_str(), argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) throw Error("demo: lost the " + stage + " process");
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::error_code ec;
+    if (!tmp.empty()) fs::remove(tmp, ec);
+    throw Error("demo: stage '" + stage + "' failed (" +
+                (WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
+                                     : "exit " + std::to_string(WEXITSTATUS(status))) +
+                "); rerun the same command to resume");
+  }
+  if (!tmp.empty()) {
+    std::error_code ec;
+    fs::rename(tmp, stdout_to, ec);
+    if (ec) throw IoError(stdout_to, "cannot rename " + tmp + ": " + ec.message());
+  }
+}
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) return nullptr;
+  try {
+    nlohmann::json j;
+    in >> j;
+    return j;
+  } catch (const nlohmann::json::exception&) {
+    return nullptr;
+  }
+}
+
+void write_json_atomic(const fs::path& p, const nlohmann::ordered_json& j) {
+  const std::string tmp = p.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << j.dump(1) << "\n";
+    if (!f) throw IoError(p.string(), "cannot write");
+  }
+  std::error_code ec;
+  fs::rename(tmp, p, ec);
+  if (ec) throw IoError(p.string(), "cannot rename " + tmp + ": " + ec.message());
+}
+
+double num(const nlohmann::json& j, const char* a, const char* b = nullptr) {
+  if (!j.is_object() || !j.contains(a)) return NAN;
+  const nlohmann::json& x = b ? j[a] : j;
+  const char* k = b ? b : a;
+  if (!x.is_object() || !x.contains(k) || !x[k].is_number()) return NAN;
+  return x[k].get<double>();
+}
+
+void run_demo(const DemoCli& c) {
+  const bool q = c.quick;
+  const int P = c.poses > 0 ? c.poses : (q ? 48 : 150);
+  const long long M = c.samples > 0 ? c.samples : (q ? 3000 : 20000);
+  const int R = c.resolve > 0 ? c.resolve : (q ? 10 : 100);
+  const std::string seed = std::to_string(c.seed);
+  const fs::path dir(c.out);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (!fs::is_directory(dir, ec)) throw IoError(c.out, "cannot create folder");
+  auto path = [&](const char* name) { return (dir / name).string(); };
+  // The settings are part of the run: a rerun with other ones in the same folder is refused
+  // (the stages would resume with mixed settings otherwise).
+  const nlohmann::ordered_json settings = {{"quick", q},         {"seed", c.seed},
+                                           {"poses", P},         {"samples", M},
+                                           {"resolve", R},       {"activation", c.activation}};
+  const fs::path settings_path = dir / "demo_settings.json";
+  if (fs::exists(settings_path, ec)) {
+    const nlohmann::json old = read_json(settings_path);
+    if (old != nlohmann::json(settings))
+      throw InvalidArgument(c.out + " holds a demo run with other settings (" + old.dump() +
+                            "); use another --out or remove it");
+  } else {
+    write_json_atomic(settings_path, settings);
+  }
+
+  struct Stage {
+    std::string name, what;
+    std::vector<std::string> args;
+    std::string stdout_to, done_file;
+  };
+  const std::string e1 = q ? "60" : "200", e2 = q ? "100" : "400";
+  // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
+  // samples, so smaller batches and more epochs to get enough steps.
+  const std::string epochs = q ? "15" : "30", batch = q ? "64" : "256", lr = q ? "2e-3" : "3e-3";
+  std::vector<Stage> stages = {
+      {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
+       {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
+        "--out", path("poses")},
+       "", ""},
+      {"stage1", "ACAP features and the bilevel autoencoder (stage 1)",
+       {"train-embedding", "--family", path("poses"), "--out", path("model"), "--z0", "10",
+        "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed, "--holdout-every", "10",
+        "--threads", "2", "--json"},
+       path("embedding.json"), path("embedding.json")},
+      {"domains", "the soft domain decomposition (paper Figure 2)",
+       {"domains", "--model", path("model"), "--out", path("domains.ply")},
+       "", path("domains.ply")},
+      {"augment", "label " + std::to_string(M) + " latent samples exactly",
+       {"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
+        "--out", path("samples.h5"), "--json"},
+       path("augment.json"), path("augment.json")},
+      {"stage2", "train the collision detector (stage 2, " + c.activation + ")",
+       {"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
+        path("detector.pt"), "--variant", "ours", "--activation", c.activation, "--epochs",
+        epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
+       path("train_detector.json"), path("train_detector.json")},
+      {"evaluate", "evaluate on the validation split",
+       {"evaluate", "--model", path("model"), "--detector", path("detector.pt"), "--data",
+        path("samples.h5"), "--json"},
+       path("evaluate.json"), path("evaluate.json")},
+      {"timing", "time the learned detector against FCL and the exact detector",
+       {"bench-detect", "--model", path("model"), "--detector", path("detector.pt"),
+        "--samples", q ? "1000" : "5000", "--fcl-samples", q ? "20" : "100", "--seed",
+        std::to_string(c.seed + 1000), "--json"},
+       path("bench_detect.json"), path("bench_detect.json")},
+      {"response", "resolve " + std::to_string(R) + " colliding poses, certified exactly",
+       {"resolve", "--model", path("model"), "--detector", path("detector.pt"), "--random",
+        std::to_string(R), "--seed", std::to_string(c.seed + 2000), "--out", path("resolve"),
+        "--json"},
+       path("resolve.json"), path("resolve.json")},
+      {"report", "write the report",
+       {"report", "--run", c.out}, "", ""},
+  };
+  nlohmann::ordered_json times = nlohmann::ordered_json::object();
+  const nlohmann::json old_run = read_json(dir / "run.json");
+  const auto t_all = std::chrono::steady_clock::now();
+  for (size_t i = 0; i < stages.size(); ++i) {
+    const Stage& s = stages[i];
+    const bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
+    std::printf("[%zu/%zu] %s%s\n", i + 1, stages.size(), s.what.c_str(),
+                done ? " (done, kept)" : "");
+    std::fflush(stdout);
+    if (done) {
+      if (old_run.is_object() && old_run.contains("stages") && old_run["stages"].contains(s.name))
+        times[s.name] = old_run["stages"][s.name];
+      continue;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    run_stage(s.name, s.args, s.stdout_to);
+    times[s.name] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    nlohmann::ordered_json partial = {{"name", "demo"}, {"stages", times}};
+    write_json_atomic(dir / "run.json", partial);
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_all).count();
+
+  const nlohmann::json ev = read_json(dir / "evaluate.json");
+  const nlohmann::json rs = read_json(dir / "resolve" / "summary.json");
+  const nlohmann::json bd = read_json(dir / "bench_detect.json");
+  const nlohmann::json em = read_json(dir / "embedding.json");
+  const nlohmann::json ag = read_json(dir / "augment.json");
+  nlohmann::ordered_json summary = {
+      {"classify", num(ev, "classify")},
+      {"fp_rate", num(ev, "fp_rate")},
+      {"fn_rate", num(ev, "fn_rate")},
+      {"collision_share", num(ev, "collision_share")},
+      {"certified_rate", num(rs, "certified_rate")},
+      {"classifier_success", num(rs, "classifier_success_rate")},
+      {"drift_mm", num(rs, "drift_mm")},
+      {"median_ms", num(rs, "median_ms")},
+      {"learned_us_per_sample", num(bd, "learned_us_per_sample")},
+      {"speedup_vs_fcl_paper", num(bd, "speedup_from_meshes", "fcl_paper")},
+      {"speedup_vs_exact", num(bd, "speedup_from_meshes", "ours")},
+  };
+  for (auto& [k, v] : summary.items())
+    if (v.is_number() && std::isnan(v.get<double>())) v = nullptr;
+  nlohmann::ordered_json run = {{"name", "demo"},
+                                {"mesh", "MakeHuman body, decimated to 2500 vertices"},
+                                {"settings", settings},
+                                {"stages", times},
+                                {"wall_s", wall},
+                                {"summary", summary},
+                                {"embedding", em},
+                                {"augment", ag}};
+  write_json_atomic(dir / "run.json", run);
+  // The report was written before run.json was complete: rewrite it with the summary.
+  run_stage("report", {"report", "--run", c.out});
+
+  auto pct = [](const nlohmann::json& j, const char* k) {
+    return j.is_object() && j.contains(k) && j[k].is_number() ? 100 * j[k].get<double>() : NAN;
+  };
+  std::printf("\ndemo finished in %.0f s (this run; stages kept from earlier runs not counted)\n", wall);
+  std::printf("  learned detector: classify %.1f%%, false positives %.1f%%, false negatives %.1f%% "
+              "(validation, %.0f%% colliding)\n",
+              pct(ev, "classify"), pct(ev, "fp_rate"), pct(ev, "fn_rate"), pct(ev, "collision_share"));
+  std::printf("  response: %.0f%% certified collision-free by the exact detector (classifier "
+              "success %.0f%%), drift %.1f mm, median %.0f ms per pose\n",
+              pct(rs, "certified_rate"), pct(rs, "classifier_success_rate"), num(rs, "drift_mm"),
+              num(rs, "median_ms"));
+  std::printf("  timing: %.1f us per pose learned, %.0fx faster than FCL as the paper used it, "
+              "%.1fx than our exact detector\n",
+              num(bd, "learned_us_per_sample"), num(bd, "speedup_from_meshes", "fcl_paper"),
+              num(bd, "speedup_from_meshes", "ours"));
+  std::printf("  report: %s\n", (dir / "report" / "index.html").string().c_str());
+}
+
+}  // namespace
+
+void register_demo(CLI::App& app) {
+  auto c = std::make_shared<DemoCli>();
+  CLI::App* d = app.add_subcommand(
+      "demo",
+      "The whole pipeline on the built-in MakeHuman body: poses, stage 1, labelled samples, "
+      "stage 2, evaluation, timing, certified collision response and the HTML report "
+      "(resumable: rerun to continue)");
+  d->add_option("--out", c->out, "run folder")->capture_default_str();
+  d->add_flag("--quick", c->quick, "a small run (a few minutes; for CI)");
+  d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str();
+  d->add_option("--poses", c->poses, "training poses (default 150, quick 48)");
+  d->add_option("--samples", c->samples, "labelled latent samples (default 20000, quick 3000)");
+  d->add_option("--resolve", c->resolve, "colliding poses to resolve (default 100, quick 10)");
+  d->add_option("--activation", c->activation, "detector activation: relu | silu | softplus")
+      ->capture_default_str();
+  d->callback([c] { run_demo(*c); });
+}
+
+}  // namespace lcol::cli

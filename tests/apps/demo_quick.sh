@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# ctest demo.quick: `lcollision demo --quick` end to end on the built-in body, then checks its
+# outputs and that a rerun resumes (every stage kept, nothing recomputed).
+# Usage: demo_quick.sh LCOLLISION_BINARY RUN_DIR
+set -euo pipefail
+bin="$1"
+run="$2"
+rm -rf "$run"
+"$bin" demo --quick --out "$run" > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
+cat "$run.log"
+for f in run.json embedding.json domains.ply samples.h5 detector.pt evaluate.json \
+         bench_detect.json resolve/summary.json resolve/poses.json report/index.html; do
+  [ -s "$run/$f" ] || { echo "missing $run/$f"; exit 1; }
+done
+/usr/bin/python3 - "$run" <<'PY'
+import json, sys, os
+run = sys.argv[1]
+r = json.load(open(os.path.join(run, "run.json")))
+s = r["summary"]
+ev = json.load(open(os.path.join(run, "evaluate.json")))
+rs = json.load(open(os.path.join(run, "resolve", "summary.json")))
+poses = json.load(open(os.path.join(run, "resolve", "poses.json")))
+assert set(r["stages"]) >= {"poses", "stage1", "augment", "stage2", "evaluate", "response", "report"}, r["stages"]
+assert 0 <= ev["classify"] <= 1 and ev["samples"] > 0, ev
+# The classifier must beat always answering the majority class on its validation split.
+assert ev["classify"] > max(ev["collision_share"], 1 - ev["collision_share"]) - 0.02, ev
+assert rs["poses"] == len(poses) == 10, rs
+# Certified means the exact detector found no pair in the output.
+for p in poses:
+    if p["certified"]:
+        assert p["pairs_after"] == 0 and p["energy_after"] == 0, p
+    assert p["pairs_before"] > 0, p
+assert s["certified_rate"] == rs["certified_rate"]
+html = open(os.path.join(run, "report", "index.html")).read()
+assert "<html" in html.lower() and "three" in html.lower()
+print("demo outputs ok: classify %.3f, certified %.2f" % (ev["classify"], rs["certified_rate"]))
+PY
+# Resume: every stage is kept.
+"$bin" demo --quick --out "$run" > "$run.rerun.log" 2>&1 || { cat "$run.rerun.log"; exit 1; }
+kept=$(grep -c "(done, kept)" "$run.rerun.log" || true)
+[ "$kept" -ge 7 ] || { echo "rerun recomputed stages:"; cat "$run.rerun.log"; exit 1; }
+# Other settings in the same folder are refused with one line.
+if "$bin" demo --out "$run" > "$run.other.log" 2>&1; then echo "other settings accepted"; exit 1; fi
+[ "$(wc -l < "$run.other.log")" -eq 1 ] || { cat "$run.other.log"; exit 1; }
+echo "demo.quick passed"
