@@ -1,9 +1,16 @@
 // lcollision-learn: the learning commands of lcollision (stage 1, labelled data, stage 2,
 // response). `lcollision <command>` runs this program; it can also be run directly.
+#include <malloc.h>
+
 #include "cli_main.h"
 #include "commands.h"
 
 int main(int argc, char** argv) {
+  // The networks' activations are tensors of a few MB, allocated and freed at every layer.
+  // glibc would mmap and unmap each (page faults and zeroing took ~20% of inference): keep
+  // blocks up to 32 MB in the heap and do not trim it eagerly.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   CLI::App app{lcol::cli::kDescription, "lcollision"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "lcollision 0.1.0");

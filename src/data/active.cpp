@@ -220,9 +220,10 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   if (out.empty()) throw InvalidArgument("active: --out is required");
 
   std::error_code ec;
-  for (const std::string& f : {out, o.samples_out}) {
-    const fs::path parent = fs::path(f).parent_path();
-    if (!f.empty() && !parent.empty()) fs::create_directories(parent, ec);
+  for (const std::string* f : {&out, &o.samples_out}) {
+    if (f->empty()) continue;
+    const fs::path parent = fs::path(*f).parent_path();
+    if (!parent.empty()) fs::create_directories(parent, ec);
   }
   const std::string fingerprint = model_fingerprint(model_dir);
   const PoseSpace space = PoseSpace::load(model_dir);

@@ -174,6 +174,9 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   }
 
   torch::Tensor act(const torch::Tensor& x) const {
+    // Inference (no autograd graph): in place, no new activation tensor per layer.
+    if (!torch::GradMode::is_enabled() && options.activation == Activation::ReLU)
+      return torch::relu_(const_cast<torch::Tensor&>(x));
     switch (options.activation) {
       case Activation::ReLU: return torch::relu(x);
       case Activation::SiLU: return torch::silu(x);
@@ -199,13 +202,17 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
       o.ssum = torch::addmm(nd_b, h, nd_w).squeeze(1);
       cls = o.ssum.unsqueeze(1);
     } else {
-      // The K predictors as one batched product: x [K, B, S0 + D].
+      // The K predictors as batched products on x_k = (S0, Z_k). The first layer splits its
+      // weights: S0 is the same for every k, so S0 W_k[:S0] is one wide product
+      // [B, S0] x [S0, K out] instead of K narrow ones on K copies of S0.
+      const int64_t s0 = h.size(1);
       const torch::Tensor zk = zs.narrow(1, K, int64_t(K) * D).reshape({B, K, D}).transpose(0, 1);
-      torch::Tensor x = torch::cat({h.unsqueeze(0).expand({K, B, h.size(1)}), zk}, 2);
-      for (size_t i = 0; i < cp_w.size(); ++i) {
-        x = torch::baddbmm(cp_b[i], x, cp_w[i]);
-        if (i + 1 < cp_w.size()) x = act(x);
-      }
+      const torch::Tensor& w0 = cp_w[0];  // [K, S0 + D, out]
+      const int64_t out0 = w0.size(2);
+      const torch::Tensor wh = w0.narrow(1, 0, s0).permute({1, 0, 2}).reshape({s0, K * out0});
+      torch::Tensor x = torch::mm(h, wh).view({B, K, out0}).transpose(0, 1);  // [K, B, out]
+      x = torch::baddbmm(x + cp_b[0], zk, w0.narrow(1, s0, D));
+      for (size_t i = 1; i < cp_w.size(); ++i) x = torch::baddbmm(cp_b[i], act(x), cp_w[i]);
       o.S = x.squeeze(2).transpose(0, 1);  // [B, K]
       o.ssum = o.S.sum(1);
       cls = o.S;
