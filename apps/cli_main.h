@@ -4,13 +4,28 @@
 #pragma once
 #include <CLI/CLI.hpp>
 
+#include <limits.h>
+#include <unistd.h>
+
 #include <cstdio>
+#include <string>
 #include <exception>
 #include <new>
 
 #include "mesh/errors.h"
 
 namespace lcol::cli {
+
+// The path of the executable `name` in the folder of the running one (/proc/self/exe), or
+// `name` alone (found on PATH) when that cannot be read.
+inline std::string executable_beside(const std::string& name) {
+  char self[PATH_MAX];
+  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) return name;
+  self[n] = 0;
+  const std::string s(self);
+  return s.substr(0, s.rfind('/') + 1) + name;
+}
 
 inline int run_app(CLI::App& app, int argc, char** argv) {
   try {

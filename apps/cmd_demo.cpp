@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_main.h"
 #include "commands.h"
 #include "mesh/errors.h"
 
@@ -42,19 +43,12 @@ struct DemoCli {
   std::string activation = "softplus";
 };
 
-std::string self_path() {
-  char buf[PATH_MAX];
-  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-  if (n <= 0) return "lcollision";
-  buf[n] = 0;
-  return buf;
-}
 
 // Runs `lcollision args...` as a child (stderr, with its progress line, goes to ours). With
 // `stdout_to` non-empty its standard output is written there atomically (PATH.tmp, rename)
 // when it succeeds. Throws Error naming the stage when it fails.
 void run_stage(const std::string& stage, std::vector<std::string> args, const std::string& stdout_to = "") {
-  const std::string exe = self_path();
+  const std::string exe = executable_beside("lcollision");
   std::fflush(stdout);
   const std::string tmp = stdout_to.empty() ? "" : stdout_to + ".tmp";
   const pid_t pid = fork();
@@ -195,16 +189,16 @@ void run_demo(const DemoCli& c) {
         std::to_string(R), "--seed", std::to_string(c.seed + 2000), "--out", path("resolve"),
         "--json"},
        path("resolve.json"), path("resolve.json")},
-      {"report", "write the report",
-       {"report", "--run", c.out}, "", ""},
   };
+  // The report comes last, after run.json holds the summary it shows.
+  const size_t nstages = stages.size() + 1;
   nlohmann::ordered_json times = nlohmann::ordered_json::object();
   const nlohmann::json old_run = read_json(dir / "run.json");
   const auto t_all = std::chrono::steady_clock::now();
   for (size_t i = 0; i < stages.size(); ++i) {
     const Stage& s = stages[i];
     const bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
-    std::printf("[%zu/%zu] %s%s\n", i + 1, stages.size(), s.what.c_str(),
+    std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(),
                 done ? " (done, kept)" : "");
     std::fflush(stdout);
     if (done) {
@@ -249,8 +243,13 @@ void run_demo(const DemoCli& c) {
                                 {"embedding", em},
                                 {"augment", ag}};
   write_json_atomic(dir / "run.json", run);
-  // The report was written before run.json was complete: rewrite it with the summary.
+  std::printf("[%zu/%zu] write the report\n", nstages, nstages);
+  std::fflush(stdout);
+  const auto t_report = std::chrono::steady_clock::now();
   run_stage("report", {"report", "--run", c.out});
+  run["stages"]["report"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_report).count();
+  write_json_atomic(dir / "run.json", run);
 
   auto pct = [](const nlohmann::json& j, const char* k) {
     return j.is_object() && j.contains(k) && j[k].is_number() ? 100 * j[k].get<double>() : NAN;

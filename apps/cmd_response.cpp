@@ -90,7 +90,7 @@ void run_resolve(ResolveCli c) {
     s.id = fs::path(c.input).stem().string();
     s.z = Z.row(0).transpose();
     // The decoder places the centroid at the reference's: compare up to that translation.
-    Vertices back = space.decode(Z)[0];
+    Vertices back = space.decode_one(Z.row(0).data());
     back.rowwise() += (m.V.colwise().mean() - back.colwise().mean());
     s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
     starts.push_back(std::move(s));
@@ -108,7 +108,7 @@ void run_resolve(ResolveCli c) {
       const MatrixXfR Z = space.box().sample(c.seed, i, 1);
       // The classifier's call, as in `evaluate`: colliding when p >= 0.5.
       if (!(net.probability(Z.row(0).data()) >= 0.5)) continue;
-      if (!exact_check(*exact, space.decode(Z)[0]).colliding) continue;
+      if (!exact_check(*exact, space.decode_one(Z.row(0).data())).colliding) continue;
       starts.push_back({std::to_string(i), Z.row(0).transpose(), -1});
       prog.add();
       prog.draw();

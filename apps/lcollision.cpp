@@ -4,7 +4,6 @@
 // learning commands live in lcollision-learn beside it (it links libtorch, whose static
 // initialisation alone takes a noticeable fraction of a second); `lcollision <learning
 // command> ...` runs it with the same arguments.
-#include <limits.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -22,14 +21,7 @@ constexpr const char* kLearningCommands[] = {
     "active"};
 
 int run_learning(char** argv) {
-  char self[PATH_MAX];
-  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
-  std::string path = "lcollision-learn";
-  if (n > 0) {
-    self[n] = 0;
-    const std::string s(self);
-    path = s.substr(0, s.rfind('/') + 1) + "lcollision-learn";
-  }
+  const std::string path = lcol::cli::executable_beside("lcollision-learn");
   argv[0] = const_cast<char*>(path.c_str());
   execv(path.c_str(), argv);
   std::fprintf(stderr, "lcollision: error: cannot run %s: %s\n", path.c_str(), std::strerror(errno));

@@ -25,13 +25,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// The mesh of one code: PoseSpace::decode_one is bit-identical whatever other codes share the
-// sample's block, shard or thread, so the labels of sample i depend on (seed, i) only.
-Vertices decode_one(const PoseSpace& space, const Eigen::Ref<const Eigen::RowVectorXf>& z) {
-  const Eigen::RowVectorXf row = z;
-  return space.decode_one(row.data());
-}
-
 // Codes decoded together in one pass over the decoder's matrix (AffineDecoder: each row's
 // features are bit-identical to decoding it alone).
 constexpr std::int64_t kDecodeRows = 8;
@@ -273,7 +266,7 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   tbb::task_arena arena;
   one_blas_thread();
   parallel_rows(arena, b - a, [&](std::int64_t i) {
-    const Vertices V = decode_one(space, rows.zall.row(i));
+    const Vertices V = space.decode_one(rows.zall.row(i).data());  // as augment decoded it
     write_obj((fs::path(out_dir) / (std::to_string(a + i) + ".obj")).string(), V, space.faces());
   });
   nlohmann::ordered_json labels = nlohmann::ordered_json::object();

@@ -173,10 +173,11 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     }
   }
 
-  torch::Tensor act(const torch::Tensor& x) const {
+  // x is a layer's fresh output that the caller does not use afterwards.
+  torch::Tensor act(torch::Tensor x) const {
     // Inference (no autograd graph): in place, no new activation tensor per layer.
     if (!torch::GradMode::is_enabled() && options.activation == Activation::ReLU)
-      return torch::relu_(const_cast<torch::Tensor&>(x));
+      return x.relu_();
     switch (options.activation) {
       case Activation::ReLU: return torch::relu(x);
       case Activation::SiLU: return torch::silu(x);

@@ -93,12 +93,6 @@ void check_options(const ResolveOptions& o) {
   if (!(o.tolerance > 0) || !(o.constraint_tolerance > 0)) bad("tolerances must be > 0");
 }
 
-Vertices decode_one(const PoseSpace& space, const Eigen::VectorXf& z) {
-  MatrixXfR Z(1, z.size());
-  Z.row(0) = z.transpose();
-  return space.decode(Z)[0];
-}
-
 const char* result_name(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS: return "success";
@@ -188,7 +182,7 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
 
   ResolveResult r;
   const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
-  r.mesh_before = decode_one(space, zs);
+  r.mesh_before = space.decode_one(z_star);
   const ExactCheck before = exact_check(exact, r.mesh_before);
   r.energy_before = before.energy;
   r.pairs_before = before.pairs;
@@ -213,7 +207,7 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
     for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
     r.constraint = classifier.probability(r.Z.data());
     r.solver_success = r.constraint <= t;
-    r.mesh_after = decode_one(space, r.Z);
+    r.mesh_after = space.decode_one(r.Z.data());
     const ExactCheck after = exact_check(exact, r.mesh_after);
     r.energy_after = after.energy;
     r.pairs_after = after.pairs;
