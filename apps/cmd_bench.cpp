@@ -18,6 +18,7 @@
 #include "collision/fcl_baseline.h"
 #include "collision/self_collision.h"
 #include "commands.h"
+#include "detector_cli.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
@@ -46,6 +47,7 @@ void run_bench(const BenchCli& c) {
   const PoseSpace space = PoseSpace::load(c.model);
   const CollisionDetectorNet net =
       CollisionDetectorNet::load(c.detector, space.latent_dim(), space.embedding().z0());
+  check_detector_model(net, c.detector, c.model);
   const MatrixXfR Z = space.box().sample(c.seed, 0, c.samples);
   const std::int64_t M = Z.rows();
 

@@ -114,13 +114,14 @@ void run_train(TrainCli c) {
   const std::string checkpoint = c.out + ".checkpoint";
   Progress progress("train-detector", c.det.epochs, "epochs");
   DetectorProgress last;
-  const CollisionDetectorNet net =
+  CollisionDetectorNet net =
       CollisionDetectorNet::train(s, dims.z0, c.det, checkpoint, [&](const DetectorProgress& p) {
         last = p;
         progress.add();
         progress.draw();
       });
   progress.finish();
+  net.set_model_fingerprint(dims.fingerprint);
   net.save(c.out);
   std::error_code ec;
   fs::remove(checkpoint, ec);
@@ -169,6 +170,7 @@ void run_evaluate(const EvalCli& c) {
   const ModelDims dims = model_dims(c.model);
   set_detector_threads(c.threads);
   const CollisionDetectorNet net = CollisionDetectorNet::load(c.detector, dims.latent_dim, dims.z0);
+  check_detector_model(net, c.detector, c.model);
   const LabelledSamples s = samples_for(c.data, dims);
   if (!c.all && s.size() != net.trained_samples())
     throw InvalidArgument(c.data + ": " + std::to_string(s.size()) + " samples, the detector was "

@@ -1,7 +1,9 @@
 // Collision response:
-//   lcollision resolve --model MODEL_DIR --detector DETECTOR (--input MESH | --random N --seed S)
+//   lcollision resolve --model MODEL_DIR --detector DETECTOR [--detector D2 ...]
+//                      (--input MESH | --latent FILE | --random N --seed S)
 //                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 5]
 //                      [--max-iterations 200] [--algorithm slsqp|auglag] [--threads 1]
+//                      [--no-fallback] [--fallback-steps 12] [--no-refine] [--refine-steps 10]
 // Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
@@ -10,9 +12,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "detector_cli.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
@@ -28,7 +32,8 @@ namespace lcol::cli {
 namespace {
 
 struct ResolveCli {
-  std::string model, detector, input, out, algorithm = "slsqp";
+  std::string model, input, latent, out, algorithm = "slsqp";
+  std::vector<std::string> detectors;
   long long random = 0, max_draws = 0;
   unsigned long long seed = 0;
   ResolveOptions opt;
@@ -41,6 +46,12 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / double(v.size());
 }
 
 // Mean vertex displacement (mesh units).
@@ -59,22 +70,198 @@ void write_json(const std::string& path, const nlohmann::ordered_json& js) {
   fs::rename(tmp, path);
 }
 
+struct Start {
+  std::string id;
+  Eigen::VectorXf z;
+  double embedding_rms = -1;  // --input only
+};
+
+// --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
+// blank lines and lines starting with '#' are skipped. Ids: the row number, from 0.
+std::vector<Start> read_latent_file(const std::string& path, int L) {
+  std::ifstream in(path);
+  if (!in) throw IoError(path, "cannot open");
+  std::vector<Start> starts;
+  std::string line;
+  long long lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.size() > (1u << 20)) throw ParseError(path, lineno, "line longer than 1 MiB");
+    for (char& ch : line)
+      if (ch == ',' || ch == '\t' || ch == '\r') ch = ' ';
+    const size_t first = line.find_first_not_of(' ');
+    if (first == std::string::npos || line[first] == '#') continue;
+    std::istringstream ls(line);
+    std::vector<float> v;
+    std::string tok;
+    while (ls >> tok) {
+      char* endp = nullptr;
+      const float x = std::strtof(tok.c_str(), &endp);
+      if (endp == tok.c_str() || *endp != '\0')
+        throw ParseError(path, lineno, "'" + tok.substr(0, 40) + "' is not a number");
+      if (!std::isfinite(x))
+        throw ParseError(path, lineno, "coordinate " + std::to_string(v.size()) + " is not finite (" + tok.substr(0, 40) + ")");
+      v.push_back(x);
+      if (int(v.size()) > L) break;
+    }
+    if (int(v.size()) != L)
+      throw ParseError(path, lineno, "expected " + std::to_string(L) + " numbers (the model's latent_dim), got " +
+                                         (int(v.size()) > L ? "more" : std::to_string(v.size())));
+    Start s;
+    s.id = std::to_string(starts.size());
+    s.z = Eigen::Map<const Eigen::VectorXf>(v.data(), L);
+    starts.push_back(std::move(s));
+  }
+  if (starts.empty()) throw ParseError(path, lineno, "no codes");
+  return starts;
+}
+
+struct LoadedDetector {
+  std::string path, label;
+  CollisionDetectorNet net;
+};
+
+// Resolves every start with one detector into `dir`; returns the summary (also written).
+nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
+                                   const SelfCollisionDetector& exact, const LoadedDetector& d,
+                                   const std::vector<Start>& starts, const std::string& dir,
+                                   long long draws) {
+  const CollisionDetectorNet& net = d.net;
+  const Resolver resolver(space, net, exact, c.opt);
+  fs::create_directories(dir);
+  nlohmann::ordered_json poses = nlohmann::ordered_json::array();
+  std::vector<double> iters, ms, drift, decrease, change;
+  long long solved = 0, certified = 0, classified = 0, fallback = 0;
+  Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
+  for (const Start& s : starts) {
+    const ResolveResult r = resolver.solve(s.z.data());
+    write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), r.mesh_before, space.faces());
+    write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), r.mesh_after, space.faces());
+    const double drift_mm = 1000 * mean_displacement(r.mesh_before, r.mesh_after);
+    nlohmann::ordered_json p = {{"id", s.id},
+                                {"certified", r.certified},
+                                {"fallback", r.fallback},
+                                {"refine_t", r.refine_t},
+                                {"solver_success", r.solver_success},
+                                {"classifier_success", r.classifier_success},
+                                {"solver_status", r.solver_status},
+                                {"iterations", r.iterations},
+                                {"ms", r.milliseconds},
+                                {"rounds", r.rounds},
+                                {"exact_checks", r.exact_checks},
+                                {"threshold", r.threshold},
+                                {"probability_before", net.probability(s.z.data())},
+                                {"probability_after", r.constraint},
+                                {"distance", r.distance},
+                                {"energy_before", r.energy_before},
+                                {"energy_after", r.energy_after},
+                                {"pairs_before", r.pairs_before},
+                                {"pairs_after", r.pairs_after},
+                                {"drift_mm", drift_mm}};
+    if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
+    poses.push_back(p);
+    solved += r.solver_success;
+    certified += r.certified;
+    classified += r.classifier_success;
+    fallback += r.fallback;
+    iters.push_back(r.iterations);
+    ms.push_back(r.milliseconds);
+    drift.push_back(drift_mm);
+    if (r.energy_before > 0) {
+      decrease.push_back((r.energy_before - r.energy_after) / r.energy_before);
+      change.push_back((r.energy_after - r.energy_before) / r.energy_before);
+    }
+    prog.add();
+    prog.draw();
+  }
+  prog.finish();
+  const double n = double(starts.size());
+  nlohmann::ordered_json sum = {
+      {"detector", d.path},
+      {"poses", starts.size()},
+      {"solver_success_rate", solved / n},
+      {"certified_rate", certified / n},
+      // Certified by a round (the learned constraint alone) and by the exact fallback.
+      {"certified_by_rounds_rate", (certified - fallback) / n},
+      {"fallback_rate", fallback / n},
+      {"classifier_success_rate", classified / n},
+      {"energy_decrease", mean(decrease)},
+      // The mean is dominated by the few uncertified poses whose energy grew; the median is
+      // the typical pose.
+      {"energy_decrease_median", median(decrease)},
+      {"drift_mm", mean(drift)},
+      {"drift_mm_median", median(drift)},
+      {"median_iterations", median(iters)},
+      {"median_ms", median(ms)},
+      {"mean_iterations", mean(iters)},
+      {"mean_ms", mean(ms)},
+      {"threshold", c.opt.threshold},
+      {"min_threshold", c.opt.min_threshold},
+      {"max_rounds", c.opt.max_rounds},
+      {"algorithm", to_string(c.opt.algorithm)},
+      {"keep_in_box", c.opt.keep_in_box},
+      {"exact_fallback", c.opt.exact_fallback && resolver.has_anchor()},
+      {"exact_refine", c.opt.exact_refine},
+      {"activation", to_string(net.activation())},
+      {"latent_dim", space.latent_dim()}};
+  if (!c.input.empty()) sum["embedding_rms"] = poses[0]["embedding_rms"];
+  if (c.random > 0) {
+    sum["seed"] = c.seed;
+    sum["draws"] = draws;
+  }
+  write_json((fs::path(dir) / "poses.json").string(), poses);
+  write_json((fs::path(dir) / "summary.json").string(), sum);
+  // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
+  if (!iters.empty()) {
+    const double imax = *std::max_element(iters.begin(), iters.end());
+    const double tmax = *std::max_element(ms.begin(), ms.end());
+    write_text_atomic((fs::path(dir) / "fig4_iterations_time.svg").string(),
+                      histogram2d_svg(Histogram2D::of(iters, ms, 20, 20, 0, std::max(1.0, imax),
+                                                      0, std::max(1e-3, tmax)),
+                                      "Iterations and time per solve (" +
+                                          std::to_string(iters.size()) + " poses)",
+                                      "iterations (classifier evaluations)", "time (ms)"));
+    write_text_atomic((fs::path(dir) / "fig5_energy_change.svg").string(),
+                      histogram_svg(Histogram::of(change, 20, -1, 0.5),
+                                    "Relative change of the penetration energy (" +
+                                        std::to_string(change.size()) + " colliding poses)",
+                                    "(E_after - E_before) / E_before"));
+  }
+  return sum;
+}
+
+void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
+  std::printf("resolved %d poses into %s: certified %.1f%% (%.1f%% by the learned constraint, "
+              "%.1f%% by the exact fallback), solver success %.1f%%, energy decrease %.1f%%, "
+              "drift %.3g mm, median %.0f iterations, %.3g ms\n",
+              sum["poses"].get<int>(), dir.c_str(), 100 * sum["certified_rate"].get<double>(),
+              100 * sum["certified_by_rounds_rate"].get<double>(),
+              100 * sum["fallback_rate"].get<double>(),
+              100 * sum["solver_success_rate"].get<double>(),
+              100 * sum["energy_decrease"].get<double>(), sum["drift_mm"].get<double>(),
+              sum["median_iterations"].get<double>(), sum["median_ms"].get<double>());
+}
+
 void run_resolve(ResolveCli c) {
-  if (c.input.empty() == (c.random <= 0))
-    throw InvalidArgument("resolve: give either --input MESH or --random N (N >= 1)");
+  const int sources = int(!c.input.empty()) + int(!c.latent.empty()) + int(c.random > 0);
+  if (sources != 1)
+    throw InvalidArgument("resolve: give exactly one of --input MESH, --latent FILE or --random N (N >= 1)");
+  if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
   set_detector_threads(c.threads);
   const PoseSpace space = PoseSpace::load(c.model);
-  const CollisionDetectorNet net = CollisionDetectorNet::load(c.detector, space.latent_dim(),
-                                                              space.embedding().z0());
+  std::vector<LoadedDetector> dets;
+  for (const std::string& path : c.detectors) {
+    LoadedDetector d{path, fs::path(path).stem().string(),
+                     CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0())};
+    check_detector_model(d.net, path, c.model);
+    for (const LoadedDetector& o : dets)
+      if (o.label == d.label) d.label += "_" + std::to_string(dets.size());
+    dets.push_back(std::move(d));
+  }
   const auto exact = make_exact_detector(space.faces(), space.reference());
   const int L = space.latent_dim();
 
-  struct Start {
-    std::string id;
-    Eigen::VectorXf z;
-    double embedding_rms = -1;  // --input only
-  };
   std::vector<Start> starts;
   long long draws = 0;
   if (!c.input.empty()) {
@@ -94,9 +281,12 @@ void run_resolve(ResolveCli c) {
     back.rowwise() += (m.V.colwise().mean() - back.colwise().mean());
     s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
     starts.push_back(std::move(s));
+  } else if (!c.latent.empty()) {
+    starts = read_latent_file(c.latent, L);
   } else {
     // The paper's protocol: random codes of the 1.2x box that the classifier calls colliding
-    // and that truly collide.
+    // and that truly collide; with several detectors, that every one of them calls colliding
+    // (the same starts for all).
     const long long max_draws = c.max_draws > 0 ? c.max_draws : 1000 * c.random;
     Progress prog("resolve: drawing colliding poses", c.random, "poses");
     for (long long i = 0; (long long)starts.size() < c.random; ++i) {
@@ -107,7 +297,9 @@ void run_resolve(ResolveCli c) {
       ++draws;
       const MatrixXfR Z = space.box().sample(c.seed, i, 1);
       // The classifier's call, as in `evaluate`: colliding when p >= 0.5.
-      if (!(net.probability(Z.row(0).data()) >= 0.5)) continue;
+      bool called = true;
+      for (const LoadedDetector& d : dets) called = called && d.net.probability(Z.row(0).data()) >= 0.5;
+      if (!called) continue;
       if (!exact_check(*exact, space.decode_one(Z.row(0).data())).colliding) continue;
       starts.push_back({std::to_string(i), Z.row(0).transpose(), -1});
       prog.add();
@@ -115,111 +307,34 @@ void run_resolve(ResolveCli c) {
     }
   }
 
-  fs::create_directories(c.out);
-  nlohmann::ordered_json poses = nlohmann::ordered_json::array();
-  std::vector<double> iters, ms, drift, decrease, change;
-  long long solved = 0, certified = 0, classified = 0;
-  Progress prog("resolve", (long long)starts.size(), "poses");
-  for (const Start& s : starts) {
-    const ResolveResult r = resolve(space, net, *exact, s.z.data(), c.opt);
-    write_obj((fs::path(c.out) / (s.id + "_in.obj")).string(), r.mesh_before, space.faces());
-    write_obj((fs::path(c.out) / (s.id + "_out.obj")).string(), r.mesh_after, space.faces());
-    const double drift_mm = 1000 * mean_displacement(r.mesh_before, r.mesh_after);
-    nlohmann::ordered_json p = {{"id", s.id},
-                                {"certified", r.certified},
-                                {"solver_success", r.solver_success},
-                                {"classifier_success", r.classifier_success},
-                                {"solver_status", r.solver_status},
-                                {"iterations", r.iterations},
-                                {"ms", r.milliseconds},
-                                {"rounds", r.rounds},
-                                {"threshold", r.threshold},
-                                {"probability_before", net.probability(s.z.data())},
-                                {"probability_after", r.constraint},
-                                {"distance", r.distance},
-                                {"energy_before", r.energy_before},
-                                {"energy_after", r.energy_after},
-                                {"pairs_before", r.pairs_before},
-                                {"pairs_after", r.pairs_after},
-                                {"drift_mm", drift_mm}};
-    if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
-    poses.push_back(p);
-    solved += r.solver_success;
-    certified += r.certified;
-    classified += r.classifier_success;
-    iters.push_back(r.iterations);
-    ms.push_back(r.milliseconds);
-    drift.push_back(drift_mm);
-    if (r.energy_before > 0) {
-      decrease.push_back((r.energy_before - r.energy_after) / r.energy_before);
-      change.push_back((r.energy_after - r.energy_before) / r.energy_before);
+  if (dets.size() == 1) {
+    const nlohmann::ordered_json sum = resolve_all(c, space, *exact, dets[0], starts, c.out, draws);
+    if (c.json) std::printf("%s\n", sum.dump().c_str());
+    else {
+      print_summary(sum, c.out);
+      if (!c.input.empty())
+        std::printf("  embedding error of %s: %.4g (RMS vertex distance, mesh units)\n",
+                    c.input.c_str(), sum["embedding_rms"].get<double>());
     }
-    prog.add();
-    prog.draw();
+    return;
   }
-  prog.finish();
-  const double n = double(starts.size());
-  auto mean = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? 0.0 : s / double(v.size());
-  };
-  nlohmann::ordered_json sum = {
-      {"poses", starts.size()},
-      {"solver_success_rate", solved / n},
-      {"certified_rate", certified / n},
-      {"classifier_success_rate", classified / n},
-      {"energy_decrease", mean(decrease)},
-      // The mean is dominated by the few uncertified poses whose energy grew; the median is
-      // the typical pose.
-      {"energy_decrease_median", median(decrease)},
-      {"drift_mm", mean(drift)},
-      {"drift_mm_median", median(drift)},
-      {"median_iterations", median(iters)},
-      {"median_ms", median(ms)},
-      {"mean_iterations", mean(iters)},
-      {"mean_ms", mean(ms)},
-      {"threshold", c.opt.threshold},
-      {"min_threshold", c.opt.min_threshold},
-      {"max_rounds", c.opt.max_rounds},
-      {"algorithm", to_string(c.opt.algorithm)},
-      {"keep_in_box", c.opt.keep_in_box},
-      {"activation", to_string(net.activation())},
-      {"latent_dim", L}};
-  if (!c.input.empty()) sum["embedding_rms"] = poses[0]["embedding_rms"];
-  else {
-    sum["seed"] = c.seed;
-    sum["draws"] = draws;
+  // Several detectors: the same starts, one folder each (DIR/<detector file stem>), and
+  // DIR/summary.json with every summary.
+  nlohmann::ordered_json all = {{"poses", starts.size()}};
+  if (c.random > 0) {
+    all["seed"] = c.seed;
+    all["draws"] = draws;
   }
-  write_json((fs::path(c.out) / "poses.json").string(), poses);
-  write_json((fs::path(c.out) / "summary.json").string(), sum);
-  // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
-  if (!iters.empty()) {
-    const double imax = *std::max_element(iters.begin(), iters.end());
-    const double tmax = *std::max_element(ms.begin(), ms.end());
-    write_text_atomic((fs::path(c.out) / "fig4_iterations_time.svg").string(),
-                      histogram2d_svg(Histogram2D::of(iters, ms, 20, 20, 0, std::max(1.0, imax),
-                                                      0, std::max(1e-3, tmax)),
-                                      "Iterations and time per solve (" +
-                                          std::to_string(iters.size()) + " poses)",
-                                      "iterations (classifier evaluations)", "time (ms)"));
-    write_text_atomic((fs::path(c.out) / "fig5_energy_change.svg").string(),
-                      histogram_svg(Histogram::of(change, 20, -1, 0.5),
-                                    "Relative change of the penetration energy (" +
-                                        std::to_string(change.size()) + " colliding poses)",
-                                    "(E_after - E_before) / E_before"));
+  all["detectors"] = nlohmann::ordered_json::array();
+  for (const LoadedDetector& d : dets) {
+    const std::string dir = (fs::path(c.out) / d.label).string();
+    nlohmann::ordered_json sum = resolve_all(c, space, *exact, d, starts, dir, draws);
+    if (!c.json) print_summary(sum, dir);
+    sum["dir"] = d.label;
+    all["detectors"].push_back(sum);
   }
-  if (c.json) {
-    std::printf("%s\n", sum.dump().c_str());
-  } else {
-    std::printf("resolved %zu poses into %s: certified %.1f%%, solver success %.1f%%, energy "
-                "decrease %.1f%%, drift %.3g mm, median %.0f iterations, %.3g ms\n",
-                starts.size(), c.out.c_str(), 100 * certified / n, 100 * solved / n,
-                100 * mean(decrease), mean(drift), median(iters), median(ms));
-    if (!c.input.empty())
-      std::printf("  embedding error of %s: %.4g (RMS vertex distance, mesh units)\n",
-                  c.input.c_str(), poses[0]["embedding_rms"].get<double>());
-  }
+  write_json((fs::path(c.out) / "summary.json").string(), all);
+  if (c.json) std::printf("%s\n", all.dump().c_str());
 }
 
 }  // namespace
@@ -231,8 +346,14 @@ void register_response(CLI::App& app) {
       "collision response: move penetrating poses to the nearest code the learned detector "
       "calls collision-free, then certify the result with the exact detector");
   r->add_option("--model", c->model, "model folder from train-embedding")->required();
-  r->add_option("--detector", c->detector, "detector file from train-detector")->required();
+  r->add_option("--detector", c->detectors,
+                "detector file from train-detector; repeat it to compare detectors on the same "
+                "starts (DIR/<file stem>/ each, DIR/summary.json with every summary)")
+      ->required();
   r->add_option("--input", c->input, "a mesh of the model's topology (OBJ/PLY/OFF)");
+  r->add_option("--latent", c->latent,
+                "a text file of codes, one per line (latent_dim numbers, spaces or commas; '#' "
+                "comments)");
   r->add_option("--random", c->random,
                 "resolve N random box codes that the classifier calls colliding and that collide");
   r->add_option("--seed", c->seed, "seed of the random codes")->capture_default_str();
@@ -252,6 +373,16 @@ void register_response(CLI::App& app) {
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "
               "bounded to the box, widened to contain Z*)");
+  r->add_flag("--no-fallback", [c](std::int64_t) { c->opt.exact_fallback = false; },
+              "no exact fallback: a pose the rounds do not certify is reported as failed "
+              "(default: bisect towards the collision-free anchor code with the exact detector)");
+  r->add_option("--fallback-steps", c->opt.fallback_steps, "exact checks of the fallback bisection")
+      ->capture_default_str();
+  r->add_flag("--no-refine", [c](std::int64_t) { c->opt.exact_refine = false; },
+              "keep the certified point as found (default: bisect back towards the start with "
+              "the exact detector, to the free point nearest it on that segment)");
+  r->add_option("--refine-steps", c->opt.refine_steps, "exact checks of the refinement")
+      ->capture_default_str();
   r->callback([c] { run_resolve(*c); });
 }
 

@@ -5,6 +5,8 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "data/samples.h"
+#include "mesh/errors.h"
 #include "nn/detector.h"
 
 namespace lcol::cli {
@@ -34,6 +36,18 @@ inline std::string widths_string(const std::vector<int>& v) {
   std::string s;
   for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
   return s;
+}
+
+// A detector trained on another model's codes (same sizes, other embedding) would answer
+// silently for meaningless codes: refuse it when it records its model (detectors saved before
+// the fingerprint was stored have none and are taken on trust).
+inline void check_detector_model(const CollisionDetectorNet& net, const std::string& detector_path,
+                                 const std::string& model_dir) {
+  if (net.model_fingerprint().empty()) return;
+  const std::string f = model_fingerprint(model_dir);
+  if (net.model_fingerprint() != f)
+    throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
+                          net.model_fingerprint() + ", " + model_dir + " has " + f + ")");
 }
 
 }  // namespace lcol::cli

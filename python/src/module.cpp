@@ -575,6 +575,9 @@ PYBIND11_MODULE(_lcollision, m) {
       .def_readonly("energy_after", &ResolveResult::energy_after)
       .def_readonly("pairs_before", &ResolveResult::pairs_before)
       .def_readonly("pairs_after", &ResolveResult::pairs_after)
+      .def_readonly("fallback", &ResolveResult::fallback, "certified by the exact fallback, not by a round")
+      .def_readonly("exact_checks", &ResolveResult::exact_checks)
+      .def_readonly("refine_t", &ResolveResult::refine_t, "z = z* + refine_t (z_found - z*) (1: not refined)")
       .def_property_readonly("z", [](const ResolveResult& r) {
         return floats_to_numpy(r.Z.data(), 1, r.Z.size(), false);
       })
@@ -589,7 +592,7 @@ PYBIND11_MODULE(_lcollision, m) {
 
   m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
                        double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm,
-                       bool keep_in_box) {
+                       bool keep_in_box, bool exact_fallback, bool exact_refine) {
         ResolveOptions o;
         o.threshold = threshold;
         o.min_threshold = min_threshold;
@@ -597,8 +600,11 @@ PYBIND11_MODULE(_lcollision, m) {
         o.max_iterations = max_iterations;
         o.algorithm = parse_resolve_algorithm(algorithm);
         o.keep_in_box = keep_in_box;
+        o.exact_fallback = exact_fallback;
+        o.exact_refine = exact_refine;
         return run_resolve(s, n, z, o);
       }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
       py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 5, py::arg("max_iterations") = 200,
-      py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true);
+      py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
+      py::arg("exact_refine") = true);
 }

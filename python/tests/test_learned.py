@@ -206,6 +206,13 @@ def test_resolve_is_certified(net, space, model):
         z = lcollision.resolve(space, net, zs).z
         assert (z >= np.minimum(lo, zs) - 1e-5).all() and (z <= np.maximum(hi, zs) + 1e-5).all()
     lcollision.resolve(space, net, starts[0], keep_in_box=False)  # the option is accepted
+    # Rounds that cannot succeed: the exact fallback certifies, without it the pose fails.
+    for zs in starts[:3]:
+        on = lcollision.resolve(space, net, zs, max_iterations=1, max_rounds=1)
+        off = lcollision.resolve(space, net, zs, max_iterations=1, max_rounds=1, exact_fallback=False)
+        assert on.certified and not det.check(on.mesh_after).colliding
+        assert on.fallback == (not off.certified)
+        assert on.exact_checks >= off.exact_checks
 
 
 def test_resolve_agrees_with_cli(cli, net, space, model, tmp_path):

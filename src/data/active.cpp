@@ -501,6 +501,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     rr.total_seconds = seconds_before + since(t_call);
 
     // 4. Commit: the round's detector, the state, the latest detector; then clean up.
+    net.set_model_fingerprint(fingerprint);
     net.save(round_file(r));
     sum.rounds.push_back(rr);
     sum.labels_used = rr.labels_used;

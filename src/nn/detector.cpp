@@ -119,6 +119,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   double scale = 1, alpha = 0;
   int64_t n_samples = 0;
   std::vector<int64_t> train_idx, val_idx;
+  std::string fingerprint;                          // of the stage-1 model (may be empty)
   torch::Tensor zmean, zstd;                       // [L] standardisation of the codes
   std::vector<torch::Tensor> cse_w, cse_b;          // [in, out], [out]
   std::vector<torch::Tensor> cp_w, cp_b;            // [K, in, out], [K, 1, out]
@@ -639,6 +640,10 @@ DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.va
 Activation CollisionDetectorNet::activation() const { return impl_->options.activation; }
 const DetectorNetOptions& CollisionDetectorNet::options() const { return impl_->options; }
 double CollisionDetectorNet::energy_scale() const { return impl_->scale; }
+const std::string& CollisionDetectorNet::model_fingerprint() const { return impl_->fingerprint; }
+void CollisionDetectorNet::set_model_fingerprint(const std::string& fingerprint) {
+  impl_->fingerprint = fingerprint;
+}
 double CollisionDetectorNet::rank_alpha() const { return impl_->alpha; }
 const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { return impl_->train_idx; }
 const std::vector<std::int64_t>& CollisionDetectorNet::validation_indices() const { return impl_->val_idx; }
@@ -650,6 +655,11 @@ void CollisionDetectorNet::save(const std::string& path) const {
   ar.write("detector_reals", impl_->reals());
   ar.write("train_idx", torch::tensor(impl_->train_idx, torch::kInt64));
   ar.write("val_idx", torch::tensor(impl_->val_idx, torch::kInt64));
+  if (!impl_->fingerprint.empty()) {
+    const std::string& f = impl_->fingerprint;
+    ar.write("model_fingerprint",
+             torch::tensor(std::vector<int64_t>(f.begin(), f.end()), torch::kInt64));
+  }
   impl_->write_weights(ar);
   atomic_save(ar, path);
 }
@@ -709,6 +719,18 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
     d.read_weights(ar);
   } catch (const c10::Error& e) {
     throw Error(path + ": damaged detector (" + e.what_without_backtrace() + ")");
+  }
+  // Optional record (detectors saved before it existed have none).
+  torch::Tensor fp;
+  if (ar.try_read("model_fingerprint", fp)) {
+    if (fp.dtype() != torch::kInt64 || fp.dim() != 1 || fp.numel() > 64)
+      throw Error(path + ": damaged detector header (model fingerprint)");
+    const torch::Tensor f = fp.contiguous();
+    for (int64_t i = 0; i < f.numel(); ++i) {
+      const int64_t ch = f.data_ptr<int64_t>()[i];
+      if (ch < 0x20 || ch > 0x7e) throw Error(path + ": damaged detector header (model fingerprint)");
+      d.fingerprint.push_back(char(ch));
+    }
   }
   const torch::Tensor trc = tr.to(torch::kInt64).contiguous(), vac = va.to(torch::kInt64).contiguous();
   d.train_idx.assign(trc.data_ptr<int64_t>(), trc.data_ptr<int64_t>() + trc.numel());

@@ -159,6 +159,13 @@ class CollisionDetectorNet {
   const std::vector<std::int64_t>& validation_indices() const;
   std::int64_t trained_samples() const;
 
+  // The fingerprint of the stage-1 model whose codes the detector was trained on (the
+  // model_fingerprint of data/samples.h: 16 hex digits; empty for detectors saved before it was
+  // recorded). Stored with the detector; train-detector and active set it, and the commands
+  // that take --model and --detector refuse a detector of another model with it.
+  const std::string& model_fingerprint() const;
+  void set_model_fingerprint(const std::string& fingerprint);
+
   // One file with the options, normalisation, split and weights (PATH.tmp, then rename).
   void save(const std::string& path) const;
   // Throws IoError if unreadable, Error if not a detector, TopologyError if it was trained

@@ -91,6 +91,8 @@ void check_options(const ResolveOptions& o) {
   if (o.max_rounds < 1) bad("max_rounds must be >= 1");
   if (o.max_iterations < 1) bad("max_iterations must be >= 1");
   if (!(o.tolerance > 0) || !(o.constraint_tolerance > 0)) bad("tolerances must be > 0");
+  if (o.fallback_steps < 1 || o.fallback_steps > 60) bad("fallback_steps must be in 1..60");
+  if (o.refine_steps < 1 || o.refine_steps > 60) bad("refine_steps must be in 1..60");
 }
 
 const char* result_name(nlopt::result r) {
@@ -161,20 +163,78 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
 
 }  // namespace
 
-ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classifier,
-                      const SelfCollisionDetector& exact, const float* z_star,
-                      const ResolveOptions& options) {
-  const auto t0 = std::chrono::steady_clock::now();
-  check_options(options);
-  const int L = space.latent_dim();
-  if (classifier.latent_dim() != L)
+Resolver::Resolver(const PoseSpace& space, const CollisionDetectorNet& classifier,
+                   const SelfCollisionDetector& exact, const ResolveOptions& options)
+    : space_(space), net_(classifier), exact_(exact), options_(options) {
+  check_options(options_);
+  const int L = space_.latent_dim();
+  if (net_.latent_dim() != L)
     throw TopologyError("resolve: the detector takes codes of " +
-                        std::to_string(classifier.latent_dim()) + " numbers, the pose space has " +
+                        std::to_string(net_.latent_dim()) + " numbers, the pose space has " +
                         std::to_string(L));
-  if (exact_num_vertices(exact) != int(space.reference().rows()))
+  if (exact_num_vertices(exact_) != int(space_.reference().rows()))
     throw TopologyError("resolve: the exact detector is for " +
-                        std::to_string(exact_num_vertices(exact)) + " vertices, the pose space has " +
-                        std::to_string(space.reference().rows()));
+                        std::to_string(exact_num_vertices(exact_)) + " vertices, the pose space has " +
+                        std::to_string(space_.reference().rows()));
+  if (!options_.exact_fallback) return;
+  // Anchor candidates: the reference pose's code (a training pose, inside the box), then the
+  // box centre; the first whose decoded mesh is exactly collision-free.
+  std::vector<Eigen::VectorXf> candidates;
+  const MatrixXfR Zr = space_.encode({space_.reference()});
+  candidates.push_back(Zr.row(0).transpose());
+  candidates.push_back(0.5f * (space_.box().lo + space_.box().hi));
+  for (const Eigen::VectorXf& z : candidates) {
+    if (!z.allFinite()) continue;
+    if (!exact_check(exact_, space_.decode_one(z.data())).colliding) {
+      anchor_ = z;
+      break;
+    }
+  }
+}
+
+void Resolver::set_anchor(const float* z) {
+  const int L = space_.latent_dim();
+  if (!z) throw InvalidArgument("resolve: no anchor code");
+  const Eigen::Map<const Eigen::VectorXf> a(z, L);
+  if (!a.allFinite()) throw InvalidArgument("resolve: the anchor code is not finite");
+  if (exact_check(exact_, space_.decode_one(z)).colliding)
+    throw InvalidArgument("resolve: the anchor code's mesh self-collides");
+  anchor_ = a;
+}
+
+double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
+                              int steps, ResolveResult& r) const {
+  // Invariant: colliding + a (free - colliding) collides, + b is free (exactly checked).
+  double a = 0, b = 1;
+  Eigen::VectorXf zb = free;
+  Vertices mb = r.certified && r.Z == free ? r.mesh_after : space_.decode_one(free.data());
+  for (int k = 0; k < steps; ++k) {
+    const double m = 0.5 * (a + b);
+    const Eigen::VectorXf zm = colliding + float(m) * (free - colliding);
+    Vertices mm = space_.decode_one(zm.data());
+    ++r.exact_checks;
+    if (exact_check(exact_, mm).colliding) {
+      a = m;
+    } else {
+      b = m;
+      zb = zm;
+      mb = std::move(mm);
+    }
+  }
+  r.Z = zb;
+  r.mesh_after = std::move(mb);
+  r.energy_after = 0;
+  r.pairs_after = 0;
+  r.certified = true;
+  return b;
+}
+
+ResolveResult Resolver::solve(const float* z_star) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const ResolveOptions& options = options_;
+  const PoseSpace& space = space_;
+  const CollisionDetectorNet& classifier = net_;
+  const int L = space.latent_dim();
   if (!z_star) throw InvalidArgument("resolve: no code");
   for (int i = 0; i < L; ++i)
     if (!std::isfinite(z_star[i]))
@@ -183,7 +243,7 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
   ResolveResult r;
   const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
   r.mesh_before = space.decode_one(z_star);
-  const ExactCheck before = exact_check(exact, r.mesh_before);
+  const ExactCheck before = exact_check(exact_, r.mesh_before);
   r.energy_before = before.energy;
   r.pairs_before = before.pairs;
 
@@ -208,7 +268,8 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
     r.constraint = classifier.probability(r.Z.data());
     r.solver_success = r.constraint <= t;
     r.mesh_after = space.decode_one(r.Z.data());
-    const ExactCheck after = exact_check(exact, r.mesh_after);
+    const ExactCheck after = exact_check(exact_, r.mesh_after);
+    ++r.exact_checks;
     r.energy_after = after.energy;
     r.pairs_after = after.pairs;
     r.certified = !after.colliding;
@@ -217,11 +278,31 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
     for (int i = 0; i < L; ++i) x[i] = double(r.Z[i]);
     t = options.min_threshold + 0.5 * (t - options.min_threshold);
   }
+  // The paper's success is the optimiser's result, before any fallback or refinement.
+  r.round_constraint = r.constraint;
   r.classifier_success = r.constraint <= options.threshold;
+  if (!r.certified && options.exact_fallback && has_anchor()) {
+    // Bisection on [Z_R, anchor]: Z_R collides, the anchor is free (exactly).
+    const Eigen::VectorXf zr = r.Z;
+    exact_bisect(zr, anchor_, options.fallback_steps, r);
+    r.fallback = true;
+  }
+  if (r.certified && options.exact_refine) {
+    // Pull back towards Z* (which collides) along [Z*, Z]: the free point nearest Z* there.
+    const Eigen::VectorXf zc = r.Z;
+    r.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, options.refine_steps, r);
+  }
+  r.constraint = classifier.probability(r.Z.data());
   r.distance = double((r.Z - zs).norm());
   r.milliseconds =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classifier,
+                      const SelfCollisionDetector& exact, const float* z_star,
+                      const ResolveOptions& options) {
+  return Resolver(space, classifier, exact, options).solve(z_star);
 }
 
 double gradient_ray_distance(const CollisionDetectorNet& classifier, const float* z_star,

@@ -10,8 +10,19 @@
 //           rounds to 1 deep inside the colliding region and its gradient is then exactly 0,
 //           which stalls any solver (probability_and_gradient is d sigmoid(logit) / d Z);
 //     decode Z_r and run the exact SelfCollisionDetector; collision-free: certified, stop.
-//   The result is certified (exact detector: no colliding pair) or certified == false: never
-//   a silently wrong answer. Z is the last round's point either way.
+//   Exact fallback (options.exact_fallback, default on): when no round certifies, the segment
+//   from the last round's point Z_R towards an anchor code Z_a whose decoded mesh is exactly
+//   collision-free (the reference pose's code, checked once by the Resolver) is bisected with
+//   the exact detector, always keeping the free end: after fallback_steps checks Z is the free
+//   end nearest Z_R found, Z = Z_R + t (Z_a - Z_R) with t in (0, 1] (fallback = true). The
+//   classifier is not consulted there: the learned detector's false negatives (the codes it
+//   calls free that collide) are what this repairs. Both ends lie in the box, so Z does too.
+//   Exact refinement (options.exact_refine, default on): a certified Z is pulled back towards
+//   Z* along the segment [Z*, Z] by the same bisection (Z* collides, Z is free): Z becomes
+//   Z* + t (Z - Z*), the free end nearest Z* found in refine_steps checks (refine_t = t; the
+//   learned constraint, tightened to be safe, stops short of or beyond the true boundary).
+//   The result is certified (exact detector: no colliding pair) or certified == false (no
+//   anchor, or fallback off): never a silently wrong answer.
 //
 // Shapes: z_star and Z are latent_dim() floats (Zall, nn/detector.h); meshes #V x 3 double
 // (mesh units). Energies are the exact PDe-sums (sum of PD^2 over colliding pairs).
@@ -53,12 +64,19 @@ struct ResolveOptions {
   // coordinate to contain Z* when Z* lies outside it), so the answer never leaves the region
   // the classifier knows.
   bool keep_in_box = true;
+  // Exact fallback (see above): bisection towards the anchor when the rounds do not certify.
+  bool exact_fallback = true;
+  int fallback_steps = 12;  // exact checks of the bisection (the segment to 2^-12 of its length)
+  // Exact refinement of a certified result towards Z* (see above).
+  bool exact_refine = true;
+  int refine_steps = 10;
 };
 
 struct ResolveResult {
   bool certified = false;       // decode(Z) has no self-collision (exact detector)
   bool solver_success = false;  // the last round's solve ended at classifier(Z) <= its bound
-  // The paper's success: classifier(Z) <= options.threshold (0.5), whatever the rounds did.
+  // The paper's success: classifier(Z_R) <= options.threshold (0.5) at the last round's
+  // point Z_R, whatever the rounds did (before any fallback).
   bool classifier_success = false;
   // NLopt's ending of the last round: success | ftol | xtol | maxeval (also our cap on
   // evaluations) | roundoff | failure.
@@ -68,19 +86,56 @@ struct ResolveResult {
   // same points. resolve's own check of each round's final point is not counted.
   int iterations = 0;
   double milliseconds = 0;      // wall time of resolve (solves, decodes, exact checks)
-  double constraint = 0;        // classifier(Z), probability in [0, 1]
+  double constraint = 0;        // classifier(Z) of the final Z, probability in [0, 1]
+  double round_constraint = 0;  // classifier(Z_R) at the last round's point (before fallback
+                                // and refinement): solver_success = round_constraint <= threshold
   double threshold = 0;         // the last round's bound
   double distance = 0;          // ||Z - Z*||
   int rounds = 0;               // solves run
   double energy_before = 0;     // exact PDe-sum of decode(Z*)
   double energy_after = 0;      // exact PDe-sum of decode(Z)
   int pairs_before = 0, pairs_after = 0;  // colliding triangle pairs (exact)
+  bool fallback = false;        // certified by the exact fallback, not by a round
+  double refine_t = 1;          // the refinement's t (1: not refined, or nothing nearer found)
+  int exact_checks = 0;         // exact detections of candidate results (rounds + fallback)
   Eigen::VectorXf Z;            // the final code
   Vertices mesh_before, mesh_after;  // decode(Z*), decode(Z)
 };
 
-// Throws InvalidArgument on bad options or a non-finite z_star, TopologyError when the
-// detector, the pose space and the exact detector disagree (latent size, vertex count).
+// Stateful solver for many poses of one pose space and detector: checks the parts agree and
+// finds the fallback anchor once (encode(reference) when its decoded mesh is exactly free,
+// else the centre of the latent box when that is; none otherwise). Keeps references to its
+// arguments. solve() is const and may run concurrently from several threads.
+class Resolver {
+ public:
+  // Throws InvalidArgument on bad options, TopologyError when the detector, the pose space
+  // and the exact detector disagree (latent size, vertex count).
+  Resolver(const PoseSpace& space, const CollisionDetectorNet& classifier,
+           const SelfCollisionDetector& exact, const ResolveOptions& options = {});
+  // z_star: latent_dim() floats. Throws InvalidArgument for a null or non-finite code.
+  ResolveResult solve(const float* z_star) const;
+  // Replaces the anchor (latent_dim() floats); throws InvalidArgument unless it is finite and
+  // its decoded mesh is exactly collision-free.
+  void set_anchor(const float* z);
+  bool has_anchor() const { return anchor_.size() > 0; }
+  const Eigen::VectorXf& anchor() const { return anchor_; }  // empty when none
+  const ResolveOptions& options() const { return options_; }
+
+ private:
+  // Bisection with the exact detector on [colliding, free]; sets r.Z / mesh_after / certified
+  // to the free end found and returns its parameter in (0, 1].
+  double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free, int steps,
+                      ResolveResult& r) const;
+
+  const PoseSpace& space_;
+  const CollisionDetectorNet& net_;
+  const SelfCollisionDetector& exact_;
+  ResolveOptions options_;
+  Eigen::VectorXf anchor_;
+};
+
+// One-shot: Resolver(space, classifier, exact, options).solve(z_star) (finds the anchor each
+// call; use a Resolver for many poses).
 ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classifier,
                       const SelfCollisionDetector& exact, const float* z_star,
                       const ResolveOptions& options = {});

@@ -18,6 +18,7 @@
 #include "data/active.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
+#include "nn/detector.h"
 #include "nn/pose_space.h"
 
 using namespace lcol;
@@ -329,6 +330,16 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   EXPECT_EQ(js["classifier_hidden"], (std::vector<int>{32}));
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;
+  // Both commands record the model the detector belongs to; evaluate refuses another's.
+  EXPECT_EQ(CollisionDetectorNet::load(dir + "/c.pt").model_fingerprint(), model_fingerprint(m));
+  EXPECT_EQ(CollisionDetectorNet::load(dir + "/d.pt").model_fingerprint(), model_fingerprint(m));
+  {
+    CollisionDetectorNet foreign = CollisionDetectorNet::load(dir + "/c.pt");
+    foreign.set_model_fingerprint("fedcba9876543210");
+    foreign.save(dir + "/foreign.pt");
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/foreign.pt --data " +
+                                samples + " --all --json");
+  }
   r = test::run_cli("decode --model " + m + " --data " + samples + " --indices 30:32 --out " + dir + "/dec");
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_TRUE(fs::exists(dir + "/dec/31.obj"));

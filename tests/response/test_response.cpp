@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
@@ -164,10 +165,12 @@ TEST(Resolve, ReachesTheClassifierBoundAndCertifies) {
   int solved = 0, certified = 0;
   for (int i = 0; i < w.colliding.rows(); ++i) {
     const ResolveResult r = run(i);
-    std::printf("start %d: p %.3f -> %.3f (bound %.3f), certified %d, rounds %d, %d evals, "
-                "distance %.3g, energy %.3g -> %.3g, %.1f ms\n",
-                i, w.net->probability(w.colliding.row(i).data()), r.constraint, r.threshold,
-                r.certified, r.rounds, r.iterations, r.distance, r.energy_before, r.energy_after,
+    std::printf("start %d: p %.3f -> %.3f (bound %.3f; %.3f after refinement t = %.3g), "
+                "certified %d, fallback %d, rounds %d, %d evals, distance %.3g, energy %.3g -> "
+                "%.3g, %.1f ms\n",
+                i, w.net->probability(w.colliding.row(i).data()), r.round_constraint, r.threshold,
+                r.constraint, r.refine_t, r.certified, r.fallback,
+                r.rounds, r.iterations, r.distance, r.energy_before, r.energy_after,
                 r.milliseconds);
     EXPECT_GT(r.energy_before, 0);
     EXPECT_GE(r.rounds, 1);
@@ -175,14 +178,16 @@ TEST(Resolve, ReachesTheClassifierBoundAndCertifies) {
     EXPECT_GT(r.iterations, 0);
     EXPECT_NEAR(r.constraint, w.net->probability(r.Z.data()), 1e-7);
     EXPECT_NEAR(r.distance, (r.Z - w.colliding.row(i).transpose()).norm(), 1e-5);
-    EXPECT_EQ(r.solver_success, r.constraint <= r.threshold);
-    EXPECT_EQ(r.classifier_success, r.constraint <= 0.5);
+    EXPECT_EQ(r.solver_success, r.round_constraint <= r.threshold);
+    EXPECT_EQ(r.classifier_success, r.round_constraint <= 0.5);
     EXPECT_FALSE(r.solver_status.empty());
     EXPECT_LE(r.threshold, 0.5);
     EXPECT_GE(r.threshold, 0.05);
     if (r.solver_success) {
-      EXPECT_LE(r.constraint, 0.5);
+      EXPECT_LE(r.round_constraint, 0.5);
     }
+    // An anchor exists on the tube (its reference pose is free), so every pose is certified.
+    EXPECT_TRUE(r.certified) << "start " << i;
     if (r.certified) {
       EXPECT_EQ(r.energy_after, 0);
       EXPECT_EQ(r.pairs_after, 0);
@@ -223,6 +228,7 @@ TEST(Resolve, FailureIsReportedNotHidden) {
   ResolveOptions o;
   o.max_iterations = 1;
   o.max_rounds = 2;
+  o.exact_fallback = false;
   int failed = 0;
   for (int i = 0; i < world().colliding.rows(); ++i) {
     const ResolveResult r = run(i, o);
@@ -240,11 +246,97 @@ TEST(Resolve, FailureIsReportedNotHidden) {
   o.threshold = 0.999;
   o.min_threshold = 0.999;
   o.max_rounds = 1;
+  o.exact_fallback = false;
   for (int i = 0; i < world().colliding.rows(); ++i) {
     const ResolveResult r = run(i, o);
     EXPECT_EQ(r.certified, test::brute_force_pairs(decode(r.Z), world().space->faces()) == 0);
     EXPECT_EQ(r.solver_success, r.constraint <= 0.999);
   }
+}
+
+TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
+  const World& w = world();
+  const Resolver resolver(*w.space, *w.net, *w.exact);
+  ASSERT_TRUE(resolver.has_anchor());
+  // The anchor decodes to a collision-free mesh (independent brute-force check).
+  EXPECT_EQ(test::brute_force_pairs(decode(resolver.anchor()), w.space->faces()), 0);
+  // Rounds that cannot succeed (one evaluation from deep inside): without the fallback they
+  // fail; with it the same rounds end on the segment to the anchor, exactly collision-free.
+  ResolveOptions o;
+  o.max_iterations = 1;
+  o.max_rounds = 1;
+  o.exact_refine = false;  // the refinement has its own test
+  ResolveOptions off = o;
+  off.exact_fallback = false;
+  const Resolver with(*w.space, *w.net, *w.exact, o), without(*w.space, *w.net, *w.exact, off);
+  int fell_back = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const ResolveResult a = with.solve(w.colliding.row(i).data());
+    const ResolveResult b = without.solve(w.colliding.row(i).data());
+    EXPECT_TRUE(a.certified) << i;
+    EXPECT_EQ(test::brute_force_pairs(decode(a.Z), w.space->faces()), 0) << i;
+    EXPECT_EQ(a.fallback, !b.certified) << i;
+    EXPECT_EQ(a.iterations, b.iterations) << i;
+    EXPECT_EQ(a.classifier_success, b.classifier_success) << i;
+    if (!a.fallback) {
+      EXPECT_EQ(a.Z, b.Z) << i;
+      continue;
+    }
+    ++fell_back;
+    EXPECT_EQ(a.exact_checks, b.exact_checks + o.fallback_steps) << i;
+    // Z = Z_R + t (anchor - Z_R), t in (0, 1], and t a multiple of 2^-steps.
+    const Eigen::VectorXf d = resolver.anchor() - b.Z;
+    const double t = double((a.Z - b.Z).dot(d) / d.squaredNorm());
+    EXPECT_GT(t, 0) << i;
+    EXPECT_LE(t, 1 + 1e-6) << i;
+    EXPECT_LT((a.Z - (b.Z + float(t) * d)).norm(), 1e-4 * (1 + d.norm())) << i;
+    const double k = t * double(1 << o.fallback_steps);
+    EXPECT_NEAR(k, std::round(k), 1e-2) << i;
+    EXPECT_EQ(a.energy_after, 0);
+    EXPECT_EQ(a.pairs_after, 0);
+  }
+  EXPECT_GE(fell_back, 1);
+  // A user anchor must be exactly free.
+  Resolver r2(*w.space, *w.net, *w.exact, o);
+  EXPECT_THROW(r2.set_anchor(w.colliding.row(0).data()), InvalidArgument);
+  Eigen::VectorXf nan = resolver.anchor();
+  nan[0] = std::nanf("");
+  EXPECT_THROW(r2.set_anchor(nan.data()), InvalidArgument);
+  r2.set_anchor(resolver.anchor().data());
+  EXPECT_EQ(r2.anchor(), resolver.anchor());
+}
+
+TEST(Resolve, ExactRefinementPullsBackToTheTrueBoundary) {
+  const World& w = world();
+  ResolveOptions off;
+  off.exact_refine = false;
+  const Resolver with(*w.space, *w.net, *w.exact), without(*w.space, *w.net, *w.exact, off);
+  const int steps = with.options().refine_steps;
+  int nearer = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const Eigen::VectorXf zs = w.colliding.row(i).transpose();
+    const ResolveResult a = with.solve(zs.data());
+    const ResolveResult b = without.solve(zs.data());
+    ASSERT_TRUE(a.certified && b.certified) << i;
+    EXPECT_EQ(b.refine_t, 1);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.classifier_success, b.classifier_success);
+    EXPECT_EQ(a.exact_checks, b.exact_checks + steps);
+    EXPECT_EQ(test::brute_force_pairs(decode(a.Z), w.space->faces()), 0) << i;
+    EXPECT_LE(a.distance, b.distance + 1e-6) << i;
+    // Z = Z* + t (Z_unrefined - Z*), t in (0, 1] a multiple of 2^-steps, and the point one
+    // step nearer Z* collides: the result is on the exact boundary to 2^-steps of the segment.
+    const double t = a.refine_t;
+    EXPECT_GT(t, 0);
+    EXPECT_LE(t, 1);
+    EXPECT_NEAR(t * (1 << steps), std::round(t * (1 << steps)), 1e-9);
+    const Eigen::VectorXf d = b.Z - zs;
+    EXPECT_EQ(a.Z, Eigen::VectorXf(zs + float(t) * d)) << i;
+    const Eigen::VectorXf before = zs + float(t - std::ldexp(1.0, -steps)) * d;
+    EXPECT_GT(test::brute_force_pairs(decode(before), w.space->faces()), 0) << i;
+    nearer += t < 1;
+  }
+  EXPECT_GE(nearer, 1);
 }
 
 TEST(Resolve, NoFartherThanSimpleBaselines) {
@@ -253,6 +345,8 @@ TEST(Resolve, NoFartherThanSimpleBaselines) {
   o.max_rounds = 1;  // compare one solve at the 0.5 bound
   o.max_iterations = 1000;
   o.keep_in_box = false;  // the baselines are unbounded too
+  o.exact_fallback = false;  // compare the solver alone
+  o.exact_refine = false;
   int rays = 0, paths = 0;
   double ray_ratio = 0, path_ratio = 0, auglag_ratio = 0;
   int auglag_ok = 0;
@@ -348,6 +442,12 @@ TEST(Resolve, TypedErrors) {
   o = {};
   o.max_rounds = 0;
   EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
+  o = {};
+  o.fallback_steps = 0;
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
+  o = {};
+  o.refine_steps = 61;
+  EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, z, o), InvalidArgument);
   Eigen::VectorXf bad = w.colliding.row(0).transpose();
   bad[1] = std::nanf("");
   EXPECT_THROW(resolve(*w.space, *w.net, *w.exact, bad.data()), InvalidArgument);
@@ -390,6 +490,87 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   const std::string first = poses[0]["id"];
   const MatrixXfR Z = w.space->box().sample(12, std::stoll(first), 1);
   EXPECT_EQ(Z, w.colliding.topRows(1));
+}
+
+TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
+  const World& w = world();
+  const std::string dir = temp("cli_latent");
+  // Three codes, commas and spaces, a comment and a blank line.
+  {
+    std::ofstream f(dir + "/codes.txt");
+    f << "# three colliding codes\n\n";
+    for (int i = 0; i < 3; ++i) {
+      for (int k = 0; k < w.colliding.cols(); ++k)
+        f << (k ? (k % 2 ? ", " : " ") : "") << std::setprecision(9) << w.colliding(i, k);
+      f << "\n";
+    }
+  }
+  CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                    " --latent " + dir + "/codes.txt --out " + dir + "/one --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  nlohmann::json sum = nlohmann::json::parse(r.out);
+  EXPECT_EQ(sum["poses"], 3);
+  const nlohmann::json poses = read_json(dir + "/one/poses.json");
+  ASSERT_EQ(poses.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    // The start decodes the file's code exactly: the same mesh as the code itself.
+    const TriMesh in = read_obj(dir + "/one/" + std::to_string(i) + "_in.obj");
+    EXPECT_TRUE(in.V.isApprox(decode(w.colliding.row(i).transpose()), 1e-9)) << i;
+    const ResolveResult rr = run(i);
+    EXPECT_EQ(poses[i]["certified"].get<bool>(), rr.certified);
+    EXPECT_EQ(poses[i]["iterations"].get<int>(), rr.iterations);
+  }
+  // Two detectors (the same file twice, under two names): identical starts and results,
+  // DIR/<stem>/ each and DIR/summary.json with both summaries.
+  fs::copy_file(w.detector_path, dir + "/second.pt");
+  r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path + " --detector " +
+          dir + "/second.pt --random 2 --seed 12 --out " + dir + "/two --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  sum = nlohmann::json::parse(r.out);
+  EXPECT_EQ(sum, read_json(dir + "/two/summary.json"));
+  EXPECT_EQ(sum["poses"], 2);
+  ASSERT_EQ(sum["detectors"].size(), 2u);
+  const std::string a = sum["detectors"][0]["dir"], b = sum["detectors"][1]["dir"];
+  EXPECT_EQ(b, "second");
+  const nlohmann::json pa = read_json(dir + "/two/" + a + "/poses.json");
+  const nlohmann::json pb = read_json(dir + "/two/" + b + "/poses.json");
+  ASSERT_EQ(pa.size(), 2u);
+  ASSERT_EQ(pb.size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(pa[i]["id"], pb[i]["id"]);
+    EXPECT_EQ(pa[i]["iterations"], pb[i]["iterations"]);
+    EXPECT_EQ(pa[i]["distance"], pb[i]["distance"]);
+  }
+  EXPECT_EQ(sum["detectors"][0]["certified_rate"], sum["detectors"][1]["certified_rate"]);
+  // Bad latent files: a NaN, a short row, a word, an empty file.
+  const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                           " --out " + dir + "/bad --latent ";
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  std::string row;
+  for (int k = 0; k < w.colliding.cols(); ++k) row += (k ? " " : "") + std::to_string(0.1 * k);
+  std::string nan_row = row;
+  nan_row.replace(0, 3, "nan");
+  expect_one_line_error(base + write("nan.txt", row + "\n" + nan_row + "\n"));
+  expect_one_line_error(base + write("short.txt", "1 2 3\n"));
+  expect_one_line_error(base + write("long.txt", row + " 7\n"));
+  expect_one_line_error(base + write("word.txt", "1 two 3\n"));
+  expect_one_line_error(base + write("empty.txt", ""));
+  const CmdResult e = cli(base + dir + "/nan.txt");
+  EXPECT_NE(e.out.find("nan.txt:2"), std::string::npos) << e.out;  // file and line
+  // A detector that records another model's fingerprint is refused by name.
+  CollisionDetectorNet copy = CollisionDetectorNet::load(w.detector_path);
+  EXPECT_EQ(copy.model_fingerprint(), "");
+  copy.set_model_fingerprint("0123456789abcdef");
+  copy.save(dir + "/foreign.pt");
+  EXPECT_EQ(CollisionDetectorNet::load(dir + "/foreign.pt").model_fingerprint(), "0123456789abcdef");
+  expect_one_line_error("resolve --model " + w.model_dir + " --detector " + dir +
+                        "/foreign.pt --random 1 --out " + dir + "/bad");
+  const CmdResult f = cli("resolve --model " + w.model_dir + " --detector " + dir +
+                          "/foreign.pt --random 1 --out " + dir + "/bad");
+  EXPECT_NE(f.out.find("another model"), std::string::npos) << f.out;
 }
 
 TEST(Cli, ResolveInputReportsTheEmbeddingError) {
