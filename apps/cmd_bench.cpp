@@ -1,6 +1,6 @@
 // The paper's Table 3 in one run:
-//   lcollision bench-detect --model MODEL_DIR --detector DETECTOR [--samples 15000] [--seed S]
-//                           [--batch 500] [--fcl-samples 1000] [--json]
+//   lcollision bench-detect --model MODEL_DIR --detector DETECTOR [--compare D2 ...]
+//                           [--samples 15000] [--seed S] [--batch 500] [--fcl-samples 1000] [--json]
 // For the same latent samples (uniform in the model's 1.2x box): the learned detector on one
 // core in batches, against exact detection by (a) FCL as the paper used it (the model
 // collided with itself through the public API), (b) FCL with a self-traversal and (c) our
@@ -29,6 +29,7 @@ namespace {
 
 struct BenchCli {
   std::string model, detector;
+  std::vector<std::string> compare;  // more detectors timed and scored on the same samples
   long long samples = 15000, fcl_samples = 1000;
   unsigned long long seed = 12345;
   int batch = 500, repeats = 3;
@@ -48,19 +49,32 @@ void run_bench(const BenchCli& c) {
   const CollisionDetectorNet net =
       CollisionDetectorNet::load(c.detector, space.latent_dim(), space.embedding().z0());
   check_detector_model(net, c.detector, c.model);
+  std::vector<CollisionDetectorNet> others;
+  for (const std::string& path : c.compare) {
+    others.push_back(CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0()));
+    check_detector_model(others.back(), path, c.model);
+  }
   const MatrixXfR Z = space.box().sample(c.seed, 0, c.samples);
   const std::int64_t M = Z.rows();
 
   // Learned: batches of c.batch codes, best of c.repeats passes over all samples.
-  Eigen::VectorXf prob(M);
-  double learned_s = INFINITY;
-  for (int r = 0; r < c.repeats; ++r) {
+  // With --compare, the detectors take turns within each repeat (the same machine state).
+  auto time_detector = [&](const CollisionDetectorNet& d, Eigen::VectorXf& p) {
     const auto t0 = Clock::now();
     for (std::int64_t b = 0; b < M; b += c.batch) {
       const std::int64_t n = std::min<std::int64_t>(c.batch, M - b);
-      prob.segment(b, n) = net.probabilities(Z.middleRows(b, n));
+      p.segment(b, n) = d.probabilities(Z.middleRows(b, n));
     }
-    learned_s = std::min(learned_s, seconds_since(t0));
+    return seconds_since(t0);
+  };
+  Eigen::VectorXf prob(M);
+  double learned_s = INFINITY;
+  std::vector<Eigen::VectorXf> other_prob(others.size(), Eigen::VectorXf(M));
+  std::vector<double> other_s(others.size(), INFINITY);
+  for (int r = 0; r < c.repeats; ++r) {
+    learned_s = std::min(learned_s, time_detector(net, prob));
+    for (size_t k = 0; k < others.size(); ++k)
+      other_s[k] = std::min(other_s[k], time_detector(others[k], other_prob[k]));
   }
   const double sgemm = measure_sgemm_gflops();
   const double flops = double(net.flops_per_sample());
@@ -72,6 +86,7 @@ void run_bench(const BenchCli& c) {
   const std::int64_t nf = std::min<std::int64_t>(c.fcl_samples, M);
   double decode_s = 0, ours_s = 0, paper_s = 0, self_s = 0;
   std::int64_t colliding = 0, agree = 0, fn = 0, fp = 0, fcl_disagree = 0;
+  std::vector<std::int64_t> o_agree(others.size(), 0), o_fn(others.size(), 0), o_fp(others.size(), 0);
   Progress progress("bench-detect exact", M, "poses");
   for (std::int64_t i = 0; i < M; ++i) {
     auto t0 = Clock::now();
@@ -85,6 +100,12 @@ void run_bench(const BenchCli& c) {
     agree += truth == said;
     fn += truth && !said;
     fp += !truth && said;
+    for (size_t k = 0; k < others.size(); ++k) {
+      const bool s2 = other_prob[k][i] > 0.5f;
+      o_agree[k] += truth == s2;
+      o_fn[k] += truth && !s2;
+      o_fp[k] += !truth && s2;
+    }
     if (i < nf) {
       t0 = Clock::now();
       const auto a = fcl_paper_self_collisions(V, space.faces());
@@ -146,6 +167,25 @@ void run_bench(const BenchCli& c) {
        "one core for everything; exact times per pose, FCL times from the first fcl_samples "
        "poses scaled to all; from_latent adds the decode (ACAP + sparse solve) to the exact "
        "detectors; learned: best of repeats passes; accuracy against our exact labels"}};
+  // --compare: each detector beside the main one, on the same samples and labels.
+  nlohmann::ordered_json cmp = nlohmann::ordered_json::array();
+  for (size_t k = 0; k < others.size(); ++k) {
+    const double f = double(others[k].flops_per_sample());
+    cmp.push_back({{"detector", c.compare[k]},
+                   {"learned_s", other_s[k]},
+                   {"learned_us_per_sample", 1e6 * other_s[k] / M},
+                   {"flops_per_sample", f},
+                   {"learned_gflops", f * M / other_s[k] / 1e9},
+                   // > 1: this detector is faster than the main one by that factor.
+                   {"speed_ratio", learned_s / other_s[k]},
+                   {"flops_ratio", flops / f},
+                   {"classify", double(o_agree[k]) / M},
+                   {"fp_rate", double(o_fp[k]) / M},
+                   {"fn_rate", double(o_fn[k]) / M},
+                   // Accuracy points lost against the main detector (negative: gained).
+                   {"classify_loss_points", 100.0 * double(agree - o_agree[k]) / M}});
+  }
+  if (!others.empty()) js["compare"] = cmp;
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
     return;
@@ -168,6 +208,13 @@ void run_bench(const BenchCli& c) {
               1e3 * per_decode, (long long)nf, (long long)fcl_disagree);
   std::printf("  learned vs exact labels: classify %.1f%%, fp %.1f%%, fn %.1f%% (collision share %.1f%%)\n",
               100.0 * agree / M, 100.0 * fp / M, 100.0 * fn / M, 100.0 * colliding / M);
+  for (const auto& o : cmp)
+    std::printf("  compare %s: %.1f us/sample (%.2fx faster, %.1fx fewer FLOPs), classify %.1f%% "
+                "(%+.2f points), fp %.1f%%, fn %.1f%%\n",
+                o["detector"].get<std::string>().c_str(), o["learned_us_per_sample"].get<double>(),
+                o["speed_ratio"].get<double>(), o["flops_ratio"].get<double>(),
+                100 * o["classify"].get<double>(), -o["classify_loss_points"].get<double>(),
+                100 * o["fp_rate"].get<double>(), 100 * o["fn_rate"].get<double>());
 }
 
 }  // namespace
@@ -180,6 +227,9 @@ void register_bench(CLI::App& app) {
       "detector on the same latent samples, one core");
   b->add_option("--model", c->model, "model folder from train-embedding")->required();
   b->add_option("--detector", c->detector, "detector file from train-detector")->required();
+  b->add_option("--compare", c->compare,
+                "another detector (repeatable; e.g. a compact one) timed in turn with --detector "
+                "on the same samples and scored against the same exact labels");
   b->add_option("--samples", c->samples, "latent samples (uniform in the 1.2x box)")->capture_default_str();
   b->add_option("--seed", c->seed, "seed of the samples")->capture_default_str();
   b->add_option("--batch", c->batch, "learned detector batch size")->capture_default_str();

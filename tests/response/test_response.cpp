@@ -573,6 +573,53 @@ TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
   EXPECT_NE(f.out.find("another model"), std::string::npos) << f.out;
 }
 
+// bench-detect (the paper's Table 3) lives with the response tests for their model and detector.
+TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
+  const World& w = world();
+  const std::string dir = temp("cli_bench");
+  fs::copy_file(w.detector_path, dir + "/copy.pt");
+  const CmdResult r = cli("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --compare " + dir + "/copy.pt --samples 60 --fcl-samples 5 --seed 3 "
+                          "--repeats 1 --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const nlohmann::json js = nlohmann::json::parse(r.out);
+  EXPECT_EQ(js["samples"], 60);
+  EXPECT_EQ(js["fcl_samples"], 5);
+  EXPECT_EQ(js["fcl_pair_disagreements"], 0);  // FCL both ways finds our pairs exactly
+  EXPECT_EQ(js["flops_per_sample"].get<double>(), double(w.net->flops_per_sample()));
+  // The accuracy against labels recomputed here: the same box codes, brute-force pairs.
+  const MatrixXfR Z = w.space->box().sample(3, 0, 60);
+  int agree = 0, fn = 0, fp = 0, colliding = 0;
+  for (int i = 0; i < 60; ++i) {
+    const bool truth = test::brute_force_pairs(decode(Z.row(i).transpose()), w.space->faces()) > 0;
+    const bool said = w.net->probability(Z.row(i).data()) > 0.5f;
+    colliding += truth;
+    agree += truth == said;
+    fn += truth && !said;
+    fp += !truth && said;
+  }
+  EXPECT_NEAR(js["accuracy"]["collision_share"].get<double>(), colliding / 60.0, 1e-12);
+  EXPECT_NEAR(js["accuracy"]["classify"].get<double>(), agree / 60.0, 1e-12);
+  EXPECT_NEAR(js["accuracy"]["fn_rate"].get<double>(), fn / 60.0, 1e-12);
+  EXPECT_NEAR(js["accuracy"]["fp_rate"].get<double>(), fp / 60.0, 1e-12);
+  // The same network under another name: identical scores, no accuracy lost, equal FLOPs.
+  ASSERT_EQ(js["compare"].size(), 1u);
+  const nlohmann::json& o = js["compare"][0];
+  EXPECT_EQ(o["classify"], js["accuracy"]["classify"]);
+  EXPECT_EQ(o["fn_rate"], js["accuracy"]["fn_rate"]);
+  EXPECT_EQ(o["classify_loss_points"].get<double>(), 0);
+  EXPECT_EQ(o["flops_ratio"].get<double>(), 1);
+  EXPECT_GT(o["speed_ratio"].get<double>(), 0);
+  // A detector of another model is refused, as the main one or a compared one.
+  CollisionDetectorNet foreign = CollisionDetectorNet::load(w.detector_path);
+  foreign.set_model_fingerprint("00000000deadbeef");
+  foreign.save(dir + "/foreign.pt");
+  expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + dir +
+                        "/foreign.pt --samples 10 --fcl-samples 0");
+  expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+                        " --compare " + dir + "/foreign.pt --samples 10 --fcl-samples 0");
+}
+
 TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const World& w = world();
   const std::string out = temp("cli_input");
