@@ -40,7 +40,9 @@ struct DemoCli {
   int poses = 0;        // 0: 150 (quick: 48)
   long long samples = 0;  // 0: 20000 (quick: 3000)
   int resolve = 0;      // 0: 100 (quick: 10)
-  std::string activation = "softplus";
+  // SiLU: smooth for the response's SQP solver and it trains at these settings (softplus
+  // stalled at the majority class on the body's samples and on SCAPE at lr 3e-3).
+  std::string activation = "silu";
 };
 
 
@@ -152,7 +154,7 @@ void run_demo(const DemoCli& c) {
   const std::string e1 = q ? "60" : "200", e2 = q ? "100" : "400";
   // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
   // samples, so smaller batches and more epochs to get enough steps.
-  const std::string epochs = q ? "15" : "30", batch = q ? "64" : "256", lr = q ? "2e-3" : "3e-3";
+  const std::string epochs = q ? "15" : "30", batch = q ? "64" : "256", lr = q ? "1e-3" : "3e-3";
   std::vector<Stage> stages = {
       {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
@@ -225,6 +227,8 @@ void run_demo(const DemoCli& c) {
       {"fn_rate", num(ev, "fn_rate")},
       {"collision_share", num(ev, "collision_share")},
       {"certified_rate", num(rs, "certified_rate")},
+      {"certified_by_rounds_rate", num(rs, "certified_by_rounds_rate")},
+      {"fallback_rate", num(rs, "fallback_rate")},
       {"classifier_success", num(rs, "classifier_success_rate")},
       {"drift_mm", num(rs, "drift_mm")},
       {"median_ms", num(rs, "median_ms")},
@@ -258,9 +262,11 @@ void run_demo(const DemoCli& c) {
   std::printf("  learned detector: classify %.1f%%, false positives %.1f%%, false negatives %.1f%% "
               "(validation, %.0f%% colliding)\n",
               pct(ev, "classify"), pct(ev, "fp_rate"), pct(ev, "fn_rate"), pct(ev, "collision_share"));
-  std::printf("  response: %.0f%% certified collision-free by the exact detector (classifier "
-              "success %.0f%%), drift %.1f mm, median %.0f ms per pose\n",
-              pct(rs, "certified_rate"), pct(rs, "classifier_success_rate"), num(rs, "drift_mm"),
+  std::printf("  response: %.0f%% certified collision-free by the exact detector (%.0f%% by the "
+              "learned constraint, %.0f%% by the exact fallback; classifier success %.0f%%), "
+              "drift %.1f mm, median %.0f ms per pose\n",
+              pct(rs, "certified_rate"), pct(rs, "certified_by_rounds_rate"),
+              pct(rs, "fallback_rate"), pct(rs, "classifier_success_rate"), num(rs, "drift_mm"),
               num(rs, "median_ms"));
   std::printf("  timing: %.1f us per pose learned, %.0fx faster than FCL as the paper used it, "
               "%.1fx than our exact detector\n",

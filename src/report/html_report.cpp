@@ -592,6 +592,8 @@ std::string response_section(const Run& run, const std::vector<ShownPose>& shown
     b += "<tr><th>poses resolved</th>" + vs(fmt_int(num(s, "poses", f)), "3000") + "</tr>";
     b += "<tr><th>success (classifier &le; 0.5)</th>" + vs(fmt_pct(num(s, "classifier_success_rate", f)), "85.6%") + "</tr>";
     b += "<tr><th>certified collision-free (exact)</th>" + vs(fmt_pct(num(s, "certified_rate", f)), "not checked") + "</tr>";
+    b += "<tr><th>&nbsp;&nbsp;by the learned constraint / by the exact fallback</th>" +
+         vs(fmt_pct(num(s, "certified_by_rounds_rate", f)) + " / " + fmt_pct(num(s, "fallback_rate", f)), kDash) + "</tr>";
     b += "<tr><th>solver reached its bound</th>" + vs(fmt_pct(num(s, "solver_success_rate", f)), kDash) + "</tr>";
     b += "<tr><th>energy decrease (mean)</th>" + vs(fmt_pct(num(s, "energy_decrease", f)), "80.9%") + "</tr>";
     b += "<tr><th>iterations (mean / median)</th>" +
