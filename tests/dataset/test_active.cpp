@@ -12,9 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
-#include "../common/small_embedding.h"
 #include "../common/temp_dir.h"
-#include "../common/tube_family.h"
+#include "../common/tube_model.h"
 #include "data/active.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -36,15 +35,7 @@ std::string bytes(const std::string& path) {
 // The pinched tube of test_samples.cpp: box samples both collide and do not.
 const std::string& model_dir() {
   static const std::string dir = [] {
-    const test::Family fam = test::tube_family(16, 1.0, 1.6);
-    const DeformationModel model(fam.rest.F, fam.poses[0]);
-    const auto feats = acap_features(model, fam.poses);
-    const FeatureScaling scaling = FeatureScaling::fit(feats);
-    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
-    for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], test::small_embedding_options(), "");
-    const MatrixXfR Z = emb.encode(X);
-    const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb), LatentBox::from_codes(Z));
+    const PoseSpace space = test::tube_model().space;
     const std::string d = temp("model");
     space.save(d);
     return d;

@@ -15,9 +15,8 @@
 #include <thread>
 
 #include "../common/cli.h"
-#include "../common/small_embedding.h"
 #include "../common/temp_dir.h"
-#include "../common/tube_family.h"
+#include "../common/tube_model.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -45,18 +44,7 @@ std::string bytes(const std::string& path) {
 // A tube family pinched so far that some poses, and decoded samples of the 1.2x box, turn
 // inside out and self-collide.
 std::string make_model(std::uint64_t seed, const std::string& name) {
-    const test::Family fam = test::tube_family(16, 1.0, 1.6);
-    const DeformationModel model(fam.rest.F, fam.poses[0]);
-    const auto feats = acap_features(model, fam.poses);
-    const FeatureScaling scaling = FeatureScaling::fit(feats);
-    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
-    for (size_t i = 0; i < fam.poses.size(); ++i) X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    EmbeddingOptions o = test::small_embedding_options();
-    o.seed = seed;
-    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
-    const MatrixXfR Z = emb.encode(X);
-    const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb),
-                          LatentBox::from_codes(Z));
+    const PoseSpace space = test::tube_model(seed).space;
     const std::string d = temp(name);
     space.save(d);
     return d;

@@ -2,6 +2,8 @@
 // collision rule, training is deterministic and resumable, files round-trip, the gradient
 // for the response stage is right, every variant trains and bad input gives typed errors.
 #include <gtest/gtest.h>
+
+#include "../common/synthetic_samples.h"
 #include <unistd.h>
 
 #include <chrono>
@@ -21,32 +23,9 @@ namespace {
 // L = 6 (K = 2 domains, D = 2): domain k collides when w_k . (Z0[k], Z_k) + b > 0 and its
 // energy is unit * max(0, .)^2 (tiny raw numbers, like energies in metres^2).
 LabelledSamples synthetic(int M, std::uint64_t seed, double unit = 1e-5) {
-  const int K = 2, D = 2, L = K * (1 + D);
-  const double w[2][3] = {{1.0, 0.7, -0.5}, {-0.6, 0.9, 0.8}};
-  const double b = -0.6;
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  LabelledSamples s;
-  s.zall.resize(M, L);
-  s.domain_energy.resize(M, K);
-  s.energy.resize(M);
-  s.pairs.resize(M);
-  s.colliding.resize(M);
-  for (int i = 0; i < M; ++i) {
-    for (int j = 0; j < L; ++j) s.zall(i, j) = u(rng);
-    double tot = 0;
-    for (int k = 0; k < K; ++k) {
-      const double a = w[k][0] * s.zall(i, k) + w[k][1] * s.zall(i, K + D * k) +
-                       w[k][2] * s.zall(i, K + D * k + 1) + b;
-      const double e = unit * std::max(0.0, a) * std::max(0.0, a);
-      s.domain_energy(i, k) = float(e);
-      tot += double(float(e));
-    }
-    s.energy[i] = tot;
-    s.pairs[i] = tot > 0 ? 1 : 0;
-    s.colliding[i] = tot > 0;
-  }
-  return s;
+  return test::synthetic_samples(M, seed, 2, [](int k) {
+    return k == 0 ? std::array<double, 3>{1.0, 0.7, -0.5} : std::array<double, 3>{-0.6, 0.9, 0.8};
+  }, -0.6, unit);
 }
 
 DetectorNetOptions small_options() {

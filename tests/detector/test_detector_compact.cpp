@@ -1,6 +1,8 @@
 // Warm starts, compact layer widths and distillation of the stage-2 detector (issue 7), on
 // synthetic labelled sets built in memory.
 #include <gtest/gtest.h>
+
+#include "../common/synthetic_samples.h"
 #include <unistd.h>
 
 #include <filesystem>
@@ -16,30 +18,9 @@ namespace {
 
 // K domains, D = 2: domain k collides when a fixed linear form of (Z0[k], Z_k) exceeds 0.6.
 LabelledSamples synthetic(int M, std::uint64_t seed, int K = 2) {
-  const int D = 2, L = K * (1 + D);
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  LabelledSamples s;
-  s.zall.resize(M, L);
-  s.domain_energy.resize(M, K);
-  s.energy.resize(M);
-  s.pairs.resize(M);
-  s.colliding.resize(M);
-  for (int i = 0; i < M; ++i) {
-    for (int j = 0; j < L; ++j) s.zall(i, j) = u(rng);
-    double tot = 0;
-    for (int k = 0; k < K; ++k) {
-      const double a = (k % 2 ? -0.6 : 1.0) * s.zall(i, k) + 0.8 * s.zall(i, K + D * k) -
-                       0.5 * s.zall(i, K + D * k + 1) - 0.6;
-      const double e = 1e-5 * std::max(0.0, a) * std::max(0.0, a);
-      s.domain_energy(i, k) = float(e);
-      tot += double(float(e));
-    }
-    s.energy[i] = tot;
-    s.pairs[i] = tot > 0;
-    s.colliding[i] = tot > 0;
-  }
-  return s;
+  return test::synthetic_samples(M, seed, K, [](int k) {
+    return std::array<double, 3>{k % 2 ? -0.6 : 1.0, 0.8, -0.5};
+  });
 }
 
 DetectorNetOptions tiny() {

@@ -15,9 +15,8 @@
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
-#include "../common/small_embedding.h"
 #include "../common/temp_dir.h"
-#include "../common/tube_family.h"
+#include "../common/tube_model.h"
 #include "exact_reference.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
@@ -46,19 +45,9 @@ struct World {
 const World& world() {
   static const World w = [] {
     World w;
-    const test::Family fam = test::tube_family(16, 1.0, 1.6);
-    w.poses = fam.poses;
-    const DeformationModel model(fam.rest.F, fam.poses[0]);
-    const auto feats = acap_features(model, fam.poses);
-    const FeatureScaling scaling = FeatureScaling::fit(feats);
-    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
-    for (size_t i = 0; i < fam.poses.size(); ++i)
-      X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    const EmbeddingOptions o = test::small_embedding_options();
-    BilevelEmbedding emb = BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], o, "");
-    const MatrixXfR Z = emb.encode(X);
-    w.space = std::make_unique<PoseSpace>(TriMesh{fam.poses[0], fam.rest.F}, scaling,
-                                          std::move(emb), LatentBox::from_codes(Z));
+    test::TubeModel tube = test::tube_model();
+    w.poses = tube.family.poses;
+    w.space = std::make_unique<PoseSpace>(std::move(tube.space));
     w.exact = make_exact_detector(w.space->faces(), w.space->reference());
     // Labelled box samples (what `augment` writes), then a small detector.
     const int M = 800;
