@@ -51,7 +51,7 @@ __all__ = [
 ]
 
 
-def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=5,
+def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
             max_iterations=200, algorithm="slsqp", keep_in_box=True, exact_fallback=True,
             exact_refine=True):
     """Collision response: the nearest code to ``z`` (float [L]; a torch tensor is detached)

@@ -604,7 +604,7 @@ PYBIND11_MODULE(_lcollision, m) {
         o.exact_refine = exact_refine;
         return run_resolve(s, n, z, o);
       }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
-      py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 5, py::arg("max_iterations") = 200,
+      py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 2, py::arg("max_iterations") = 200,
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
       py::arg("exact_refine") = true);
 }

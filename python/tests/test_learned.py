@@ -194,7 +194,7 @@ def test_resolve_is_certified(net, space, model):
         after = det.check(r.mesh_after)
         assert r.certified == (not after.colliding)
         assert r.pairs_after == after.num_pairs
-        assert r.iterations > 0 and r.ms > 0 and 1 <= r.rounds <= 5
+        assert r.iterations > 0 and r.ms > 0 and 1 <= r.rounds <= 2
         certified += r.certified
     assert certified >= 2
     # A torch tensor is accepted (detached).

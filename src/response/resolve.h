@@ -53,7 +53,10 @@ std::string to_string(ResolveAlgorithm a);
 struct ResolveOptions {
   double threshold = 0.5;       // classifier bound of the first round (the paper's)
   double min_threshold = 0.05;  // the bound the rounds tighten towards
-  int max_rounds = 5;           // solves (each followed by one exact check)
+  // Solves (each followed by one exact check). 2: with the exact fallback behind them, more
+  // rounds cost time and barely move the result (SCAPE, 200 poses: median 124 / 202 / 256 /
+  // 335 ms for 1 / 2 / 3 / 5 rounds, mean drift 65.7 / 64.3 / 63.9 / 62.4 mm).
+  int max_rounds = 2;
   int max_iterations = 200;     // classifier evaluations per round (NLopt maxeval)
   double tolerance = 1e-6;      // relative tolerance on Z (xtol_rel) and on the objective
   double constraint_tolerance = 1e-6;  // NLopt's constraint tolerance (logit units)

@@ -163,7 +163,7 @@ TEST(Resolve, ReachesTheClassifierBoundAndCertifies) {
                 r.milliseconds);
     EXPECT_GT(r.energy_before, 0);
     EXPECT_GE(r.rounds, 1);
-    EXPECT_LE(r.rounds, 5);
+    EXPECT_LE(r.rounds, ResolveOptions{}.max_rounds);
     EXPECT_GT(r.iterations, 0);
     EXPECT_NEAR(r.constraint, w.net->probability(r.Z.data()), 1e-7);
     EXPECT_NEAR(r.distance, (r.Z - w.colliding.row(i).transpose()).norm(), 1e-5);
@@ -320,7 +320,8 @@ TEST(Resolve, ExactRefinementPullsBackToTheTrueBoundary) {
     EXPECT_LE(t, 1);
     EXPECT_NEAR(t * (1 << steps), std::round(t * (1 << steps)), 1e-9);
     const Eigen::VectorXf d = b.Z - zs;
-    EXPECT_EQ(a.Z, Eigen::VectorXf(zs + float(t) * d)) << i;
+    // (t = 1: nothing nearer was free, Z is the unrefined point itself.)
+    EXPECT_EQ(a.Z, t == 1 ? b.Z : Eigen::VectorXf(zs + float(t) * d)) << i;
     const Eigen::VectorXf before = zs + float(t - std::ldexp(1.0, -steps)) * d;
     EXPECT_GT(test::brute_force_pairs(decode(before), w.space->faces()), 0) << i;
     nearer += t < 1;
