@@ -38,6 +38,7 @@ struct ResolveCli {
   unsigned long long seed = 0;
   ResolveOptions opt;
   int threads = 1;
+  double unit_mm = 1000;  // millimetres per mesh unit (drift_mm)
   bool json = false;
 };
 
@@ -137,7 +138,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     const ResolveResult r = resolver.solve(s.z.data());
     write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), r.mesh_before, space.faces());
     write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), r.mesh_after, space.faces());
-    const double drift_mm = 1000 * mean_displacement(r.mesh_before, r.mesh_after);
+    const double drift_mm = c.unit_mm * mean_displacement(r.mesh_before, r.mesh_after);
     nlohmann::ordered_json p = {{"id", s.id},
                                 {"certified", r.certified},
                                 {"fallback", r.fallback},
@@ -191,6 +192,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"energy_decrease_median", median(decrease)},
       {"drift_mm", mean(drift)},
       {"drift_mm_median", median(drift)},
+      {"unit_mm", c.unit_mm},
       {"median_iterations", median(iters)},
       {"median_ms", median(ms)},
       {"mean_iterations", mean(iters)},
@@ -248,6 +250,8 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: give exactly one of --input MESH, --latent FILE or --random N (N >= 1)");
   if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
+  if (!(c.unit_mm > 0) || !std::isfinite(c.unit_mm))
+    throw InvalidArgument("resolve: --unit-mm must be a positive number");
   set_detector_threads(c.threads);
   const PoseSpace space = PoseSpace::load(c.model);
   std::vector<LoadedDetector> dets;
@@ -369,6 +373,10 @@ void register_response(CLI::App& app) {
       ->capture_default_str();
   r->add_option("--algorithm", c->algorithm, "slsqp | auglag (NLopt)")->capture_default_str();
   r->add_option("--threads", c->threads, "libtorch threads")->capture_default_str();
+  r->add_option("--unit-mm", c->unit_mm,
+                "millimetres per mesh unit, for drift_mm (1000: metres, as SCAPE and samba; the "
+                "built-in body is in decimetres: 100)")
+      ->capture_default_str();
   r->add_flag("--json", c->json, "print the summary as one JSON object");
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "

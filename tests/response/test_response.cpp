@@ -510,6 +510,17 @@ TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
     EXPECT_EQ(poses[i]["certified"].get<bool>(), rr.certified);
     EXPECT_EQ(poses[i]["iterations"].get<int>(), rr.iterations);
   }
+  // --unit-mm: drift in millimetres for meshes in other units (the body: decimetres).
+  r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path + " --latent " + dir +
+          "/codes.txt --unit-mm 100 --out " + dir + "/dm --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const nlohmann::json dm = read_json(dir + "/dm/poses.json");
+  ASSERT_EQ(dm.size(), 3u);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(dm[i]["drift_mm"].get<double>(), 0.1 * poses[i]["drift_mm"].get<double>(),
+                1e-9 * (1 + poses[i]["drift_mm"].get<double>()));
+  expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                        " --latent " + dir + "/codes.txt --unit-mm 0 --out " + dir + "/dm0");
   // Two detectors (the same file twice, under two names): identical starts and results,
   // DIR/<stem>/ each and DIR/summary.json with both summaries.
   fs::copy_file(w.detector_path, dir + "/second.pt");
