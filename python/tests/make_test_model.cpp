@@ -12,8 +12,7 @@
 #include <string>
 
 #include "collision/self_collision.h"
-#include "common/small_embedding.h"
-#include "common/tube_family.h"
+#include "common/tube_model.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
@@ -27,18 +26,7 @@ int main(int argc, char** argv) {
   }
   try {
     const std::string out = argv[1];
-    const test::Family fam = test::tube_family(16, 1.0, 1.6);
-    const DeformationModel model(fam.rest.F, fam.poses[0]);
-    const auto feats = acap_features(model, fam.poses);
-    const FeatureScaling scaling = FeatureScaling::fit(feats);
-    MatrixXfR X(Eigen::Index(fam.poses.size()), 9 * fam.rest.V.rows());
-    for (size_t i = 0; i < fam.poses.size(); ++i)
-      X.row(Eigen::Index(i)) = scaling.scale(feats[i]).transpose();
-    BilevelEmbedding emb =
-        BilevelEmbedding::train(X, fam.rest.F, fam.poses[0], test::small_embedding_options(), "");
-    const MatrixXfR Z = emb.encode(X);
-    const PoseSpace space(TriMesh{fam.poses[0], fam.rest.F}, scaling, std::move(emb),
-                          LatentBox::from_codes(Z));
+    const PoseSpace space = test::tube_model().space;
     const auto exact = make_exact_detector(space.faces(), space.reference());
 
     const int M = 800;

@@ -185,8 +185,10 @@ Resolver::Resolver(const PoseSpace& space, const CollisionDetectorNet& classifie
   candidates.push_back(0.5f * (space_.box().lo + space_.box().hi));
   for (const Eigen::VectorXf& z : candidates) {
     if (!z.allFinite()) continue;
-    if (!exact_check(exact_, space_.decode_one(z.data())).colliding) {
+    Vertices m = space_.decode_one(z.data());
+    if (!exact_check(exact_, m).colliding) {
       anchor_ = z;
+      anchor_mesh_ = std::move(m);
       break;
     }
   }
@@ -197,17 +199,19 @@ void Resolver::set_anchor(const float* z) {
   if (!z) throw InvalidArgument("resolve: no anchor code");
   const Eigen::Map<const Eigen::VectorXf> a(z, L);
   if (!a.allFinite()) throw InvalidArgument("resolve: the anchor code is not finite");
-  if (exact_check(exact_, space_.decode_one(z)).colliding)
+  Vertices m = space_.decode_one(z);
+  if (exact_check(exact_, m).colliding)
     throw InvalidArgument("resolve: the anchor code's mesh self-collides");
   anchor_ = a;
+  anchor_mesh_ = std::move(m);
 }
 
 double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
-                              int steps, ResolveResult& r) const {
+                              Vertices free_mesh, int steps, ResolveResult& r) const {
   // Invariant: colliding + a (free - colliding) collides, + b is free (exactly checked).
   double a = 0, b = 1;
   Eigen::VectorXf zb = free;
-  Vertices mb = r.certified && r.Z == free ? r.mesh_after : space_.decode_one(free.data());
+  Vertices mb = std::move(free_mesh);
   for (int k = 0; k < steps; ++k) {
     const double m = 0.5 * (a + b);
     const Eigen::VectorXf zm = colliding + float(m) * (free - colliding);
@@ -284,13 +288,13 @@ ResolveResult Resolver::solve(const float* z_star) const {
   if (!r.certified && options.exact_fallback && has_anchor()) {
     // Bisection on [Z_R, anchor]: Z_R collides, the anchor is free (exactly).
     const Eigen::VectorXf zr = r.Z;
-    exact_bisect(zr, anchor_, options.fallback_steps, r);
+    exact_bisect(zr, anchor_, anchor_mesh_, options.fallback_steps, r);
     r.fallback = true;
   }
   if (r.certified && options.exact_refine) {
     // Pull back towards Z* (which collides) along [Z*, Z]: the free point nearest Z* there.
     const Eigen::VectorXf zc = r.Z;
-    r.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, options.refine_steps, r);
+    r.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, std::move(r.mesh_after), options.refine_steps, r);
   }
   r.constraint = classifier.probability(r.Z.data());
   r.distance = double((r.Z - zs).norm());

@@ -125,16 +125,17 @@ class Resolver {
   const ResolveOptions& options() const { return options_; }
 
  private:
-  // Bisection with the exact detector on [colliding, free]; sets r.Z / mesh_after / certified
-  // to the free end found and returns its parameter in (0, 1].
-  double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free, int steps,
-                      ResolveResult& r) const;
+  // Bisection with the exact detector on [colliding, free] (free_mesh: decode(free)); sets
+  // r.Z / mesh_after / certified to the free end found and returns its parameter in (0, 1].
+  double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
+                      Vertices free_mesh, int steps, ResolveResult& r) const;
 
   const PoseSpace& space_;
   const CollisionDetectorNet& net_;
   const SelfCollisionDetector& exact_;
   ResolveOptions options_;
   Eigen::VectorXf anchor_;
+  Vertices anchor_mesh_;  // decode(anchor_), decoded once
 };
 
 // One-shot: Resolver(space, classifier, exact, options).solve(z_star) (finds the anchor each
