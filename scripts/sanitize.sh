@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
-# Builds the test suites that do not link libtorch (mesh, collision, acap, body, report, apps)
-# with AddressSanitizer + UndefinedBehaviorSanitizer (GCC, -O1 -g, assertions on) into
-# build-asan/ (or $LCOL_ASAN_BUILD_DIR) and runs them with ctest. Any sanitizer report fails
-# the test that triggered it (halt_on_error, -fno-sanitize-recover), hence this script.
+# Builds every test suite (mesh, collision, acap, body, report, apps and the libtorch ones:
+# nn, detector, dataset, response) with AddressSanitizer + UndefinedBehaviorSanitizer (GCC,
+# -O1 -g, assertions on) into build-asan/ (or $LCOL_ASAN_BUILD_DIR) and runs them with ctest.
+# Any sanitizer report fails the test that triggered it (halt_on_error,
+# -fno-sanitize-recover), hence this script.
 #
-# The apps suite runs the lcollision executable, which is linked with the sanitizers too;
-# lcollision-learn (libtorch) is built by the same configuration because lcollision depends
-# on it, but the libtorch suites (nn, detector, dataset, response) are not run here: libtorch
-# itself is not instrumented, and the stage tests of those parts take most of the normal
-# suite's time. The apps tests that go through lcollision-learn (--help of the learning
-# commands, bad-input errors) do run it.
+# Our code is instrumented everywhere, the CLI included (the apps, dataset and response suites
+# run the sanitized lcollision and lcollision-learn); libtorch itself is not (Debian's build),
+# so a bug inside libtorch is out of reach, but every tensor our code reads or writes through
+# its data pointers is checked, as are the allocations libtorch makes for us (ASan intercepts
+# malloc/free process-wide). No suppressions are needed. The end-to-end demo (label demo) and
+# the Python bindings (label python) are not run here: the first is a few minutes of training,
+# the second loads the module into an uninstrumented interpreter.
 #
 #   bash scripts/sanitize.sh            # configure, build, run
 #   bash scripts/sanitize.sh -R Malformed   # extra arguments go to ctest
@@ -21,7 +23,8 @@ jobs="${LCOL_JOBS:-$(nproc)}"
 start=$(date +%s)
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS="-O1 -g1" \
   -DLCOL_SANITIZE=ON -DLCOL_BUILD_BENCH=OFF > /dev/null
-targets=(test_mesh test_collision test_acap test_body test_report test_apps lcollision)
+targets=(test_mesh test_collision test_acap test_body test_report test_apps test_nn test_detector
+         test_dataset test_response lcollision)
 cmake --build "$build" -j"$jobs" --target "${targets[@]}"
 built=$(date +%s)
 echo "sanitize: build $((built - start)) s"
@@ -32,5 +35,5 @@ echo "sanitize: build $((built - start)) s"
 export ASAN_OPTIONS="halt_on_error=1:abort_on_error=0:detect_leaks=1:detect_stack_use_after_return=1:strict_string_checks=1:check_initialization_order=1:${ASAN_OPTIONS:-}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:${UBSAN_OPTIONS:-}"
 cd "$build"
-ctest --output-on-failure -j"$jobs" -L '^(mesh|collision|acap|body|report|apps)$' "$@"
+ctest --output-on-failure -j"$jobs" -L '^(mesh|collision|acap|body|report|apps|nn|detector|dataset|response)$' "$@"
 echo "sanitize: tests $(( $(date +%s) - built )) s, total $(( $(date +%s) - start )) s"

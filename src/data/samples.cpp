@@ -18,8 +18,16 @@ namespace fs = std::filesystem;
 namespace h5 {
 // HDF5's automatic error printing is per thread in thread-safe builds (augment runs in a
 // worker thread of the CLI): switch it off once in every thread that touches a file.
+// A failed call leaves its error stack (strings HDF5 allocated) on the thread until the next
+// API call, and Debian's HDF5 1.10 does not free it when the thread ends (LeakSanitizer
+// found it after a damaged file in augment's worker): clear it when the thread exits.
 void quiet() {
+  struct ClearAtExit {
+    ~ClearAtExit() { H5Eclear2(H5E_DEFAULT); }
+  };
   thread_local bool done = false;
+  thread_local ClearAtExit clear_at_exit;
+  (void)clear_at_exit;
   if (!done) {
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     done = true;
