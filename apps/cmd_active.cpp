@@ -22,11 +22,11 @@ struct ActiveCli {
   bool json = false;
 };
 
-nlohmann::ordered_json round_line(const ActiveRound& r, const ActiveSummary& s) {
+nlohmann::ordered_json round_line(const ActiveRound& r, std::int64_t budget) {
   nlohmann::ordered_json js = {{"round", r.round},
                                {"labels", r.labels},
                                {"labels_used", r.labels_used},
-                               {"budget", s.budget},
+                               {"budget", budget},
                                {"candidates", r.candidates},
                                {"reused", r.reused},
                                {"chosen_uncertainty", r.chosen_uncertainty},
@@ -87,10 +87,16 @@ void run_active(ActiveCli& c) {
       progress->draw();
     }
   };
+  // --json: a line per round as soon as it is known (resumed rounds first), for logs.
+  if (c.json)
+    o.on_round = [&](const ActiveRound& r) {
+      end_stage();
+      std::printf("%s\n", round_line(r, c.budget).dump().c_str());
+      std::fflush(stdout);
+    };
   const ActiveSummary s = active_learning(c.model, c.out, o);
   end_stage();
   if (c.json) {
-    for (const ActiveRound& r : s.rounds) std::printf("%s\n", round_line(r, s).dump().c_str());
     const nlohmann::ordered_json js = {{"detector", s.detector},
                                        {"samples", s.samples},
                                        {"state", s.state},

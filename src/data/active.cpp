@@ -300,6 +300,8 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     seconds_before = rounds_done > 0 ? sum.rounds.back().total_seconds : 0;
     if (rounds_done > 0 && !fs::exists(round_file(rounds_done - 1), ec))
       throw IoError(round_file(rounds_done - 1), "missing (the run's last finished detector)");
+    if (o.on_round)
+      for (const ActiveRound& r : sum.rounds) o.on_round(r);
   }
   if (rounds_done >= int(schedule.size())) {
     sum.complete = true;
@@ -510,6 +512,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     fs::remove(checkpoint, ec);
     if (r > 0) fs::remove(round_file(r - 1), ec);
     ++sum.rounds_run;
+    if (o.on_round) o.on_round(rr);
   }
   sum.complete = true;
   return sum;

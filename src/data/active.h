@@ -45,6 +45,8 @@
 
 namespace lcol {
 
+struct ActiveRound;
+
 struct ActiveOptions {
   std::int64_t budget = 0;           // B: exact labels in all (> 0)
   int rounds = 0;                    // R rounds after the initial set (>= 0)
@@ -67,6 +69,10 @@ struct ActiveOptions {
   // total (labels, epochs), and after each epoch.
   std::function<void(int round, const std::string& stage, std::int64_t total)> on_stage;
   std::function<void(const DetectorProgress&)> on_epoch;
+  // Called on the calling thread for every round in order: the rounds of a resumed run as
+  // soon as its state is read, then each computed round once it is committed (so a log
+  // shows a long run's progress round by round).
+  std::function<void(const ActiveRound&)> on_round;
 };
 
 struct ActiveRound {

@@ -292,20 +292,37 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   EXPECT_EQ(h.status, 0) << h.out;
   EXPECT_NE(h.out.find("--budget"), std::string::npos);
   const std::string common = " --threads 1 --cse-hidden 16 --cp-hidden 8 --classifier-hidden 8 --batch 8 ";
-  test::CmdResult r = test::run_cli("active --model " + m + " --budget 40 --rounds 1 --seed 2 --initial 24 "
-                                    "--candidates 100 --epochs 2 --json --out " + dir + "/d.pt" + common);
+  const std::string cmd = "active --model " + m + " --budget 40 --rounds 1 --seed 2 --initial 24 "
+                          "--candidates 100 --epochs 2 --json --out " + dir + "/d.pt" + common;
+  auto json_lines = [](const std::string& out) {
+    std::vector<nlohmann::json> lines;
+    size_t at = 0;
+    while (at < out.size()) {
+      const size_t nl = out.find('\n', at);
+      lines.push_back(nlohmann::json::parse(out.substr(at, nl - at)));
+      at = nl + 1;
+    }
+    return lines;
+  };
+  test::CmdResult r = test::run_cli(cmd);
   ASSERT_EQ(r.status, 0) << r.out;
-  std::vector<nlohmann::json> lines;
-  size_t at = 0;
-  while (at < r.out.size()) {
-    const size_t nl = r.out.find('\n', at);
-    lines.push_back(nlohmann::json::parse(r.out.substr(at, nl - at)));
-    at = nl + 1;
-  }
+  const std::vector<nlohmann::json> lines = json_lines(r.out);
   ASSERT_EQ(lines.size(), 3u) << r.out;
+  EXPECT_EQ(lines[0]["round"], 0);
+  EXPECT_EQ(lines[1]["round"], 1);
   EXPECT_EQ(lines[1]["labels_used"], 40);
   EXPECT_EQ(lines[2]["labels_used"], 40);
   EXPECT_EQ(lines[2]["complete"], true);
+  EXPECT_EQ(lines[2]["rounds_run"], 2);
+  // Rerun of a finished run: nothing computed, the same round lines from its state.
+  r = test::run_cli(cmd);
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::vector<nlohmann::json> again = json_lines(r.out);
+  ASSERT_EQ(again.size(), 3u) << r.out;
+  EXPECT_EQ(again[0], lines[0]);
+  EXPECT_EQ(again[1], lines[1]);
+  EXPECT_EQ(again[2]["rounds_run"], 0);
+  EXPECT_EQ(again[2]["complete"], true);
   const std::string samples = dir + "/d.pt.samples.h5";
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/d.pt --data " + samples + " --json");
   EXPECT_EQ(r.status, 0) << r.out;
