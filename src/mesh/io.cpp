@@ -342,7 +342,7 @@ TriMesh read_obj(const std::string& path) {
       while (t.next(tok)) {
         std::int64_t v = parse_obj_corner(tok, in);
         if (v < 0) {  // relative to the last vertex defined so far
-          if (-v > defined)
+          if (v < -defined)  // (not -v > defined: -INT64_MIN overflows)
             in.fail("relative vertex index " + std::to_string(v) + " out of range (" +
                     std::to_string(defined) + " vertices defined before this line)");
           v = defined + v + 1;

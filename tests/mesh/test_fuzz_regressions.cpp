@@ -11,6 +11,13 @@ namespace {
 
 std::string malformed(const std::string& name) { return kMalformed + "/" + name; }
 
+// fuzz_obj: `f -3 -9223372036854775808` negated INT64_MIN in the relative-index check (UBSan:
+// signed overflow). It is an out-of-range relative index like any other.
+TEST(FuzzRegression, MostNegativeRelativeObjIndexIsAnOrdinaryRangeError) {
+  expect_parse_error([] { read_mesh(malformed("int64_min_index.obj")); },
+                     {"int64_min_index.obj:4: ", "relative vertex index -9223372036854775808 out of range"}, 4);
+}
+
 // fuzz_check: `f 1 4 1` (a face repeating a vertex) was read, and the exact detector's
 // shared-edge test then indexed vertex -1 (an out-of-bounds read; an Eigen assertion in the
 // fuzzing build). The readers reject such faces, in every format.
