@@ -162,6 +162,7 @@ void register_active(CLI::App& app) {
   cmd->add_option("--variant", c->variant, "ours | entropy+pd | entropy+rank | entropy | nd")->capture_default_str();
   cmd->add_option("--activation", c->activation, "relu | silu | softplus")->capture_default_str();
   add_architecture_options(cmd, c->arch);
+  add_schedule_options(cmd, c->o.det);
   cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
   cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();
   cmd->add_option("--train-fraction", c->o.det.train_fraction,

@@ -133,6 +133,9 @@ void run_train(TrainCli c) {
                                  {"epochs", c.det.epochs},
                                  {"seed", c.det.seed},
                                  {"final_loss", last.loss},
+                                 {"lr", c.det.lr},
+                                 {"lr_final", c.det.lr_final},
+                                 {"weight_decay", c.det.weight_decay},
                                  {"cse_hidden", net.options().cse_hidden},
                                  {"cp_hidden", net.options().cp_hidden},
                                  {"classifier_hidden", net.options().classifier_hidden},
@@ -221,6 +224,7 @@ void register_detector(CLI::App& app) {
   train->add_option("--threads", t->det.threads, "libtorch threads (results reproducible per count)")
       ->capture_default_str();
   add_architecture_options(train, t->arch);
+  add_schedule_options(train, t->det);
   train->add_option("--init", t->det.init,
                     "warm start: a detector of the same architecture to start from (its weights "
                     "and normalisation)");

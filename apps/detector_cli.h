@@ -32,6 +32,17 @@ inline void apply_architecture(const ArchitectureCli& a, DetectorNetOptions& o) 
   if (!a.classifier.empty()) o.classifier_hidden = parse_widths(a.classifier);
 }
 
+// The optimisation beyond the paper's constant-rate Adam, shared by train-detector and active.
+inline void add_schedule_options(CLI::App* cmd, DetectorNetOptions& o) {
+  cmd->add_option("--lr-final", o.lr_final,
+                  "cosine learning-rate schedule: the rate falls per step from --lr to --lr x this "
+                  "(0..1; 1: constant, the paper's)")
+      ->capture_default_str();
+  cmd->add_option("--weight-decay", o.weight_decay,
+                  "decoupled weight decay (AdamW); 0: plain Adam")
+      ->capture_default_str();
+}
+
 inline std::string widths_string(const std::vector<int>& v) {
   std::string s;
   for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);

@@ -60,7 +60,7 @@ std::string widths(const std::vector<int>& v) {
 json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
                     const std::string& samples, std::int64_t start_rows) {
   const DetectorNetOptions& d = o.det;
-  return {{"model_fingerprint", fingerprint},
+  json js = {{"model_fingerprint", fingerprint},
           {"budget", o.budget},
           {"rounds", o.rounds},
           {"seed", o.seed},
@@ -89,6 +89,10 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
           {"det_seed", d.seed},
           {"teacher", d.teacher},
           {"distill", d.teacher.empty() ? 0.0 : d.distill}};
+  // Recorded only when not the paper's recipe (states of earlier runs stay resumable).
+  if (d.lr_final != 1) js["lr_final"] = d.lr_final;
+  if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
+  return js;
 }
 
 json evaluation_json(const DetectorEvaluation& e) {
@@ -397,15 +401,22 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
         // Response endpoints of the candidates called colliding, in candidate order.
         const double diag = double((hi - lo).norm());
         std::vector<char> used(size_t(C), 0);
-        for (std::int64_t i = 0; i < C && row < n_score; ++i) {
-          if (p[i] < 0.5f) continue;
-          Eigen::VectorXf z;
-          const double dist = gradient_ray_distance(net, cand.row(i).data(), 0.5, diag, &z);
-          if (!std::isfinite(dist) || z.size() != L) continue;
-          z = z.cwiseMax(lo).cwiseMin(hi);
-          chosen.row(row) = z.transpose();
-          used[size_t(i)] = 1;
-          ++row;
+        // In chunks of the candidates still needed (one batched ray search per chunk).
+        std::int64_t next = 0;
+        while (next < C && row < n_score) {
+          std::vector<std::int64_t> ids;
+          for (; next < C && std::int64_t(ids.size()) < std::max<std::int64_t>(64, n_score - row); ++next)
+            if (p[next] >= 0.5f) ids.push_back(next);
+          if (ids.empty()) break;
+          MatrixXfR starts(std::int64_t(ids.size()), L), ends;
+          for (size_t k = 0; k < ids.size(); ++k) starts.row(std::int64_t(k)) = cand.row(ids[k]);
+          const Eigen::VectorXd dist = gradient_ray_distances(net, starts, 0.5, diag, &ends);
+          for (size_t k = 0; k < ids.size() && row < n_score; ++k) {
+            if (!std::isfinite(dist[std::int64_t(k)])) continue;
+            chosen.row(row) = ends.row(std::int64_t(k)).cwiseMax(lo.transpose()).cwiseMin(hi.transpose());
+            used[size_t(ids[k])] = 1;
+            ++row;
+          }
         }
         // Too few colliding candidates: the uncertainty ranking fills up, then the uniform share.
         std::vector<std::int64_t> fill;

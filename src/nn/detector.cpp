@@ -244,8 +244,10 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     return torch::tensor(m, torch::kInt64);
   }
   torch::Tensor reals() const {
+    // 7 reals up to session 4; lr_final and weight_decay since (load reads both forms).
     return torch::tensor({scale, alpha, options.lr, options.train_fraction, options.w_pd,
-                          options.w_rank, options.w_entropy},
+                          options.w_rank, options.w_entropy, options.lr_final,
+                          options.weight_decay},
                          torch::kFloat64);
   }
 
@@ -298,6 +300,19 @@ void check_options(const DetectorNetOptions& o) {
     throw InvalidArgument("train-detector: hidden layer widths must be positive (CSE needs one)");
   if (o.epochs < 0 || o.batch < 1 || !(o.lr > 0) || !(o.train_fraction > 0 && o.train_fraction <= 1))
     throw InvalidArgument("train-detector: need epochs >= 0, batch >= 1, lr > 0, 0 < train_fraction <= 1");
+  if (!(o.lr_final >= 0 && o.lr_final <= 1))
+    throw InvalidArgument("train-detector: the final learning-rate factor must be in [0, 1], not " +
+                          std::to_string(o.lr_final));
+  if (!(o.weight_decay >= 0) || !std::isfinite(o.weight_decay))
+    throw InvalidArgument("train-detector: weight decay must be finite and >= 0, not " +
+                          std::to_string(o.weight_decay));
+}
+
+// The cosine schedule's rate at `step` of `total` steps (constant when lr_final == 1).
+double scheduled_lr(const DetectorNetOptions& o, int64_t step, int64_t total) {
+  if (o.lr_final >= 1 || total <= 1) return o.lr;
+  const double t = double(step) / double(total - 1);
+  return o.lr * (o.lr_final + (1 - o.lr_final) * 0.5 * (1 + std::cos(M_PI * t)));
 }
 
 // Mean |x_i - x_j| over all pairs i != j (sorted prefix sums, O(n log n)).
@@ -474,9 +489,20 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(weights_signature(*teacher->impl_)));
     real_bits.push_back(double_bits(o.distill));
   }
+  // Non-default schedules and decay only (checkpoints of the paper's recipe stay as they were).
+  if (o.lr_final != 1 || o.weight_decay != 0) {
+    real_bits.push_back(double_bits(o.lr_final));
+    real_bits.push_back(double_bits(o.weight_decay));
+  }
   const torch::Tensor reals = torch::tensor(real_bits, torch::kInt64);
 
-  torch::optim::Adam opt(m.parameters(), torch::optim::AdamOptions(o.lr));
+  std::unique_ptr<torch::optim::Optimizer> opt_owner;
+  if (o.weight_decay > 0)
+    opt_owner = std::make_unique<torch::optim::AdamW>(
+        m.parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  else
+    opt_owner = std::make_unique<torch::optim::Adam>(m.parameters(), torch::optim::AdamOptions(o.lr));
+  torch::optim::Optimizer& opt = *opt_owner;
   int start_epoch = 0;
   if (!checkpoint.empty() && std::filesystem::exists(checkpoint)) {
     torch::serialize::InputArchive ar;
@@ -515,6 +541,8 @@ CollisionDetectorNet CollisionDetectorNet::train(
   const bool use_rank = o.variant == DetectorVariant::Ours ||
                         o.variant == DetectorVariant::EntropyRank || o.variant == DetectorVariant::ND;
   const float alpha = float(m.alpha);
+  const int64_t steps_per_epoch = (ntr + o.batch - 1) / o.batch;
+  const int64_t total_steps = steps_per_epoch * int64_t(o.epochs);
   for (int epoch = start_epoch; epoch < o.epochs; ++epoch) {
     // The epoch's order and rank pairs depend only on (seed, epoch): resumes are exact.
     auto gen = make_gen(o.seed * 1000003ull + 7919ull * (epoch + 1));
@@ -522,6 +550,10 @@ CollisionDetectorNet CollisionDetectorNet::train(
     double tot = 0, tpd = 0, trank = 0, tent = 0;
     for (int64_t b = 0; b < ntr; b += o.batch) {
       const int64_t nb = std::min<int64_t>(o.batch, ntr - b);
+      // A function of the step alone: a resumed run continues the same schedule.
+      if (o.lr_final < 1)
+        for (auto& g : opt.param_groups())
+          g.options().set_lr(scheduled_lr(o, int64_t(epoch) * steps_per_epoch + b / o.batch, total_steps));
       const torch::Tensor idx = order.narrow(0, b, nb);
       const Impl::Out out = m.forward(Z.index_select(0, idx));
       const torch::Tensor e = E.index_select(0, idx);
@@ -634,6 +666,27 @@ double CollisionDetectorNet::logit_and_gradient(const float* z, float* grad) con
   return l.item<double>();
 }
 
+Eigen::VectorXf CollisionDetectorNet::logits_and_gradients(const MatrixXfR& Z, MatrixXfR& G) const {
+  if (Z.cols() != impl_->L)
+    throw InvalidArgument("detector: codes have " + std::to_string(Z.cols()) +
+                          " columns, expected " + std::to_string(impl_->L));
+  const int64_t M = Z.rows();
+  Eigen::VectorXf out(M);
+  G.resize(M, impl_->L);
+  if (M == 0) return out;
+  torch::AutoGradMode on(true);
+  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32)
+                              .clone()
+                              .requires_grad_(true);
+  const torch::Tensor l = impl_->forward(impl_->standardise(t)).logit;
+  // Each logit depends on its own row only: the gradient of the sum is the per-row gradient.
+  const torch::Tensor g = torch::autograd::grad({l.sum()}, {t})[0].contiguous();
+  const torch::Tensor lc = l.detach().contiguous();
+  std::memcpy(out.data(), lc.data_ptr<float>(), sizeof(float) * size_t(M));
+  std::memcpy(G.data(), g.data_ptr<float>(), sizeof(float) * size_t(M * impl_->L));
+  return out;
+}
+
 int CollisionDetectorNet::latent_dim() const { return impl_->L; }
 int CollisionDetectorNet::z0() const { return impl_->K; }
 DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.variant; }
@@ -679,7 +732,8 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
     throw Error(path + ": not an lcollision detector (no detector records)");
   }
   if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
-      meta[0].item<int64_t>() != kFormat || reals.numel() != 7 || reals.dtype() != torch::kFloat64)
+      meta[0].item<int64_t>() != kFormat || (reals.numel() != 7 && reals.numel() != 9) ||
+      reals.dim() != 1 || reals.dtype() != torch::kFloat64)
     throw Error(path + ": unsupported detector format");
   const auto* m = meta.data_ptr<int64_t>();
   const int64_t n = meta.numel();
@@ -708,6 +762,7 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   o.total_abs = m[pos + 3] != 0;
   const auto* r = reals.data_ptr<double>();
   o.lr = r[2], o.train_fraction = r[3], o.w_pd = r[4], o.w_rank = r[5], o.w_entropy = r[6];
+  if (reals.numel() == 9) o.lr_final = r[7], o.weight_decay = r[8];
 
   CollisionDetectorNet net;
   net.impl_ = std::make_unique<Impl>();

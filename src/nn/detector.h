@@ -70,7 +70,12 @@ struct DetectorNetOptions {
   std::vector<int> classifier_hidden = {64, 64};
   int epochs = 30;
   int batch = 32;
-  double lr = 1e-3;                // Adam
+  double lr = 1e-3;                // Adam (AdamW when weight_decay > 0)
+  // Learning-rate schedule: lr_final < 1 anneals the rate per step along a half cosine from
+  // lr at the first step to lr * lr_final after the last one (1: constant, the paper's).
+  double lr_final = 1.0;           // 0..1
+  // Decoupled weight decay (AdamW, per step: w -= lr_t * weight_decay * w); 0: plain Adam.
+  double weight_decay = 0;         // >= 0
   double train_fraction = 0.7;     // the rest is the validation split
   double w_pd = 5, w_rank = 2, w_entropy = 2;
   bool total_abs = false;          // true: |Ssum - E| as the notes write it; false: squared
@@ -143,6 +148,10 @@ class CollisionDetectorNet {
   // unlike the probability it does not saturate in float32 deep inside the colliding region
   // (the collision response constrains it).
   double logit_and_gradient(const float* z, float* grad) const;
+  // The same for every row of Z (M x L) in one batched pass: returns the M logits and sets
+  // G (M x L) to their gradients d logit_i / d z_i (rows are independent). Row i equals
+  // logit_and_gradient of that row up to float rounding of the batched products.
+  Eigen::VectorXf logits_and_gradients(const MatrixXfR& Z, MatrixXfR& G) const;
 
   int latent_dim() const;  // L
   int z0() const;          // K

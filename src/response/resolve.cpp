@@ -312,33 +312,81 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
 double gradient_ray_distance(const CollisionDetectorNet& classifier, const float* z_star,
                              double threshold, double max_step, Eigen::VectorXf* z) {
   const int L = classifier.latent_dim();
-  const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
-  Eigen::VectorXf g(L);
-  classifier.logit_and_gradient(z_star, g.data());
-  const double p0 = classifier.probability(z_star);
-  auto at = [&](double s) -> Eigen::VectorXf { return zs - float(s) * g; };
-  if (p0 <= threshold) {
-    if (z) *z = zs;
-    return 0;
+  const MatrixXfR zs = Eigen::Map<const MatrixXfR>(z_star, 1, L);
+  MatrixXfR end;
+  const double d = gradient_ray_distances(classifier, zs, threshold, max_step, z ? &end : nullptr)[0];
+  if (z && std::isfinite(d)) *z = end.row(0).transpose();
+  return d;
+}
+
+Eigen::VectorXd gradient_ray_distances(const CollisionDetectorNet& classifier,
+                                       const MatrixXfR& Z_star, double threshold, double max_step,
+                                       MatrixXfR* Z) {
+  const int L = classifier.latent_dim();
+  if (Z_star.cols() != L)
+    throw InvalidArgument("gradient ray: codes have " + std::to_string(Z_star.cols()) +
+                          " columns, expected " + std::to_string(L));
+  const Eigen::Index M = Z_star.rows();
+  const double inf = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd dist = Eigen::VectorXd::Constant(M, inf);
+  if (Z) *Z = Z_star;
+  if (M == 0) return dist;
+  MatrixXfR G;
+  classifier.logits_and_gradients(Z_star, G);
+  const Eigen::VectorXf p0 = classifier.probabilities(Z_star);
+  // Per row: the bracket [lo, hi] on the step along -g / ||g||; `open` rows still search.
+  enum State : char { Bracket, Bisect, Done };
+  std::vector<State> state(size_t(M), Bracket);
+  std::vector<double> lo(size_t(M), 0), hi(size_t(M), 1e-3);
+  std::vector<int> bisections(size_t(M), 0);
+  for (Eigen::Index i = 0; i < M; ++i) {
+    if (p0[i] <= threshold) {
+      dist[i] = 0, state[size_t(i)] = Done;
+      continue;
+    }
+    const double gn = double(G.row(i).norm());
+    if (!(gn > 0)) state[size_t(i)] = Done;  // no direction: infinity
+    else G.row(i) /= float(gn);
   }
-  const double gn = double(g.norm());
-  if (!(gn > 0)) return std::numeric_limits<double>::infinity();
-  g /= float(gn);
-  double lo = 0, hi = 1e-3;
+  auto at = [&](Eigen::Index i, double s) -> Eigen::RowVectorXf { return Z_star.row(i) - float(s) * G.row(i); };
+  std::vector<Eigen::Index> rows;
+  MatrixXfR pts;
   while (true) {
-    const Eigen::VectorXf p = at(hi);
-    if (classifier.probability(p.data()) <= threshold) break;
-    lo = hi;
-    hi *= 2;
-    if (hi > max_step) return std::numeric_limits<double>::infinity();
+    rows.clear();
+    for (Eigen::Index i = 0; i < M; ++i)
+      if (state[size_t(i)] != Done) rows.push_back(i);
+    if (rows.empty()) break;
+    pts.resize(Eigen::Index(rows.size()), L);
+    for (size_t k = 0; k < rows.size(); ++k) {
+      const Eigen::Index i = rows[k];
+      const size_t u = size_t(i);
+      pts.row(Eigen::Index(k)) = at(i, state[u] == Bracket ? hi[u] : 0.5 * (lo[u] + hi[u]));
+    }
+    const Eigen::VectorXf p = classifier.probabilities(pts);
+    for (size_t k = 0; k < rows.size(); ++k) {
+      const size_t u = size_t(rows[k]);
+      const bool feasible = p[Eigen::Index(k)] <= threshold;
+      if (state[u] == Bracket) {
+        if (feasible) {
+          state[u] = Bisect;
+        } else {
+          lo[u] = hi[u];
+          hi[u] *= 2;
+          if (hi[u] > max_step) state[u] = Done;  // never feasible: infinity
+        }
+      } else {
+        (feasible ? hi[u] : lo[u]) = 0.5 * (lo[u] + hi[u]);
+        ++bisections[u];
+      }
+      if (state[u] == Bisect && (bisections[u] >= 60 || !(hi[u] - lo[u] > 1e-7 * hi[u]))) {
+        state[u] = Done;
+        const Eigen::RowVectorXf e = at(Eigen::Index(rows[k]), hi[u]);
+        dist[Eigen::Index(u)] = double((e - Z_star.row(Eigen::Index(u))).norm());
+        if (Z) Z->row(Eigen::Index(u)) = e;
+      }
+    }
   }
-  for (int it = 0; it < 60 && hi - lo > 1e-7 * hi; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    const Eigen::VectorXf p = at(mid);
-    (classifier.probability(p.data()) <= threshold ? hi : lo) = mid;
-  }
-  if (z) *z = at(hi);
-  return double((at(hi) - zs).norm());
+  return dist;
 }
 
 }  // namespace lcol

@@ -35,6 +35,7 @@
 #include <string>
 
 #include "mesh/mesh.h"
+#include "nn/embedding.h"  // MatrixXfR (no libtorch)
 
 namespace lcol {
 
@@ -150,6 +151,15 @@ ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classi
 // (infinity when no feasible point was found), and the point in `z` when non-null.
 double gradient_ray_distance(const CollisionDetectorNet& classifier, const float* z_star,
                              double threshold, double max_step, Eigen::VectorXf* z = nullptr);
+// The same for every row of Z_star (M x L) at once, in lockstep: one batched gradient, then
+// one batched probability pass per bracketing or bisection step over the rows still open
+// (what active learning's boundary strategy needs for thousands of candidates). Returns the M
+// distances (infinity where none was found) and, when Z is non-null, the M x L end points
+// (rows without one: their start). Each row equals gradient_ray_distance of that row up to
+// the float rounding of batched products.
+Eigen::VectorXd gradient_ray_distances(const CollisionDetectorNet& classifier,
+                                       const MatrixXfR& Z_star, double threshold, double max_step,
+                                       MatrixXfR* Z = nullptr);
 
 // A second baseline: steepest descent on the logit with fixed steps of length `step` from
 // z_star until p <= threshold (the last step bisected), at most max_steps steps. Returns the

@@ -151,6 +151,84 @@ TEST(Detector, ResumeAfterInterruptionIsExact) {
   EXPECT_THROW(CollisionDetectorNet::train(s2, 2, o, ck), Error);
 }
 
+// The cosine schedule is a function of the step: with one full batch per epoch and a final
+// factor 0, the second (last) step has rate 0 and changes nothing, so two epochs equal one
+// epoch at the constant rate (whose single step has the full rate). A third epoch at a
+// nonzero final rate does change the weights.
+TEST(Detector, CosineScheduleEndsAtTheFinalRate) {
+  const LabelledSamples s = synthetic(200, 11);
+  DetectorNetOptions one = small_options();
+  one.batch = 1000;  // > the 140 training samples: one step per epoch
+  one.epochs = 1;
+  DetectorNetOptions two = one;
+  two.epochs = 2;
+  two.lr_final = 0;
+  const CollisionDetectorNet a = CollisionDetectorNet::train(s, 2, one);
+  const CollisionDetectorNet b = CollisionDetectorNet::train(s, 2, two);
+  EXPECT_TRUE(same_prediction(a.predict(s.zall), b.predict(s.zall)));
+  DetectorNetOptions two_half = two;
+  two_half.lr_final = 0.5;
+  const CollisionDetectorNet c = CollisionDetectorNet::train(s, 2, two_half);
+  EXPECT_FALSE(same_prediction(a.predict(s.zall), c.predict(s.zall)));
+  // lr_final = 1 is the constant schedule of the default options, bit for bit.
+  DetectorNetOptions flat = small_options(), flat1 = flat;
+  flat1.lr_final = 1;
+  EXPECT_TRUE(same_prediction(CollisionDetectorNet::train(s, 2, flat).predict(s.zall),
+                              CollisionDetectorNet::train(s, 2, flat1).predict(s.zall)));
+}
+
+// Decoupled weight decay pulls every parameter towards zero by lr * decay per step: with
+// lr * decay = 0.2 the weights shrink by 0.8 per step (~0.8^40 over 40 steps) while Adam's
+// steps add at most ~lr each, so the network ends near a constant function: the spread of its
+// energies over the samples collapses against the same run without decay.
+TEST(Detector, WeightDecayShrinksTheWeightsAndResumesExactly) {
+  const LabelledSamples s = synthetic(300, 12);
+  {
+    DetectorNetOptions o = small_options();
+    o.epochs = 6;
+    DetectorNetOptions heavy = o;
+    heavy.weight_decay = 200;
+    auto spread = [&](const CollisionDetectorNet& n) {
+      const Eigen::VectorXd e = n.predict(s.zall).energy / n.energy_scale();
+      return std::sqrt((e.array() - e.mean()).square().mean());
+    };
+    const double free_spread = spread(CollisionDetectorNet::train(s, 2, o));
+    const double decayed_spread = spread(CollisionDetectorNet::train(s, 2, heavy));
+    EXPECT_GT(free_spread, 0.05);
+    EXPECT_LT(decayed_spread, 0.02 * free_spread) << free_spread;
+  }
+  DetectorNetOptions o = small_options();
+  o.epochs = 4;
+  o.lr_final = 0.1;
+  o.weight_decay = 0.5;
+  const CollisionDetectorNet ref = CollisionDetectorNet::train(s, 2, o);
+  DetectorNetOptions none = o;
+  none.weight_decay = 0;
+  const CollisionDetectorNet plain = CollisionDetectorNet::train(s, 2, none);
+  EXPECT_FALSE(same_prediction(ref.predict(s.zall), plain.predict(s.zall)));
+  // Interrupted after epoch 2 and resumed: the schedule and AdamW's state continue exactly.
+  TempDir d;
+  const std::string ck = d.file("ck.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.epoch == 2) throw Interrupt{};
+                                           }),
+               Interrupt);
+  const CollisionDetectorNet res = CollisionDetectorNet::train(s, 2, o, ck);
+  EXPECT_TRUE(same_prediction(ref.predict(s.zall), res.predict(s.zall)));
+  // The checkpoint records the schedule and the decay: other values are refused.
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, none, ck), Error);
+  DetectorNetOptions other_final = o;
+  other_final.lr_final = 0.2;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, other_final, ck), Error);
+  // Saved with the detector.
+  ref.save(d.file("wd.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("wd.pt"), 6, 2);
+  EXPECT_EQ(back.options().lr_final, 0.1);
+  EXPECT_EQ(back.options().weight_decay, 0.5);
+  EXPECT_TRUE(same_prediction(ref.predict(s.zall), back.predict(s.zall)));
+}
+
 TEST(Detector, SaveLoadRoundTrip) {
   const LabelledSamples s = synthetic(300, 5);
   TempDir d;
@@ -250,6 +328,16 @@ TEST(Detector, BadInputsAreTypedErrors) {
     DetectorNetOptions b = o;
     b.batch = 0;
     EXPECT_THROW(CollisionDetectorNet::train(s, 2, b), InvalidArgument);
+  }
+  for (double bad : {-0.1, 1.5, double(NAN)}) {
+    DetectorNetOptions b = o;
+    b.lr_final = bad;
+    EXPECT_THROW(CollisionDetectorNet::train(s, 2, b), InvalidArgument) << bad;
+  }
+  for (double bad : {-1e-3, double(INFINITY), double(NAN)}) {
+    DetectorNetOptions b = o;
+    b.weight_decay = bad;
+    EXPECT_THROW(CollisionDetectorNet::train(s, 2, b), InvalidArgument) << bad;
   }
   EXPECT_THROW(parse_detector_variant("best"), InvalidArgument);
   EXPECT_THROW(parse_activation("tanh"), InvalidArgument);

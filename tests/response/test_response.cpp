@@ -329,6 +329,46 @@ TEST(Resolve, ExactRefinementPullsBackToTheTrueBoundary) {
   EXPECT_GE(nearer, 1);
 }
 
+// The batched gradient and ray search (active learning's boundary strategy) agree row by
+// row with the one-code versions, on colliding starts and on free ones (distance 0, the start
+// itself), and every end point is on the feasible side.
+TEST(Resolve, BatchedRaysMatchTheOneCodeRays) {
+  const World& w = world();
+  const int L = w.space->latent_dim();
+  MatrixXfR Z(w.colliding.rows() + 3, L);
+  Z.topRows(w.colliding.rows()) = w.colliding;
+  Z.bottomRows(3) = MatrixXfR::Zero(3, L);  // the mean code: free
+  for (int j = 0; j < L; ++j) Z(Z.rows() - 1, j) = w.colliding(0, j) * 0.5f;  // halfway in
+  MatrixXfR G;
+  const Eigen::VectorXf logits = w.net->logits_and_gradients(Z, G);
+  ASSERT_EQ(G.rows(), Z.rows());
+  ASSERT_EQ(G.cols(), L);
+  for (int i = 0; i < Z.rows(); ++i) {
+    Eigen::VectorXf g(L);
+    const double l = w.net->logit_and_gradient(Z.row(i).data(), g.data());
+    EXPECT_NEAR(logits[i], l, 1e-4 * (1 + std::abs(l))) << i;
+    EXPECT_LT((G.row(i).transpose() - g).norm(), 1e-4 * (1 + g.norm())) << i;
+  }
+  MatrixXfR ends;
+  const Eigen::VectorXd d = gradient_ray_distances(*w.net, Z, 0.5, 1e4, &ends);
+  int found = 0;
+  for (int i = 0; i < Z.rows(); ++i) {
+    Eigen::VectorXf zb;
+    const double one = gradient_ray_distance(*w.net, Z.row(i).data(), 0.5, 1e4, &zb);
+    ASSERT_EQ(std::isfinite(one), std::isfinite(d[i])) << i;
+    if (!std::isfinite(one)) continue;
+    ++found;
+    EXPECT_NEAR(d[i], one, 1e-3 * (1 + one)) << i;
+    EXPECT_LT((ends.row(i).transpose() - zb).norm(), 1e-3 * (1 + one)) << i;
+    EXPECT_LE(w.net->probability(ends.row(i).data()), 0.5) << i;
+    EXPECT_NEAR((ends.row(i) - Z.row(i)).norm(), d[i], 1e-4 * (1 + d[i])) << i;
+    if (w.net->probability(Z.row(i).data()) <= 0.5) EXPECT_EQ(d[i], 0) << i;
+  }
+  EXPECT_GE(found, int(w.colliding.rows()) / 2);
+  EXPECT_EQ(gradient_ray_distances(*w.net, MatrixXfR(0, L), 0.5, 1e4).size(), 0);
+  EXPECT_THROW(gradient_ray_distances(*w.net, MatrixXfR::Zero(2, L + 1), 0.5, 1e4), InvalidArgument);
+}
+
 TEST(Resolve, NoFartherThanSimpleBaselines) {
   const World& w = world();
   ResolveOptions o;
