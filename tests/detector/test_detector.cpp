@@ -58,6 +58,16 @@ bool same_prediction(const DetectorPrediction& a, const DetectorPrediction& b) {
 
 struct Interrupt {};
 
+// Trains with a checkpoint and interrupts the run after `epoch` (the checkpoint stays).
+void interrupt_after_epoch(const LabelledSamples& s, const DetectorNetOptions& o,
+                           const std::string& ck, int epoch) {
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
+                                           [epoch](const DetectorProgress& p) {
+                                             if (p.epoch == epoch) throw Interrupt{};
+                                           }),
+               Interrupt);
+}
+
 }  // namespace
 
 TEST(Detector, LearnsSyntheticCollisionRule) {
@@ -130,11 +140,7 @@ TEST(Detector, ResumeAfterInterruptionIsExact) {
   const CollisionDetectorNet ref = CollisionDetectorNet::train(s, 2, o);
   TempDir d;
   const std::string ck = d.file("ck.pt");
-  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
-                                           [](const DetectorProgress& p) {
-                                             if (p.epoch == 2) throw Interrupt{};
-                                           }),
-               Interrupt);
+  interrupt_after_epoch(s, o, ck, 2);
   ASSERT_TRUE(fs::exists(ck));
   EXPECT_FALSE(fs::exists(ck + ".tmp"));
   std::vector<int> epochs;
@@ -209,11 +215,7 @@ TEST(Detector, WeightDecayShrinksTheWeightsAndResumesExactly) {
   // Interrupted after epoch 2 and resumed: the schedule and AdamW's state continue exactly.
   TempDir d;
   const std::string ck = d.file("ck.pt");
-  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
-                                           [](const DetectorProgress& p) {
-                                             if (p.epoch == 2) throw Interrupt{};
-                                           }),
-               Interrupt);
+  interrupt_after_epoch(s, o, ck, 2);
   const CollisionDetectorNet res = CollisionDetectorNet::train(s, 2, o, ck);
   EXPECT_TRUE(same_prediction(ref.predict(s.zall), res.predict(s.zall)));
   // The checkpoint records the schedule and the decay: other values are refused.
