@@ -1,6 +1,6 @@
 // The shared main() body of the lcollision executables: parse, run, and turn every error
-// into one line "lcollision: error: ..." with exit status 1 (CLI11 usage errors keep CLI11's
-// own message and code).
+// into one line "lcollision: error: ..." with exit status 1 (CLI11 usage errors: the same one
+// line, with CLI11's exit code; --help prints the help and exits 0).
 #pragma once
 #include <CLI/CLI.hpp>
 
@@ -30,8 +30,11 @@ inline std::string executable_beside(const std::string& name) {
 inline int run_app(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
+  } catch (const CLI::Success& e) {  // --help, --help-all, --version
     return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "lcollision: error: %s (see --help)\n", e.what());
+    return e.get_exit_code();
   } catch (const lcol::Error& e) {
     std::fprintf(stderr, "lcollision: error: %s\n", e.what());
     return 1;

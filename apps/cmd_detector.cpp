@@ -90,6 +90,12 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
           {"fn_rate", e.fn_rate},
           {"collision_share", e.collision_share},
           {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}},
+          {"threshold", e.threshold},
+          {"auc", e.auc},  // NaN (one class only) is written as null
+          {"fn_target", e.fn_target},
+          {"fn_target_threshold", e.fn_target_threshold},
+          {"fn_target_fp_rate", e.fn_target_fp_rate},
+          {"fn_target_classify", e.fn_target_classify},
           {"energy_scale", net.energy_scale()},
           {"rank_alpha", net.rank_alpha()},
           {"units", "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
@@ -167,6 +173,7 @@ struct EvalCli {
   std::string model, detector, data;
   bool all = false, json = false;
   int threads = 1;
+  EvaluateOptions eval;
 };
 
 void run_evaluate(const EvalCli& c) {
@@ -180,7 +187,8 @@ void run_evaluate(const EvalCli& c) {
                           "trained on " + std::to_string(net.trained_samples()) +
                           " (its validation split does not apply; use --all)");
   const auto t0 = std::chrono::steady_clock::now();
-  const DetectorEvaluation ev = evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices());
+  const DetectorEvaluation ev =
+      evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices(), c.eval);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::ordered_json js = evaluation_json(net, ev, c.all ? "all" : "validation");
   js["seconds"] = seconds;
@@ -196,6 +204,9 @@ void run_evaluate(const EvalCli& c) {
                 (long long)ev.confusion[1][0], (long long)ev.confusion[1][1]);
     std::printf("  rank %.4g (%.1f%% of %lld pairs ordered), mse %.4g (normalised %.4g)\n", ev.rank,
                 100 * ev.rank_accuracy, (long long)ev.rank_pairs, ev.mse, ev.mse_norm);
+    std::printf("  threshold %.3g; AUC %.4f; fn <= %.1f%% at threshold %.4g: fp %.2f%%, classify %.2f%%\n",
+                ev.threshold, ev.auc, 100 * ev.fn_target, ev.fn_target_threshold,
+                100 * ev.fn_target_fp_rate, 100 * ev.fn_target_classify);
   }
 }
 
@@ -244,6 +255,13 @@ void register_detector(CLI::App& app) {
   ev->add_option("--data", e->data, "labelled samples (.h5)")->required();
   ev->add_flag("--all", e->all, "every sample instead of the validation split");
   ev->add_option("--threads", e->threads, "libtorch threads")->capture_default_str();
+  ev->add_option("--threshold", e->eval.threshold, "call a code colliding when P >= this (0..1)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  ev->add_option("--fn-target", e->eval.fn_target,
+                 "also report the operating point missing at most this share of collisions")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   ev->add_flag("--json", e->json, "print one JSON object");
   ev->callback([e] { run_evaluate(*e); });
 }

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <random>
@@ -102,7 +103,11 @@ json evaluation_json(const DetectorEvaluation& e) {
           {"fp_rate", e.fp_rate},
           {"fn_rate", e.fn_rate},
           {"collision_share", e.collision_share},
-          {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}}};
+          {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}},
+          {"auc", e.auc},
+          {"fn_target", e.fn_target},
+          {"fn_target_threshold", e.fn_target_threshold},
+          {"fn_target_fp_rate", e.fn_target_fp_rate}};
 }
 
 json round_json(const ActiveRound& r) {
@@ -147,6 +152,15 @@ ActiveRound round_from_json(const json& js) {
     r.test.collision_share = t.at("collision_share").get<double>();
     for (int a = 0; a < 2; ++a)
       for (int b = 0; b < 2; ++b) r.test.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
+    // Recorded since session 5 (null: undefined, one class only; absent in older states).
+    auto number = [&](const char* key, double fallback) {
+      return t.contains(key) && !t.at(key).is_null() ? t.at(key).get<double>() : fallback;
+    };
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    r.test.auc = number("auc", nan);
+    r.test.fn_target = number("fn_target", r.test.fn_target);
+    r.test.fn_target_threshold = number("fn_target_threshold", nan);
+    r.test.fn_target_fp_rate = number("fn_target_fp_rate", nan);
   }
   r.select_seconds = js.at("select_seconds").get<double>();
   r.label_seconds = js.at("label_seconds").get<double>();

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -796,8 +797,66 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   return net;
 }
 
+void classification_metrics(const Eigen::VectorXf& prob,
+                            const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                            double threshold, double fn_target, DetectorEvaluation& ev) {
+  const Eigen::Index n = prob.size();
+  if (colliding.size() != n)
+    throw InvalidArgument("evaluate: " + std::to_string(n) + " probabilities but " +
+                          std::to_string(colliding.size()) + " labels");
+  if (!(threshold >= 0 && threshold <= 1) || !(fn_target >= 0 && fn_target <= 1))
+    throw InvalidArgument("evaluate: threshold and fn target must be in [0, 1]");
+  ev.threshold = threshold;
+  ev.fn_target = fn_target;
+  ev.confusion = {};
+  for (Eigen::Index r = 0; r < n; ++r)
+    ++ev.confusion[size_t(colliding[r] != 0)][size_t(double(prob[r]) >= threshold)];
+  const auto& c = ev.confusion;
+  const double tn = double(c[0][0]), fp = double(c[0][1]), fn = double(c[1][0]), tp = double(c[1][1]);
+  const double P = fn + tp, N = tn + fp;
+  ev.classify = n ? (tn + tp) / double(n) : 0.0;
+  ev.fp_rate = N > 0 ? fp / N : 0.0;
+  ev.fn_rate = P > 0 ? fn / P : 0.0;
+  ev.collision_share = n ? P / double(n) : 0.0;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (P == 0 || N == 0) {
+    ev.auc = ev.fn_target_threshold = ev.fn_target_fp_rate = ev.fn_target_classify = nan;
+    return;
+  }
+  // AUC by the rank sum of the colliding samples (average ranks over ties).
+  std::vector<Eigen::Index> order(static_cast<size_t>(n));
+  std::iota(order.begin(), order.end(), Eigen::Index(0));
+  std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return prob[a] < prob[b]; });
+  double rank_sum = 0;
+  for (size_t a = 0; a < order.size();) {
+    size_t b = a;
+    while (b < order.size() && prob[order[b]] == prob[order[a]]) ++b;
+    const double mean_rank = 0.5 * double(a + 1 + b);  // ranks a+1 .. b
+    for (size_t k = a; k < b; ++k)
+      if (colliding[order[k]]) rank_sum += mean_rank;
+    a = b;
+  }
+  ev.auc = (rank_sum - P * (P + 1) / 2) / (P * N);
+  // The operating point: at most floor(fn_target P) collisions below the threshold, i.e. the
+  // threshold is the (P - m)-th largest probability of a colliding sample.
+  std::vector<float> pos;
+  pos.reserve(size_t(P));
+  for (Eigen::Index r = 0; r < n; ++r)
+    if (colliding[r]) pos.push_back(prob[r]);
+  std::sort(pos.begin(), pos.end(), std::greater<float>());
+  const auto m = static_cast<size_t>(std::floor(fn_target * P + 1e-9));
+  const double t = m >= pos.size() ? 1.0 : double(pos[pos.size() - 1 - m]);
+  double fpt = 0, tpt = 0;
+  for (Eigen::Index r = 0; r < n; ++r)
+    if (double(prob[r]) >= t) (colliding[r] ? tpt : fpt) += 1;
+  ev.fn_target_threshold = t;
+  ev.fn_target_fp_rate = fpt / N;
+  ev.fn_target_classify = (tpt + (N - fpt)) / double(n);
+}
+
 DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& s,
-                            const std::vector<std::int64_t>& indices_in) {
+                            const std::vector<std::int64_t>& indices_in,
+                            const EvaluateOptions& options) {
   const int L = net.latent_dim(), K = net.z0();
   check_samples(s, L, K, "evaluate");
   const int64_t M = s.size();
@@ -833,6 +892,7 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   }
   const double scale = net.energy_scale();
   double se = 0, sd = 0;
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(n);
   for (int64_t r = 0; r < n; ++r) {
     const int64_t i = idx[size_t(r)];
     const double d = pr.energy[r] - s.energy[i];
@@ -841,18 +901,12 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
       const double dk = (double(pr.domain_energy(r, k)) - double(s.domain_energy(i, k))) / scale;
       sd += dk * dk;
     }
-    const int y = s.colliding[i] != 0, yp = pr.probability[r] >= 0.5f;
-    ++ev.confusion[size_t(y)][size_t(yp)];
+    y[r] = s.colliding[i] != 0;
   }
   ev.mse = se / double(n);
   ev.mse_norm = ev.mse / (scale * scale);
   ev.domain_mse_norm = pr.domain_energy.cols() ? sd / double(n * K) : 0.0;
-  const auto& c = ev.confusion;
-  const double tn = double(c[0][0]), fp = double(c[0][1]), fn = double(c[1][0]), tp = double(c[1][1]);
-  ev.classify = (tn + tp) / double(n);
-  ev.fp_rate = tn + fp > 0 ? fp / (tn + fp) : 0.0;
-  ev.fn_rate = fn + tp > 0 ? fn / (fn + tp) : 0.0;
-  ev.collision_share = (fn + tp) / double(n);
+  classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev);
   // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
   std::mt19937_64 rng(0x5EEDull);
   std::vector<int64_t> perm(static_cast<size_t>(n));

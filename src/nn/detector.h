@@ -202,12 +202,32 @@ struct DetectorEvaluation {
   double fn_rate = 0;    // fn / (fn + tp): colliding called free
   double collision_share = 0;  // share of colliding samples
   std::array<std::array<std::int64_t, 2>, 2> confusion{};  // [[tn, fp], [fn, tp]]
+  double threshold = 0.5;   // colliding when probability >= threshold (classify, rates, confusion)
+  // Threshold-free and operating-point figures (NaN when the samples hold one class only):
+  double auc = 0;           // ROC area: P(p_colliding > p_free), ties counted half
+  double fn_target = 0.02;  // the operating point that misses at most this share of collisions:
+  double fn_target_threshold = 0;  //   the largest threshold with fn_rate <= fn_target,
+  double fn_target_fp_rate = 0;    //   the fp_rate it costs
+  double fn_target_classify = 0;   //   and its accuracy
+};
+
+// The classification figures of `probability` against `colliding` (M each): sets the
+// confusion, classify, fp/fn rates and collision_share at `threshold`, the AUC and the
+// fn_target operating point of `ev` (rank, mse and samples are left alone). O(M log M).
+void classification_metrics(const Eigen::VectorXf& probability,
+                            const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                            double threshold, double fn_target, DetectorEvaluation& ev);
+
+struct EvaluateOptions {
+  double threshold = 0.5;   // colliding when P >= threshold
+  double fn_target = 0.02;  // the operating point reported beside it
 };
 
 // Evaluates on the rows `indices` of `samples` (all rows when empty). Throws
 // InvalidArgument on wrong column counts or indices out of range.
 DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& samples,
-                            const std::vector<std::int64_t>& indices = {});
+                            const std::vector<std::int64_t>& indices = {},
+                            const EvaluateOptions& options = {});
 
 // libtorch intra-op and OpenBLAS threads for inference (train() sets them from its options).
 void set_detector_threads(int n);

@@ -46,6 +46,13 @@ TEST(CliCheck, HelpOnEveryCommand) {
     EXPECT_EQ(r.status, 0) << args << ": " << r.out;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << args;
   }
+  // Usage errors (unknown option, bad number, out of range, missing argument) are one line
+  // too, in both executables, with CLI11's non-zero codes.
+  for (const std::string args :
+       {"check --no-such-option x.obj", "check", "body sample --count abc",
+        "train-detector --model m --data d.h5 --out o.pt --epochs abc",
+        "evaluate --model m --detector d.pt --data d.h5 --threshold 1.5", "no-such-command"})
+    expect_one_line_error(args);
   // The top-level help names the learning commands too.
   const CmdResult top = run("--help");
   for (const char* c : {"train-embedding", "augment", "train-detector", "resolve"})

@@ -338,6 +338,24 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   EXPECT_EQ(js["classifier_hidden"], (std::vector<int>{32}));
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;
+  {
+    // Threshold 0 calls everything colliding (no fn; accuracy = the colliding share); the
+    // fn-target point misses at most that share; AUC is a probability.
+    const nlohmann::json half = nlohmann::json::parse(r.out);
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples +
+                      " --all --json --threshold 0 --fn-target 0.1");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json zero = nlohmann::json::parse(r.out);
+    EXPECT_EQ(zero["fn_rate"], 0.0);
+    EXPECT_DOUBLE_EQ(zero["classify"].get<double>(), zero["collision_share"].get<double>());
+    EXPECT_EQ(zero["auc"], half["auc"]);
+    EXPECT_GE(half["auc"].get<double>(), 0.0);
+    EXPECT_LE(half["auc"].get<double>(), 1.0);
+    EXPECT_EQ(zero["fn_target"], 0.1);
+    EXPECT_GE(zero["fn_target_threshold"].get<double>(), half["fn_target_threshold"].get<double>());
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
+                                samples + " --all --threshold 1.5");
+  }
   // Both commands record the model the detector belongs to; evaluate refuses another's.
   EXPECT_EQ(CollisionDetectorNet::load(dir + "/c.pt").model_fingerprint(), model_fingerprint(m));
   EXPECT_EQ(CollisionDetectorNet::load(dir + "/d.pt").model_fingerprint(), model_fingerprint(m));

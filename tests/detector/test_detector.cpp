@@ -387,3 +387,64 @@ TEST(Detector, InferenceTimeScapeSizes) {
               "probability_and_gradient %.2f ms per code\n",
               1e3 * t[2], 1e6 * t[2] / 500, 1e3 * tg);
 }
+
+// The threshold, AUC and fn-target figures against brute force over every pair and every
+// candidate threshold, with many ties (probabilities on a coarse grid).
+TEST(Metrics, ThresholdAucAndFnTargetMatchBruteForce) {
+  std::mt19937_64 rng(21);
+  std::uniform_int_distribution<int> grid(0, 20);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int n = 50 + 37 * trial;
+    Eigen::VectorXf p(n);
+    Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(n);
+    for (int i = 0; i < n; ++i) {
+      y[i] = std::uint8_t(rng() % 3 != 0);
+      p[i] = float(std::min(20, grid(rng) + (y[i] ? 4 : 0))) / 20.0f;  // informative, tied
+    }
+    const double threshold = 0.05 * (trial % 20), target = 0.01 * (trial % 7);
+    DetectorEvaluation ev;
+    classification_metrics(p, y, threshold, target, ev);
+    double P = 0, N = 0, tp = 0, fp = 0, wins = 0;
+    for (int i = 0; i < n; ++i) {
+      (y[i] ? P : N) += 1;
+      if (p[i] >= threshold) (y[i] ? tp : fp) += 1;
+    }
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        if (y[i] && !y[j]) wins += p[i] > p[j] ? 1.0 : p[i] == p[j] ? 0.5 : 0.0;
+    EXPECT_NEAR(ev.auc, wins / (P * N), 1e-12) << trial;
+    EXPECT_EQ(ev.confusion[1][1], std::int64_t(tp));
+    EXPECT_EQ(ev.confusion[0][1], std::int64_t(fp));
+    EXPECT_NEAR(ev.fn_rate, (P - tp) / P, 1e-12);
+    EXPECT_NEAR(ev.classify, (tp + N - fp) / n, 1e-12);
+    // The largest threshold among the data's values (and 1) whose fn rate is within the target.
+    double best = -1;
+    for (int i = -1; i < n; ++i) {
+      const double t = i < 0 ? 1.0 : double(p[i]);
+      double miss = 0;
+      for (int k = 0; k < n; ++k) miss += y[k] && double(p[k]) < t;
+      if (miss <= std::floor(target * P + 1e-9)) best = std::max(best, t);
+    }
+    EXPECT_EQ(ev.fn_target_threshold, best) << trial;
+    double fpt = 0, tpt = 0;
+    for (int k = 0; k < n; ++k)
+      if (double(p[k]) >= best) (y[k] ? tpt : fpt) += 1;
+    EXPECT_NEAR(ev.fn_target_fp_rate, fpt / N, 1e-12);
+    EXPECT_NEAR(ev.fn_target_classify, (tpt + N - fpt) / n, 1e-12);
+    EXPECT_LE((P - tpt) / P, target + 1e-12);
+  }
+  // One class only: the threshold-free figures are undefined, the rest is still counted.
+  DetectorEvaluation one;
+  classification_metrics(Eigen::VectorXf::Constant(5, 0.7f),
+                         Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Ones(5), 0.5, 0.02, one);
+  EXPECT_TRUE(std::isnan(one.auc));
+  EXPECT_EQ(one.classify, 1.0);
+  EXPECT_THROW(classification_metrics(Eigen::VectorXf::Zero(3),
+                                      Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(2), 0.5,
+                                      0.02, one),
+               InvalidArgument);
+  EXPECT_THROW(classification_metrics(Eigen::VectorXf::Zero(2),
+                                      Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(2), 1.5,
+                                      0.02, one),
+               InvalidArgument);
+}
