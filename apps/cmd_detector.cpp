@@ -182,6 +182,10 @@ void run_evaluate(const EvalCli& c) {
   const CollisionDetectorNet net = CollisionDetectorNet::load(c.detector, dims.latent_dim, dims.z0);
   check_detector_model(net, c.detector, c.model);
   const LabelledSamples s = samples_for(c.data, dims);
+  if (!c.all && net.ensemble_size() > 1)
+    throw InvalidArgument(c.detector + ": an ensemble of " + std::to_string(net.ensemble_size()) +
+                          " detectors has no held-out split of its own (its members may have "
+                          "trained on any sample); use --all on an independent test set");
   if (!c.all && s.size() != net.trained_samples())
     throw InvalidArgument(c.data + ": " + std::to_string(s.size()) + " samples, the detector was "
                           "trained on " + std::to_string(net.trained_samples()) +
@@ -211,6 +215,33 @@ void run_evaluate(const EvalCli& c) {
 }
 
 }  // namespace
+
+struct EnsembleCli {
+  std::string model, out;
+  std::vector<std::string> detectors;
+  bool json = false;
+};
+
+void run_ensemble(const EnsembleCli& c) {
+  const ModelDims dims = model_dims(c.model);
+  std::vector<CollisionDetectorNet> nets;
+  for (const std::string& f : c.detectors) {
+    nets.push_back(CollisionDetectorNet::load(f, dims.latent_dim, dims.z0));
+    check_detector_model(nets.back(), f, c.model);
+  }
+  const CollisionDetectorNet e = CollisionDetectorNet::ensemble(std::move(nets));
+  e.save(c.out);
+  if (c.json) {
+    nlohmann::ordered_json js = {{"detector", c.out},
+                                 {"members", e.ensemble_size()},
+                                 {"inputs", c.detectors},
+                                 {"flops_per_sample", e.flops_per_sample()}};
+    std::printf("%s\n", js.dump().c_str());
+  } else {
+    std::printf("wrote %s: an ensemble of %d detectors, %lld FLOPs per sample\n", c.out.c_str(),
+                e.ensemble_size(), (long long)e.flops_per_sample());
+  }
+}
 
 void register_detector(CLI::App& app) {
   auto t = std::make_shared<TrainCli>();
@@ -264,6 +295,19 @@ void register_detector(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   ev->add_flag("--json", e->json, "print one JSON object");
   ev->callback([e] { run_evaluate(*e); });
+
+  auto en = std::make_shared<EnsembleCli>();
+  CLI::App* ens = app.add_subcommand(
+      "ensemble",
+      "combine detectors of one model into one detector file: the mean logit (and energies) of "
+      "its members, for evaluate, bench-detect, resolve and as a teacher");
+  ens->add_option("--model", en->model, "model folder the detectors were trained for")->required();
+  ens->add_option("--out", en->out, "ensemble detector file to write")->required();
+  ens->add_option("detectors", en->detectors, "two or more detector files (ensembles are flattened)")
+      ->required()
+      ->expected(2, -1);
+  ens->add_flag("--json", en->json, "print one JSON object");
+  ens->callback([en] { run_ensemble(*en); });
 }
 
 }  // namespace lcol::cli

@@ -18,7 +18,7 @@ namespace {
 constexpr const char* kLearningCommands[] = {
     "train-embedding", "sample-poses", "domains", "augment", "merge",
     "decode",          "train-detector", "evaluate", "bench-detect", "resolve",
-    "active"};
+    "active",          "ensemble"};
 
 int run_learning(char** argv) {
   const std::string path = lcol::cli::executable_beside("lcollision-learn");
@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   lcol::cli::register_demo(app);
   app.footer(
       "Learning commands (each has --help): train-embedding, sample-poses, domains (stage 1); "
-      "augment, merge, decode (labelled data); train-detector, evaluate, bench-detect (stage 2); resolve "
-      "(collision response).");
+      "augment, merge, decode (labelled data); train-detector, evaluate, bench-detect, ensemble "
+      "(stage 2); active (active learning); resolve (collision response).");
   return lcol::cli::run_app(app, argc, argv);
 }

@@ -24,7 +24,8 @@ using nn_detail::atomic_save;
 using nn_detail::set_blas_threads;
 using nn_detail::to_tensor;
 
-constexpr int64_t kFormat = 1;
+constexpr int64_t kFormat = 1;          // one network
+constexpr int64_t kEnsembleFormat = 2;  // an ensemble (older readers refuse it)
 
 torch::Generator make_gen(std::uint64_t seed) {
   return at::make_generator<at::CPUGeneratorImpl>(seed);
@@ -230,6 +231,28 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
 
   torch::Tensor standardise(const torch::Tensor& z) const { return (z - zmean) / zstd; }
 
+  // An ensemble's further members (same L, K and variant); empty for one network.
+  std::vector<std::shared_ptr<const Impl>> members;
+
+  // Raw codes [B, L] -> the outputs of this network, or of the ensemble: the mean logit, and
+  // the mean energies in this network's normalised unit (each member's scaled by its own).
+  Out evaluate_raw(const torch::Tensor& z) const {
+    Out o = forward(standardise(z));
+    if (members.empty()) return o;
+    for (const auto& m : members) {
+      const Out q = m->forward(m->standardise(z));
+      const double r = m->scale / scale;
+      o.logit = o.logit + q.logit;
+      o.ssum = o.ssum + q.ssum * r;
+      if (o.S.defined()) o.S = o.S + q.S * r;
+    }
+    const double n = double(members.size() + 1);
+    o.logit = o.logit / n;
+    o.ssum = o.ssum / n;
+    if (o.S.defined()) o.S = o.S / n;
+    return o;
+  }
+
   torch::Tensor meta() const {
     std::vector<int64_t> m = {kFormat, L, K, D, int64_t(options.variant),
                               int64_t(options.activation)};
@@ -374,6 +397,9 @@ CollisionDetectorNet CollisionDetectorNet::train(
   std::unique_ptr<CollisionDetectorNet> init;
   if (!o.init.empty()) {
     init = std::make_unique<CollisionDetectorNet>(load(o.init, L, K));
+    if (init->ensemble_size() > 1)
+      throw InvalidArgument("train-detector: --init " + o.init + " is an ensemble of " +
+                            std::to_string(init->ensemble_size()) + " detectors; a warm start needs one");
     const DetectorNetOptions& io = init->options();
     auto widths = [](const std::vector<int>& v) {
       std::string s;
@@ -487,7 +513,9 @@ CollisionDetectorNet CollisionDetectorNet::train(
   // Only warm-started or distilled runs record more (plain checkpoints stay as they were).
   if (init) real_bits.push_back(double_bits(weights_signature(*init->impl_)));
   if (teacher) {
-    real_bits.push_back(double_bits(weights_signature(*teacher->impl_)));
+    double sig = weights_signature(*teacher->impl_);
+    for (const auto& mem : teacher->impl_->members) sig += weights_signature(*mem);
+    real_bits.push_back(double_bits(sig));
     real_bits.push_back(double_bits(o.distill));
   }
   // Non-default schedules and decay only (checkpoints of the paper's recipe stay as they were).
@@ -604,7 +632,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
 float CollisionDetectorNet::probability(const float* z) const {
   torch::NoGradGuard ng;
   const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32);
-  return torch::sigmoid(impl_->forward(impl_->standardise(t)).logit)[0].item<float>();
+  return torch::sigmoid(impl_->evaluate_raw(t).logit)[0].item<float>();
 }
 
 Eigen::VectorXf CollisionDetectorNet::probabilities(const MatrixXfR& Z) const {
@@ -613,7 +641,7 @@ Eigen::VectorXf CollisionDetectorNet::probabilities(const MatrixXfR& Z) const {
                           " columns, expected " + std::to_string(impl_->L));
   torch::NoGradGuard ng;
   const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {Z.rows(), Z.cols()}, torch::kFloat32);
-  const torch::Tensor p = torch::sigmoid(impl_->forward(impl_->standardise(t)).logit).contiguous();
+  const torch::Tensor p = torch::sigmoid(impl_->evaluate_raw(t).logit).contiguous();
   Eigen::VectorXf out(Z.rows());
   std::memcpy(out.data(), p.data_ptr<float>(), sizeof(float) * size_t(out.size()));
   return out;
@@ -626,7 +654,7 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
   torch::NoGradGuard ng;
   const int64_t M = Z.rows();
   const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32);
-  const Impl::Out o = impl_->forward(impl_->standardise(t));
+  const Impl::Out o = impl_->evaluate_raw(t);
   DetectorPrediction r;
   r.probability.resize(M);
   r.energy.resize(M);
@@ -649,7 +677,7 @@ double CollisionDetectorNet::probability_and_gradient(const float* z, float* gra
   const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32)
                               .clone()
                               .requires_grad_(true);
-  const torch::Tensor p = torch::sigmoid(impl_->forward(impl_->standardise(t)).logit).sum();
+  const torch::Tensor p = torch::sigmoid(impl_->evaluate_raw(t).logit).sum();
   // autograd::grad leaves the parameters' .grad alone (const and thread-safe use).
   const torch::Tensor g = torch::autograd::grad({p}, {t})[0].contiguous();
   std::memcpy(grad, g.data_ptr<float>(), sizeof(float) * size_t(impl_->L));
@@ -661,7 +689,7 @@ double CollisionDetectorNet::logit_and_gradient(const float* z, float* grad) con
   const torch::Tensor t = torch::from_blob(const_cast<float*>(z), {1, impl_->L}, torch::kFloat32)
                               .clone()
                               .requires_grad_(true);
-  const torch::Tensor l = impl_->forward(impl_->standardise(t)).logit.sum();
+  const torch::Tensor l = impl_->evaluate_raw(t).logit.sum();
   const torch::Tensor g = torch::autograd::grad({l}, {t})[0].contiguous();
   std::memcpy(grad, g.data_ptr<float>(), sizeof(float) * size_t(impl_->L));
   return l.item<double>();
@@ -679,7 +707,7 @@ Eigen::VectorXf CollisionDetectorNet::logits_and_gradients(const MatrixXfR& Z, M
   const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32)
                               .clone()
                               .requires_grad_(true);
-  const torch::Tensor l = impl_->forward(impl_->standardise(t)).logit;
+  const torch::Tensor l = impl_->evaluate_raw(t).logit;
   // Each logit depends on its own row only: the gradient of the sum is the per-row gradient.
   const torch::Tensor g = torch::autograd::grad({l.sum()}, {t})[0].contiguous();
   const torch::Tensor lc = l.detach().contiguous();
@@ -703,26 +731,30 @@ const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { r
 const std::vector<std::int64_t>& CollisionDetectorNet::validation_indices() const { return impl_->val_idx; }
 std::int64_t CollisionDetectorNet::trained_samples() const { return impl_->n_samples; }
 
-void CollisionDetectorNet::save(const std::string& path) const {
-  torch::serialize::OutputArchive ar;
-  ar.write("detector_meta", impl_->meta());
-  ar.write("detector_reals", impl_->reals());
-  ar.write("train_idx", torch::tensor(impl_->train_idx, torch::kInt64));
-  ar.write("val_idx", torch::tensor(impl_->val_idx, torch::kInt64));
-  if (!impl_->fingerprint.empty()) {
-    const std::string& f = impl_->fingerprint;
+namespace {
+
+using DetImpl = CollisionDetectorNet::Impl;
+
+// One network's records: header, normalisation, split, fingerprint, weights.
+void write_records(torch::serialize::OutputArchive& ar, const DetImpl& d, int64_t format) {
+  torch::Tensor meta = d.meta();
+  meta[0] = format;
+  ar.write("detector_meta", meta);
+  ar.write("detector_reals", d.reals());
+  ar.write("train_idx", torch::tensor(d.train_idx, torch::kInt64));
+  ar.write("val_idx", torch::tensor(d.val_idx, torch::kInt64));
+  if (!d.fingerprint.empty()) {
+    const std::string& f = d.fingerprint;
     ar.write("model_fingerprint",
              torch::tensor(std::vector<int64_t>(f.begin(), f.end()), torch::kInt64));
   }
-  impl_->write_weights(ar);
-  atomic_save(ar, path);
+  d.write_weights(ar);
 }
 
-CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int expected_latent_dim,
-                                                int expected_z0) {
-  if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
-  torch::serialize::InputArchive ar;
-  nn_detail::load_archive(ar, path, "an lcollision detector");
+// Reads one network's records; `format` gets the header's format number (1: one network,
+// 2: the first member of an ensemble, whose further members follow as sub-archives).
+std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const std::string& path,
+                                      int expected_latent_dim, int expected_z0, int64_t& format) {
   torch::Tensor meta, reals, tr, va;
   try {
     ar.read("detector_meta", meta);
@@ -733,10 +765,12 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
     throw Error(path + ": not an lcollision detector (no detector records)");
   }
   if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
-      meta[0].item<int64_t>() != kFormat || (reals.numel() != 7 && reals.numel() != 9) ||
-      reals.dim() != 1 || reals.dtype() != torch::kFloat64)
+      (meta[0].item<int64_t>() != kFormat && meta[0].item<int64_t>() != kEnsembleFormat) ||
+      (reals.numel() != 7 && reals.numel() != 9) || reals.dim() != 1 ||
+      reals.dtype() != torch::kFloat64)
     throw Error(path + ": unsupported detector format");
   const auto* m = meta.data_ptr<int64_t>();
+  format = m[0];
   const int64_t n = meta.numel();
   const int L = int(m[1]), K = int(m[2]), D = int(m[3]);
   if (K < 1 || D < 1 || L != K * (1 + D) || m[4] < 0 || m[4] > 4 || m[5] < 0 || m[5] > 2)
@@ -765,12 +799,12 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   o.lr = r[2], o.train_fraction = r[3], o.w_pd = r[4], o.w_rank = r[5], o.w_entropy = r[6];
   if (reals.numel() == 9) o.lr_final = r[7], o.weight_decay = r[8];
 
-  CollisionDetectorNet net;
-  net.impl_ = std::make_unique<Impl>();
-  Impl& d = *net.impl_;
+  auto dp = std::make_unique<DetImpl>();
+  DetImpl& d = *dp;
   d.init(L, K, o);
   d.n_samples = m[pos + 4];
   d.scale = r[0], d.alpha = r[1];
+  if (!(d.scale > 0) || !std::isfinite(d.scale)) throw Error(path + ": damaged detector (energy scale)");
   try {
     d.read_weights(ar);
   } catch (const c10::Error& e) {
@@ -794,6 +828,53 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   for (const auto* v : {&d.train_idx, &d.val_idx})
     for (int64_t i : *v)
       if (i < 0 || i >= d.n_samples) throw Error(path + ": damaged detector split");
+  return dp;
+}
+
+std::string member_key(size_t i) { return "ensemble_member" + std::to_string(i); }
+
+}  // namespace
+
+void CollisionDetectorNet::save(const std::string& path) const {
+  torch::serialize::OutputArchive ar;
+  const auto& members = impl_->members;
+  write_records(ar, *impl_, members.empty() ? kFormat : kEnsembleFormat);
+  if (!members.empty()) {
+    ar.write("ensemble_size", torch::tensor({int64_t(members.size() + 1)}, torch::kInt64));
+    for (size_t i = 0; i < members.size(); ++i) {
+      torch::serialize::OutputArchive sub;
+      write_records(sub, *members[i], kFormat);
+      ar.write(member_key(i + 1), sub);
+    }
+  }
+  atomic_save(ar, path);
+}
+
+CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int expected_latent_dim,
+                                                int expected_z0) {
+  if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
+  torch::serialize::InputArchive ar;
+  nn_detail::load_archive(ar, path, "an lcollision detector");
+  int64_t format = 0;
+  CollisionDetectorNet net;
+  net.impl_ = read_records(ar, path, expected_latent_dim, expected_z0, format);
+  if (format == kEnsembleFormat) {
+    torch::Tensor size;
+    if (!ar.try_read("ensemble_size", size) || size.dtype() != torch::kInt64 || size.numel() != 1 ||
+        size.item<int64_t>() < 2 || size.item<int64_t>() > 1024)
+      throw Error(path + ": damaged detector ensemble (no member count)");
+    for (int64_t i = 1; i < size.item<int64_t>(); ++i) {
+      torch::serialize::InputArchive sub;
+      if (!ar.try_read(member_key(size_t(i)), sub))
+        throw Error(path + ": damaged detector ensemble (member " + std::to_string(i) + " missing)");
+      int64_t f = 0;
+      std::shared_ptr<const DetImpl> m =
+          read_records(sub, path + " member " + std::to_string(i), net.impl_->L, net.impl_->K, f);
+      if (f != kFormat || m->options.variant != net.impl_->options.variant)
+        throw Error(path + ": damaged detector ensemble (member " + std::to_string(i) + ")");
+      net.impl_->members.push_back(std::move(m));
+    }
+  }
   return net;
 }
 
@@ -932,12 +1013,49 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   return ev;
 }
 
-std::int64_t CollisionDetectorNet::flops_per_sample() const {
+namespace {
+std::int64_t network_flops(const CollisionDetectorNet::Impl& d) {
   std::int64_t f = 0;
-  for (const auto* ws : {&impl_->cse_w, &impl_->cp_w, &impl_->cls_w})
+  for (const auto* ws : {&d.cse_w, &d.cp_w, &d.cls_w})
     for (const torch::Tensor& w : *ws) f += 2 * w.numel();  // [in, out] or [K, in, out]
-  if (impl_->nd()) f += 2 * impl_->nd_w.numel();
+  if (d.nd()) f += 2 * d.nd_w.numel();
   return f;
+}
+}  // namespace
+
+std::int64_t CollisionDetectorNet::flops_per_sample() const {
+  std::int64_t f = network_flops(*impl_);
+  for (const auto& m : impl_->members) f += network_flops(*m);
+  return f;
+}
+
+int CollisionDetectorNet::ensemble_size() const { return int(impl_->members.size()) + 1; }
+
+CollisionDetectorNet CollisionDetectorNet::ensemble(std::vector<CollisionDetectorNet> nets) {
+  if (nets.size() < 2) throw InvalidArgument("ensemble: need at least 2 detectors, got " + std::to_string(nets.size()));
+  CollisionDetectorNet out = std::move(nets[0]);
+  Impl& first = *out.impl_;
+  auto add = [&](std::shared_ptr<const Impl> m, size_t i) {
+    if (m->L != first.L || m->K != first.K)
+      throw TopologyError("ensemble: detector " + std::to_string(i) + " is for latent_dim " +
+                          std::to_string(m->L) + " / z0 " + std::to_string(m->K) + ", the first for " +
+                          std::to_string(first.L) + " / " + std::to_string(first.K));
+    if (m->options.variant != first.options.variant)
+      throw InvalidArgument("ensemble: detector " + std::to_string(i) + " is variant " +
+                            to_string(m->options.variant) + ", the first " + to_string(first.options.variant));
+    if (m->fingerprint != first.fingerprint)
+      throw InvalidArgument("ensemble: detector " + std::to_string(i) + " was trained for another model (fingerprint '" +
+                            m->fingerprint + "' vs '" + first.fingerprint + "')");
+    first.members.push_back(std::move(m));
+  };
+  for (size_t i = 1; i < nets.size(); ++i) {
+    Impl& n = *nets[i].impl_;
+    std::vector<std::shared_ptr<const Impl>> inner = std::move(n.members);  // ensembles flatten
+    n.members.clear();
+    add(std::shared_ptr<const Impl>(std::move(nets[i].impl_)), i);
+    for (auto& m : inner) add(std::move(m), i);
+  }
+  return out;
 }
 
 double measure_sgemm_gflops(int n, int repeats) {

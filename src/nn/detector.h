@@ -153,10 +153,20 @@ class CollisionDetectorNet {
   // logit_and_gradient of that row up to float rounding of the batched products.
   Eigen::VectorXf logits_and_gradients(const MatrixXfR& Z, MatrixXfR& G) const;
 
+  // An ensemble: the mean logit of the detectors (and their mean energies) as one detector,
+  // for detection, evaluation and response alike (its gradient is the mean gradient). They
+  // must be for the same codes (latent_dim, z0: TopologyError), of one variant and model
+  // (InvalidArgument); any architecture and training otherwise. Ensembles given are
+  // flattened. options(), the splits, energy_scale() and rank_alpha() are the first's, so
+  // evaluate an ensemble on an independent test set (`evaluate --all`), not on a split.
+  // It saves and loads as one file (an older reader refuses it); it cannot be a warm start.
+  static CollisionDetectorNet ensemble(std::vector<CollisionDetectorNet> detectors);
+  int ensemble_size() const;  // 1 for a single network
+
   int latent_dim() const;  // L
   int z0() const;          // K
   // Floating-point operations of one code's forward pass: 2 x the multiply-adds of the dense
-  // layers (biases and activations not counted).
+  // layers (biases and activations not counted), summed over an ensemble's members.
   std::int64_t flops_per_sample() const;
   DetectorVariant variant() const;
   Activation activation() const;

@@ -41,7 +41,7 @@ TEST(CliCheck, HelpOnEveryCommand) {
        {"--help", "check --help", "body --help", "body sample --help", "acap roundtrip --help",
         "train-embedding --help", "sample-poses --help", "domains --help", "augment --help",
         "merge --help", "decode --help", "train-detector --help", "evaluate --help",
-        "resolve --help", "report --help"}) {
+        "resolve --help", "report --help", "active --help", "ensemble --help"}) {
     const CmdResult r = run(args);
     EXPECT_EQ(r.status, 0) << args << ": " << r.out;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << args;

@@ -356,6 +356,25 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
                                 samples + " --all --threshold 1.5");
   }
+  {
+    // An ensemble of the two: one file, evaluated on every sample only.
+    r = test::run_cli("ensemble --model " + m + " --out " + dir + "/e.pt " + dir + "/d.pt " + dir +
+                      "/c.pt --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json ej = nlohmann::json::parse(r.out);
+    EXPECT_EQ(ej["members"], 2);
+    EXPECT_EQ(ej["flops_per_sample"].get<std::int64_t>(),
+              CollisionDetectorNet::load(dir + "/d.pt").flops_per_sample() +
+                  CollisionDetectorNet::load(dir + "/c.pt").flops_per_sample());
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/e.pt --data " + samples +
+                      " --all --json");
+    EXPECT_EQ(r.status, 0) << r.out;
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/e.pt --data " +
+                                samples + " --json");  // no held-out split
+    test::expect_one_line_error("ensemble --model " + m + " --out " + dir + "/e1.pt " + dir + "/d.pt");
+    test::expect_one_line_error("ensemble --model " + m + " --out " + dir + "/e2.pt " + dir +
+                                "/d.pt " + dir + "/missing.pt");
+  }
   // Both commands record the model the detector belongs to; evaluate refuses another's.
   EXPECT_EQ(CollisionDetectorNet::load(dir + "/c.pt").model_fingerprint(), model_fingerprint(m));
   EXPECT_EQ(CollisionDetectorNet::load(dir + "/d.pt").model_fingerprint(), model_fingerprint(m));

@@ -178,3 +178,108 @@ TEST(Distill, SoftTargetsFromATeacher) {
   o.distill = 1.5;
   EXPECT_THROW(CollisionDetectorNet::train(s, 2, o), InvalidArgument);
 }
+
+// An ensemble is the mean logit of its members (so its probability is the sigmoid of that),
+// its energies the mean energies, its gradient the mean gradient; it round-trips through one
+// file, nests flat, counts every member's FLOPs, and refuses members of other codes, a
+// variant mix, or a warm start from it.
+TEST(Ensemble, MeanOfMembersRoundTripsAndRefusesMismatches) {
+  const LabelledSamples s = synthetic(300, 31);
+  TempDir d;
+  std::vector<CollisionDetectorNet> nets;
+  std::vector<std::string> files;
+  for (int i = 0; i < 3; ++i) {
+    DetectorNetOptions o = tiny();
+    o.seed = std::uint64_t(10 + i);
+    o.activation = Activation::SiLU;
+    if (i == 2) o.cse_hidden = {24, 12};  // architectures may differ
+    nets.push_back(CollisionDetectorNet::train(s, 2, o));
+    files.push_back(d.file("m" + std::to_string(i) + ".pt"));
+    nets.back().save(files.back());
+  }
+  const int L = 6, M = int(s.size());
+  // Per member: logits (from the probabilities), energies and gradients at a few codes.
+  Eigen::MatrixXd logit(M, 3), energy(M, 3), dom0(M, 3);
+  for (int i = 0; i < 3; ++i) {
+    const DetectorPrediction p = nets[size_t(i)].predict(s.zall);
+    for (int r = 0; r < M; ++r) {
+      float g[6];
+      logit(r, i) = nets[size_t(i)].logit_and_gradient(s.zall.row(r).data(), g);
+      energy(r, i) = p.energy[r];
+      dom0(r, i) = p.domain_energy(r, 0);
+    }
+  }
+  std::vector<CollisionDetectorNet> two;
+  two.push_back(CollisionDetectorNet::load(files[0]));
+  two.push_back(CollisionDetectorNet::load(files[1]));
+  std::vector<CollisionDetectorNet> outer;
+  outer.push_back(CollisionDetectorNet::ensemble(std::move(two)));  // nested: flattened
+  outer.push_back(CollisionDetectorNet::load(files[2]));
+  const CollisionDetectorNet e = CollisionDetectorNet::ensemble(std::move(outer));
+  EXPECT_EQ(e.ensemble_size(), 3);
+  EXPECT_EQ(e.flops_per_sample(),
+            nets[0].flops_per_sample() + nets[1].flops_per_sample() + nets[2].flops_per_sample());
+  const DetectorPrediction pe = e.predict(s.zall);
+  for (int r = 0; r < M; ++r) {
+    const double mean_logit = logit.row(r).mean();
+    float g[6];
+    EXPECT_NEAR(e.logit_and_gradient(s.zall.row(r).data(), g), mean_logit, 1e-5 * (1 + std::abs(mean_logit)));
+    EXPECT_NEAR(pe.probability[r], 1 / (1 + std::exp(-mean_logit)), 1e-5);
+    EXPECT_NEAR(pe.energy[r], energy.row(r).mean(), 1e-5 * (1e-12 + energy.row(r).cwiseAbs().maxCoeff()));
+    EXPECT_NEAR(pe.domain_energy(r, 0), dom0.row(r).mean(), 1e-5 * (1e-12 + dom0.row(r).cwiseAbs().maxCoeff()));
+  }
+  // Gradient: the mean of the members' gradients.
+  {
+    Eigen::VectorXf z = s.zall.row(3).transpose(), ge(L), sum = Eigen::VectorXf::Zero(L), gi(L);
+    e.logit_and_gradient(z.data(), ge.data());
+    for (const auto& n : nets) {
+      n.logit_and_gradient(z.data(), gi.data());
+      sum += gi;
+    }
+    EXPECT_LT((ge - sum / 3).norm(), 1e-5 * (1 + ge.norm()));
+  }
+  e.save(d.file("ens.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("ens.pt"), L, 2);
+  EXPECT_EQ(back.ensemble_size(), 3);
+  EXPECT_TRUE(same(back.predict(s.zall), pe));
+  const DetectorEvaluation ev = evaluate(back, s);
+  EXPECT_EQ(ev.samples, M);
+  int right = 0;
+  for (int r = 0; r < M; ++r) right += (pe.probability[r] >= 0.5f) == (s.colliding[r] != 0);
+  EXPECT_DOUBLE_EQ(ev.classify, double(right) / M);
+  // A warm start needs one network; a teacher may be an ensemble.
+  DetectorNetOptions w = tiny();
+  w.init = d.file("ens.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, w), InvalidArgument);
+  DetectorNetOptions t = tiny();
+  t.teacher = d.file("ens.pt");
+  EXPECT_NO_THROW(CollisionDetectorNet::train(s, 2, t));
+  // Mismatches.
+  {
+    std::vector<CollisionDetectorNet> one;
+    one.push_back(CollisionDetectorNet::load(files[0]));
+    EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(one)), InvalidArgument);
+  }
+  {
+    const LabelledSamples wide = synthetic(200, 32, 3);  // K = 3: other codes
+    std::vector<CollisionDetectorNet> mix;
+    mix.push_back(CollisionDetectorNet::load(files[0]));
+    mix.push_back(CollisionDetectorNet::train(wide, 3, tiny()));
+    EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(mix)), TopologyError);
+  }
+  {
+    DetectorNetOptions nd = tiny();
+    nd.variant = DetectorVariant::ND;
+    std::vector<CollisionDetectorNet> mix;
+    mix.push_back(CollisionDetectorNet::load(files[0]));
+    mix.push_back(CollisionDetectorNet::train(s, 2, nd));
+    EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(mix)), InvalidArgument);
+  }
+  {
+    std::vector<CollisionDetectorNet> mix;
+    mix.push_back(CollisionDetectorNet::load(files[0]));
+    mix.push_back(CollisionDetectorNet::load(files[1]));
+    mix[1].set_model_fingerprint("0123456789abcdef");
+    EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(mix)), InvalidArgument);
+  }
+}
