@@ -22,34 +22,10 @@ struct ActiveCli {
   bool json = false;
 };
 
-nlohmann::ordered_json round_line(const ActiveRound& r, std::int64_t budget) {
-  nlohmann::ordered_json js = {{"round", r.round},
-                               {"labels", r.labels},
-                               {"labels_used", r.labels_used},
-                               {"budget", budget},
-                               {"candidates", r.candidates},
-                               {"reused", r.reused},
-                               {"chosen_uncertainty", r.chosen_uncertainty},
-                               {"candidate_uncertainty", r.candidate_uncertainty},
-                               {"chosen_accuracy", r.chosen_accuracy},
-                               {"colliding_share", r.colliding_share},
-                               {"validation_classify", r.validation_classify}};
-  if (r.tested) {
-    const auto& c = r.test.confusion;
-    js["test"] = {{"samples", r.test.samples},
-                  {"classify", r.test.classify},
-                  {"fp_rate", r.test.fp_rate},
-                  {"fn_rate", r.test.fn_rate},
-                  {"collision_share", r.test.collision_share},
-                  {"confusion", {{c[0][0], c[0][1]}, {c[1][0], c[1][1]}}}};
-  } else {
-    js["test"] = nullptr;
-  }
-  js["select_seconds"] = r.select_seconds;
-  js["label_seconds"] = r.label_seconds;
-  js["train_seconds"] = r.train_seconds;
-  js["seconds"] = r.seconds;
-  js["total_seconds"] = r.total_seconds;
+// The state file's record of the round, with the run's budget beside it.
+nlohmann::json round_line(const ActiveRound& r, std::int64_t budget) {
+  nlohmann::json js = nlohmann::json::parse(active_round_json(r));
+  js["budget"] = budget;
   return js;
 }
 

@@ -130,6 +130,12 @@ json round_json(const ActiveRound& r) {
   return js;
 }
 
+}  // namespace
+
+std::string active_round_json(const ActiveRound& round) { return round_json(round).dump(); }
+
+namespace {
+
 ActiveRound round_from_json(const json& js) {
   ActiveRound r;
   r.round = js.at("round").get<int>();

@@ -107,6 +107,9 @@ struct ActiveSummary {
 ActiveSummary active_learning(const std::string& model_dir, const std::string& out,
                               const ActiveOptions& options);
 
+// A round as the JSON object the state file records for it (one line, no newline).
+std::string active_round_json(const ActiveRound& round);
+
 // Rounds' label counts: [N0, n_1, ..., n_R] summing to the budget.
 std::vector<std::int64_t> active_schedule(std::int64_t budget, int rounds, std::int64_t initial);
 
