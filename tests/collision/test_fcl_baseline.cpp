@@ -218,7 +218,9 @@ TEST(FclBaseline, ScapeBothMethodsAgree) {
     const Pairs trav = lcol::fcl_self_traversal_collisions(V, F);
     EXPECT_EQ(paper, trav) << "pose " << i;
     // O(F^2) reference (~0.3 s a pose) on the colliding poses and on pose 1.
-    if (!paper.empty() || i == 1) EXPECT_EQ(paper, fcl_test_brute_force(V, F)) << "pose " << i;
+    if (!paper.empty() || i == 1) {
+      EXPECT_EQ(paper, fcl_test_brute_force(V, F)) << "pose " << i;
+    }
     if (!paper.empty()) {
       ++colliding;
       std::cout << "[ SCAPE   ] pose " << i << ".obj: " << paper.size() << " pairs\n";

@@ -116,7 +116,9 @@ TEST(SelfCollision, EnergyIsSumOfSquaredDepthsSpreadOverSixVertices) {
   for (auto [a, b] : r.pairs)
     for (int k = 0; k < 3; ++k) in[m.F(a, k)] = in[m.F(b, k)] = 1;
   for (int v = 0; v < m.V.rows(); ++v)
-    if (!in[v]) EXPECT_EQ(r.vertex_energy[v], 0.0);
+    if (!in[v]) {
+      EXPECT_EQ(r.vertex_energy[v], 0.0);
+    }
 }
 
 TEST(SelfCollision, ManyPosesInParallelEqualSerial) {

@@ -134,7 +134,9 @@ TEST(Resolve, LogitAndGradientMatchTheProbability) {
     const double p = w.net->probability_and_gradient(z.data(), gp.data());
     EXPECT_NEAR(1 / (1 + std::exp(-l)), p, 1e-6);
     // d p = p (1 - p) d logit, where p is not saturated.
-    if (p < 0.999) EXPECT_LT((gp - float(p * (1 - p)) * gl).norm(), 1e-4 * (1 + gp.norm()));
+    if (p < 0.999) {
+      EXPECT_LT((gp - float(p * (1 - p)) * gl).norm(), 1e-4 * (1 + gp.norm()));
+    }
     // Central differences of the logit (from the probability where it is not saturated).
     for (int k = 0; k < L; ++k) {
       const float h = 1e-2f;
@@ -362,7 +364,9 @@ TEST(Resolve, BatchedRaysMatchTheOneCodeRays) {
     EXPECT_LT((ends.row(i).transpose() - zb).norm(), 1e-3 * (1 + one)) << i;
     EXPECT_LE(w.net->probability(ends.row(i).data()), 0.5) << i;
     EXPECT_NEAR((ends.row(i) - Z.row(i)).norm(), d[i], 1e-4 * (1 + d[i])) << i;
-    if (w.net->probability(Z.row(i).data()) <= 0.5) EXPECT_EQ(d[i], 0) << i;
+    if (w.net->probability(Z.row(i).data()) <= 0.5) {
+      EXPECT_EQ(d[i], 0) << i;
+    }
   }
   EXPECT_GE(found, int(w.colliding.rows()) / 2);
   EXPECT_EQ(gradient_ray_distances(*w.net, MatrixXfR(0, L), 0.5, 1e4).size(), 0);
