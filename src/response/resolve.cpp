@@ -332,15 +332,14 @@ Eigen::VectorXd gradient_ray_distances(const CollisionDetectorNet& classifier,
   if (Z) *Z = Z_star;
   if (M == 0) return dist;
   MatrixXfR G;
-  classifier.logits_and_gradients(Z_star, G);
-  const Eigen::VectorXf p0 = classifier.probabilities(Z_star);
-  // Per row: the bracket [lo, hi] on the step along -g / ||g||; `open` rows still search.
+  const Eigen::VectorXf logit0 = classifier.logits_and_gradients(Z_star, G);  // one pass for both
+  // Per row: the bracket [lo, hi] on the step along -g / ||g||; rows not Done still search.
   enum State : char { Bracket, Bisect, Done };
   std::vector<State> state(size_t(M), Bracket);
   std::vector<double> lo(size_t(M), 0), hi(size_t(M), 1e-3);
   std::vector<int> bisections(size_t(M), 0);
   for (Eigen::Index i = 0; i < M; ++i) {
-    if (p0[i] <= threshold) {
+    if (1.0 / (1.0 + std::exp(-double(logit0[i]))) <= threshold) {
       dist[i] = 0, state[size_t(i)] = Done;
       continue;
     }
