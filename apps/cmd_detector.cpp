@@ -12,6 +12,7 @@
 #include "detector_cli.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
+#include "nn/pose_space.h"
 #include "progress.h"
 
 namespace fs = std::filesystem;
@@ -105,6 +106,8 @@ struct TrainCli {
   std::string model, data, variant = "ours", out, activation = "relu";
   DetectorNetOptions det;
   ArchitectureCli arch;
+  std::int64_t transfer = 0;
+  std::uint64_t transfer_seed = 987654321;
   bool json = false;
 };
 
@@ -115,6 +118,15 @@ void run_train(TrainCli c) {
   apply_architecture(c.arch, c.det);
   const ModelDims dims = model_dims(c.model);
   const LabelledSamples s = samples_for(c.data, dims);
+  if (c.transfer > 0) {
+    if (c.det.teacher.empty())
+      throw InvalidArgument("train-detector: --transfer needs --teacher (the transfer codes' only targets)");
+    const LatentBox box = LatentBox::load(c.model);
+    if (box.lo.size() != dims.latent_dim)
+      throw ParseError(c.model + "/model.json", 0, "box has " + std::to_string(box.lo.size()) +
+                                                       " coordinates, latent_dim is " + std::to_string(dims.latent_dim));
+    c.det.transfer = std::make_shared<const MatrixXfR>(box.sample(c.transfer_seed, 0, c.transfer));
+  }
   const fs::path outp(c.out);
   if (outp.has_parent_path()) fs::create_directories(outp.parent_path());
   const std::string checkpoint = c.out + ".checkpoint";
@@ -148,6 +160,8 @@ void run_train(TrainCli c) {
                                  {"flops_per_sample", net.flops_per_sample()},
                                  {"init", c.det.init},
                                  {"teacher", c.det.teacher},
+                                 {"transfer", c.transfer},
+                                 {"transfer_seed", c.transfer_seed},
                                  {"seconds", seconds},
                                  {"validation", evaluation_json(net, ev, "validation")}};
     std::printf("%s\n", js.dump().c_str());
@@ -155,13 +169,14 @@ void run_train(TrainCli c) {
     std::printf("trained %s (%s, %s): %zu training / %zu validation samples, %d epochs, %.1f s\n",
                 c.out.c_str(), to_string(net.variant()).c_str(), to_string(net.activation()).c_str(),
                 net.train_indices().size(), net.validation_indices().size(), c.det.epochs, seconds);
-    std::printf("  layers: CSE %s, CP %s, classifier %s; %lld FLOPs per sample%s%s\n",
+    std::printf("  layers: CSE %s, CP %s, classifier %s; %lld FLOPs per sample%s%s%s\n",
                 widths_string(net.options().cse_hidden).c_str(),
                 widths_string(net.options().cp_hidden).c_str(),
                 widths_string(net.options().classifier_hidden).c_str(),
                 (long long)net.flops_per_sample(),
                 c.det.init.empty() ? "" : ("; warm start from " + c.det.init).c_str(),
-                c.det.teacher.empty() ? "" : ("; distilled from " + c.det.teacher).c_str());
+                c.det.teacher.empty() ? "" : ("; distilled from " + c.det.teacher).c_str(),
+                c.transfer > 0 ? (" with " + std::to_string(c.transfer) + " transfer codes").c_str() : "");
     std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
                 "mse %.4g (normalised %.4g)\n",
                 100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
@@ -274,6 +289,13 @@ void register_detector(CLI::App& app) {
                     "distillation: a detector whose probabilities soften the classifier's labels");
   train->add_option("--distill", t->det.distill,
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
+      ->capture_default_str();
+  train->add_option("--transfer", t->transfer,
+                    "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "
+                    "outputs beside the labels (needs --teacher; not exact labels)")
+      ->check(CLI::NonNegativeNumber);
+  train->add_option("--transfer-seed", t->transfer_seed,
+                    "seed of the transfer codes (use one the labels never used)")
       ->capture_default_str();
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });

@@ -393,6 +393,14 @@ CollisionDetectorNet CollisionDetectorNet::train(
 
   if (!o.teacher.empty() && !(o.distill >= 0 && o.distill <= 1))
     throw InvalidArgument("train-detector: distillation weight must be in [0, 1]");
+  const int64_t NT = o.transfer ? o.transfer->rows() : 0;
+  if (NT > 0 && o.teacher.empty())
+    throw InvalidArgument("train-detector: transfer codes need a teacher (their only targets)");
+  if (NT > 0 && o.transfer->cols() != L)
+    throw InvalidArgument("train-detector: transfer codes have " + std::to_string(o.transfer->cols()) +
+                          " columns, the samples " + std::to_string(L));
+  if (NT > 0 && !o.transfer->allFinite())
+    throw InvalidArgument("train-detector: transfer codes are not all finite");
   // Warm start: the same architecture, checked before anything is trained.
   std::unique_ptr<CollisionDetectorNet> init;
   if (!o.init.empty()) {
@@ -434,6 +442,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   net.impl_ = std::make_unique<Impl>();
   Impl& m = *net.impl_;
   m.init(L, K, o);
+  m.options.transfer.reset();  // not stored with the detector
   m.n_samples = M;
   if (init) {
     torch::NoGradGuard ng;
@@ -505,6 +514,28 @@ CollisionDetectorNet CollisionDetectorNet::train(
   }
   const torch::Tensor val_idx = torch::tensor(m.val_idx, torch::kInt64);
 
+  // Transfer codes: standardised like the samples, with the teacher's outputs as targets.
+  torch::Tensor Zt, Yt, Et, Tt;
+  double transfer_sum = 0;
+  if (NT > 0) {
+    const MatrixXfR& C = *o.transfer;
+    Zt = m.standardise(to_tensor(C)).detach();
+    Yt = torch::empty({NT}, torch::kFloat32);
+    Et = torch::empty({NT}, torch::kFloat32);
+    const bool per_domain = !m.nd() && teacher->variant() != DetectorVariant::ND;
+    if (per_domain) Tt = torch::empty({NT, K}, torch::kFloat32);
+    for (int64_t b = 0; b < NT; b += 4096) {
+      const int64_t c = std::min<int64_t>(4096, NT - b);
+      const DetectorPrediction p = teacher->predict(C.middleRows(b, c));
+      float* yt = Yt.data_ptr<float>() + b;
+      float* et = Et.data_ptr<float>() + b;
+      for (int64_t i = 0; i < c; ++i) yt[i] = p.probability[i], et[i] = float(p.energy[i] / m.scale);
+      if (per_domain)
+        Tt.narrow(0, b, c).copy_((to_tensor(p.domain_energy).to(torch::kFloat64) / m.scale).to(torch::kFloat32));
+    }
+    transfer_sum = C.cast<double>().sum() + double(NT);
+  }
+
   const torch::Tensor meta = m.meta();
   std::vector<int64_t> real_bits = {
       double_bits(m.scale), double_bits(data_signature(samples)), double_bits(o.lr),
@@ -518,6 +549,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(sig));
     real_bits.push_back(double_bits(o.distill));
   }
+  if (NT > 0) real_bits.push_back(double_bits(transfer_sum));
   // Non-default schedules and decay only (checkpoints of the paper's recipe stay as they were).
   if (o.lr_final != 1 || o.weight_decay != 0) {
     real_bits.push_back(double_bits(o.lr_final));
@@ -576,6 +608,8 @@ CollisionDetectorNet CollisionDetectorNet::train(
     // The epoch's order and rank pairs depend only on (seed, epoch): resumes are exact.
     auto gen = make_gen(o.seed * 1000003ull + 7919ull * (epoch + 1));
     const torch::Tensor order = tr_idx.index_select(0, torch::randperm(ntr, gen));
+    torch::Tensor torder;
+    if (NT > 0) torder = torch::randperm(NT, make_gen(o.seed * 1000003ull + 7919ull * (epoch + 1) + 104729ull));
     double tot = 0, tpd = 0, trank = 0, tent = 0;
     for (int64_t b = 0; b < ntr; b += o.batch) {
       const int64_t nb = std::min<int64_t>(o.batch, ntr - b);
@@ -584,7 +618,21 @@ CollisionDetectorNet CollisionDetectorNet::train(
         for (auto& g : opt.param_groups())
           g.options().set_lr(scheduled_lr(o, int64_t(epoch) * steps_per_epoch + b / o.batch, total_steps));
       const torch::Tensor idx = order.narrow(0, b, nb);
-      const Impl::Out out = m.forward(Z.index_select(0, idx));
+      // With transfer codes: one forward of the batch and as many transfer rows (wrapping).
+      torch::Tensor tidx;
+      Impl::Out out, tout;
+      if (NT > 0) {
+        tidx = torder.index_select(0, torch::arange(b, b + nb, torch::kInt64).remainder(NT));
+        const Impl::Out both = m.forward(torch::cat({Z.index_select(0, idx), Zt.index_select(0, tidx)}));
+        auto head = [&](const torch::Tensor& t, bool first) {
+          return t.defined() && t.numel() > 0 ? t.narrow(0, first ? 0 : nb, nb) : t;
+        };
+        out.logit = head(both.logit, true), tout.logit = head(both.logit, false);
+        out.ssum = head(both.ssum, true), tout.ssum = head(both.ssum, false);
+        out.S = head(both.S, true), tout.S = head(both.S, false);
+      } else {
+        out = m.forward(Z.index_select(0, idx));
+      }
       const torch::Tensor e = E.index_select(0, idx);
       const torch::Tensor y = Y.index_select(0, idx);
       torch::Tensor pd = torch::zeros({}), rank = torch::zeros({});
@@ -604,6 +652,14 @@ CollisionDetectorNet CollisionDetectorNet::train(
       torch::Tensor loss = o.w_entropy * ent;
       if (use_pd) loss = loss + o.w_pd * pd;
       if (use_rank) loss = loss + o.w_rank * rank;
+      if (NT > 0) {
+        loss = loss + o.w_entropy * torch::binary_cross_entropy_with_logits(tout.logit, Yt.index_select(0, tidx));
+        if (use_pd) {
+          torch::Tensor tpd_t = (tout.ssum - Et.index_select(0, tidx)).pow(2).mean();
+          if (Tt.defined()) tpd_t = tpd_t + (tout.S - Tt.index_select(0, tidx)).pow(2).sum(1).mean();
+          loss = loss + o.w_pd * tpd_t;
+        }
+      }
       opt.zero_grad();
       loss.backward();
       opt.step();

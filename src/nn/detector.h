@@ -93,8 +93,17 @@ struct DetectorNetOptions {
   // Validation accuracy stays against the exact labels. Empty: hard labels only.
   std::string teacher;
   double distill = 1.0;            // 0..1, the weight of the teacher's soft targets
-  // init, teacher and distill are not stored with the detector (nor are threads and
-  // checkpoint_every); a checkpoint records the weights of init and teacher it was made with.
+  // Transfer codes (needs a teacher): unlabelled codes (N x L, e.g. LatentBox::sample with a
+  // seed the labels never used) whose only targets are the teacher's outputs, so a student
+  // can match its teacher beyond the labelled codes. They are not exact labels. Every step
+  // also fits `batch` of them (cycled in an order that depends on (seed, epoch) only) with
+  //   w_entropy BCE(logit, p_T) + w_pd [ sum_k (S_k - S_k,T)^2 + (Ssum - Ssum_T)^2 ]
+  // (the teacher's energies in the student's normalised unit; the per-domain term only when
+  // both decompose, the PD terms only for variants with L_PD). Null or 0 rows: none.
+  std::shared_ptr<const MatrixXfR> transfer;
+  // init, teacher, distill and transfer are not stored with the detector (nor are threads and
+  // checkpoint_every); a checkpoint records the weights of init and teacher it was made with
+  // and a checksum of the transfer codes.
 };
 
 // Layer widths of the paper's network ("full": CSE 512-256-256, CP 512-256-256-128,

@@ -103,6 +103,34 @@ FeatureScaling load_scaling(const std::string& path) {
   return s;
 }
 
+namespace {
+LatentBox box_from_json(const nlohmann::json& meta, const std::string& path) {
+  LatentBox box;
+  try {
+    const auto lo = meta.at("box").at("lo").get<std::vector<float>>();
+    const auto hi = meta.at("box").at("hi").get<std::vector<float>>();
+    box.lo = Eigen::Map<const Eigen::VectorXf>(lo.data(), Eigen::Index(lo.size()));
+    box.hi = Eigen::Map<const Eigen::VectorXf>(hi.data(), Eigen::Index(hi.size()));
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(path, 0, std::string("box: ") + e.what());
+  }
+  if (box.lo.size() != box.hi.size() || box.lo.size() == 0 || !(box.lo.array() <= box.hi.array()).all())
+    throw ParseError(path, 0, "box: lo and hi must be non-empty, of one length, lo <= hi");
+  return box;
+}
+}  // namespace
+
+LatentBox LatentBox::load(const std::string& model_dir) {
+  const std::string js = model_dir + "/model.json";
+  std::ifstream f(js);
+  if (!f) throw IoError(js, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
+  try {
+    return box_from_json(nlohmann::json::parse(f), js);
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(js, 0, e.what());
+  }
+}
+
 PoseSpace PoseSpace::load(const std::string& dir) {
   const std::string js = dir + "/model.json";
   std::ifstream f(js);
@@ -116,15 +144,7 @@ PoseSpace PoseSpace::load(const std::string& dir) {
   TriMesh ref = read_obj(dir + "/reference.obj");
   FeatureScaling scaling = load_scaling(dir + "/scaling.bin");
   BilevelEmbedding emb = BilevelEmbedding::load(dir + "/embedding.pt", int(ref.V.rows()));
-  LatentBox box;
-  try {
-    const auto lo = meta.at("box").at("lo").get<std::vector<float>>();
-    const auto hi = meta.at("box").at("hi").get<std::vector<float>>();
-    box.lo = Eigen::Map<const Eigen::VectorXf>(lo.data(), Eigen::Index(lo.size()));
-    box.hi = Eigen::Map<const Eigen::VectorXf>(hi.data(), Eigen::Index(hi.size()));
-  } catch (const nlohmann::json::exception& e) {
-    throw ParseError(js, 0, std::string("box: ") + e.what());
-  }
+  LatentBox box = box_from_json(meta, js);
   return PoseSpace(std::move(ref), std::move(scaling), std::move(emb), std::move(box));
 }
 

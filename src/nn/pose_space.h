@@ -22,6 +22,9 @@ struct LatentBox {
   // The paper's box [1.2 min, 1.2 max] of the training codes per coordinate; where the
   // training range does not contain 0 the range is widened by 1.2 about its midpoint instead.
   static LatentBox from_codes(const MatrixXfR& Z, double factor = 1.2);
+  // The box of a model folder (MODEL_DIR/model.json) without loading the rest of the model;
+  // IoError / ParseError as PoseSpace::load.
+  static LatentBox load(const std::string& model_dir);
   // n codes uniform in the box; code i depends only on (seed, i).
   MatrixXfR sample(std::uint64_t seed, std::int64_t first, std::int64_t n) const;
 };

@@ -336,6 +336,20 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   const nlohmann::json js = nlohmann::json::parse(r.out);
   EXPECT_EQ(js["cse_hidden"], (std::vector<int>{256, 128}));
   EXPECT_EQ(js["classifier_hidden"], (std::vector<int>{32}));
+  {
+    // Transfer codes of the model's box fitted to the teacher: another student than without
+    // them (the same seed otherwise), and refused without a teacher.
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/t.pt --epochs 1 --size compact --json --teacher " + dir + "/d.pt --transfer 64 "
+                      "--transfer-seed 5");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(nlohmann::json::parse(r.out)["transfer"], 64);
+    const MatrixXfR codes = LatentBox::load(m).sample(5, 0, 64);
+    EXPECT_NE(CollisionDetectorNet::load(dir + "/t.pt").probabilities(codes),
+              CollisionDetectorNet::load(dir + "/c.pt").probabilities(codes));
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/t2.pt --epochs 1 --transfer 64");
+  }
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;
   {

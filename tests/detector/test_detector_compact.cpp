@@ -6,6 +6,8 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <limits>
+#include <memory>
 #include <random>
 
 #include "mesh/errors.h"
@@ -177,6 +179,76 @@ TEST(Distill, SoftTargetsFromATeacher) {
   EXPECT_GT(acc.back(), 0.3);  // against the exact labels, a proper share
   o.distill = 1.5;
   EXPECT_THROW(CollisionDetectorNet::train(s, 2, o), InvalidArgument);
+}
+
+// Transfer codes: unlabelled codes fitted to the teacher's outputs. A student that sees only
+// 40 labels but 4000 transfer codes agrees with its teacher on independent codes far more
+// often than one distilled on the 40 labelled codes alone; the codes make training
+// reproducible and exactly resumable, and bad transfer sets are typed errors.
+TEST(Distill, TransferCodesCarryTheTeacherBeyondTheLabels) {
+  const LabelledSamples big = synthetic(3000, 21), few = synthetic(40, 22), fresh = synthetic(3000, 23);
+  TempDir d;
+  DetectorNetOptions to = tiny();
+  to.cse_hidden = {64, 32};
+  to.epochs = 12;
+  to.lr_final = 0.05;
+  const CollisionDetectorNet teacher = CollisionDetectorNet::train(big, 2, to);
+  teacher.save(d.file("teacher.pt"));
+  const Eigen::VectorXf pt = teacher.probabilities(fresh.zall);
+  auto agreement = [&](const CollisionDetectorNet& n) {
+    const Eigen::VectorXf p = n.probabilities(fresh.zall);
+    int same_side = 0;
+    for (int i = 0; i < p.size(); ++i) same_side += (p[i] >= 0.5f) == (pt[i] >= 0.5f);
+    return double(same_side) / double(p.size());
+  };
+  DetectorNetOptions o = tiny();
+  o.teacher = d.file("teacher.pt");
+  o.distill = 1;
+  o.epochs = 40;
+  o.batch = 8;
+  o.lr = 5e-3;
+  o.train_fraction = 1;
+  const double without = agreement(CollisionDetectorNet::train(few, 2, o));
+  // Transfer codes from the same distribution as the samples (uniform in [-1, 1]^L).
+  o.transfer = std::make_shared<const MatrixXfR>(synthetic(4000, 24).zall);
+  const CollisionDetectorNet with = CollisionDetectorNet::train(few, 2, o);
+  const double with_transfer = agreement(with);
+  EXPECT_GT(with_transfer, 0.95);  // here 92.8% -> 96.7%: the disagreement halves
+  EXPECT_GT(with_transfer, without + 0.02) << "without " << without << ", with " << with_transfer;
+  // Not stored with the detector.
+  EXPECT_FALSE(with.options().transfer);
+
+  // Reproducible, and an interrupted run resumes to the same weights.
+  EXPECT_TRUE(same(CollisionDetectorNet::train(few, 2, o).predict(fresh.zall), with.predict(fresh.zall)));
+  const std::string ck = d.file("transfer.ckpt");
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.epoch == 3) throw Stop{};
+                                           }),
+               Stop);
+  EXPECT_TRUE(same(CollisionDetectorNet::train(few, 2, o, ck).predict(fresh.zall), with.predict(fresh.zall)));
+  // The checkpoint belongs to these transfer codes: others are refused.
+  fs::remove(ck);
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.epoch == 1) throw Stop{};
+                                           }),
+               Stop);
+  DetectorNetOptions other = o;
+  other.transfer = std::make_shared<const MatrixXfR>(synthetic(4000, 25).zall);
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, other, ck), Error);
+
+  // Typed errors: no teacher, wrong width, non-finite codes.
+  DetectorNetOptions bad = o;
+  bad.teacher.clear();
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, bad), InvalidArgument);
+  bad = o;
+  bad.transfer = std::make_shared<const MatrixXfR>(MatrixXfR::Zero(10, 5));
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, bad), InvalidArgument);
+  MatrixXfR nan = synthetic(10, 26).zall;
+  nan(3, 2) = std::numeric_limits<float>::quiet_NaN();
+  bad.transfer = std::make_shared<const MatrixXfR>(nan);
+  EXPECT_THROW(CollisionDetectorNet::train(few, 2, bad), InvalidArgument);
 }
 
 // An ensemble is the mean logit of its members (so its probability is the sigmoid of that),
