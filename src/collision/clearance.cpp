@@ -1,0 +1,74 @@
+#include "collision/clearance.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "mesh/errors.h"
+
+namespace lcol {
+
+ClearanceEvaluator::ClearanceEvaluator(const Vertices& reference, ClearanceOptions options)
+    : options_(options), nv_(int(reference.rows())) {
+  if (options.points < 2 || !(options.exclusion >= 0) || !std::isfinite(options.exclusion))
+    throw InvalidArgument("clearance: need points >= 2 and a finite exclusion >= 0 (got " +
+                          std::to_string(options.points) + ", " + std::to_string(options.exclusion) + ")");
+  if (nv_ < 2) throw InvalidArgument("clearance: the reference has " + std::to_string(nv_) + " vertices, need 2");
+  if (!reference.allFinite()) throw InvalidArgument("clearance: the reference has non-finite coordinates");
+  const int P = std::min(options.points, nv_);
+  // Farthest-point sampling from vertex 0 (ties: the lower index, by the strict >).
+  std::vector<double> d(size_t(nv_), std::numeric_limits<double>::infinity());
+  points_.reserve(size_t(P));
+  int next = 0;
+  for (int k = 0; k < P; ++k) {
+    points_.push_back(next);
+    const Eigen::RowVector3d p = reference.row(next);
+    int best = -1;
+    double bd = -1;
+    for (int v = 0; v < nv_; ++v) {
+      d[size_t(v)] = std::min(d[size_t(v)], (reference.row(v) - p).squaredNorm());
+      if (d[size_t(v)] > bd) bd = d[size_t(v)], best = v;
+    }
+    if (bd <= 0) break;  // every remaining vertex coincides with a chosen one
+    next = best;
+  }
+  const double h = (reference.colwise().maxCoeff() - reference.colwise().minCoeff()).maxCoeff();
+  const double r2 = (options.exclusion * h) * (options.exclusion * h);
+  const int n = int(points_.size());
+  for (int a = 0; a < n; ++a)
+    for (int b = a + 1; b < n; ++b)
+      if ((reference.row(points_[size_t(a)]) - reference.row(points_[size_t(b)])).squaredNorm() > r2) {
+        pair_i_.push_back(a);
+        pair_j_.push_back(b);
+      }
+  if (pair_i_.empty())
+    throw InvalidArgument("clearance: no pair of sampled vertices is farther apart than exclusion " +
+                          std::to_string(options.exclusion) + " x the reference's extent");
+}
+
+double ClearanceEvaluator::clearance(const Vertices& V) const {
+  if (V.rows() != nv_)
+    throw TopologyError("clearance: pose has " + std::to_string(V.rows()) + " vertices, expected " +
+                        std::to_string(nv_));
+  const int n = int(points_.size());
+  std::vector<double> x(size_t(3 * n));
+  for (int a = 0; a < n; ++a)
+    for (int c = 0; c < 3; ++c) {
+      const double v = V(points_[size_t(a)], c);
+      if (!std::isfinite(v))
+        throw InvalidArgument("clearance: vertex " + std::to_string(points_[size_t(a)]) + " is not finite");
+      x[size_t(3 * a + c)] = v;
+    }
+  double best = std::numeric_limits<double>::infinity();
+  const size_t m = pair_i_.size();
+  for (size_t k = 0; k < m; ++k) {
+    const double* p = &x[size_t(3 * pair_i_[k])];
+    const double* q = &x[size_t(3 * pair_j_[k])];
+    const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+    best = std::min(best, dx * dx + dy * dy + dz * dz);
+  }
+  return std::sqrt(best);
+}
+
+}  // namespace lcol

@@ -1,0 +1,50 @@
+// Clearance of a pose: how far a mesh is from touching itself, as a smooth, cheap quantity
+// that is informative on the collision-free side (where penetration depths are all zero).
+//
+// Definition. P vertices are chosen once by farthest-point sampling of the reference pose
+// (deterministic: starting at vertex 0, ties to the lower index; all vertices when P >= #V).
+// A pair (i, j) of chosen vertices is retained when their distance in the reference pose
+// exceeds exclusion x h, h = the largest extent of the reference's bounding box: parts that
+// are apart at rest (hand and hip, the two thighs) and can only meet by posing. The clearance
+// of a pose V is the smallest distance |V_i - V_j| over the retained pairs, in the units of V,
+// >= 0. It is an approximation (vertices, not triangles): it is small when the mesh is close
+// to or in contact between such parts, it says nothing about pairs that are near at rest
+// (armpit, crotch), and it is not a collision test (the exact one is self_collision.h).
+// It is a Lipschitz function of V (constant 1 in the max norm over the chosen vertices), so a
+// learned detector can regress it from the latent code as an auxiliary target.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "mesh/mesh.h"
+
+namespace lcol {
+
+struct ClearanceOptions {
+  int points = 600;         // P, farthest-point sample size (>= 2)
+  double exclusion = 0.12;  // pairs nearer than exclusion x h in the reference are ignored (>= 0)
+};
+
+class ClearanceEvaluator {
+ public:
+  // reference: #V x 3 (finite, #V >= 2). InvalidArgument for bad options or input, and when no
+  // pair is retained (exclusion too large for the shape).
+  explicit ClearanceEvaluator(const Vertices& reference, ClearanceOptions options = {});
+
+  // The clearance of pose V (#V x 3, same vertex count: TopologyError otherwise;
+  // InvalidArgument for a non-finite coordinate of a chosen vertex). Thread-safe.
+  double clearance(const Vertices& V) const;
+
+  const std::vector<int>& points() const { return points_; }  // chosen vertex indices, FPS order
+  std::int64_t pairs() const { return std::int64_t(pair_i_.size()); }  // retained pairs
+  int num_vertices() const { return nv_; }
+  const ClearanceOptions& options() const { return options_; }
+
+ private:
+  ClearanceOptions options_;
+  int nv_ = 0;
+  std::vector<int> points_;
+  std::vector<int> pair_i_, pair_j_;  // into points_, i < j
+};
+
+}  // namespace lcol
