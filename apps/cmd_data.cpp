@@ -22,7 +22,9 @@ struct AugmentCli {
   long long samples = 0, block = 256, vertex_energy = 0;
   unsigned long long seed = 0;
   int threads = 0;
-  bool json = false;
+  bool json = false, clearance = false;
+  int clearance_points = 600;
+  double clearance_exclusion = 0.12;
 };
 
 void parse_shard(const std::string& s, AugmentOptions& o) {
@@ -44,6 +46,7 @@ void run_augment(const AugmentCli& c) {
   o.seed = c.seed;
   o.block = c.block;
   o.vertex_energy = c.vertex_energy;
+  if (c.clearance) o.clearance_points = c.clearance_points, o.clearance_exclusion = c.clearance_exclusion;
   o.threads = c.threads;
   parse_shard(c.shard, o);
   const std::int64_t rows = [&] {
@@ -142,6 +145,16 @@ void register_data(CLI::App& app) {
     cmd->add_option("--vertex-energy", c->vertex_energy,
                     "also store the per-vertex energy of samples 0..S-1 (default 0)")
         ->check(CLI::NonNegativeNumber);
+    cmd->add_flag("--clearance", c->clearance,
+                  "also label each sample's clearance (the smallest distance between sampled vertices "
+                  "that are apart in the reference pose; the target of train-detector --clearance-weight)");
+    cmd->add_option("--clearance-points", c->clearance_points, "vertices sampled for --clearance")
+        ->check(CLI::Range(2, 1 << 20))
+        ->capture_default_str();
+    cmd->add_option("--clearance-exclusion", c->clearance_exclusion,
+                    "pairs nearer than this x the reference's extent at rest are ignored")
+        ->check(CLI::Range(0.0, 10.0))
+        ->capture_default_str();
     cmd->add_flag("--json", c->json,
                   "print one JSON object: file, first, rows, computed, resumed_at, colliding, "
                   "seconds, samples_per_s, threads, complete");

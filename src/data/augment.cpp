@@ -12,6 +12,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "collision/clearance.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "data/samples_file.h"
@@ -57,10 +58,12 @@ void parallel_rows(tbb::task_arena& arena, std::int64_t n, F&& f) {
 
 // Labels rows.zall (n codes) into rows: decoded kDecodeRows at a time, exact detector, pairs,
 // colliding, energy, per-domain energies attention * vertex_energy (and the per-vertex
-// energies of the first nve rows). The one labelling routine of augment and label_codes.
+// energies of the first nve rows; the clearances when `clearance` is given, rows.clearance
+// sized n). The one labelling routine of augment and label_codes.
 void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
                 const Eigen::MatrixXd& attention, tbb::task_arena& arena, SampleRows& rows,
-                std::int64_t nve, const std::function<void()>& on_sample) {
+                std::int64_t nve, const std::function<void()>& on_sample,
+                const ClearanceEvaluator* clearance) {
   const std::int64_t n = rows.zall.rows();
   parallel_rows(arena, (n + kDecodeRows - 1) / kDecodeRows, [&](std::int64_t mb) {
     const std::int64_t i0 = mb * kDecodeRows, m = std::min(kDecodeRows, n - i0);
@@ -73,6 +76,7 @@ void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
       rows.colliding[size_t(i)] = r.colliding() ? 1 : 0;
       rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
       if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
+      if (clearance) rows.clearance[i] = float(clearance->clearance(V));
       if (on_sample) on_sample();
     }
   });
@@ -127,6 +131,10 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   const Eigen::MatrixXd attention = space.embedding().attention().cast<double>();  // z0 x #V
   const int L = want.latent_dim, K = want.z0, nv = want.vertices;
   const std::int64_t S = file.vertex_energy_rows();
+  std::unique_ptr<ClearanceEvaluator> clearance;
+  if (want.clearance_points > 0)
+    clearance = std::make_unique<ClearanceEvaluator>(
+        space.reference(), ClearanceOptions{want.clearance_points, want.clearance_exclusion});
   tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::task_arena::automatic);
   one_blas_thread();
   const auto t0 = std::chrono::steady_clock::now();
@@ -137,7 +145,8 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     rows.zall = space.box().sample(want.seed, want.first + b, n);
     const std::int64_t nve = std::clamp<std::int64_t>(S - b, 0, n);
     rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
-    label_rows(space, detector, attention, arena, rows, nve, o.on_sample);
+    rows.clearance.resize(clearance ? n : 0);
+    label_rows(space, detector, attention, arena, rows, nve, o.on_sample, clearance.get());
     file.write_rows(b, rows);
     file.flush();
     file.mark_done(b, b + n);
@@ -153,7 +162,8 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
 }
 
 LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads,
-                            const std::function<void()>& on_sample) {
+                            const std::function<void()>& on_sample, int clearance_points,
+                            double clearance_exclusion) {
   const int L = space.latent_dim(), K = space.embedding().z0();
   if (Z.cols() != L)
     throw InvalidArgument("label_codes: codes have " + std::to_string(Z.cols()) +
@@ -167,7 +177,12 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   rows.resize(Z.rows(), L, K);
   rows.zall = Z;
   rows.vertex_energy.resize(0, 0);
-  label_rows(space, detector, attention, arena, rows, 0, on_sample);
+  std::unique_ptr<ClearanceEvaluator> clearance;
+  if (clearance_points > 0)
+    clearance = std::make_unique<ClearanceEvaluator>(space.reference(),
+                                                     ClearanceOptions{clearance_points, clearance_exclusion});
+  rows.clearance.resize(clearance ? Z.rows() : 0);
+  label_rows(space, detector, attention, arena, rows, 0, on_sample, clearance.get());
   LabelledSamples s;
   s.zall = std::move(rows.zall);
   s.domain_energy = std::move(rows.domain_energy);
@@ -175,6 +190,7 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   s.pairs = std::move(rows.pairs);
   s.colliding = Eigen::Map<const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>>(
       rows.colliding.data(), Eigen::Index(rows.colliding.size()));
+  s.clearance = std::move(rows.clearance);
   return s;
 }
 

@@ -2,6 +2,7 @@
 #include "data/samples.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -202,6 +203,11 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
   // Augment's files carry no source attribute (their bytes stay what they always were).
   if (!info.source.empty() && info.source != "uniform")
     write_string_attr(path, root, "source", info.source);
+  if (info.clearance_points > 0) {
+    write_attr(path, root, "clearance_points", H5T_STD_I32LE, H5T_NATIVE_INT, &info.clearance_points);
+    write_attr(path, root, "clearance_exclusion", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE,
+               &info.clearance_exclusion);
+  }
   const std::int64_t M = info.rows;
   f.zall_ = make_dataset(path, root, "zall", H5T_IEEE_F32LE, M, info.latent_dim, kChunkRows2);
   f.domain_ = make_dataset(path, root, "domain_energy", H5T_IEEE_F32LE, M, info.z0, kChunkRows2);
@@ -212,6 +218,8 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
   const std::int64_t S = f.vertex_energy_rows();
   if (info.vertex_energy_samples > 0)
     f.vertex_ = make_dataset(path, root, "vertex_energy", H5T_IEEE_F32LE, S, info.vertices, kChunkRowsV);
+  if (info.clearance_points > 0)
+    f.clearance_ = make_dataset(path, root, "clearance", H5T_IEEE_F32LE, M, 0, kChunkRows1);
   f.flush();
   return f;
 }
@@ -245,6 +253,13 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   in.model_fingerprint = read_string_attr(path, root, "model_fingerprint");
   in.vertex_energy_samples = read_attr<std::int64_t>(path, root, "vertex_energy_samples", H5T_NATIVE_INT64);
   in.source = H5Aexists(root, "source") > 0 ? read_string_attr(path, root, "source") : "uniform";
+  if (H5Aexists(root, "clearance_points") > 0) {
+    in.clearance_points = read_attr<int>(path, root, "clearance_points", H5T_NATIVE_INT);
+    in.clearance_exclusion = read_attr<double>(path, root, "clearance_exclusion", H5T_NATIVE_DOUBLE);
+    if (in.clearance_points <= 0 || !(in.clearance_exclusion >= 0))
+      throw ParseError(path, 0, "bad clearance attributes (points " + std::to_string(in.clearance_points) +
+                                    ", exclusion " + std::to_string(in.clearance_exclusion) + ")");
+  }
   if (in.source != "uniform" && in.source != kCodesSource)
     throw ParseError(path, 0, "unknown source \"" + in.source + "\" (expected uniform or codes)");
   if (H5Lexists(root, "done", H5P_DEFAULT) <= 0) throw ParseError(path, 0, "missing dataset /done");
@@ -280,6 +295,7 @@ void SamplesFile::open_datasets() {
   done_ = open_dataset(path_, root, "done", in.rows, 0);
   if (in.vertex_energy_samples > 0)
     vertex_ = open_dataset(path_, root, "vertex_energy", vertex_energy_rows(), in.vertices);
+  if (in.clearance_points > 0) clearance_ = open_dataset(path_, root, "clearance", in.rows, 0);
 }
 
 void SamplesFile::write_rows(std::int64_t begin, const SampleRows& r) {
@@ -290,6 +306,10 @@ void SamplesFile::write_rows(std::int64_t begin, const SampleRows& r) {
   write_slab(path_, energy_, H5T_NATIVE_DOUBLE, begin, n, 0, r.energy.data());
   write_slab(path_, pairs_, H5T_NATIVE_INT, begin, n, 0, r.pairs.data());
   write_slab(path_, colliding_, H5T_NATIVE_UINT8, begin, n, 0, r.colliding.data());
+  if (info_.clearance_points > 0) {
+    if (r.clearance.size() != n) throw InvalidArgument(path_ + ": missing clearances");
+    write_slab(path_, clearance_, H5T_NATIVE_FLOAT, begin, n, 0, r.clearance.data());
+  }
   const std::int64_t nv = std::clamp<std::int64_t>(vertex_energy_rows() - begin, 0, n);
   if (nv > 0) {
     if (r.vertex_energy.rows() < nv) throw InvalidArgument(path_ + ": missing vertex energies");
@@ -315,6 +335,8 @@ void SamplesFile::read_rows(std::int64_t begin, std::int64_t n, SampleRows& r, b
   read_slab(path_, energy_, H5T_NATIVE_DOUBLE, begin, n, 0, r.energy.data());
   read_slab(path_, pairs_, H5T_NATIVE_INT, begin, n, 0, r.pairs.data());
   read_slab(path_, colliding_, H5T_NATIVE_UINT8, begin, n, 0, r.colliding.data());
+  r.clearance.resize(info_.clearance_points > 0 ? n : 0);
+  read_slab(path_, clearance_, H5T_NATIVE_FLOAT, begin, r.clearance.size(), 0, r.clearance.data());
   const std::int64_t nv = ve ? std::clamp<std::int64_t>(vertex_energy_rows() - begin, 0, n) : 0;
   r.vertex_energy.resize(nv, info_.vertices);
   read_slab(path_, vertex_, H5T_NATIVE_FLOAT, begin, nv, info_.vertices, r.vertex_energy.data());
@@ -380,6 +402,13 @@ SamplesInfo expected_info(const AugmentOptions& o, int latent_dim, int z0, int v
   in.vertices = vertices;
   in.model_fingerprint = fingerprint;
   in.vertex_energy_samples = o.vertex_energy;
+  if (o.clearance_points < 0 || !(o.clearance_exclusion >= 0) || !std::isfinite(o.clearance_exclusion))
+    throw InvalidArgument("clearance: points must be >= 0 and the exclusion finite and >= 0");
+  if (o.clearance_points > 0) {
+    if (o.clearance_points < 2) throw InvalidArgument("clearance: need at least 2 points");
+    in.clearance_points = o.clearance_points;
+    in.clearance_exclusion = o.clearance_exclusion;
+  }
   return in;
 }
 
@@ -402,6 +431,10 @@ std::string attribute_difference(const SamplesInfo& a, const SamplesInfo& b, boo
   if (a.vertices != b.vertices) return d("vertices", a.vertices, b.vertices);
   if (a.vertex_energy_samples != b.vertex_energy_samples)
     return d("vertex_energy_samples", a.vertex_energy_samples, b.vertex_energy_samples);
+  if (a.clearance_points != b.clearance_points)
+    return d("clearance_points", a.clearance_points, b.clearance_points);
+  if (a.clearance_exclusion != b.clearance_exclusion)
+    return d("clearance_exclusion", a.clearance_exclusion, b.clearance_exclusion);
   return "";
 }
 
@@ -443,6 +476,7 @@ LabelledSamples read_samples(const std::string& path) {
   s.pairs = std::move(r.pairs);
   s.colliding = Eigen::Map<const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>>(
       r.colliding.data(), Eigen::Index(r.colliding.size()));
+  s.clearance = std::move(r.clearance);
   return s;
 }
 

@@ -9,10 +9,13 @@
 //   /colliding      uint8   [M]       1 if pairs > 0
 //   /done           uint8   [M]       1 once row i is written (resume and merge use it)
 //   /vertex_energy  float32 [S, #V]   optional: per-vertex PDe of samples 0..S-1
+//   /clearance      float32 [M]       optional (augment --clearance): the vertex clearance of
+//                                     collision/clearance.h, mesh units, >= 0
 // Root attributes: format = "lcollision-samples-1", seed, first (index of row 0 in the run),
 // total (M of the whole run), latent_dim, z0, vertices, model_fingerprint (hash of the
 // model's embedding file, so files of different models are never mixed), vertex_energy_samples
-// (S; a shard holds the vertex_energy rows of its own samples below S).
+// (S; a shard holds the vertex_energy rows of its own samples below S), and with /clearance
+// clearance_points (P > 0) and clearance_exclusion (absent: no clearance).
 //   Optional root attribute source: absent (or "uniform") for augment's files, whose row i is
 // code i of the box for `seed`; "codes" for files of arbitrary labelled codes (label_codes,
 // `lcollision active`): their rows were chosen by whoever wrote them (seed: that run's seed),
@@ -48,6 +51,7 @@ struct LabelledSamples {
   Eigen::VectorXd energy;                                    // M
   Eigen::VectorXi pairs;                                     // M
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> colliding;  // M
+  Eigen::VectorXf clearance;                                 // M, or empty when not labelled
   std::int64_t size() const { return zall.rows(); }
 };
 
@@ -64,6 +68,8 @@ struct SamplesInfo {
   std::int64_t vertex_energy_samples = 0;
   std::string model_fingerprint;
   std::string source = "uniform";  // "uniform" (augment) or kCodesSource
+  int clearance_points = 0;        // > 0: the file has /clearance (ClearanceOptions::points)
+  double clearance_exclusion = 0;  // its ClearanceOptions::exclusion
   std::int64_t done = 0;           // rows done
   std::int64_t first_missing = -1;  // first row not done, -1 when complete
 };
@@ -79,6 +85,9 @@ struct AugmentOptions {
   int shard_index = 0, shard_count = 1;  // rows [floor(i M / n), floor((i + 1) M / n))
   std::int64_t block = 256;          // samples decoded and checked per block (memory ~ block)
   std::int64_t vertex_energy = 0;    // S: store per-vertex PDe of samples 0..S-1
+  // > 0: also label the clearance (collision/clearance.h) with these options.
+  int clearance_points = 0;
+  double clearance_exclusion = 0.12;
   int threads = 0;                   // TBB workers (0: all cores)
   // Called from worker threads after each sample (thread-safe use only, e.g. a counter).
   std::function<void()> on_sample;
@@ -112,8 +121,10 @@ void merge_samples(const std::vector<std::string>& shards, const std::string& ou
 // mesh, pairs, colliding, energy and per-domain energies attention * vertex_energy. A row's
 // labels depend on that row only (not on the others, the thread count or the order).
 // `threads`: TBB workers (0: all cores); `on_sample` is called from the workers after each.
+// clearance_points > 0: also the clearance (with clearance_exclusion), else it stays empty.
 LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads = 0,
-                            const std::function<void()>& on_sample = {});
+                            const std::function<void()>& on_sample = {}, int clearance_points = 0,
+                            double clearance_exclusion = 0.12);
 
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
 // room for `capacity` rows (attributes from the model, seed recorded as given) ...

@@ -13,6 +13,7 @@ namespace lcol {
 // Rows [begin, begin + n) of a file (file rows, not run indices).
 struct SampleRows {
   MatrixXfR zall, domain_energy, vertex_energy;  // vertex_energy: rows of the range below S
+  Eigen::VectorXf clearance;                     // n when the file has /clearance, else empty
   Eigen::VectorXd energy;
   Eigen::VectorXi pairs;
   std::vector<std::uint8_t> colliding;
@@ -54,7 +55,7 @@ class SamplesFile {
   std::string path_, tmp_;  // tmp_ non-empty while a created file is not committed
   SamplesInfo info_;
   h5::Id file_;
-  h5::Id zall_, domain_, energy_, pairs_, colliding_, done_, vertex_;
+  h5::Id zall_, domain_, energy_, pairs_, colliding_, done_, vertex_, clearance_;
 };
 
 // The attributes a run with these parameters has; throws InvalidArgument on bad options.

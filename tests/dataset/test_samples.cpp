@@ -17,6 +17,7 @@
 #include "../common/cli.h"
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
+#include "collision/clearance.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -195,6 +196,74 @@ TEST(Augment, InterruptedRunResumesToTheSameFile) {
   const AugmentSummary c = augment_samples(model_dir(), dir + "/r.h5", o);
   EXPECT_TRUE(c.complete);
   EXPECT_EQ(c.computed, 0);
+}
+
+// --clearance: each row's clearance is the evaluator's on the decoded mesh; label_codes gives
+// the same; files without it read as empty; shards merge and runs resume to identical bytes;
+// a resume with other clearance options is refused.
+TEST(Augment, ClearanceLabelsMergeAndResume) {
+  const std::string dir = temp("clearance");
+  AugmentOptions o = options(40);
+  o.clearance_points = 50;
+  o.clearance_exclusion = 0.1;
+  augment_samples(model_dir(), dir + "/c.h5", o);
+  const LabelledSamples s = read_samples(dir + "/c.h5");
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const ClearanceEvaluator ce(space.reference(), {50, 0.1});
+  ASSERT_EQ(s.clearance.size(), 40);
+  std::int64_t free_rows = 0;
+  for (std::int64_t i = 0; i < 40; ++i) {
+    const Vertices V = space.decode(s.zall.row(i))[0];
+    EXPECT_EQ(s.clearance[i], float(ce.clearance(V))) << "sample " << i;
+    EXPECT_GE(s.clearance[i], 0.f);
+    free_rows += !s.colliding[i];
+  }
+  EXPECT_GT(free_rows, 0);
+  const SamplesInfo in = read_samples_info(dir + "/c.h5");
+  EXPECT_EQ(in.clearance_points, 50);
+  EXPECT_EQ(in.clearance_exclusion, 0.1);
+  const LabelledSamples l = label_codes(space, s.zall, 2, {}, 50, 0.1);
+  EXPECT_EQ(l.clearance, s.clearance);
+  expect_same_data(l, s);
+  EXPECT_EQ(label_codes(space, s.zall, 1).clearance.size(), 0);
+  // Without --clearance: no dataset, and the other labels are the same.
+  AugmentOptions plain = o;
+  plain.clearance_points = 0;
+  augment_samples(model_dir(), dir + "/p.h5", plain);
+  const LabelledSamples p = read_samples(dir + "/p.h5");
+  EXPECT_EQ(p.clearance.size(), 0);
+  expect_same_data(p, s);
+  EXPECT_EQ(read_samples_info(dir + "/p.h5").clearance_points, 0);
+  // Shards merge to the single run's bytes.
+  std::vector<std::string> shards;
+  for (int i : {1, 0}) {
+    AugmentOptions sh = o;
+    sh.shard_index = i;
+    sh.shard_count = 2;
+    shards.push_back(dir + "/s" + std::to_string(i) + ".h5");
+    augment_samples(model_dir(), shards.back(), sh);
+  }
+  merge_samples(shards, dir + "/m.h5");
+  EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/c.h5"));
+  // Interrupted and resumed: the same bytes; other clearance options refuse to resume.
+  AugmentOptions stop = o;
+  stop.on_block = [](std::int64_t, std::int64_t) { return false; };
+  augment_samples(model_dir(), dir + "/r.h5", stop);
+  EXPECT_EQ(read_samples_info(dir + "/r.h5").done, 16);
+  AugmentOptions other = o;
+  other.clearance_exclusion = 0.2;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/r.h5", other), InvalidArgument);
+  other = o;
+  other.clearance_points = 0;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/r.h5", other), InvalidArgument);
+  augment_samples(model_dir(), dir + "/r.h5", o);
+  EXPECT_EQ(bytes(dir + "/r.h5"), bytes(dir + "/c.h5"));
+  AugmentOptions bad = o;
+  bad.clearance_points = 1;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/b.h5", bad), InvalidArgument);
+  bad.clearance_points = 10;
+  bad.clearance_exclusion = -1;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/b.h5", bad), InvalidArgument);
 }
 
 TEST(Decode, WritesTheStoredSamplesAndTheirLabels) {
