@@ -161,6 +161,7 @@ void run_train(TrainCli c) {
                                  {"init", c.det.init},
                                  {"teacher", c.det.teacher},
                                  {"transfer", c.transfer},
+                                 {"clearance_weight", c.det.w_clear},
                                  {"transfer_seed", c.transfer_seed},
                                  {"seconds", seconds},
                                  {"validation", evaluation_json(net, ev, "validation")}};
@@ -289,6 +290,11 @@ void register_detector(CLI::App& app) {
                     "distillation: a detector whose probabilities soften the classifier's labels");
   train->add_option("--distill", t->det.distill,
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
+      ->capture_default_str();
+  train->add_option("--clearance-weight", t->det.w_clear,
+                    "clearance head: regress the samples' clearance (augment --clearance) beside the "
+                    "energies with this loss weight, and let the classifier read it (0: the paper's network)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   train->add_option("--transfer", t->transfer,
                     "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "

@@ -127,8 +127,11 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   std::vector<torch::Tensor> cp_w, cp_b;            // [K, in, out], [K, 1, out]
   std::vector<torch::Tensor> cls_w, cls_b;          // [in, out], [out]
   torch::Tensor nd_w, nd_b;                         // nd head [S0, 1], [1]
+  torch::Tensor cl_w, cl_b;                         // clearance head [S0, 1], [1] (w_clear > 0)
+  double clear_scale = 1;                           // clearance per normalised unit
 
   bool nd() const { return options.variant == DetectorVariant::ND; }
+  bool has_clear() const { return options.w_clear > 0; }
 
   // Parameters drawn like torch::nn::Linear's default, U(-1/sqrt(in), 1/sqrt(in)), from a
   // generator of the seed only.
@@ -165,7 +168,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
         in = out;
       }
     }
-    in = cls_in;
+    in = cls_in + (has_clear() ? 1 : 0);
     std::vector<int> widths = o.classifier_hidden;
     widths.push_back(1);
     for (size_t i = 0; i < widths.size(); ++i) {
@@ -173,6 +176,10 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
       cls_w.push_back(register_parameter("cls_w" + std::to_string(i), uni({in, out}, in)));
       cls_b.push_back(register_parameter("cls_b" + std::to_string(i), uni({out}, in)));
       in = out;
+    }
+    if (has_clear()) {  // drawn last: the other parameters are drawn as without the head
+      cl_w = register_parameter("cl_w", uni({s0, 1}, s0));
+      cl_b = register_parameter("cl_b", uni({1}, s0));
     }
   }
 
@@ -193,6 +200,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     torch::Tensor S;     // [B, K] (undefined for nd)
     torch::Tensor ssum;  // [B]
     torch::Tensor logit; // [B]
+    torch::Tensor clear; // [B] normalised predicted clearance (undefined without the head)
   };
 
   // zs: standardised codes [B, L].
@@ -201,6 +209,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     torch::Tensor h = zs;
     for (size_t i = 0; i < cse_w.size(); ++i) h = act(torch::addmm(cse_b[i], h, cse_w[i]));
     Out o;
+    if (has_clear()) o.clear = torch::addmm(cl_b, h, cl_w).squeeze(1);
     torch::Tensor cls;
     if (nd()) {
       o.ssum = torch::addmm(nd_b, h, nd_w).squeeze(1);
@@ -221,6 +230,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
       o.ssum = o.S.sum(1);
       cls = o.S;
     }
+    if (has_clear()) cls = torch::cat({cls, o.clear.unsqueeze(1)}, 1);
     for (size_t i = 0; i < cls_w.size(); ++i) {
       cls = torch::addmm(cls_b[i], cls, cls_w[i]);
       if (i + 1 < cls_w.size()) cls = act(cls);
@@ -239,6 +249,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   Out evaluate_raw(const torch::Tensor& z) const {
     Out o = forward(standardise(z));
     if (members.empty()) return o;
+    o.clear = torch::Tensor();  // an ensemble reports no clearance
     for (const auto& m : members) {
       const Out q = m->forward(m->standardise(z));
       const double r = m->scale / scale;
@@ -268,11 +279,13 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     return torch::tensor(m, torch::kInt64);
   }
   torch::Tensor reals() const {
-    // 7 reals up to session 4; lr_final and weight_decay since (load reads both forms).
-    return torch::tensor({scale, alpha, options.lr, options.train_fraction, options.w_pd,
-                          options.w_rank, options.w_entropy, options.lr_final,
-                          options.weight_decay},
-                         torch::kFloat64);
+    // 7 reals up to session 4; lr_final and weight_decay since; w_clear and clear_scale only
+    // with the clearance head (load reads all three forms; older readers refuse 11).
+    std::vector<double> r = {scale, alpha, options.lr, options.train_fraction, options.w_pd,
+                             options.w_rank, options.w_entropy, options.lr_final,
+                             options.weight_decay};
+    if (has_clear()) r.push_back(options.w_clear), r.push_back(clear_scale);
+    return torch::tensor(r, torch::kFloat64);
   }
 
   void write_weights(torch::serialize::OutputArchive& ar) const {
@@ -330,6 +343,9 @@ void check_options(const DetectorNetOptions& o) {
   if (!(o.weight_decay >= 0) || !std::isfinite(o.weight_decay))
     throw InvalidArgument("train-detector: weight decay must be finite and >= 0, not " +
                           std::to_string(o.weight_decay));
+  if (!(o.w_clear >= 0) || !std::isfinite(o.w_clear))
+    throw InvalidArgument("train-detector: the clearance weight must be finite and >= 0, not " +
+                          std::to_string(o.w_clear));
 }
 
 // The cosine schedule's rate at `step` of `total` steps (constant when lr_final == 1).
@@ -388,6 +404,12 @@ CollisionDetectorNet CollisionDetectorNet::train(
   check_options(o);
   const int64_t M = samples.size();
   if (M < 2) throw InvalidArgument("train-detector: need at least 2 samples");
+  if (o.w_clear > 0 && samples.clearance.size() != M)
+    throw InvalidArgument("train-detector: a clearance weight needs samples labelled with their clearance "
+                          "(augment --clearance); these have " + std::to_string(samples.clearance.size()) +
+                          " clearances for " + std::to_string(M) + " samples");
+  if (o.w_clear > 0 && !samples.clearance.allFinite())
+    throw InvalidArgument("train-detector: the samples' clearances are not all finite");
   torch::set_num_threads(std::max(1, o.threads));
   set_blas_threads(std::max(1, o.threads));
 
@@ -424,6 +446,8 @@ CollisionDetectorNet CollisionDetectorNet::train(
       diff = "CP widths " + widths(io.cp_hidden) + " vs " + widths(o.cp_hidden);
     else if (io.classifier_hidden != o.classifier_hidden)
       diff = "classifier widths " + widths(io.classifier_hidden) + " vs " + widths(o.classifier_hidden);
+    else if ((io.w_clear > 0) != (o.w_clear > 0))
+      diff = std::string("clearance head ") + (io.w_clear > 0 ? "yes" : "no") + " vs " + (o.w_clear > 0 ? "yes" : "no");
     if (!diff.empty())
       throw InvalidArgument("train-detector: --init " + o.init + " has another architecture (" + diff +
                             "); a warm start needs the same one");
@@ -471,6 +495,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   if (init) {
     m.scale = init->impl_->scale;
     m.alpha = init->impl_->alpha;
+    m.clear_scale = init->impl_->clear_scale;
   } else {
     double s = 0;
     int64_t n = 0;
@@ -483,6 +508,13 @@ CollisionDetectorNet CollisionDetectorNet::train(
     e.reserve(size_t(ntr));
     for (int64_t i : m.train_idx) e.push_back(samples.energy[i] / m.scale);
     m.alpha = mean_abs_difference(std::move(e));
+    // Clearance unit: its std over the training split (1 when constant).
+    if (m.has_clear()) {
+      double s1 = 0, s2 = 0;
+      for (int64_t i : m.train_idx) s1 += samples.clearance[i], s2 += double(samples.clearance[i]) * samples.clearance[i];
+      const double n = double(ntr), var = n > 1 ? (s2 - s1 * s1 / n) / (n - 1) : 0;
+      m.clear_scale = var > 0 ? std::sqrt(var) : 1.0;
+    }
   }
 
   const torch::Tensor Zraw = to_tensor(samples.zall);
@@ -550,6 +582,13 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(o.distill));
   }
   if (NT > 0) real_bits.push_back(double_bits(transfer_sum));
+  torch::Tensor C;  // normalised clearance targets
+  if (m.has_clear()) {
+    C = (torch::from_blob(const_cast<float*>(samples.clearance.data()), {M}, torch::kFloat32)
+             .to(torch::kFloat64) / m.clear_scale).to(torch::kFloat32);
+    real_bits.push_back(double_bits(o.w_clear));
+    real_bits.push_back(double_bits(samples.clearance.cast<double>().sum()));
+  }
   // Non-default schedules and decay only (checkpoints of the paper's recipe stay as they were).
   if (o.lr_final != 1 || o.weight_decay != 0) {
     real_bits.push_back(double_bits(o.lr_final));
@@ -630,6 +669,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
         out.logit = head(both.logit, true), tout.logit = head(both.logit, false);
         out.ssum = head(both.ssum, true), tout.ssum = head(both.ssum, false);
         out.S = head(both.S, true), tout.S = head(both.S, false);
+        out.clear = head(both.clear, true);
       } else {
         out = m.forward(Z.index_select(0, idx));
       }
@@ -652,6 +692,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
       torch::Tensor loss = o.w_entropy * ent;
       if (use_pd) loss = loss + o.w_pd * pd;
       if (use_rank) loss = loss + o.w_rank * rank;
+      if (m.has_clear()) loss = loss + o.w_clear * (out.clear - C.index_select(0, idx)).pow(2).mean();
       if (NT > 0) {
         loss = loss + o.w_entropy * torch::binary_cross_entropy_with_logits(tout.logit, Yt.index_select(0, tidx));
         if (use_pd) {
@@ -725,6 +766,11 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
   } else {
     r.domain_energy.resize(M, 0);
   }
+  if (o.clear.defined()) {
+    const torch::Tensor c = (o.clear.to(torch::kFloat64) * impl_->clear_scale).contiguous();
+    r.clearance.resize(M);
+    std::memcpy(r.clearance.data(), c.data_ptr<double>(), sizeof(double) * size_t(M));
+  }
   return r;
 }
 
@@ -783,6 +829,7 @@ void CollisionDetectorNet::set_model_fingerprint(const std::string& fingerprint)
   impl_->fingerprint = fingerprint;
 }
 double CollisionDetectorNet::rank_alpha() const { return impl_->alpha; }
+bool CollisionDetectorNet::has_clearance_head() const { return impl_->has_clear(); }
 const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { return impl_->train_idx; }
 const std::vector<std::int64_t>& CollisionDetectorNet::validation_indices() const { return impl_->val_idx; }
 std::int64_t CollisionDetectorNet::trained_samples() const { return impl_->n_samples; }
@@ -822,7 +869,7 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   }
   if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
       (meta[0].item<int64_t>() != kFormat && meta[0].item<int64_t>() != kEnsembleFormat) ||
-      (reals.numel() != 7 && reals.numel() != 9) || reals.dim() != 1 ||
+      (reals.numel() != 7 && reals.numel() != 9 && reals.numel() != 11) || reals.dim() != 1 ||
       reals.dtype() != torch::kFloat64)
     throw Error(path + ": unsupported detector format");
   const auto* m = meta.data_ptr<int64_t>();
@@ -853,13 +900,19 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   o.total_abs = m[pos + 3] != 0;
   const auto* r = reals.data_ptr<double>();
   o.lr = r[2], o.train_fraction = r[3], o.w_pd = r[4], o.w_rank = r[5], o.w_entropy = r[6];
-  if (reals.numel() == 9) o.lr_final = r[7], o.weight_decay = r[8];
+  if (reals.numel() >= 9) o.lr_final = r[7], o.weight_decay = r[8];
+  if (reals.numel() == 11) {
+    o.w_clear = r[9];
+    if (!(o.w_clear > 0) || !(r[10] > 0) || !std::isfinite(r[10]))
+      throw Error(path + ": damaged detector (clearance head)");
+  }
 
   auto dp = std::make_unique<DetImpl>();
   DetImpl& d = *dp;
   d.init(L, K, o);
   d.n_samples = m[pos + 4];
   d.scale = r[0], d.alpha = r[1];
+  if (d.has_clear()) d.clear_scale = r[10];
   if (!(d.scale > 0) || !std::isfinite(d.scale)) throw Error(path + ": damaged detector (energy scale)");
   try {
     d.read_weights(ar);
@@ -1075,6 +1128,7 @@ std::int64_t network_flops(const CollisionDetectorNet::Impl& d) {
   for (const auto* ws : {&d.cse_w, &d.cp_w, &d.cls_w})
     for (const torch::Tensor& w : *ws) f += 2 * w.numel();  // [in, out] or [K, in, out]
   if (d.nd()) f += 2 * d.nd_w.numel();
+  if (d.has_clear()) f += 2 * d.cl_w.numel();
   return f;
 }
 }  // namespace

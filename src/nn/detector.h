@@ -15,6 +15,10 @@
 //         all K run as one batched product (weights [K, in, out]); Ssum = sum_k S_k.
 //   Classifier: (S_1..S_K) -> 64 -> 64 -> logit; probability = sigmoid(logit).
 //   Variant nd ("no decomposition"): CSE -> one linear scalar Ssum; classifier on Ssum.
+//   Clearance head (w_clear > 0, beyond the paper): a linear map S0 -> c, the predicted
+//   clearance of collision/clearance.h in units of its std over the training split; the
+//   classifier then reads (S_1..S_K, c) (nd: (Ssum, c)). It gives the free side of the
+//   boundary a target (penetration energies are all zero there).
 //
 // Losses (normalised energy units; t_k = domain_energy[k] / scale, E = energy / scale):
 //   L_PD      = mean_batch [ sum_k (S_k - t_k)^2 + (Ssum - E)^2 ]   (squared total term by
@@ -23,7 +27,9 @@
 //               max(0, alpha - sign(E_j - E_i) (Ssum_j - Ssum_i)), alpha = mean |E_i - E_j|
 //               over all pairs of training samples (normalised units; ties are skipped)
 //   L_entropy = binary cross entropy of the classifier against `colliding`
-//   L = 5 L_PD + 2 L_rank + 2 L_entropy; the variants drop terms (see DetectorVariant).
+//   L_clear   = mean_batch (c - clearance / clear_scale)^2 (with the head only)
+//   L = 5 L_PD + 2 L_rank + 2 L_entropy (+ w_clear L_clear); the variants drop terms (see
+//   DetectorVariant).
 //
 // Determinism: the same options (seed, thread count) on the same samples give bit-identical
 // weights. Checkpoints are written atomically (PATH.tmp, then rename) after every
@@ -79,6 +85,9 @@ struct DetectorNetOptions {
   double train_fraction = 0.7;     // the rest is the validation split
   double w_pd = 5, w_rank = 2, w_entropy = 2;
   bool total_abs = false;          // true: |Ssum - E| as the notes write it; false: squared
+  // Clearance head and its loss weight (> 0 needs samples with clearance: augment
+  // --clearance); 0: no head, the paper's network. Stored with the detector.
+  double w_clear = 0;              // >= 0
   std::uint64_t seed = 0;          // weights, split, batch order, rank pairs
   int threads = 1;                 // libtorch/OpenBLAS threads (results reproducible per count)
   int checkpoint_every = 1;        // epochs
@@ -99,7 +108,8 @@ struct DetectorNetOptions {
   // also fits `batch` of them (cycled in an order that depends on (seed, epoch) only) with
   //   w_entropy BCE(logit, p_T) + w_pd [ sum_k (S_k - S_k,T)^2 + (Ssum - Ssum_T)^2 ]
   // (the teacher's energies in the student's normalised unit; the per-domain term only when
-  // both decompose, the PD terms only for variants with L_PD). Null or 0 rows: none.
+  // both decompose, the PD terms only for variants with L_PD; no clearance term: the
+  // teacher's clearance is not used). Null or 0 rows: none.
   std::shared_ptr<const MatrixXfR> transfer;
   // init, teacher, distill and transfer are not stored with the detector (nor are threads and
   // checkpoint_every); a checkpoint records the weights of init and teacher it was made with
@@ -125,6 +135,9 @@ struct DetectorPrediction {
   Eigen::VectorXf probability;   // M, P(colliding)
   Eigen::VectorXd energy;        // M, predicted PDe-sum (Ssum), raw units
   MatrixXfR domain_energy;       // M x K predicted S_k, raw units (M x 0 for nd)
+  // M predicted clearances (mesh units) for one network with the clearance head; empty
+  // otherwise (no head, or an ensemble).
+  Eigen::VectorXd clearance;
 };
 
 class CollisionDetectorNet {
@@ -182,6 +195,7 @@ class CollisionDetectorNet {
   const DetectorNetOptions& options() const;  // as trained (threads/checkpoint_every not stored)
   double energy_scale() const;  // raw energy per normalised unit
   double rank_alpha() const;    // the ranking margin, normalised units
+  bool has_clearance_head() const;  // options().w_clear > 0 (the first network's for an ensemble)
   // The seeded split of the training samples (sorted indices into them), and their count.
   const std::vector<std::int64_t>& train_indices() const;
   const std::vector<std::int64_t>& validation_indices() const;

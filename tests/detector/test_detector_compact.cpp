@@ -5,6 +5,7 @@
 #include "../common/synthetic_samples.h"
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -249,6 +250,77 @@ TEST(Distill, TransferCodesCarryTheTeacherBeyondTheLabels) {
   nan(3, 2) = std::numeric_limits<float>::quiet_NaN();
   bad.transfer = std::make_shared<const MatrixXfR>(nan);
   EXPECT_THROW(CollisionDetectorNet::train(few, 2, bad), InvalidArgument);
+}
+
+// The clearance head: on synthetic samples whose clearance is the distance of the code to
+// the nearest domain's collision plane (0 when colliding), the head learns it (held-out
+// correlation), the classifier reads it, and the head round-trips through a file; samples
+// without clearance, a warm start across the head, and a negative weight are typed errors.
+TEST(ClearanceHead, RegressesTheClearanceRoundTripsAndResumes) {
+  auto with_clearance = [](LabelledSamples s) {
+    const int K = 2, D = 2;
+    s.clearance.resize(s.size());
+    for (std::int64_t i = 0; i < s.size(); ++i) {
+      double c = 1e9;
+      for (int k = 0; k < K; ++k) {
+        const double w0 = k % 2 ? -0.6 : 1.0, w1 = 0.8, w2 = -0.5;
+        const double a = w0 * s.zall(i, k) + w1 * s.zall(i, K + D * k) + w2 * s.zall(i, K + D * k + 1) - 0.6;
+        c = std::min(c, std::max(0.0, -a) / std::sqrt(w0 * w0 + w1 * w1 + w2 * w2));
+      }
+      s.clearance[i] = float(0.01 * c);  // mesh units
+    }
+    return s;
+  };
+  const LabelledSamples s = with_clearance(synthetic(1500, 31)), t = with_clearance(synthetic(800, 32));
+  DetectorNetOptions o = tiny();
+  o.epochs = 8;
+  o.lr = 3e-3;
+  o.w_clear = 1;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+  EXPECT_TRUE(net.has_clearance_head());
+  const DetectorPrediction p = net.predict(t.zall);
+  ASSERT_EQ(p.clearance.size(), t.size());
+  const Eigen::ArrayXd a = p.clearance.array(), b = t.clearance.cast<double>().array();
+  const double corr = ((a - a.mean()) * (b - b.mean())).mean() /
+                      std::sqrt((a - a.mean()).square().mean() * (b - b.mean()).square().mean());
+  EXPECT_GT(corr, 0.9);
+  // More FLOPs than without the head, by its S0 x 1 map and one classifier input.
+  DetectorNetOptions plain = o;
+  plain.w_clear = 0;
+  const CollisionDetectorNet without = CollisionDetectorNet::train(s, 2, plain);
+  EXPECT_FALSE(without.has_clearance_head());
+  EXPECT_EQ(without.predict(t.zall).clearance.size(), 0);
+  EXPECT_EQ(net.flops_per_sample() - without.flops_per_sample(), 2 * (16 + 8));
+  TempDir d;
+  net.save(d.file("c.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("c.pt"));
+  EXPECT_TRUE(back.has_clearance_head());
+  EXPECT_EQ(back.options().w_clear, 1.0);
+  const DetectorPrediction q = back.predict(t.zall);
+  EXPECT_TRUE(same(q, p));
+  EXPECT_EQ(q.clearance, p.clearance);
+  // Interrupted and resumed: the same weights; a warm start keeps the head and its unit.
+  const std::string ck = d.file("c.ckpt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
+                                           [](const DetectorProgress& pr) {
+                                             if (pr.epoch == 3) throw Stop{};
+                                           }),
+               Stop);
+  EXPECT_EQ(CollisionDetectorNet::train(s, 2, o, ck).predict(t.zall).clearance, p.clearance);
+  DetectorNetOptions warm = o;
+  warm.init = d.file("c.pt");
+  warm.epochs = 0;
+  EXPECT_EQ(CollisionDetectorNet::train(s, 2, warm).predict(t.zall).clearance, p.clearance);
+  // Errors.
+  warm.w_clear = 0;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, warm), InvalidArgument);  // other architecture
+  EXPECT_THROW(CollisionDetectorNet::train(synthetic(100, 33), 2, o), InvalidArgument);  // no clearance
+  DetectorNetOptions neg = o;
+  neg.w_clear = -1;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, neg), InvalidArgument);
+  LabelledSamples nan = s;
+  nan.clearance[5] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(CollisionDetectorNet::train(nan, 2, o), InvalidArgument);
 }
 
 // An ensemble is the mean logit of its members (so its probability is the sigmoid of that),
