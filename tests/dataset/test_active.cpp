@@ -350,6 +350,23 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                                 "/t2.pt --epochs 1 --transfer 64");
   }
+  {
+    // Clearance labels and the clearance head end to end; the active run's codes carry none.
+    r = test::run_cli("augment --model " + m + " --samples 48 --seed 9 --threads 1 --clearance "
+                      "--clearance-points 40 --out " + dir + "/clr.h5 --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(read_samples(dir + "/clr.h5").clearance.size(), 48);
+    EXPECT_EQ(read_samples_info(dir + "/clr.h5").clearance_points, 40);
+    r = test::run_cli("train-detector --model " + m + " --data " + dir + "/clr.h5 --out " + dir +
+                      "/clr.pt --epochs 1 --json --clearance-weight 1" + common);
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(nlohmann::json::parse(r.out)["clearance_weight"], 1.0);
+    EXPECT_TRUE(CollisionDetectorNet::load(dir + "/clr.pt").has_clearance_head());
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/clr.pt --data " + samples + " --all --json");
+    EXPECT_EQ(r.status, 0) << r.out;
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/clr2.pt --epochs 1 --clearance-weight 1");
+  }
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;
   {
