@@ -291,11 +291,7 @@ void register_detector(CLI::App& app) {
   train->add_option("--distill", t->det.distill,
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
       ->capture_default_str();
-  train->add_option("--clearance-weight", t->det.w_clear,
-                    "clearance head: regress the samples' clearance (augment --clearance) beside the "
-                    "energies with this loss weight, and let the classifier read it (0: the paper's network)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_clearance_option(train, t->det);
   train->add_option("--transfer", t->transfer,
                     "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "
                     "outputs beside the labels (needs --teacher; not exact labels)")

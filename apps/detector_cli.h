@@ -43,6 +43,15 @@ inline void add_schedule_options(CLI::App* cmd, DetectorNetOptions& o) {
       ->capture_default_str();
 }
 
+// The clearance head (train-detector, active).
+inline void add_clearance_option(CLI::App* cmd, DetectorNetOptions& o) {
+  cmd->add_option("--clearance-weight", o.w_clear,
+                  "clearance head: regress the samples' clearance (augment --clearance) beside the "
+                  "energies with this loss weight, and let the classifier read it (0: the paper's network)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+}
+
 inline std::string widths_string(const std::vector<int>& v) {
   std::string s;
   for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);

@@ -11,6 +11,7 @@
 #include <numeric>
 #include <random>
 
+#include "collision/clearance.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
 #include "nn/pose_space.h"
@@ -93,6 +94,7 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
   // Recorded only when not the paper's recipe (states of earlier runs stay resumable).
   if (d.lr_final != 1) js["lr_final"] = d.lr_final;
   if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
+  if (d.w_clear != 0) js["w_clear"] = d.w_clear;
   return js;
 }
 
@@ -183,6 +185,7 @@ LabelledSamples take_rows(const LabelledSamples& s, std::int64_t begin, std::int
   r.energy = s.energy.segment(begin, n);
   r.pairs = s.pairs.segment(begin, n);
   r.colliding = s.colliding.segment(begin, n);
+  if (s.clearance.size() > 0) r.clearance = s.clearance.segment(begin, n);
   return r;
 }
 
@@ -274,6 +277,22 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                             o.start_data + " (" + std::to_string(start.size()) + " samples) disagree");
     initial = start.size();
   }
+  // With the clearance head every label carries its clearance (the default options of
+  // collision/clearance.h), and so must a start set.
+  ClearanceOptions clearance{0, 0.12};
+  if (o.det.w_clear > 0) {
+    clearance = ClearanceOptions{};
+    if (!o.start_data.empty()) {
+      const SamplesInfo si = read_samples_info(o.start_data);
+      if (start.clearance.size() != start.size() || si.clearance_points != clearance.points ||
+          si.clearance_exclusion != clearance.exclusion)
+        throw InvalidArgument("active: the clearance head needs --data labelled with augment --clearance "
+                              "(default points and exclusion); " + o.start_data + " has " +
+                              (si.clearance_points > 0 ? std::to_string(si.clearance_points) + " points, exclusion " +
+                                                              std::to_string(si.clearance_exclusion)
+                                                        : std::string("no clearance")));
+    }
+  }
   const std::vector<std::int64_t> schedule = active_schedule(o.budget, o.rounds, initial);
   std::vector<std::int64_t> cand_count(schedule.size(), 0);
   for (size_t r = 1; r < schedule.size(); ++r) {
@@ -345,7 +364,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                                             std::to_string(sum.labels_used));
   } else {
     if (rounds_done > 0) throw IoError(samples_path, "missing (the run's labels)");
-    create_codes_file(samples_path, model_dir, space, o.budget, o.seed);
+    create_codes_file(samples_path, model_dir, space, o.budget, o.seed, clearance.points, clearance.exclusion);
   }
 
   auto save_state = [&] {
@@ -470,7 +489,8 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
           if (o.on_label) o.on_label();
         for (std::int64_t b = reuse; b < need; b += o.block) {
           const std::int64_t n = std::min(o.block, need - b);
-          const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label);
+          const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label,
+                                                  clearance.points, clearance.exclusion);
           write_codes_rows(samples_path, sum.labels_used + b, lab);
         }
         rr.label_seconds = since(t_label);
@@ -500,7 +520,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
           if (o.on_label) o.on_label();
         for (std::int64_t b = reuse; b < need; b += o.block) {
           const std::int64_t n = std::min(o.block, need - b);
-          write_codes_rows(samples_path, b, label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label));
+          write_codes_rows(samples_path, b,
+                           label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label,
+                                       clearance.points, clearance.exclusion));
         }
       }
       rr.label_seconds = since(t_label);

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -195,7 +196,8 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
 }
 
 void create_codes_file(const std::string& path, const std::string& model_dir,
-                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed) {
+                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
+                       int clearance_points, double clearance_exclusion) {
   if (capacity <= 0) throw InvalidArgument(path + ": a codes file needs a positive capacity");
   SamplesInfo in;
   in.source = kCodesSource;
@@ -207,6 +209,12 @@ void create_codes_file(const std::string& path, const std::string& model_dir,
   in.z0 = space.embedding().z0();
   in.vertices = int(space.reference().rows());
   in.model_fingerprint = model_fingerprint(model_dir);
+  if (clearance_points > 0) {
+    if (clearance_points < 2 || !(clearance_exclusion >= 0) || !std::isfinite(clearance_exclusion))
+      throw InvalidArgument(path + ": clearance needs >= 2 points and a finite exclusion >= 0");
+    in.clearance_points = clearance_points;
+    in.clearance_exclusion = clearance_exclusion;
+  }
   SamplesFile f = SamplesFile::create(path, in);
   f.commit();
 }
@@ -225,6 +233,9 @@ void write_codes_rows(const std::string& path, std::int64_t begin, const Labelle
   if (s.zall.cols() != in.latent_dim || s.domain_energy.cols() != in.z0 || s.energy.size() != n ||
       s.pairs.size() != n || s.colliding.size() != n || s.domain_energy.rows() != n)
     throw InvalidArgument(path + ": samples do not match the file's latent_dim/z0");
+  if (in.clearance_points > 0 && s.clearance.size() != n)
+    throw InvalidArgument(path + ": the file stores clearances and the samples have " +
+                          std::to_string(s.clearance.size()) + " for " + std::to_string(n) + " rows");
   // Rows after the new ones are no longer valid (a resumed run rewrites from `begin` on).
   const std::vector<std::uint8_t> done = f.read_done();
   const auto last = std::find(done.rbegin(), done.rend(), std::uint8_t(1));
@@ -241,6 +252,7 @@ void write_codes_rows(const std::string& path, std::int64_t begin, const Labelle
   rows.pairs = s.pairs;
   rows.colliding.assign(s.colliding.data(), s.colliding.data() + n);
   rows.vertex_energy.resize(0, 0);
+  if (in.clearance_points > 0) rows.clearance = s.clearance;
   f.write_rows(begin, rows);
   f.flush();
   f.mark_done(begin, begin + n);

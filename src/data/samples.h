@@ -127,12 +127,15 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
                             double clearance_exclusion = 0.12);
 
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
-// room for `capacity` rows (attributes from the model, seed recorded as given) ...
+// room for `capacity` rows (attributes from the model, seed recorded as given; with
+// /clearance when clearance_points > 0) ...
 void create_codes_file(const std::string& path, const std::string& model_dir,
-                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed);
+                       const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
+                       int clearance_points = 0, double clearance_exclusion = 0.12);
 // ... rows [begin, begin + s.size()) written, flushed, then marked done (done rows after them
 // are cleared first: a resumed writer continues from `begin`). InvalidArgument on a file
-// that is not a codes file, rows beyond its capacity or mismatching columns.
+// that is not a codes file, rows beyond its capacity or mismatching columns, or samples
+// without clearances for a file with /clearance (a file without it ignores them).
 void write_codes_rows(const std::string& path, std::int64_t begin, const LabelledSamples& s);
 // ... or written in one go (capacity = s.size(); PATH.part, then renamed).
 void write_codes_file(const std::string& path, const std::string& model_dir,

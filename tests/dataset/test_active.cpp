@@ -14,6 +14,7 @@
 #include "../common/cli.h"
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
+#include "collision/clearance.h"
 #include "data/active.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -283,6 +284,52 @@ TEST(Active, EnsembleAndBoundaryStrategiesSpendTheBudget) {
   bad = small_active();
   bad.candidates = 10;  // fewer than a round's labels
   EXPECT_THROW(active_learning(model_dir(), dir + "/x.pt", bad), InvalidArgument);
+}
+
+// With the clearance head every label of the run carries the clearance label_codes gives
+// (default clearance options), the detector has the head, and a start set without
+// clearances is refused.
+TEST(Active, ClearanceHeadLabelsEveryRow) {
+  const std::string dir = temp("clearance");
+  ActiveOptions o = small_active();
+  o.budget = 80;
+  o.rounds = 1;
+  o.det.w_clear = 1;
+  const std::string out = dir + "/c.pt";
+  const ActiveSummary sum = active_learning(model_dir(), out, o);
+  EXPECT_EQ(sum.labels_used, 80);
+  const LabelledSamples s = read_samples(out + ".samples.h5");
+  ASSERT_EQ(s.size(), 80);
+  ASSERT_EQ(s.clearance.size(), 80);
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const ClearanceOptions def;
+  EXPECT_EQ(label_codes(space, s.zall, 1, {}, def.points, def.exclusion).clearance, s.clearance);
+  EXPECT_EQ(read_samples_info(out + ".samples.h5").clearance_points, def.points);
+  EXPECT_TRUE(CollisionDetectorNet::load(out).has_clearance_head());
+  // A start set from augment without --clearance cannot feed the head.
+  AugmentOptions a;
+  a.samples = 30;
+  a.seed = 3;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/start.h5", a);
+  ActiveOptions bad = o;
+  bad.start_data = dir + "/start.h5";
+  bad.initial = 0;  // the start set's size
+  try {
+    active_learning(model_dir(), dir + "/d.pt", bad);
+    ADD_FAILURE() << "a start set without clearances was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("no clearance"), std::string::npos) << e.what();
+  }
+  // ... one with it can.
+  a.clearance_points = def.points;
+  a.clearance_exclusion = def.exclusion;
+  augment_samples(model_dir(), dir + "/startc.h5", a);
+  ActiveOptions good = o;
+  good.start_data = dir + "/startc.h5";
+  good.initial = 0;
+  EXPECT_EQ(active_learning(model_dir(), dir + "/e.pt", good).labels_used, 80);
+  EXPECT_EQ(read_samples(dir + "/e.pt.samples.h5").clearance.head(30), read_samples(dir + "/startc.h5").clearance);
 }
 
 TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
