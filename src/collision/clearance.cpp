@@ -9,11 +9,15 @@
 
 namespace lcol {
 
+void check_clearance_options(const ClearanceOptions& options, const std::string& context) {
+  if (options.points < 2 || !(options.exclusion >= 0) || !std::isfinite(options.exclusion))
+    throw InvalidArgument(context + ": clearance needs points >= 2 and a finite exclusion >= 0 (got " +
+                          std::to_string(options.points) + ", " + std::to_string(options.exclusion) + ")");
+}
+
 ClearanceEvaluator::ClearanceEvaluator(const Vertices& reference, ClearanceOptions options)
     : options_(options), nv_(int(reference.rows())) {
-  if (options.points < 2 || !(options.exclusion >= 0) || !std::isfinite(options.exclusion))
-    throw InvalidArgument("clearance: need points >= 2 and a finite exclusion >= 0 (got " +
-                          std::to_string(options.points) + ", " + std::to_string(options.exclusion) + ")");
+  check_clearance_options(options, "clearance");
   if (nv_ < 2) throw InvalidArgument("clearance: the reference has " + std::to_string(nv_) + " vertices, need 2");
   if (!reference.allFinite()) throw InvalidArgument("clearance: the reference has non-finite coordinates");
   const int P = std::min(options.points, nv_);

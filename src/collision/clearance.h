@@ -14,6 +14,7 @@
 // learned detector can regress it from the latent code as an auxiliary target.
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "mesh/mesh.h"
@@ -24,6 +25,10 @@ struct ClearanceOptions {
   int points = 600;         // P, farthest-point sample size (>= 2)
   double exclusion = 0.12;  // pairs nearer than exclusion x h in the reference are ignored (>= 0)
 };
+
+// Throws InvalidArgument("<context>: ...", with the values) unless points >= 2 and the
+// exclusion is finite and >= 0. Every entry point that takes clearance options calls it.
+void check_clearance_options(const ClearanceOptions& options, const std::string& context);
 
 class ClearanceEvaluator {
  public:

@@ -210,8 +210,7 @@ void create_codes_file(const std::string& path, const std::string& model_dir,
   in.vertices = int(space.reference().rows());
   in.model_fingerprint = model_fingerprint(model_dir);
   if (clearance_points > 0) {
-    if (clearance_points < 2 || !(clearance_exclusion >= 0) || !std::isfinite(clearance_exclusion))
-      throw InvalidArgument(path + ": clearance needs >= 2 points and a finite exclusion >= 0");
+    check_clearance_options({clearance_points, clearance_exclusion}, path);
     in.clearance_points = clearance_points;
     in.clearance_exclusion = clearance_exclusion;
   }

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <mutex>
 
+#include "collision/clearance.h"
 #include "data/samples_file.h"
 #include "mesh/errors.h"
 
@@ -402,10 +403,9 @@ SamplesInfo expected_info(const AugmentOptions& o, int latent_dim, int z0, int v
   in.vertices = vertices;
   in.model_fingerprint = fingerprint;
   in.vertex_energy_samples = o.vertex_energy;
-  if (o.clearance_points < 0 || !(o.clearance_exclusion >= 0) || !std::isfinite(o.clearance_exclusion))
-    throw InvalidArgument("clearance: points must be >= 0 and the exclusion finite and >= 0");
+  if (o.clearance_points < 0) throw InvalidArgument("clearance: points must be >= 0 (0: no clearance)");
   if (o.clearance_points > 0) {
-    if (o.clearance_points < 2) throw InvalidArgument("clearance: need at least 2 points");
+    check_clearance_options({o.clearance_points, o.clearance_exclusion}, "augment");
     in.clearance_points = o.clearance_points;
     in.clearance_exclusion = o.clearance_exclusion;
   }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
 
 #include "collision/clearance.h"
 #include "mesh/errors.h"
@@ -98,6 +99,16 @@ TEST(Clearance, BadInputsAreTypedErrors) {
   EXPECT_THROW(ClearanceEvaluator(R, {10, -1}), InvalidArgument);
   EXPECT_THROW(ClearanceEvaluator(R, {10, std::nan("")}), InvalidArgument);
   EXPECT_THROW(ClearanceEvaluator(R, {10, 2.0}), InvalidArgument);  // nothing that far apart
+  // The shared option check names its caller and the values it refused.
+  EXPECT_NO_THROW(check_clearance_options({2, 0.0}, "ctx"));
+  EXPECT_THROW(check_clearance_options({2, std::numeric_limits<double>::infinity()}, "ctx"), InvalidArgument);
+  try {
+    check_clearance_options({1, 0.5}, "file.h5");
+    ADD_FAILURE() << "points = 1 accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("file.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("got 1"), std::string::npos) << e.what();
+  }
   EXPECT_THROW(ClearanceEvaluator(Vertices(1, 3), {}), InvalidArgument);
   Vertices bad = R;
   bad(3, 1) = std::numeric_limits<double>::infinity();
