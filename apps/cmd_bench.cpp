@@ -1,6 +1,7 @@
 // The paper's Table 3 in one run:
 //   lcollision bench-detect --model MODEL_DIR --detector DETECTOR [--compare D2 ...]
-//                           [--samples 15000] [--seed S] [--batch 500] [--fcl-samples 1000] [--json]
+//                           [--samples 15000] [--seed S] [--batch 500] [--fcl-samples 1000]
+//                           [--defer-band LO HI] [--json]
 // For the same latent samples (uniform in the model's 1.2x box): the learned detector on one
 // core in batches, against exact detection by (a) FCL as the paper used it (the model
 // collided with itself through the public API), (b) FCL with a self-traversal and (c) our
@@ -10,6 +11,9 @@
 // Also: the network's FLOP count, the machine's sgemm rate measured in the same run, the
 // share of it the detector reaches, and the detector's accuracy on these samples against
 // the exact labels (an independent uniform test set when the seed differs from augment's).
+// --defer-band LO HI adds the cascade: every code through the network, those with
+// LO <= P < HI also decoded and checked exactly (their per-pose times measured in this run
+// are summed), the rest answered by the network; its time, speed-up and accuracy.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -33,6 +37,7 @@ struct BenchCli {
   long long samples = 15000, fcl_samples = 1000;
   unsigned long long seed = 12345;
   int batch = 500, repeats = 3;
+  std::vector<double> defer_band;  // --defer-band LO HI: the cascade (evaluate's "defer")
   bool json = false;
 };
 
@@ -44,6 +49,9 @@ double seconds_since(Clock::time_point t0) {
 void run_bench(const BenchCli& c) {
   if (c.samples < 1 || c.batch < 1 || c.fcl_samples < 0 || c.repeats < 1)
     throw InvalidArgument("bench-detect: need --samples >= 1, --batch >= 1, --fcl-samples >= 0, --repeats >= 1");
+  const bool cascade = !c.defer_band.empty();
+  if (cascade && (c.defer_band.size() != 2 || !(c.defer_band[0] >= 0) || !(c.defer_band[0] <= c.defer_band[1])))
+    throw InvalidArgument("bench-detect: --defer-band needs LO HI with 0 <= LO <= HI (inf allowed)");
   set_detector_threads(1);
   const PoseSpace space = PoseSpace::load(c.model);
   const CollisionDetectorNet net =
@@ -87,21 +95,36 @@ void run_bench(const BenchCli& c) {
   double decode_s = 0, ours_s = 0, paper_s = 0, self_s = 0;
   std::int64_t colliding = 0, agree = 0, fn = 0, fp = 0, fcl_disagree = 0;
   std::vector<std::int64_t> o_agree(others.size(), 0), o_fn(others.size(), 0), o_fp(others.size(), 0);
+  // The cascade: the learned pass on every code plus decode + exact detection of the deferred.
+  double cascade_exact_s = 0;
+  std::int64_t deferred = 0, c_agree = 0, c_fn = 0, c_fp = 0;
   Progress progress("bench-detect exact", M, "poses");
   for (std::int64_t i = 0; i < M; ++i) {
     auto t0 = Clock::now();
     const Vertices V = space.decode_one(Z.row(i).data());
-    decode_s += seconds_since(t0);
+    const double t_decode = seconds_since(t0);
+    decode_s += t_decode;
     t0 = Clock::now();
     const CollisionResult r = ours.detect(V);
-    ours_s += seconds_since(t0);
-    const bool truth = r.colliding(), said = prob[i] > 0.5f;
+    const double t_ours = seconds_since(t0);
+    ours_s += t_ours;
+    const bool truth = r.colliding(), said = prob[i] >= 0.5f;  // evaluate's rule (P >= 0.5)
+    if (cascade) {
+      const double q = prob[i];
+      const bool defer = q >= c.defer_band[0] && q < c.defer_band[1];
+      const bool answer = defer ? truth : q >= c.defer_band[1];
+      deferred += defer;
+      if (defer) cascade_exact_s += t_decode + t_ours;
+      c_agree += answer == truth;
+      c_fn += truth && !answer;
+      c_fp += !truth && answer;
+    }
     colliding += truth;
     agree += truth == said;
     fn += truth && !said;
     fp += !truth && said;
     for (size_t k = 0; k < others.size(); ++k) {
-      const bool s2 = other_prob[k][i] > 0.5f;
+      const bool s2 = other_prob[k][i] >= 0.5f;
       o_agree[k] += truth == s2;
       o_fn[k] += truth && !s2;
       o_fp[k] += !truth && s2;
@@ -186,6 +209,20 @@ void run_bench(const BenchCli& c) {
                    {"classify_loss_points", 100.0 * double(agree - o_agree[k]) / M}});
   }
   if (!others.empty()) js["compare"] = cmp;
+  if (cascade) {
+    const double per_cascade = (learned_s + cascade_exact_s) / M;
+    js["cascade"] = {{"lo", c.defer_band[0]},
+                     {"hi", c.defer_band[1]},
+                     {"deferred", deferred},
+                     {"deferred_share", double(deferred) / M},
+                     {"s", learned_s + cascade_exact_s},
+                     {"us_per_sample", 1e6 * per_cascade},
+                     // > 1: the cascade is faster than exact detection from codes by that factor.
+                     {"speedup_vs_ours_from_latent", (per_ours + per_decode) / per_cascade},
+                     {"classify", double(c_agree) / M},
+                     {"fp_rate", double(c_fp) / M},
+                     {"fn_rate", double(c_fn) / M}};
+  }
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
     return;
@@ -215,6 +252,15 @@ void run_bench(const BenchCli& c) {
                 o["speed_ratio"].get<double>(), o["flops_ratio"].get<double>(),
                 100 * o["classify"].get<double>(), -o["classify_loss_points"].get<double>(),
                 100 * o["fp_rate"].get<double>(), 100 * o["fn_rate"].get<double>());
+  if (cascade) {
+    const auto& k = js["cascade"];
+    std::printf("  cascade [%.4g, %.4g) to the exact detector: %.1f%% deferred, %.1f us/sample (%.1fx "
+                "faster than ours from latent), classify %.1f%%, fp %.1f%%, fn %.1f%%\n",
+                c.defer_band[0], c.defer_band[1], 100 * k["deferred_share"].get<double>(),
+                k["us_per_sample"].get<double>(), k["speedup_vs_ours_from_latent"].get<double>(),
+                100 * k["classify"].get<double>(), 100 * k["fp_rate"].get<double>(),
+                100 * k["fn_rate"].get<double>());
+  }
 }
 
 }  // namespace
@@ -236,6 +282,11 @@ void register_bench(CLI::App& app) {
   b->add_option("--fcl-samples", c->fcl_samples,
                 "poses timed with the FCL baselines (the first ones; 0: none)")->capture_default_str();
   b->add_option("--repeats", c->repeats, "passes of the learned detector (best counts)")->capture_default_str();
+  b->add_option("--defer-band", c->defer_band,
+                "LO HI: also time and score the cascade that hands codes with LO <= P < HI to the "
+                "exact detector (decode + detect) and answers the rest by the network (evaluate's "
+                "defer band)")
+      ->expected(2);
   b->add_flag("--json", c->json, "print one JSON object");
   b->callback([c] { run_bench(*c); });
 }

@@ -97,6 +97,16 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
           {"fn_target_threshold", e.fn_target_threshold},
           {"fn_target_fp_rate", e.fn_target_fp_rate},
           {"fn_target_classify", e.fn_target_classify},
+          // Deferral band (bench-detect --defer-band LO HI times it); infinite ends are null.
+          {"defer",
+           {{"accuracy_target", e.defer_accuracy},
+            {"fn_target", e.fn_target},
+            {"lo", e.defer_lo},
+            {"hi", e.defer_hi},
+            {"share", e.defer_share},
+            {"classify", e.defer_classify},
+            {"fp_rate", e.defer_fp_rate},
+            {"fn_rate", e.defer_fn_rate}}},
           {"energy_scale", net.energy_scale()},
           {"rank_alpha", net.rank_alpha()},
           {"units", "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
@@ -227,6 +237,10 @@ void run_evaluate(const EvalCli& c) {
     std::printf("  threshold %.3g; AUC %.4f; fn <= %.1f%% at threshold %.4g: fp %.2f%%, classify %.2f%%\n",
                 ev.threshold, ev.auc, 100 * ev.fn_target, ev.fn_target_threshold,
                 100 * ev.fn_target_fp_rate, 100 * ev.fn_target_classify);
+    std::printf("  deferral for classify >= %.1f%% and fn <= %.1f%%: %.2f%% of the codes to the exact "
+                "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
+                100 * ev.defer_accuracy, 100 * ev.fn_target, 100 * ev.defer_share, ev.defer_lo,
+                ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
   }
 }
 
@@ -315,6 +329,11 @@ void register_detector(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   ev->add_option("--fn-target", e->eval.fn_target,
                  "also report the operating point missing at most this share of collisions")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  ev->add_option("--defer-accuracy", e->eval.defer_accuracy,
+                 "also report the smallest share of codes to hand to the exact detector (a "
+                 "probability band) for this combined accuracy and the --fn-target fn rate")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
   ev->add_flag("--json", e->json, "print one JSON object");

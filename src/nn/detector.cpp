@@ -987,15 +987,77 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
   return net;
 }
 
+namespace {
+
+// The deferral band of DetectorEvaluation. Sorted by probability, a band is a pair of tie
+// boundaries i <= j: the first i samples are answered free, the samples from j on colliding,
+// [i, j) go to the exact detector. Errors are the colliding samples below i (fn) and the free
+// ones from j on (fp). For every i within the fn budget, the smallest j within the error
+// budget is found by binary search (fp(j) does not increase with j); the band with the
+// fewest deferred samples wins (the first such i on ties).
+void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& y,
+                   double fn_target, double accuracy, DetectorEvaluation& ev) {
+  const auto n = static_cast<size_t>(prob.size());
+  ev.defer_accuracy = accuracy;
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return prob[Eigen::Index(a)] < prob[Eigen::Index(b)]; });
+  // Tie boundaries: positions k where k == 0, k == n or the probability changes.
+  std::vector<size_t> cut{0};
+  for (size_t k = 1; k < n; ++k)
+    if (prob[Eigen::Index(order[k])] != prob[Eigen::Index(order[k - 1])]) cut.push_back(k);
+  if (n > 0) cut.push_back(n);
+  // pos_below[c]: colliding samples before cut c; neg_from[c]: free samples from cut c on.
+  std::vector<std::int64_t> pos_below(cut.size(), 0), neg_from(cut.size(), 0);
+  std::int64_t P = 0;
+  for (size_t k = 0; k < n; ++k) P += y[Eigen::Index(order[k])] != 0;
+  const std::int64_t N = std::int64_t(n) - P;
+  std::int64_t pos = 0;
+  for (size_t c = 0, k = 0; c < cut.size(); ++c) {
+    for (; k < cut[c]; ++k) pos += y[Eigen::Index(order[k])] != 0;
+    pos_below[c] = pos;
+    neg_from[c] = N - (std::int64_t(cut[c]) - pos);
+  }
+  const auto fn_budget = static_cast<std::int64_t>(std::floor(fn_target * double(P) + 1e-9));
+  const auto err_budget = static_cast<std::int64_t>(std::floor((1.0 - accuracy) * double(n) + 1e-9));
+  size_t best_i = 0, best_j = cut.size() - 1;  // defer everything
+  for (size_t i = 0; i < cut.size(); ++i) {
+    if (pos_below[i] > fn_budget || pos_below[i] > err_budget) break;  // pos_below grows with i
+    const std::int64_t fp_budget = err_budget - pos_below[i];
+    // Smallest cut j >= i with neg_from[j] <= fp_budget.
+    size_t lo = i, hi = cut.size() - 1;
+    if (neg_from[hi] > fp_budget) continue;  // cannot happen (neg_from at n is 0)
+    while (lo < hi) {
+      const size_t mid = (lo + hi) / 2;
+      if (neg_from[mid] <= fp_budget) hi = mid; else lo = mid + 1;
+    }
+    if (cut[lo] - cut[i] < cut[best_j] - cut[best_i]) best_i = i, best_j = lo;
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  ev.defer_lo = cut[best_i] < n ? double(prob[Eigen::Index(order[cut[best_i]])]) : inf;
+  ev.defer_hi = cut[best_j] < n ? double(prob[Eigen::Index(order[cut[best_j]])]) : inf;
+  const std::int64_t fn = pos_below[best_i], fp = neg_from[best_j];
+  ev.defer_share = n ? double(cut[best_j] - cut[best_i]) / double(n) : 0.0;
+  ev.defer_classify = n ? 1.0 - double(fn + fp) / double(n) : 0.0;
+  ev.defer_fp_rate = N > 0 ? double(fp) / double(N) : 0.0;
+  ev.defer_fn_rate = P > 0 ? double(fn) / double(P) : 0.0;
+}
+
+}  // namespace
+
 void classification_metrics(const Eigen::VectorXf& prob,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
-                            double threshold, double fn_target, DetectorEvaluation& ev) {
+                            double threshold, double fn_target, DetectorEvaluation& ev,
+                            double defer_accuracy) {
   const Eigen::Index n = prob.size();
   if (colliding.size() != n)
     throw InvalidArgument("evaluate: " + std::to_string(n) + " probabilities but " +
                           std::to_string(colliding.size()) + " labels");
   if (!(threshold >= 0 && threshold <= 1) || !(fn_target >= 0 && fn_target <= 1))
     throw InvalidArgument("evaluate: threshold and fn target must be in [0, 1]");
+  if (!(defer_accuracy >= 0 && defer_accuracy <= 1))
+    throw InvalidArgument("evaluate: the deferral accuracy target must be in [0, 1]");
+  deferral_band(prob, colliding, fn_target, defer_accuracy, ev);
   ev.threshold = threshold;
   ev.fn_target = fn_target;
   ev.confusion = {};
@@ -1096,7 +1158,7 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   ev.mse = se / double(n);
   ev.mse_norm = ev.mse / (scale * scale);
   ev.domain_mse_norm = pr.domain_energy.cols() ? sd / double(n * K) : 0.0;
-  classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev);
+  classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev, options.defer_accuracy);
   // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
   std::mt19937_64 rng(0x5EEDull);
   std::vector<int64_t> perm(static_cast<size_t>(n));

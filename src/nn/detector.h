@@ -242,18 +242,35 @@ struct DetectorEvaluation {
   double fn_target_threshold = 0;  //   the largest threshold with fn_rate <= fn_target,
   double fn_target_fp_rate = 0;    //   the fp_rate it costs
   double fn_target_classify = 0;   //   and its accuracy
+  // Deferral to the exact detector (a cascade): codes with probability in [defer_lo, defer_hi)
+  // are handed to the exact detector (decode + SelfCollisionDetector, always right), the rest
+  // are answered by the network (p < defer_lo: free, p >= defer_hi: colliding). The band is
+  // the one deferring the fewest samples whose combined answers reach accuracy
+  // >= defer_accuracy and fn rate <= fn_target (on these samples; ties in probability are
+  // never split). defer_lo / defer_hi are +infinity when no code is answered free /
+  // colliding by the network; deferring everything always qualifies, so the band exists.
+  double defer_accuracy = 0.97;  // the combined accuracy asked for
+  double defer_lo = 0, defer_hi = 0;
+  double defer_share = 0;        // share of samples deferred (exact checks per query)
+  double defer_classify = 0;     // combined accuracy, fp rate (of the free samples) and
+  double defer_fp_rate = 0;      //   fn rate (of the colliding samples); 0 when the class
+  double defer_fn_rate = 0;      //   is absent
 };
 
 // The classification figures of `probability` against `colliding` (M each): sets the
-// confusion, classify, fp/fn rates and collision_share at `threshold`, the AUC and the
-// fn_target operating point of `ev` (rank, mse and samples are left alone). O(M log M).
+// confusion, classify, fp/fn rates and collision_share at `threshold`, the AUC, the
+// fn_target operating point and the deferral band for (defer_accuracy, fn_target) of `ev`
+// (rank, mse and samples are left alone). O(M log M). InvalidArgument for sizes that differ
+// or a threshold / target outside [0, 1].
 void classification_metrics(const Eigen::VectorXf& probability,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
-                            double threshold, double fn_target, DetectorEvaluation& ev);
+                            double threshold, double fn_target, DetectorEvaluation& ev,
+                            double defer_accuracy = 0.97);
 
 struct EvaluateOptions {
   double threshold = 0.5;   // colliding when P >= threshold
   double fn_target = 0.02;  // the operating point reported beside it
+  double defer_accuracy = 0.97;  // the deferral band's accuracy target (DetectorEvaluation)
 };
 
 // Evaluates on the rows `indices` of `samples` (all rows when empty). Throws

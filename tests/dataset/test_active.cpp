@@ -433,6 +433,23 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_GE(zero["fn_target_threshold"].get<double>(), half["fn_target_threshold"].get<double>());
     test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
                                 samples + " --all --threshold 1.5");
+    // The deferral band: meets its targets, a stricter target defers at least as many codes,
+    // and accuracy 1 with no fn leaves no error at all.
+    const nlohmann::json& d = half["defer"];
+    EXPECT_EQ(d["accuracy_target"], 0.97);
+    EXPECT_GE(d["classify"].get<double>(), 0.97 - 1e-12);
+    EXPECT_LE(d["fn_rate"].get<double>(), 0.02 + 1e-12);
+    EXPECT_GE(d["share"].get<double>(), 0.0);
+    EXPECT_LE(d["share"].get<double>(), 1.0);
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples +
+                      " --all --json --defer-accuracy 1 --fn-target 0");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json strict = nlohmann::json::parse(r.out)["defer"];
+    EXPECT_EQ(strict["classify"], 1.0);
+    EXPECT_EQ(strict["fn_rate"], 0.0);
+    EXPECT_GE(strict["share"].get<double>(), d["share"].get<double>());
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
+                                samples + " --all --defer-accuracy 2");
   }
   {
     // An ensemble of the two: one file, evaluated on every sample only.

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include "mesh/errors.h"
@@ -390,6 +391,86 @@ TEST(Detector, InferenceTimeScapeSizes) {
 
 // The threshold, AUC and fn-target figures against brute force over every pair and every
 // candidate threshold, with many ties (probabilities on a coarse grid).
+// The deferral band (cascade with the exact detector) against brute force over every band
+// [lo, hi) of the data's values and +infinity: it defers the fewest samples among the bands
+// that meet both targets, and its reported figures are those of the band it names.
+TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
+  std::mt19937_64 rng(33);
+  std::uniform_int_distribution<int> grid(0, 30);
+  const double inf = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 30; ++trial) {
+    const int n = 20 + 11 * trial;
+    Eigen::VectorXf p(n);
+    Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(n);
+    const int share = 1 + trial % 4;  // colliding share 1/5 .. 4/5
+    for (int i = 0; i < n; ++i) {
+      y[i] = std::uint8_t(int(rng() % 5) < share);
+      p[i] = float(std::min(30, grid(rng) + (y[i] ? 8 : 0))) / 30.0f;
+    }
+    const double accuracy = trial % 3 == 0 ? 0.97 : trial % 3 == 1 ? 0.9 : 0.99;
+    const double fn_target = 0.01 * (trial % 5);
+    DetectorEvaluation ev;
+    classification_metrics(p, y, 0.5, fn_target, ev, accuracy);
+    double P = 0;
+    for (int i = 0; i < n; ++i) P += y[i];
+    const double N = n - P;
+    auto band = [&](double lo, double hi, double& fn, double& fp) {
+      int deferred = 0;
+      fn = fp = 0;
+      for (int k = 0; k < n; ++k) {
+        const double q = p[k];
+        if (q < lo) fn += y[k];
+        else if (q >= hi) fp += !y[k];
+        else ++deferred;
+      }
+      return deferred;
+    };
+    std::vector<double> cand{inf};
+    for (int k = 0; k < n; ++k) cand.push_back(p[k]);
+    int best = n + 1;
+    for (double lo : cand)
+      for (double hi : cand) {
+        if (hi < lo) continue;
+        double fn, fp;
+        const int d = band(lo, hi, fn, fp);
+        if (fn <= std::floor(fn_target * P + 1e-9) && fn + fp <= std::floor((1 - accuracy) * n + 1e-9))
+          best = std::min(best, d);
+      }
+    ASSERT_LE(best, n) << trial;
+    EXPECT_NEAR(ev.defer_share * n, best, 1e-9) << trial;
+    double fn, fp;
+    EXPECT_EQ(band(ev.defer_lo, ev.defer_hi, fn, fp), best) << trial;
+    EXPECT_LE(ev.defer_lo, ev.defer_hi);
+    EXPECT_NEAR(ev.defer_classify, 1 - (fn + fp) / n, 1e-12) << trial;
+    EXPECT_NEAR(ev.defer_fn_rate, P > 0 ? fn / P : 0.0, 1e-12);
+    EXPECT_NEAR(ev.defer_fp_rate, N > 0 ? fp / N : 0.0, 1e-12);
+    EXPECT_GE(ev.defer_classify, accuracy - 1e-12);
+    EXPECT_LE(ev.defer_fn_rate, fn_target + 1e-12);
+  }
+  // A perfect ranking defers nothing; accuracy 1 with a useless ranking defers the mixed
+  // middle; the target must lie in [0, 1].
+  Eigen::VectorXf p(6);
+  p << 0.1f, 0.2f, 0.3f, 0.7f, 0.8f, 0.9f;
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(6);
+  y << 0, 0, 0, 1, 1, 1;
+  DetectorEvaluation ev;
+  classification_metrics(p, y, 0.5, 0.0, ev, 1.0);
+  EXPECT_EQ(ev.defer_share, 0.0);
+  EXPECT_EQ(ev.defer_classify, 1.0);
+  EXPECT_EQ(ev.defer_lo, ev.defer_hi);
+  y << 0, 1, 0, 1, 0, 1;
+  classification_metrics(p, y, 0.5, 0.0, ev, 1.0);
+  EXPECT_NEAR(ev.defer_share, 4.0 / 6.0, 1e-12);  // [0.2, 0.9): the ends are answered, no error
+  EXPECT_EQ(ev.defer_lo, double(0.2f));
+  EXPECT_EQ(ev.defer_hi, double(0.9f));
+  EXPECT_THROW(classification_metrics(p, y, 0.5, 0.0, ev, 1.5), InvalidArgument);
+  // No samples: nothing deferred, the band is empty at infinity.
+  classification_metrics(Eigen::VectorXf(0), Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>(0), 0.5,
+                         0.02, ev);
+  EXPECT_EQ(ev.defer_share, 0.0);
+  EXPECT_TRUE(std::isinf(ev.defer_lo));
+}
+
 TEST(Metrics, ThresholdAucAndFnTargetMatchBruteForce) {
   std::mt19937_64 rng(21);
   std::uniform_int_distribution<int> grid(0, 20);

@@ -625,7 +625,7 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
   fs::copy_file(w.detector_path, dir + "/copy.pt");
   const CmdResult r = cli("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
                           " --compare " + dir + "/copy.pt --samples 60 --fcl-samples 5 --seed 3 "
-                          "--repeats 1 --json");
+                          "--repeats 1 --defer-band 0.3 0.7 --json");
   ASSERT_EQ(r.status, 0) << r.out;
   const nlohmann::json js = nlohmann::json::parse(r.out);
   EXPECT_EQ(js["samples"], 60);
@@ -634,15 +634,26 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
   EXPECT_EQ(js["flops_per_sample"].get<double>(), double(w.net->flops_per_sample()));
   // The accuracy against labels recomputed here: the same box codes, brute-force pairs.
   const MatrixXfR Z = w.space->box().sample(3, 0, 60);
-  int agree = 0, fn = 0, fp = 0, colliding = 0;
+  int agree = 0, fn = 0, fp = 0, colliding = 0, deferred = 0, c_agree = 0;
   for (int i = 0; i < 60; ++i) {
     const bool truth = test::brute_force_pairs(decode(Z.row(i).transpose()), w.space->faces()) > 0;
-    const bool said = w.net->probability(Z.row(i).data()) > 0.5f;
+    const float p = w.net->probability(Z.row(i).data());
+    const bool said = p >= 0.5f;
     colliding += truth;
     agree += truth == said;
     fn += truth && !said;
     fp += !truth && said;
+    // The cascade: [0.3, 0.7) to the exact detector (right by construction), the rest learned.
+    const bool defer = p >= 0.3f && p < 0.7f;
+    deferred += defer;
+    c_agree += defer || (p >= 0.7f) == truth;
   }
+  EXPECT_EQ(js["cascade"]["deferred"], deferred);
+  EXPECT_NEAR(js["cascade"]["classify"].get<double>(), c_agree / 60.0, 1e-12);
+  EXPECT_GE(js["cascade"]["classify"].get<double>(), js["accuracy"]["classify"].get<double>() - 1e-12);
+  EXPECT_GT(js["cascade"]["us_per_sample"].get<double>(), 0);
+  expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+                        " --samples 10 --fcl-samples 0 --defer-band 0.7 0.3");
   EXPECT_NEAR(js["accuracy"]["collision_share"].get<double>(), colliding / 60.0, 1e-12);
   EXPECT_NEAR(js["accuracy"]["classify"].get<double>(), agree / 60.0, 1e-12);
   EXPECT_NEAR(js["accuracy"]["fn_rate"].get<double>(), fn / 60.0, 1e-12);
