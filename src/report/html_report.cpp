@@ -504,6 +504,12 @@ std::string evaluation_section(const Run& run) {
     b += "<tr><th>MSE (raw energy units)</th>" + vs(fmt_g(num(e, "mse", f)), kDash) + "</tr>";
     b += "<tr><th>samples evaluated</th>" + vs(fmt_int(num(e, "samples", f)), "1.5&times;10<sup>4</sup>") + "</tr>";
     b += "<tr><th>colliding share</th>" + vs(fmt_pct(num(e, "collision_share", f)), kDash) + "</tr>";
+    if (e.contains("defer") && e["defer"].is_object()) {  // evaluate's cascade band
+      const json& d = e["defer"];
+      b += "<tr><th>share sent to the exact detector for " + fmt_pct(num(d, "accuracy_target", f)) +
+           " accuracy and fn &le; " + fmt_pct(num(d, "fn_target", f)) + "</th>" +
+           vs(fmt_pct(num(d, "share", f)), kDash) + "</tr>";
+    }
     b += "</tbody></table><p class=\"small\">Variant <b>" + esc(variant) + "</b>";
     if (!str(e, "activation").empty()) b += ", activation " + esc(str(e, "activation"));
     if (!str(e, "split").empty()) b += ", " + esc(str(e, "split")) + " split";

@@ -87,6 +87,8 @@ Fixture make_run(const std::string& name, bool everything = true) {
            {"mse", 1.5e-9}, {"mse_norm", 7.25e-4}, {"domain_mse_norm", 2e-4}, {"rank", 5.5e-3},
            {"rank_accuracy", 0.91}, {"classify", 0.875}, {"fp_rate", 0.07}, {"fn_rate", 0.055},
            {"collision_share", 0.6}, {"confusion", {{1100, 100}, {275, 1525}}},
+           {"defer", {{"accuracy_target", 0.97}, {"fn_target", 0.02}, {"lo", 0.2}, {"hi", nullptr},
+                      {"share", 0.3125}, {"classify", 0.97}, {"fp_rate", 0.0}, {"fn_rate", 0.01}}},
            {"energy_scale", 1e-4}, {"rank_alpha", 0.5}, {"units", "..."}}
           .dump());
   put(fx.dir + "/tables.json",
@@ -201,6 +203,7 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "tube fixture"));
   EXPECT_TRUE(has(h, "82.8%"));    // paper CLASSIFY beside ours
   EXPECT_TRUE(has(h, "87.5%"));    // ours
+  EXPECT_TRUE(has(h, "31.2%") || has(h, "31.3%"));  // share deferred to the exact detector
   EXPECT_TRUE(has(h, "85.6%"));    // paper response success
   EXPECT_TRUE(has(h, "80.9%"));    // paper energy decrease
   EXPECT_TRUE(has(h, "600&times;"));  // learned vs FCL
