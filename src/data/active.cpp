@@ -109,7 +109,10 @@ json evaluation_json(const DetectorEvaluation& e) {
           {"auc", e.auc},
           {"fn_target", e.fn_target},
           {"fn_target_threshold", e.fn_target_threshold},
-          {"fn_target_fp_rate", e.fn_target_fp_rate}};
+          {"fn_target_fp_rate", e.fn_target_fp_rate},
+          // Share of the test codes the cascade hands to the exact detector for 97% accuracy
+          // and fn <= fn_target (evaluate's defer band; recorded since session 7).
+          {"defer_share", e.defer_share}};
 }
 
 json round_json(const ActiveRound& r) {
@@ -169,6 +172,7 @@ ActiveRound round_from_json(const json& js) {
     r.test.fn_target = number("fn_target", r.test.fn_target);
     r.test.fn_target_threshold = number("fn_target_threshold", nan);
     r.test.fn_target_fp_rate = number("fn_target_fp_rate", nan);
+    r.test.defer_share = number("defer_share", nan);
   }
   r.select_seconds = js.at("select_seconds").get<double>();
   r.label_seconds = js.at("label_seconds").get<double>();

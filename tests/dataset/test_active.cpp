@@ -225,6 +225,14 @@ TEST(Active, BudgetBoundaryDeterminismAndResume) {
   EXPECT_EQ(labels.load(), 0);
   EXPECT_EQ(again.rounds.size(), 3u);
   EXPECT_DOUBLE_EQ(again.rounds.back().test.classify, s.rounds.back().test.classify);
+  // The deferral share is recorded per round and read back from the state file.
+  for (size_t k = 0; k < s.rounds.size(); ++k) {
+    EXPECT_GE(s.rounds[k].test.defer_share, 0.0);
+    EXPECT_LE(s.rounds[k].test.defer_share, 1.0);
+    EXPECT_DOUBLE_EQ(again.rounds[k].test.defer_share, s.rounds[k].test.defer_share);
+  }
+  EXPECT_DOUBLE_EQ(again.rounds.back().test.defer_share,
+                   evaluate(net, read_samples(dir + "/test.h5")).defer_share);
   // Other arguments are refused.
   ActiveOptions other = o;
   other.budget = 80;
