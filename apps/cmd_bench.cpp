@@ -50,8 +50,9 @@ void run_bench(const BenchCli& c) {
   if (c.samples < 1 || c.batch < 1 || c.fcl_samples < 0 || c.repeats < 1)
     throw InvalidArgument("bench-detect: need --samples >= 1, --batch >= 1, --fcl-samples >= 0, --repeats >= 1");
   const bool cascade = !c.defer_band.empty();
-  if (cascade && (c.defer_band.size() != 2 || !(c.defer_band[0] >= 0) || !(c.defer_band[0] <= c.defer_band[1])))
-    throw InvalidArgument("bench-detect: --defer-band needs LO HI with 0 <= LO <= HI (inf allowed)");
+  if (cascade)  // the band's checks up front (InvalidArgument before any work)
+    apply_deferral_band(Eigen::VectorXf(), Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>(),
+                        c.defer_band.at(0), c.defer_band.at(1));
   set_detector_threads(1);
   const PoseSpace space = PoseSpace::load(c.model);
   const CollisionDetectorNet net =
@@ -97,7 +98,7 @@ void run_bench(const BenchCli& c) {
   std::vector<std::int64_t> o_agree(others.size(), 0), o_fn(others.size(), 0), o_fp(others.size(), 0);
   // The cascade: the learned pass on every code plus decode + exact detection of the deferred.
   double cascade_exact_s = 0;
-  std::int64_t deferred = 0, c_agree = 0, c_fn = 0, c_fp = 0;
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> truths(M);
   Progress progress("bench-detect exact", M, "poses");
   for (std::int64_t i = 0; i < M; ++i) {
     auto t0 = Clock::now();
@@ -109,16 +110,9 @@ void run_bench(const BenchCli& c) {
     const double t_ours = seconds_since(t0);
     ours_s += t_ours;
     const bool truth = r.colliding(), said = prob[i] >= 0.5f;  // evaluate's rule (P >= 0.5)
-    if (cascade) {
-      const double q = prob[i];
-      const bool defer = q >= c.defer_band[0] && q < c.defer_band[1];
-      const bool answer = defer ? truth : q >= c.defer_band[1];
-      deferred += defer;
-      if (defer) cascade_exact_s += t_decode + t_ours;
-      c_agree += answer == truth;
-      c_fn += truth && !answer;
-      c_fp += !truth && answer;
-    }
+    truths[i] = truth;
+    if (cascade && prob[i] >= c.defer_band[0] && prob[i] < c.defer_band[1])
+      cascade_exact_s += t_decode + t_ours;  // apply_deferral_band's rule, timed
     colliding += truth;
     agree += truth == said;
     fn += truth && !said;
@@ -210,18 +204,20 @@ void run_bench(const BenchCli& c) {
   }
   if (!others.empty()) js["compare"] = cmp;
   if (cascade) {
+    const DeferralOutcome o = apply_deferral_band(prob, truths, c.defer_band[0], c.defer_band[1]);
     const double per_cascade = (learned_s + cascade_exact_s) / M;
     js["cascade"] = {{"lo", c.defer_band[0]},
                      {"hi", c.defer_band[1]},
-                     {"deferred", deferred},
-                     {"deferred_share", double(deferred) / M},
+                     {"deferred", o.deferred},
+                     {"deferred_share", o.share},
                      {"s", learned_s + cascade_exact_s},
                      {"us_per_sample", 1e6 * per_cascade},
                      // > 1: the cascade is faster than exact detection from codes by that factor.
                      {"speedup_vs_ours_from_latent", (per_ours + per_decode) / per_cascade},
-                     {"classify", double(c_agree) / M},
-                     {"fp_rate", double(c_fp) / M},
-                     {"fn_rate", double(c_fn) / M}};
+                     {"classify", o.classify},
+                     // shares of all samples, as bench-detect's other rates
+                     {"fp_rate", double(o.fp) / M},
+                     {"fn_rate", double(o.fn) / M}};
   }
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());

@@ -200,6 +200,7 @@ struct EvalCli {
   bool all = false, json = false;
   int threads = 1;
   EvaluateOptions eval;
+  std::vector<double> defer_band;  // --defer-band LO HI
 };
 
 void run_evaluate(const EvalCli& c) {
@@ -216,11 +217,23 @@ void run_evaluate(const EvalCli& c) {
     throw InvalidArgument(c.data + ": " + std::to_string(s.size()) + " samples, the detector was "
                           "trained on " + std::to_string(net.trained_samples()) +
                           " (its validation split does not apply; use --all)");
+  EvaluateOptions opt = c.eval;
+  if (!c.defer_band.empty()) opt.defer_band = std::array<double, 2>{c.defer_band[0], c.defer_band[1]};
   const auto t0 = std::chrono::steady_clock::now();
   const DetectorEvaluation ev =
-      evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices(), c.eval);
+      evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices(), opt);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::ordered_json js = evaluation_json(net, ev, c.all ? "all" : "validation");
+  if (ev.defer_applied) {
+    const DeferralOutcome& a = *ev.defer_applied;
+    js["defer_applied"] = {{"lo", a.lo},  // an infinite end is written as null
+                           {"hi", a.hi},
+                           {"deferred", a.deferred},
+                           {"share", a.share},
+                           {"classify", a.classify},
+                           {"fp_rate", a.fp_rate},
+                           {"fn_rate", a.fn_rate}};
+  }
   js["seconds"] = seconds;
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
@@ -241,6 +254,12 @@ void run_evaluate(const EvalCli& c) {
                 "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
                 100 * ev.defer_accuracy, 100 * ev.fn_target, 100 * ev.defer_share, ev.defer_lo,
                 ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
+    if (ev.defer_applied) {
+      const DeferralOutcome& a = *ev.defer_applied;
+      std::printf("  given band [%.4g, %.4g): %.2f%% of the codes to the exact detector, then classify "
+                  "%.2f%%, fp %.2f%%, fn %.2f%%\n",
+                  a.lo, a.hi, 100 * a.share, 100 * a.classify, 100 * a.fp_rate, 100 * a.fn_rate);
+    }
   }
 }
 
@@ -336,6 +355,11 @@ void register_detector(CLI::App& app) {
                  "probability band) for this combined accuracy and the --fn-target fn rate")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  ev->add_option("--defer-band", e->defer_band,
+                 "LO HI: also apply this deferral band (chosen elsewhere, e.g. by evaluate on the "
+                 "detector's validation split) to these samples: codes with LO <= P < HI go to the "
+                 "exact detector (inf allowed)")
+      ->expected(2);
   ev->add_flag("--json", e->json, "print one JSON object");
   ev->callback([e] { run_evaluate(*e); });
 

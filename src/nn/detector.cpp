@@ -1045,6 +1045,35 @@ void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t
 
 }  // namespace
 
+DeferralOutcome apply_deferral_band(const Eigen::VectorXf& prob,
+                                    const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                                    double lo, double hi) {
+  if (colliding.size() != prob.size())
+    throw InvalidArgument("deferral band: " + std::to_string(prob.size()) + " probabilities but " +
+                          std::to_string(colliding.size()) + " labels");
+  if (!(lo >= 0 && lo <= hi))
+    throw InvalidArgument("deferral band: need 0 <= lo <= hi, got [" + std::to_string(lo) + ", " +
+                          std::to_string(hi) + ")");
+  DeferralOutcome o;
+  o.lo = lo;
+  o.hi = hi;
+  o.samples = prob.size();
+  for (Eigen::Index r = 0; r < prob.size(); ++r) {
+    const double q = prob[r];
+    const bool truth = colliding[r] != 0;
+    o.colliding += truth;
+    if (q < lo) o.fn += truth;
+    else if (q >= hi) o.fp += !truth;
+    else ++o.deferred;
+  }
+  const std::int64_t M = o.samples, P = o.colliding, N = M - P;
+  o.share = M ? double(o.deferred) / double(M) : 0.0;
+  o.classify = M ? 1.0 - double(o.fp + o.fn) / double(M) : 0.0;
+  o.fp_rate = N > 0 ? double(o.fp) / double(N) : 0.0;
+  o.fn_rate = P > 0 ? double(o.fn) / double(P) : 0.0;
+  return o;
+}
+
 void classification_metrics(const Eigen::VectorXf& prob,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
                             double threshold, double fn_target, DetectorEvaluation& ev,
@@ -1124,7 +1153,12 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   const int64_t n = int64_t(idx.size());
   DetectorEvaluation ev;
   ev.samples = n;
-  if (n == 0) return ev;
+  if (n == 0) {
+    if (options.defer_band)
+      ev.defer_applied = apply_deferral_band(Eigen::VectorXf(), Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>(),
+                                             (*options.defer_band)[0], (*options.defer_band)[1]);
+    return ev;
+  }
   MatrixXfR Z(n, L);
   for (int64_t r = 0; r < n; ++r) Z.row(r) = s.zall.row(idx[size_t(r)]);
   DetectorPrediction pr;
@@ -1159,6 +1193,8 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   ev.mse_norm = ev.mse / (scale * scale);
   ev.domain_mse_norm = pr.domain_energy.cols() ? sd / double(n * K) : 0.0;
   classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev, options.defer_accuracy);
+  if (options.defer_band)
+    ev.defer_applied = apply_deferral_band(pr.probability, y, (*options.defer_band)[0], (*options.defer_band)[1]);
   // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
   std::mt19937_64 rng(0x5EEDull);
   std::vector<int64_t> perm(static_cast<size_t>(n));

@@ -40,6 +40,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -221,6 +222,22 @@ class CollisionDetectorNet {
   std::unique_ptr<Impl> impl_;
 };
 
+// A given deferral band [lo, hi) applied to other samples: the cascade of DetectorEvaluation
+// with a band chosen elsewhere (say on the detector's validation split, then reported on an
+// independent test set, so that the band is not fitted to the figures it reports).
+struct DeferralOutcome {
+  double lo = 0, hi = 0;            // the band applied (hi may be +infinity)
+  std::int64_t samples = 0;         // M
+  std::int64_t deferred = 0;        // lo <= p < hi: decided by the exact detector (right)
+  std::int64_t fp = 0, fn = 0;      // network answers that are wrong: free called colliding
+                                    //   (p >= hi) / colliding called free (p < lo)
+  std::int64_t colliding = 0;       // colliding samples
+  double share = 0;                 // deferred / M
+  double classify = 0;              // 1 - (fp + fn) / M
+  double fp_rate = 0;               // fp / free samples (0 when none)
+  double fn_rate = 0;               // fn / colliding samples (0 when none)
+};
+
 struct DetectorEvaluation {
   std::int64_t samples = 0;
   double mse = 0;        // mean (Ssum - energy)^2, raw units (squared mesh units, squared)
@@ -255,7 +272,17 @@ struct DetectorEvaluation {
   double defer_classify = 0;     // combined accuracy, fp rate (of the free samples) and
   double defer_fp_rate = 0;      //   fn rate (of the colliding samples); 0 when the class
   double defer_fn_rate = 0;      //   is absent
+  // With EvaluateOptions::defer_band: that band's outcome on these samples.
+  std::optional<DeferralOutcome> defer_applied;
 };
+
+
+// The outcome of band [lo, hi) on `probability` against `colliding` (M each). O(M).
+// InvalidArgument for sizes that differ or unless 0 <= lo <= hi (NaN refused, hi may be
+// +infinity).
+DeferralOutcome apply_deferral_band(const Eigen::VectorXf& probability,
+                                    const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                                    double lo, double hi);
 
 // The classification figures of `probability` against `colliding` (M each): sets the
 // confusion, classify, fp/fn rates and collision_share at `threshold`, the AUC, the
@@ -271,6 +298,8 @@ struct EvaluateOptions {
   double threshold = 0.5;   // colliding when P >= threshold
   double fn_target = 0.02;  // the operating point reported beside it
   double defer_accuracy = 0.97;  // the deferral band's accuracy target (DetectorEvaluation)
+  // A band [lo, hi) chosen elsewhere, applied to these samples (evaluate's defer_applied).
+  std::optional<std::array<double, 2>> defer_band;
 };
 
 // Evaluates on the rows `indices` of `samples` (all rows when empty). Throws

@@ -456,6 +456,17 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_EQ(strict["classify"], 1.0);
     EXPECT_EQ(strict["fn_rate"], 0.0);
     EXPECT_GE(strict["share"].get<double>(), d["share"].get<double>());
+    // A given band applied to the same samples gives back that band's figures (null: inf).
+    auto end = [](const nlohmann::json& x) { return x.is_null() ? std::string("inf") : x.dump(); };
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples +
+                      " --all --json --defer-band " + end(d["lo"]) + " " + end(d["hi"]));
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json applied = nlohmann::json::parse(r.out)["defer_applied"];
+    for (const char* k : {"share", "classify", "fp_rate", "fn_rate"})
+      EXPECT_DOUBLE_EQ(applied[k].get<double>(), d[k].get<double>()) << k;
+    EXPECT_EQ(half.count("defer_applied"), 0u);
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
+                                samples + " --all --defer-band 0.6 0.4");
     test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/c.pt --data " +
                                 samples + " --all --defer-accuracy 2");
   }

@@ -446,6 +446,40 @@ TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
     EXPECT_NEAR(ev.defer_fp_rate, N > 0 ? fp / N : 0.0, 1e-12);
     EXPECT_GE(ev.defer_classify, accuracy - 1e-12);
     EXPECT_LE(ev.defer_fn_rate, fn_target + 1e-12);
+    // Applying the band it names gives back its figures, and counts as the brute force does.
+    const DeferralOutcome o = apply_deferral_band(p, y, ev.defer_lo, ev.defer_hi);
+    EXPECT_EQ(o.deferred, best) << trial;
+    EXPECT_EQ(o.fn, fn);
+    EXPECT_EQ(o.fp, fp);
+    EXPECT_EQ(o.colliding, P);
+    EXPECT_DOUBLE_EQ(o.share, ev.defer_share);
+    EXPECT_DOUBLE_EQ(o.classify, ev.defer_classify);
+    EXPECT_DOUBLE_EQ(o.fp_rate, ev.defer_fp_rate);
+    EXPECT_DOUBLE_EQ(o.fn_rate, ev.defer_fn_rate);
+    // Any other band: the brute-force counts.
+    const double lo2 = cand[size_t(trial) % cand.size()], hi2 = std::max(lo2, double(p[trial % n]));
+    const DeferralOutcome o2 = apply_deferral_band(p, y, lo2, hi2);
+    double fn2, fp2;
+    EXPECT_EQ(o2.deferred, band(lo2, hi2, fn2, fp2)) << trial;
+    EXPECT_EQ(o2.fn, fn2);
+    EXPECT_EQ(o2.fp, fp2);
+  }
+  {
+    // Bad bands and sizes are typed errors.
+    Eigen::VectorXf q(2);
+    q << 0.2f, 0.8f;
+    Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> yy(2), y1(1);
+    yy << 0, 1;
+    y1 << 0;
+    EXPECT_THROW(apply_deferral_band(q, yy, 0.6, 0.4), InvalidArgument);
+    EXPECT_THROW(apply_deferral_band(q, yy, -0.1, 0.4), InvalidArgument);
+    EXPECT_THROW(apply_deferral_band(q, yy, std::nan(""), 0.4), InvalidArgument);
+    EXPECT_THROW(apply_deferral_band(q, y1, 0.1, 0.4), InvalidArgument);
+    // [0, inf) defers everything; [inf, inf) answers all free; [0, 0) all colliding.
+    EXPECT_EQ(apply_deferral_band(q, yy, 0, inf).deferred, 2);
+    EXPECT_EQ(apply_deferral_band(q, yy, inf, inf).fn, 1);
+    EXPECT_EQ(apply_deferral_band(q, yy, 0, 0).fp, 1);
+    EXPECT_DOUBLE_EQ(apply_deferral_band(q, yy, 0, 0).fp_rate, 1.0);
   }
   // A perfect ranking defers nothing; accuracy 1 with a useless ranking defers the mixed
   // middle; the target must lie in [0, 1].
