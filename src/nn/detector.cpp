@@ -732,15 +732,28 @@ float CollisionDetectorNet::probability(const float* z) const {
   return torch::sigmoid(impl_->evaluate_raw(t).logit)[0].item<float>();
 }
 
+namespace {
+// Rows per forward pass of the batched inference calls. Larger passes spill the activations
+// of the K collision predictors ([K, rows, 512] floats, about 20 KB per row at K = 10) out of
+// the caches and cost several times more per code: SCAPE's detector on one core (1 MB L2),
+// best of 6 interleaved passes over 8192 codes in blocks of 64 / 128 / 256 / 8192 rows: 178 /
+// 164 / 495 / 443 us per code (session 8, the machine shared with two trainings; 4096-row
+// blocks, the callers' chunk before, were 5x slower than 128). Callers pass any number of rows.
+constexpr int64_t kInferenceRows = 128;
+}  // namespace
+
 Eigen::VectorXf CollisionDetectorNet::probabilities(const MatrixXfR& Z) const {
   if (Z.cols() != impl_->L)
     throw InvalidArgument("detector: codes have " + std::to_string(Z.cols()) +
                           " columns, expected " + std::to_string(impl_->L));
   torch::NoGradGuard ng;
-  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {Z.rows(), Z.cols()}, torch::kFloat32);
-  const torch::Tensor p = torch::sigmoid(impl_->evaluate_raw(t).logit).contiguous();
   Eigen::VectorXf out(Z.rows());
-  std::memcpy(out.data(), p.data_ptr<float>(), sizeof(float) * size_t(out.size()));
+  for (int64_t b = 0; b < Z.rows(); b += kInferenceRows) {
+    const int64_t n = std::min<int64_t>(kInferenceRows, Z.rows() - b);
+    const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.row(b).data()), {n, Z.cols()}, torch::kFloat32);
+    const torch::Tensor p = torch::sigmoid(impl_->evaluate_raw(t).logit).contiguous();
+    std::memcpy(out.data() + b, p.data_ptr<float>(), sizeof(float) * size_t(n));
+  }
   return out;
 }
 
@@ -750,27 +763,30 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
                           " columns, expected " + std::to_string(impl_->L));
   torch::NoGradGuard ng;
   const int64_t M = Z.rows();
-  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32);
-  const Impl::Out o = impl_->evaluate_raw(t);
   DetectorPrediction r;
   r.probability.resize(M);
   r.energy.resize(M);
-  const torch::Tensor p = torch::sigmoid(o.logit).contiguous();
-  std::memcpy(r.probability.data(), p.data_ptr<float>(), sizeof(float) * size_t(M));
-  const torch::Tensor e = (o.ssum.to(torch::kFloat64) * impl_->scale).contiguous();
-  std::memcpy(r.energy.data(), e.data_ptr<double>(), sizeof(double) * size_t(M));
-  if (o.S.defined()) {
-    const torch::Tensor s = (o.S.to(torch::kFloat64) * impl_->scale).to(torch::kFloat32).contiguous();
-    r.domain_energy.resize(M, impl_->K);
-    std::memcpy(r.domain_energy.data(), s.data_ptr<float>(), sizeof(float) * size_t(s.numel()));
-  } else {
-    r.domain_energy.resize(M, 0);
+  r.domain_energy.resize(M, 0);
+  for (int64_t b = 0; b < M; b += kInferenceRows) {
+    const int64_t n = std::min<int64_t>(kInferenceRows, M - b);
+    const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.row(b).data()), {n, Z.cols()}, torch::kFloat32);
+    const Impl::Out o = impl_->evaluate_raw(t);
+    const torch::Tensor p = torch::sigmoid(o.logit).contiguous();
+    std::memcpy(r.probability.data() + b, p.data_ptr<float>(), sizeof(float) * size_t(n));
+    const torch::Tensor e = (o.ssum.to(torch::kFloat64) * impl_->scale).contiguous();
+    std::memcpy(r.energy.data() + b, e.data_ptr<double>(), sizeof(double) * size_t(n));
+    if (o.S.defined()) {
+      const torch::Tensor s = (o.S.to(torch::kFloat64) * impl_->scale).to(torch::kFloat32).contiguous();
+      if (r.domain_energy.cols() == 0) r.domain_energy.resize(M, impl_->K);
+      std::memcpy(r.domain_energy.row(b).data(), s.data_ptr<float>(), sizeof(float) * size_t(s.numel()));
+    }
+    if (o.clear.defined()) {
+      const torch::Tensor c = (o.clear.to(torch::kFloat64) * impl_->clear_scale).contiguous();
+      if (r.clearance.size() == 0) r.clearance.resize(M);
+      std::memcpy(r.clearance.data() + b, c.data_ptr<double>(), sizeof(double) * size_t(n));
+    }
   }
-  if (o.clear.defined()) {
-    const torch::Tensor c = (o.clear.to(torch::kFloat64) * impl_->clear_scale).contiguous();
-    r.clearance.resize(M);
-    std::memcpy(r.clearance.data(), c.data_ptr<double>(), sizeof(double) * size_t(M));
-  }
+  if (M == 0 && impl_->options.variant != DetectorVariant::ND) r.domain_energy.resize(0, impl_->K);
   return r;
 }
 
@@ -806,15 +822,18 @@ Eigen::VectorXf CollisionDetectorNet::logits_and_gradients(const MatrixXfR& Z, M
   G.resize(M, impl_->L);
   if (M == 0) return out;
   torch::AutoGradMode on(true);
-  const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.data()), {M, Z.cols()}, torch::kFloat32)
-                              .clone()
-                              .requires_grad_(true);
-  const torch::Tensor l = impl_->evaluate_raw(t).logit;
-  // Each logit depends on its own row only: the gradient of the sum is the per-row gradient.
-  const torch::Tensor g = torch::autograd::grad({l.sum()}, {t})[0].contiguous();
-  const torch::Tensor lc = l.detach().contiguous();
-  std::memcpy(out.data(), lc.data_ptr<float>(), sizeof(float) * size_t(M));
-  std::memcpy(G.data(), g.data_ptr<float>(), sizeof(float) * size_t(M * impl_->L));
+  for (int64_t b = 0; b < M; b += kInferenceRows) {
+    const int64_t n = std::min<int64_t>(kInferenceRows, M - b);
+    const torch::Tensor t = torch::from_blob(const_cast<float*>(Z.row(b).data()), {n, Z.cols()}, torch::kFloat32)
+                                .clone()
+                                .requires_grad_(true);
+    const torch::Tensor l = impl_->evaluate_raw(t).logit;
+    // Each logit depends on its own row only: the gradient of the sum is the per-row gradient.
+    const torch::Tensor g = torch::autograd::grad({l.sum()}, {t})[0].contiguous();
+    const torch::Tensor lc = l.detach().contiguous();
+    std::memcpy(out.data() + b, lc.data_ptr<float>(), sizeof(float) * size_t(n));
+    std::memcpy(G.row(b).data(), g.data_ptr<float>(), sizeof(float) * size_t(n * impl_->L));
+  }
   return out;
 }
 
