@@ -456,11 +456,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   if (!o.teacher.empty()) teacher = std::make_unique<CollisionDetectorNet>(load(o.teacher, L, K));
   Eigen::VectorXf teacher_p;
   if (teacher) {
-    teacher_p.resize(M);
-    for (int64_t b = 0; b < M; b += 4096) {
-      const int64_t c = std::min<int64_t>(4096, M - b);
-      teacher_p.segment(b, c) = teacher->probabilities(samples.zall.middleRows(b, c));
-    }
+    teacher_p = teacher->probabilities(samples.zall);
   }
   CollisionDetectorNet net;
   net.impl_ = std::make_unique<Impl>();
@@ -1055,11 +1051,13 @@ void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t
   const double inf = std::numeric_limits<double>::infinity();
   ev.defer_lo = cut[best_i] < n ? double(prob[Eigen::Index(order[cut[best_i]])]) : inf;
   ev.defer_hi = cut[best_j] < n ? double(prob[Eigen::Index(order[cut[best_j]])]) : inf;
-  const std::int64_t fn = pos_below[best_i], fp = neg_from[best_j];
-  ev.defer_share = n ? double(cut[best_j] - cut[best_i]) / double(n) : 0.0;
-  ev.defer_classify = n ? 1.0 - double(fn + fp) / double(n) : 0.0;
-  ev.defer_fp_rate = N > 0 ? double(fp) / double(N) : 0.0;
-  ev.defer_fn_rate = P > 0 ? double(fn) / double(P) : 0.0;
+  // The band's figures, counted as any band applied elsewhere is (the same fn and fp as
+  // pos_below[best_i] and neg_from[best_j], since ties are never split).
+  const DeferralOutcome o = apply_deferral_band(prob, y, ev.defer_lo, ev.defer_hi);
+  ev.defer_share = o.share;
+  ev.defer_classify = o.classify;
+  ev.defer_fp_rate = o.fp_rate;
+  ev.defer_fn_rate = o.fn_rate;
 }
 
 }  // namespace
@@ -1180,21 +1178,7 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   }
   MatrixXfR Z(n, L);
   for (int64_t r = 0; r < n; ++r) Z.row(r) = s.zall.row(idx[size_t(r)]);
-  DetectorPrediction pr;
-  {
-    // In chunks, so that huge evaluations do not hold every activation at once.
-    const int64_t chunk = 4096;
-    pr.probability.resize(n);
-    pr.energy.resize(n);
-    pr.domain_energy.resize(n, net.variant() == DetectorVariant::ND ? 0 : K);
-    for (int64_t b = 0; b < n; b += chunk) {
-      const int64_t c = std::min(chunk, n - b);
-      const DetectorPrediction p = net.predict(Z.middleRows(b, c));
-      pr.probability.segment(b, c) = p.probability;
-      pr.energy.segment(b, c) = p.energy;
-      if (pr.domain_energy.cols()) pr.domain_energy.middleRows(b, c) = p.domain_energy;
-    }
-  }
+  const DetectorPrediction pr = net.predict(Z);  // in blocks of kInferenceRows inside
   const double scale = net.energy_scale();
   double se = 0, sd = 0;
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(n);

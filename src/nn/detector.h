@@ -276,7 +276,6 @@ struct DetectorEvaluation {
   std::optional<DeferralOutcome> defer_applied;
 };
 
-
 // The outcome of band [lo, hi) on `probability` against `colliding` (M each). O(M).
 // InvalidArgument for sizes that differ or unless 0 <= lo <= hi (NaN refused, hi may be
 // +infinity).
