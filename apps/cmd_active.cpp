@@ -14,7 +14,7 @@ namespace {
 
 struct ActiveCli {
   std::string model, out, variant = "ours", activation = "relu";
-  long long budget = 0, initial = 0, candidates = 0, block = 256;
+  long long budget = 0, initial = 0, candidates = 0, block = 256, calibration = 0;
   int rounds = 0;
   unsigned long long seed = 0;
   ActiveOptions o;
@@ -37,6 +37,7 @@ void run_active(ActiveCli& c) {
   o.initial = c.initial;
   o.candidates = c.candidates;
   o.block = c.block;
+  o.calibration = c.calibration;
   o.det.variant = parse_detector_variant(c.variant);
   o.det.activation = parse_activation(c.activation);
   apply_architecture(c.arch, o.det);
@@ -51,8 +52,9 @@ void run_active(ActiveCli& c) {
   o.on_stage = [&](int round, const std::string& stage, std::int64_t total) {
     end_stage();
     const std::string what = "active round " + std::to_string(round) + "/" + std::to_string(c.rounds) + " " + stage;
-    progress = std::make_unique<Progress>(what, (long long)total, stage == "label" ? "labels" : stage == "train" ? "epochs" : "members");
-    if (stage == "label") ticker = std::make_unique<ProgressTicker>(*progress);
+    const bool labels = stage == "label" || stage == "calibration";
+    progress = std::make_unique<Progress>(what, (long long)total, labels ? "labels" : stage == "train" ? "epochs" : "members");
+    if (labels) ticker = std::make_unique<ProgressTicker>(*progress);
   };
   o.on_label = [&] {
     if (progress) progress->add();
@@ -76,6 +78,7 @@ void run_active(ActiveCli& c) {
     const nlohmann::ordered_json js = {{"detector", s.detector},
                                        {"samples", s.samples},
                                        {"state", s.state},
+                                       {"calibration", s.calibration.empty() ? nlohmann::json() : nlohmann::json(s.calibration)},
                                        {"labels_used", s.labels_used},
                                        {"budget", s.budget},
                                        {"rounds", s.rounds.size()},
@@ -97,6 +100,18 @@ void run_active(ActiveCli& c) {
       std::printf(", test %.2f%% (fp %.2f%%, fn %.2f%%)", 100 * r.test.classify, 100 * r.test.fp_rate,
                   100 * r.test.fn_rate);
     std::printf(", %.1f s\n", r.seconds);
+    if (r.calibrated) {
+      // The band to pass to evaluate / bench-detect --defer-band (float probabilities: 9 digits
+      // round-trip).
+      std::printf("  calibration band [%.9g, %.9g): %.2f%% of its %lld codes to the exact detector",
+                  r.calibration.defer_lo, r.calibration.defer_hi, 100 * r.calibration.defer_share,
+                  (long long)r.calibration.samples);
+      if (r.tested && r.test.defer_applied)
+        std::printf("; on the test set %.2f%% deferred, classify %.2f%%, fp %.2f%%, fn %.2f%%",
+                    100 * r.test.defer_applied->share, 100 * r.test.defer_applied->classify,
+                    100 * r.test.defer_applied->fp_rate, 100 * r.test.defer_applied->fn_rate);
+      std::printf("\n");
+    }
   }
   std::printf("%s: %lld of %lld labels used, %zu rounds (%d run now); labels in %s\n", s.detector.c_str(),
               (long long)s.labels_used, (long long)s.budget, s.rounds.size(), s.rounds_run, s.samples.c_str());
@@ -130,6 +145,10 @@ void register_active(CLI::App& app) {
   cmd->add_option("--ensemble", c->o.ensemble, "members for --strategy ensemble")->capture_default_str();
   cmd->add_option("--uniform-share", c->o.uniform_share, "share of each round's labels drawn at random")
       ->capture_default_str();
+  cmd->add_option("--calibration", c->calibration,
+                  "N uniform labels held out (counted in --budget) to choose each round's deferral band "
+                  "(DETECTOR.calibration.h5); the band is applied to --test")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--epochs", c->o.det.epochs, "epochs of round 0")->capture_default_str();
   cmd->add_option("--round-epochs", c->o.round_epochs, "epochs of the warm-started rounds (default --epochs)");
   cmd->add_option("--test", c->o.test_data,

@@ -39,6 +39,12 @@ std::uint64_t candidate_seed(std::uint64_t seed, int round) {
   return x == seed ? x + 1 : x;
 }
 
+// JSON has no infinity: an infinite band end is written as null and read back as +infinity.
+json band_end(double x) { return std::isfinite(x) ? json(x) : json(); }
+double band_end(const json& js) {
+  return js.is_null() ? std::numeric_limits<double>::infinity() : js.get<double>();
+}
+
 void write_json_atomic(const std::string& path, const json& js) {
   const std::string tmp = path + ".tmp";
   {
@@ -95,6 +101,7 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
   if (d.lr_final != 1) js["lr_final"] = d.lr_final;
   if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
   if (d.w_clear != 0) js["w_clear"] = d.w_clear;
+  if (o.calibration != 0) js["calibration"] = o.calibration;
   return js;
 }
 
@@ -111,8 +118,27 @@ json evaluation_json(const DetectorEvaluation& e) {
           {"fn_target_threshold", e.fn_target_threshold},
           {"fn_target_fp_rate", e.fn_target_fp_rate},
           // Share of the test codes the cascade hands to the exact detector for 97% accuracy
-          // and fn <= fn_target (evaluate's defer band; recorded since session 7).
-          {"defer_share", e.defer_share}};
+          // and fn <= fn_target (evaluate's defer band; recorded since session 7), and the
+          // band itself with its figures (since session 9).
+          {"defer_share", e.defer_share},
+          {"defer_lo", band_end(e.defer_lo)},
+          {"defer_hi", band_end(e.defer_hi)},
+          {"defer_classify", e.defer_classify},
+          {"defer_fp_rate", e.defer_fp_rate},
+          {"defer_fn_rate", e.defer_fn_rate},
+          // A band chosen elsewhere (the calibration set's) applied to these samples.
+          {"defer_applied", e.defer_applied ? json{{"lo", band_end(e.defer_applied->lo)},
+                                                   {"hi", band_end(e.defer_applied->hi)},
+                                                   {"samples", e.defer_applied->samples},
+                                                   {"deferred", e.defer_applied->deferred},
+                                                   {"fp", e.defer_applied->fp},
+                                                   {"fn", e.defer_applied->fn},
+                                                   {"colliding", e.defer_applied->colliding},
+                                                   {"share", e.defer_applied->share},
+                                                   {"classify", e.defer_applied->classify},
+                                                   {"fp_rate", e.defer_applied->fp_rate},
+                                                   {"fn_rate", e.defer_applied->fn_rate}}
+                                            : json()}};
 }
 
 json round_json(const ActiveRound& r) {
@@ -127,6 +153,7 @@ json round_json(const ActiveRound& r) {
              {"colliding_share", r.colliding_share},
              {"validation_classify", r.validation_classify},
              {"test", r.tested ? evaluation_json(r.test) : json()},
+             {"calibration", r.calibrated ? evaluation_json(r.calibration) : json()},
              {"select_seconds", r.select_seconds},
              {"label_seconds", r.label_seconds},
              {"train_seconds", r.train_seconds},
@@ -141,6 +168,52 @@ std::string active_round_json(const ActiveRound& round) { return round_json(roun
 
 namespace {
 
+DetectorEvaluation evaluation_from_json(const json& t) {
+  DetectorEvaluation e;
+  e.samples = t.at("samples").get<std::int64_t>();
+  e.classify = t.at("classify").get<double>();
+  e.fp_rate = t.at("fp_rate").get<double>();
+  e.fn_rate = t.at("fn_rate").get<double>();
+  e.collision_share = t.at("collision_share").get<double>();
+  for (int a = 0; a < 2; ++a)
+    for (int b = 0; b < 2; ++b) e.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
+  // Recorded since session 5 (null: undefined, one class only; absent in older states).
+  auto number = [&](const char* key, double fallback) {
+    return t.contains(key) && !t.at(key).is_null() ? t.at(key).get<double>() : fallback;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  e.auc = number("auc", nan);
+  e.fn_target = number("fn_target", e.fn_target);
+  e.fn_target_threshold = number("fn_target_threshold", nan);
+  e.fn_target_fp_rate = number("fn_target_fp_rate", nan);
+  e.defer_share = number("defer_share", nan);
+  // Since session 9.
+  if (t.contains("defer_lo")) {
+    e.defer_lo = band_end(t.at("defer_lo"));
+    e.defer_hi = band_end(t.at("defer_hi"));
+    e.defer_classify = number("defer_classify", nan);
+    e.defer_fp_rate = number("defer_fp_rate", nan);
+    e.defer_fn_rate = number("defer_fn_rate", nan);
+  }
+  if (t.contains("defer_applied") && !t.at("defer_applied").is_null()) {
+    const json& a = t.at("defer_applied");
+    DeferralOutcome o;
+    o.lo = band_end(a.at("lo"));
+    o.hi = band_end(a.at("hi"));
+    o.samples = a.at("samples").get<std::int64_t>();
+    o.deferred = a.at("deferred").get<std::int64_t>();
+    o.fp = a.at("fp").get<std::int64_t>();
+    o.fn = a.at("fn").get<std::int64_t>();
+    o.colliding = a.at("colliding").get<std::int64_t>();
+    o.share = a.at("share").get<double>();
+    o.classify = a.at("classify").get<double>();
+    o.fp_rate = a.at("fp_rate").get<double>();
+    o.fn_rate = a.at("fn_rate").get<double>();
+    e.defer_applied = o;
+  }
+  return e;
+}
+
 ActiveRound round_from_json(const json& js) {
   ActiveRound r;
   r.round = js.at("round").get<int>();
@@ -153,27 +226,11 @@ ActiveRound round_from_json(const json& js) {
   r.chosen_accuracy = js.at("chosen_accuracy").get<double>();
   r.colliding_share = js.at("colliding_share").get<double>();
   r.validation_classify = js.at("validation_classify").get<double>();
-  if (!js.at("test").is_null()) {
-    const json& t = js.at("test");
-    r.tested = true;
-    r.test.samples = t.at("samples").get<std::int64_t>();
-    r.test.classify = t.at("classify").get<double>();
-    r.test.fp_rate = t.at("fp_rate").get<double>();
-    r.test.fn_rate = t.at("fn_rate").get<double>();
-    r.test.collision_share = t.at("collision_share").get<double>();
-    for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b) r.test.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
-    // Recorded since session 5 (null: undefined, one class only; absent in older states).
-    auto number = [&](const char* key, double fallback) {
-      return t.contains(key) && !t.at(key).is_null() ? t.at(key).get<double>() : fallback;
-    };
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    r.test.auc = number("auc", nan);
-    r.test.fn_target = number("fn_target", r.test.fn_target);
-    r.test.fn_target_threshold = number("fn_target_threshold", nan);
-    r.test.fn_target_fp_rate = number("fn_target_fp_rate", nan);
-    r.test.defer_share = number("defer_share", nan);
-  }
+  r.tested = !js.at("test").is_null();
+  if (r.tested) r.test = evaluation_from_json(js.at("test"));
+  // Recorded since session 9 (absent in older states).
+  r.calibrated = js.contains("calibration") && !js.at("calibration").is_null();
+  if (r.calibrated) r.calibration = evaluation_from_json(js.at("calibration"));
   r.select_seconds = js.at("select_seconds").get<double>();
   r.label_seconds = js.at("label_seconds").get<double>();
   r.train_seconds = js.at("train_seconds").get<double>();
@@ -191,15 +248,6 @@ LabelledSamples take_rows(const LabelledSamples& s, std::int64_t begin, std::int
   r.colliding = s.colliding.segment(begin, n);
   if (s.clearance.size() > 0) r.clearance = s.clearance.segment(begin, n);
   return r;
-}
-
-Eigen::VectorXf probabilities(const CollisionDetectorNet& net, const MatrixXfR& Z) {
-  Eigen::VectorXf p(Z.rows());
-  for (Eigen::Index b = 0; b < Z.rows(); b += 4096) {
-    const Eigen::Index c = std::min<Eigen::Index>(4096, Z.rows() - b);
-    p.segment(b, c) = net.probabilities(Z.middleRows(b, c));
-  }
-  return p;
 }
 
 // The n lowest scores (ties by index), then `uniform` more drawn at random from the rest.
@@ -222,6 +270,8 @@ std::vector<std::int64_t> pick(const Eigen::VectorXd& score, std::int64_t n, std
 }
 
 }  // namespace
+
+std::uint64_t calibration_seed(std::uint64_t seed) { return candidate_seed(seed, 0); }
 
 std::vector<std::int64_t> active_schedule(std::int64_t budget, int rounds, std::int64_t initial) {
   if (budget <= 0) throw InvalidArgument("active: --budget must be positive");
@@ -246,6 +296,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     throw InvalidArgument("active: --ensemble needs at least 2 members");
   if (!(o.uniform_share >= 0 && o.uniform_share <= 1))
     throw InvalidArgument("active: --uniform-share must be in [0, 1]");
+  if (o.calibration < 0 || (o.budget > 0 && o.calibration >= o.budget))
+    throw InvalidArgument("active: --calibration must be in [0, --budget) (got " + std::to_string(o.calibration) +
+                          " of a budget of " + std::to_string(o.budget) + ")");
   if (o.block <= 0) throw InvalidArgument("active: --block must be positive");
   if (!o.det.init.empty()) throw InvalidArgument("active: warm starts are managed by the run (no init)");
   if (out.empty()) throw InvalidArgument("active: --out is required");
@@ -261,6 +314,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   const int L = space.latent_dim(), K = space.embedding().z0();
   const std::string samples_path = o.samples_out.empty() ? out + ".samples.h5" : o.samples_out;
   const std::string state_path = out + ".active.json", checkpoint = out + ".checkpoint";
+  const std::string cal_path = out + ".calibration.h5";
+  // The rounds share what the calibration set leaves of the budget.
+  const std::int64_t ncal = o.calibration, train_budget = o.budget - ncal;
   auto round_file = [&](int r) { return out + ".round" + std::to_string(r) + ".pt"; };
 
   auto check_dims = [&](const std::string& path, const LabelledSamples& s) {
@@ -297,7 +353,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                                                         : std::string("no clearance")));
     }
   }
-  const std::vector<std::int64_t> schedule = active_schedule(o.budget, o.rounds, initial);
+  const std::vector<std::int64_t> schedule = active_schedule(train_budget, o.rounds, initial);
   std::vector<std::int64_t> cand_count(schedule.size(), 0);
   for (size_t r = 1; r < schedule.size(); ++r) {
     cand_count[r] = o.candidates > 0 ? o.candidates : 20 * schedule[r];
@@ -317,6 +373,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   sum.detector = out;
   sum.samples = samples_path;
   sum.state = state_path;
+  if (ncal > 0) sum.calibration = cal_path;
   const json args = arguments_json(o, fingerprint, samples_path, o.start_data.empty() ? 0 : start.size());
   int rounds_done = 0;
   double seconds_before = 0;
@@ -354,21 +411,57 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     sum.complete = true;
     return sum;
   }
+  // Training labels in the samples file so far (labels_used less the calibration set).
+  std::int64_t trained = rounds_done > 0 ? sum.labels_used - ncal : 0;
 
   // The samples file: created at the budget's size, or checked and reused.
   if (fs::exists(samples_path, ec)) {
     const SamplesInfo in = read_samples_info(samples_path);
-    if (in.source != kCodesSource || in.model_fingerprint != fingerprint || in.total != o.budget ||
+    if (in.source != kCodesSource || in.model_fingerprint != fingerprint || in.total != train_budget ||
         in.seed != o.seed)
       throw InvalidArgument(samples_path + ": exists but is not this run's samples file (source " +
                             in.source + ", seed " + std::to_string(in.seed) + ", capacity " +
                             std::to_string(in.total) + "); remove it to restart");
-    if (in.done < sum.labels_used)
+    if (in.done < trained)
       throw ParseError(samples_path, 0, "holds " + std::to_string(in.done) + " labels, the state " +
-                                            std::to_string(sum.labels_used));
+                                            std::to_string(trained));
   } else {
     if (rounds_done > 0) throw IoError(samples_path, "missing (the run's labels)");
-    create_codes_file(samples_path, model_dir, space, o.budget, o.seed, clearance.points, clearance.exclusion);
+    create_codes_file(samples_path, model_dir, space, train_budget, o.seed, clearance.points, clearance.exclusion);
+  }
+
+  // The calibration set: labelled before round 0 (resuming a partly labelled file), held out.
+  LabelledSamples cal;
+  if (ncal > 0) {
+    const std::uint64_t cseed = calibration_seed(o.seed);
+    std::int64_t have = 0;
+    if (fs::exists(cal_path, ec)) {
+      const SamplesInfo in = read_samples_info(cal_path);
+      if (in.source != kCodesSource || in.model_fingerprint != fingerprint || in.total != ncal || in.seed != cseed)
+        throw InvalidArgument(cal_path + ": exists but is not this run's calibration file (source " + in.source +
+                              ", seed " + std::to_string(in.seed) + ", capacity " + std::to_string(in.total) +
+                              "); remove it to restart");
+      have = in.done;
+    } else {
+      if (rounds_done > 0) throw IoError(cal_path, "missing (the run's calibration labels)");
+      create_codes_file(cal_path, model_dir, space, ncal, cseed, clearance.points, clearance.exclusion);
+    }
+    const MatrixXfR Zc = space.box().sample(cseed, 0, ncal);
+    if (have < ncal) {
+      if (o.on_stage) o.on_stage(0, "calibration", ncal);
+      for (std::int64_t k = 0; k < have; ++k)
+        if (o.on_label) o.on_label();
+      for (std::int64_t b = have; b < ncal; b += o.block) {
+        const std::int64_t n = std::min(o.block, ncal - b);
+        write_codes_rows(cal_path, b,
+                         label_codes(space, Zc.middleRows(b, n), o.threads, o.on_label, clearance.points,
+                                     clearance.exclusion));
+      }
+    }
+    cal = read_samples(cal_path);
+    if (cal.size() != ncal || cal.zall != Zc)
+      throw ParseError(cal_path, 0, "does not hold the run's " + std::to_string(ncal) + " calibration codes");
+    if (rounds_done == 0) sum.labels_used = ncal;
   }
 
   auto save_state = [&] {
@@ -382,6 +475,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                                    {"complete", sum.rounds.size() == schedule.size()},
                                    {"detector", out},
                                    {"samples", samples_path},
+                                   {"calibration_samples", ncal > 0 ? json(cal_path) : json()},
                                    {"last_round_detector", round_file(int(sum.rounds.size()) - 1)},
                                    {"rounds", rounds}});
   };
@@ -412,12 +506,12 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
       const std::int64_t C = cand_count[size_t(r)];
       const MatrixXfR cand = space.box().sample(candidate_seed(o.seed, r), 0, C);
       rr.candidates = C;
-      Eigen::VectorXf p = probabilities(net, cand);
+      Eigen::VectorXf p = net.probabilities(cand);
       if (o.strategy == "ensemble") {
         // Members: warm starts of this detector with other seeds, on the labels so far; the
         // score is the uncertainty of their mean (disagreement pulls it towards 0.5).
         if (o.on_stage) o.on_stage(r, "ensemble", o.ensemble - 1);
-        const LabelledSamples data = take_rows(read_samples(samples_path), 0, sum.labels_used);
+        const LabelledSamples data = take_rows(read_samples(samples_path), 0, trained);
         Eigen::VectorXd mean = p.cast<double>();
         for (int m = 1; m < o.ensemble; ++m) {
           DetectorNetOptions d = o.det;
@@ -425,7 +519,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
           d.seed = o.det.seed + 1000003ull * std::uint64_t(m);
           d.epochs = std::max(1, (o.round_epochs >= 0 ? o.round_epochs : o.det.epochs) / 2);
           const CollisionDetectorNet member = CollisionDetectorNet::train(data, K, d);
-          mean += probabilities(member, cand).cast<double>();
+          mean += member.probabilities(cand).cast<double>();
         }
         set_detector_threads(std::max(1, o.det.threads));
         p = (mean / double(o.ensemble)).cast<float>();
@@ -466,7 +560,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
         for (std::int64_t i : pickidx)
           if (!used[size_t(i)]) fill.push_back(i);
         for (size_t k = 0; k < fill.size() && row < need; ++k) chosen.row(row++) = cand.row(fill[k]);
-        const Eigen::VectorXf pc = probabilities(net, chosen);
+        const Eigen::VectorXf pc = net.probabilities(chosen);
         for (std::int64_t k = 0; k < need; ++k) chosen_p[size_t(k)] = pc[k];
       } else {
         for (std::int64_t i : pickidx) {
@@ -485,8 +579,8 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
         if (o.on_stage) o.on_stage(r, "label", need);
         const LabelledSamples have = read_samples(samples_path);
         std::int64_t reuse = 0;
-        while (reuse < need && sum.labels_used + reuse < have.size() &&
-               have.zall.row(sum.labels_used + reuse) == chosen.row(reuse))
+        while (reuse < need && trained + reuse < have.size() &&
+               have.zall.row(trained + reuse) == chosen.row(reuse))
           ++reuse;
         rr.reused = reuse;
         for (std::int64_t k = 0; k < reuse; ++k)
@@ -495,14 +589,14 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
           const std::int64_t n = std::min(o.block, need - b);
           const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label,
                                                   clearance.points, clearance.exclusion);
-          write_codes_rows(samples_path, sum.labels_used + b, lab);
+          write_codes_rows(samples_path, trained + b, lab);
         }
         rr.label_seconds = since(t_label);
         // How the previous detector did on the codes it chose (chosen_p: its probabilities).
         const LabelledSamples now = read_samples(samples_path);
         std::int64_t right = 0, coll = 0;
         for (std::int64_t k = 0; k < need; ++k) {
-          const int y = now.colliding[sum.labels_used + k] != 0;
+          const int y = now.colliding[trained + k] != 0;
           coll += y;
           right += (chosen_p[size_t(k)] >= 0.5) == bool(y);
         }
@@ -540,9 +634,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     // 3. Training on every label so far (warm start after round 0).
     const auto t_train = Clock::now();
     const LabelledSamples all = read_samples(samples_path);
-    if (all.size() < rr.labels_used)
+    if (all.size() < trained + need)
       throw ParseError(samples_path, 0, "holds fewer labels than written");
-    const LabelledSamples data = all.size() == rr.labels_used ? all : take_rows(all, 0, rr.labels_used);
+    const LabelledSamples data = all.size() == trained + need ? all : take_rows(all, 0, trained + need);
     DetectorNetOptions d = o.det;
     if (r > 0) {
       d.init = round_file(r - 1);
@@ -552,9 +646,15 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     net = CollisionDetectorNet::train(data, K, d, checkpoint, o.on_epoch);
     rr.train_seconds = since(t_train);
     rr.validation_classify = evaluate(net, data, net.validation_indices()).classify;
+    if (ncal > 0) {
+      rr.calibrated = true;
+      rr.calibration = evaluate(net, cal);
+    }
     if (test.size() > 0) {
       rr.tested = true;
-      rr.test = evaluate(net, test);
+      EvaluateOptions eo;
+      if (rr.calibrated) eo.defer_band = std::array<double, 2>{rr.calibration.defer_lo, rr.calibration.defer_hi};
+      rr.test = evaluate(net, test, {}, eo);
     }
     rr.seconds = since(t_round);
     rr.total_seconds = seconds_before + since(t_call);
@@ -564,6 +664,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     net.save(round_file(r));
     sum.rounds.push_back(rr);
     sum.labels_used = rr.labels_used;
+    trained += need;
     save_state();
     net.save(out);
     fs::remove(checkpoint, ec);

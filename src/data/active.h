@@ -21,13 +21,24 @@
 //                points on the learned boundary that a response would return; candidates in
 //                order, the uncertainty ranking fills up if too few collide.
 //   uniform_share of each round's labels are candidates drawn at random instead (coverage).
-// Every exact label counts: labels_used <= budget always, == budget when the run is complete.
+// Calibration (calibration = N > 0): before round 0, N codes uniform in the box (seed
+// calibration_seed(seed), never the run's seed nor a round's) are labelled exactly and held
+// out: never trained on, never scored for selection. After each round the detector's
+// deferral band (DetectorEvaluation: fewest codes to the exact detector for 97% accuracy and
+// fn <= 2%) is chosen on them, and applied unchanged to the test set (test.defer_applied), so
+// that a cascade of an actively trained detector (whose own validation split is the actively
+// chosen codes, not the box's distribution) has a band that transfers. The N labels count
+// against the budget: the rounds share budget - N.
+// Every exact label counts: labels_used <= budget always, == budget when the run is complete
+// (labels_used includes the calibration labels).
 //
 // Files (OUT = the detector path):
 //   OUT                 the latest round's detector (after every round)
 //   OUT.samples.h5      (or samples_out) every label of the run in label order, a "codes"
 //                       samples file (data/samples.h): train-detector, evaluate --all, decode
 //                       read it
+//   OUT.calibration.h5  (calibration > 0) the held-out calibration labels, a "codes" samples
+//                       file (evaluate --all reads it)
 //   OUT.active.json     the run's state and per-round summaries (written atomically)
 //   OUT.round<r>.pt     the detector of the last finished round (the next round starts from it)
 //   OUT.checkpoint      training checkpoint of the round in progress
@@ -57,6 +68,8 @@ struct ActiveOptions {
   std::string strategy = "uncertainty";  // uncertainty | ensemble | boundary
   int ensemble = 3;                  // members, strategy ensemble (>= 2)
   double uniform_share = 0;          // 0..1: share of a round's labels drawn at random
+  std::int64_t calibration = 0;      // N held-out uniform labels for the deferral band (0: none;
+                                     // 0 <= N < budget, counted in it)
   DetectorNetOptions det;            // architecture and training; det.epochs: round 0
   int round_epochs = -1;             // epochs of rounds >= 1 (-1: det.epochs)
   std::string test_data;             // optional uniform test file, evaluated after each round
@@ -88,7 +101,11 @@ struct ActiveRound {
   double colliding_share = 0;       // of this round's labels
   double validation_classify = 0;   // on the detector's own validation split
   bool tested = false;              // test_data given:
-  DetectorEvaluation test;          //   evaluation on every sample of it
+  DetectorEvaluation test;          //   evaluation on every sample of it (with calibration:
+                                    //   test.defer_applied is the calibration band's outcome)
+  bool calibrated = false;          // calibration > 0:
+  DetectorEvaluation calibration;   //   evaluation on every calibration sample; its defer_lo /
+                                    //   defer_hi are the band to use (evaluate --defer-band)
   double select_seconds = 0, label_seconds = 0, train_seconds = 0, seconds = 0;
   double total_seconds = 0;         // wall time of the run so far (all sessions)
 };
@@ -99,6 +116,7 @@ struct ActiveSummary {
   int rounds_run = 0;               // rounds computed by this call
   bool complete = false;
   std::string detector, samples, state;
+  std::string calibration;          // the calibration samples file ("" without calibration)
 };
 
 // Throws InvalidArgument on bad options or a state/samples file from other arguments,
@@ -112,5 +130,9 @@ std::string active_round_json(const ActiveRound& round);
 
 // Rounds' label counts: [N0, n_1, ..., n_R] summing to the budget.
 std::vector<std::int64_t> active_schedule(std::int64_t budget, int rounds, std::int64_t initial);
+
+// The seed of a run's calibration codes (distinct from `seed` and from every round's
+// candidate seed; the codes are LatentBox::sample(calibration_seed(seed), 0, N)).
+std::uint64_t calibration_seed(std::uint64_t seed);
 
 }  // namespace lcol

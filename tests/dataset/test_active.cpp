@@ -267,6 +267,102 @@ TEST(Active, BudgetBoundaryDeterminismAndResume) {
   EXPECT_EQ(bytes(dir + "/b/det.pt.samples.h5"), bytes(dir + "/a/det.pt.samples.h5"));
 }
 
+// A calibration set: uniform codes of their own seed, labelled exactly, counted in the
+// budget, never trained on; each round's band is the one evaluate chooses on them, and the
+// test set's defer_applied is that band applied (checked against apply_deferral_band). An
+// interruption while labelling it resumes to the same files; the state reads back.
+TEST(Active, CalibrationSetIsHeldOutAndItsBandIsAppliedToTheTestSet) {
+  const std::string dir = temp("calibration");
+  AugmentOptions a;
+  a.samples = 300;
+  a.seed = 4321;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/test.h5", a);
+  const LabelledSamples test = read_samples(dir + "/test.h5");
+  ActiveOptions o = small_active();
+  o.budget = 200;
+  o.calibration = 40;
+  o.test_data = dir + "/test.h5";
+  std::atomic<long> labels{0};
+  o.on_label = [&] { ++labels; };
+  const ActiveSummary s = active_learning(model_dir(), dir + "/a/det.pt", o);
+  EXPECT_TRUE(s.complete);
+  EXPECT_EQ(s.labels_used, 200);
+  EXPECT_EQ(labels.load(), 200);
+  EXPECT_EQ(s.calibration, dir + "/a/det.pt.calibration.h5");
+  ASSERT_EQ(s.rounds.size(), 3u);
+  EXPECT_EQ(s.rounds[0].labels, 80);  // the initial set as without calibration
+  EXPECT_EQ(s.rounds[0].labels_used, 40 + 80);
+  EXPECT_EQ(s.rounds[1].labels + s.rounds[2].labels, 80);
+  // Training labels: the rounds' only; the detector never saw the calibration codes.
+  const LabelledSamples lab = read_samples(dir + "/a/det.pt.samples.h5");
+  EXPECT_EQ(lab.size(), 160);
+  EXPECT_EQ(lab.zall.topRows(80), space().box().sample(3, 0, 80));
+  const CollisionDetectorNet net = CollisionDetectorNet::load(dir + "/a/det.pt");
+  EXPECT_EQ(net.trained_samples(), 160);
+  // The calibration file: the box's codes of calibration_seed, exactly labelled.
+  EXPECT_NE(calibration_seed(3), 3u);
+  const LabelledSamples cal = read_samples(s.calibration);
+  ASSERT_EQ(cal.size(), 40);
+  EXPECT_EQ(cal.zall, space().box().sample(calibration_seed(3), 0, 40));
+  expect_same_data(label_codes(space(), cal.zall, 1), cal);
+  EXPECT_NE(cal.zall.row(0), lab.zall.row(0));
+  // The last round's band: chosen on the calibration set, applied to the test set.
+  const ActiveRound& last = s.rounds.back();
+  ASSERT_TRUE(last.calibrated);
+  const DetectorEvaluation ec = evaluate(net, cal);
+  EXPECT_EQ(last.calibration.samples, 40);
+  EXPECT_DOUBLE_EQ(last.calibration.defer_lo, ec.defer_lo);
+  EXPECT_DOUBLE_EQ(last.calibration.defer_hi, ec.defer_hi);
+  EXPECT_DOUBLE_EQ(last.calibration.defer_share, ec.defer_share);
+  ASSERT_TRUE(last.tested && last.test.defer_applied);
+  const DeferralOutcome applied =
+      apply_deferral_band(net.probabilities(test.zall), test.colliding, ec.defer_lo, ec.defer_hi);
+  EXPECT_EQ(last.test.defer_applied->deferred, applied.deferred);
+  EXPECT_EQ(last.test.defer_applied->fp, applied.fp);
+  EXPECT_EQ(last.test.defer_applied->fn, applied.fn);
+  EXPECT_DOUBLE_EQ(last.test.defer_applied->classify, applied.classify);
+  std::printf("calibration band [%g, %g): %.1f%% of the calibration set, %.1f%% of the test set "
+              "deferred, test classify %.3f -> %.3f\n",
+              ec.defer_lo, ec.defer_hi, 100 * ec.defer_share, 100 * applied.share, last.test.classify,
+              applied.classify);
+  // The state reads back (infinite band ends included).
+  const ActiveSummary again = active_learning(model_dir(), dir + "/a/det.pt", o);
+  EXPECT_EQ(again.rounds_run, 0);
+  for (size_t k = 0; k < s.rounds.size(); ++k) {
+    ASSERT_TRUE(again.rounds[k].calibrated);
+    EXPECT_DOUBLE_EQ(again.rounds[k].calibration.defer_lo, s.rounds[k].calibration.defer_lo);
+    EXPECT_DOUBLE_EQ(again.rounds[k].calibration.defer_hi, s.rounds[k].calibration.defer_hi);
+    ASSERT_TRUE(again.rounds[k].test.defer_applied);
+    EXPECT_EQ(again.rounds[k].test.defer_applied->deferred, s.rounds[k].test.defer_applied->deferred);
+  }
+  // Another calibration size is another run; sizes outside [0, budget) are refused.
+  ActiveOptions other = o;
+  other.calibration = 20;
+  EXPECT_THROW(active_learning(model_dir(), dir + "/a/det.pt", other), InvalidArgument);
+  other.calibration = 200;
+  EXPECT_THROW(active_learning(model_dir(), dir + "/c/det.pt", other), InvalidArgument);
+  other.calibration = -1;
+  EXPECT_THROW(active_learning(model_dir(), dir + "/c/det.pt", other), InvalidArgument);
+  // Interrupted while labelling the calibration set (after two committed blocks of 16):
+  // resumed, the same files and detector.
+  ActiveOptions cut = o;
+  long n = 0;
+  cut.on_label = [&] {
+    if (++n == 36) throw Stop{};
+  };
+  EXPECT_THROW(active_learning(model_dir(), dir + "/b/det.pt", cut), Stop);
+  EXPECT_EQ(read_samples_info(dir + "/b/det.pt.calibration.h5").done, 32);
+  EXPECT_FALSE(fs::exists(dir + "/b/det.pt.active.json"));
+  ActiveOptions resume = o;
+  resume.on_label = {};
+  const ActiveSummary r = active_learning(model_dir(), dir + "/b/det.pt", resume);
+  EXPECT_EQ(r.labels_used, 200);
+  EXPECT_EQ(bytes(dir + "/b/det.pt.calibration.h5"), bytes(dir + "/a/det.pt.calibration.h5"));
+  EXPECT_EQ(bytes(dir + "/b/det.pt.samples.h5"), bytes(dir + "/a/det.pt.samples.h5"));
+  EXPECT_EQ(CollisionDetectorNet::load(dir + "/b/det.pt").probabilities(test.zall), net.probabilities(test.zall));
+}
+
 TEST(Active, EnsembleAndBoundaryStrategiesSpendTheBudget) {
   const std::string dir = temp("strategies");
   for (const char* strategy : {"ensemble", "boundary"}) {
@@ -369,6 +465,26 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   EXPECT_EQ(lines[2]["labels_used"], 40);
   EXPECT_EQ(lines[2]["complete"], true);
   EXPECT_EQ(lines[2]["rounds_run"], 2);
+  {
+    // --calibration: held-out labels in the budget, the band printed per round (text) and
+    // its file named in the summary (JSON, on the rerun: nothing computed).
+    const std::string cal = "active --model " + m + " --budget 40 --rounds 1 --seed 2 --initial 16 "
+                            "--candidates 100 --epochs 2 --calibration 8 --out " + dir + "/k.pt" + common;
+    test::CmdResult k = test::run_cli(cal);
+    ASSERT_EQ(k.status, 0) << k.out;
+    EXPECT_NE(k.out.find("calibration band ["), std::string::npos) << k.out;
+    EXPECT_NE(k.out.find("40 of 40 labels used"), std::string::npos) << k.out;
+    k = test::run_cli(cal + " --json");
+    ASSERT_EQ(k.status, 0) << k.out;
+    const std::vector<nlohmann::json> kl = json_lines(k.out);
+    ASSERT_EQ(kl.size(), 3u) << k.out;
+    EXPECT_EQ(kl[0]["labels_used"], 24);
+    EXPECT_EQ(kl[1]["calibration"]["samples"], 8);
+    EXPECT_EQ(kl[2]["calibration"], dir + "/k.pt.calibration.h5");
+    EXPECT_EQ(read_samples(dir + "/k.pt.calibration.h5").size(), 8);
+    test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --seed 2 --calibration 40 --out " +
+                                dir + "/k2.pt" + common);
+  }
   // Rerun of a finished run: nothing computed, the same round lines from its state.
   r = test::run_cli(cmd);
   ASSERT_EQ(r.status, 0) << r.out;
