@@ -51,7 +51,8 @@ target_link_libraries(lcol_acap PUBLIC lcol_core)
 
 # --- learning (the only part that links libtorch) ---
 find_package(Torch REQUIRED)
-add_library(lcol_nn src/nn/affine_decoder.cpp src/nn/embedding.cpp src/nn/pose_space.cpp src/nn/embedding_eval.cpp src/nn/detector.cpp)
+add_library(lcol_nn src/nn/affine_decoder.cpp src/nn/embedding.cpp src/nn/pose_space.cpp src/nn/embedding_eval.cpp src/nn/detector.cpp
+  src/nn/cascade.cpp)
 target_link_libraries(lcol_nn PUBLIC lcol_acap lcol_core TBB::tbb PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
 
 # --- stage-2 training data: labelled latent samples in HDF5 (C API; no libtorch headers) ---

@@ -11,9 +11,11 @@
 // Also: the network's FLOP count, the machine's sgemm rate measured in the same run, the
 // share of it the detector reaches, and the detector's accuracy on these samples against
 // the exact labels (an independent uniform test set when the seed differs from augment's).
-// --defer-band LO HI adds the cascade: every code through the network, those with
-// LO <= P < HI also decoded and checked exactly (their per-pose times measured in this run
-// are summed), the rest answered by the network; its time, speed-up and accuracy.
+// --defer-band LO HI adds the cascade (nn/cascade.h), run end to end on the same codes in
+// batches of --batch: every code through the network, those with LO <= P < HI decoded and
+// checked exactly (collides: the first pair answers), the rest answered by the network; its
+// time, speed-ups against exact detection from codes (full detect, and the yes/no query
+// collides, timed per pose in the exact loop) and accuracy against the exact labels.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -24,6 +26,7 @@
 #include "commands.h"
 #include "detector_cli.h"
 #include "mesh/errors.h"
+#include "nn/cascade.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "progress.h"
@@ -93,11 +96,9 @@ void run_bench(const BenchCli& c) {
   // Exact, one pose at a time on this thread: decode, ours, then FCL on the first poses.
   const SelfCollisionDetector ours(space.faces(), space.reference());
   const std::int64_t nf = std::min<std::int64_t>(c.fcl_samples, M);
-  double decode_s = 0, ours_s = 0, paper_s = 0, self_s = 0;
+  double decode_s = 0, ours_s = 0, any_s = 0, paper_s = 0, self_s = 0;
   std::int64_t colliding = 0, agree = 0, fn = 0, fp = 0, fcl_disagree = 0;
   std::vector<std::int64_t> o_agree(others.size(), 0), o_fn(others.size(), 0), o_fp(others.size(), 0);
-  // The cascade: the learned pass on every code plus decode + exact detection of the deferred.
-  double cascade_exact_s = 0;
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> truths(M);
   Progress progress("bench-detect exact", M, "poses");
   for (std::int64_t i = 0; i < M; ++i) {
@@ -109,10 +110,12 @@ void run_bench(const BenchCli& c) {
     const CollisionResult r = ours.detect(V);
     const double t_ours = seconds_since(t0);
     ours_s += t_ours;
+    t0 = Clock::now();
+    const bool any = ours.collides(V);  // the yes/no query (a cascade's exact step)
+    any_s += seconds_since(t0);
     const bool truth = r.colliding(), said = prob[i] >= 0.5f;  // evaluate's rule (P >= 0.5)
+    if (any != truth) throw Error("bench-detect: collides() and detect() disagree on sample " + std::to_string(i));
     truths[i] = truth;
-    if (cascade && prob[i] >= c.defer_band[0] && prob[i] < c.defer_band[1])
-      cascade_exact_s += t_decode + t_ours;  // apply_deferral_band's rule, timed
     colliding += truth;
     agree += truth == said;
     fn += truth && !said;
@@ -136,7 +139,7 @@ void run_bench(const BenchCli& c) {
     progress.draw();
   }
   progress.finish();
-  const double per_ours = ours_s / M, per_decode = decode_s / M;
+  const double per_ours = ours_s / M, per_any = any_s / M, per_decode = decode_s / M;
   const double per_paper = nf ? paper_s / nf : NAN, per_self = nf ? self_s / nf : NAN;
   const double per_learned = learned_s / M;
   auto speed = [&](double per_pose, bool with_decode) {
@@ -164,6 +167,7 @@ void run_bench(const BenchCli& c) {
         {"fcl_paper_s", per_paper * M},
         {"fcl_self_s", per_self * M},
         {"ours_ms_per_pose", 1e3 * per_ours},
+        {"ours_yes_no_ms_per_pose", 1e3 * per_any},
         {"fcl_paper_ms_per_pose", 1e3 * per_paper},
         {"fcl_self_ms_per_pose", 1e3 * per_self}}},
       {"speedup_from_meshes",
@@ -204,16 +208,43 @@ void run_bench(const BenchCli& c) {
   }
   if (!others.empty()) js["compare"] = cmp;
   if (cascade) {
-    const DeferralOutcome o = apply_deferral_band(prob, truths, c.defer_band[0], c.defer_band[1]);
-    const double per_cascade = (learned_s + cascade_exact_s) / M;
+    // The cascade run end to end in batches, its answers scored against the exact labels
+    // (and its counts checked against apply_deferral_band's, the rule evaluate reports).
+    CascadeOptions co;
+    co.lo = c.defer_band[0];
+    co.hi = c.defer_band[1];
+    const CascadeDetector cd(net, space, co);
+    double net_s = 0, exact_s = 0;
+    std::int64_t deferred = 0, cfp = 0, cfn = 0;
+    const auto t0 = Clock::now();
+    for (std::int64_t b = 0; b < M; b += c.batch) {
+      const std::int64_t n = std::min<std::int64_t>(c.batch, M - b);
+      const CascadeResult r = cd.detect(Z.middleRows(b, n));
+      net_s += r.network_seconds;
+      exact_s += r.exact_seconds;
+      deferred += r.deferred_count;
+      for (std::int64_t k = 0; k < n; ++k) {
+        cfp += r.colliding[k] && !truths[b + k];
+        cfn += !r.colliding[k] && truths[b + k];
+      }
+    }
+    const double cascade_s = seconds_since(t0);
+    const DeferralOutcome o = apply_deferral_band(prob, truths, co.lo, co.hi);
+    if (o.deferred != deferred || o.fp != cfp || o.fn != cfn)
+      throw Error("bench-detect: the cascade's answers disagree with its band's counts");
+    const double per_cascade = cascade_s / M;
     js["cascade"] = {{"lo", c.defer_band[0]},
                      {"hi", c.defer_band[1]},
                      {"deferred", o.deferred},
                      {"deferred_share", o.share},
-                     {"s", learned_s + cascade_exact_s},
+                     {"s", cascade_s},
+                     {"network_s", net_s},
+                     {"exact_s", exact_s},
                      {"us_per_sample", 1e6 * per_cascade},
-                     // > 1: the cascade is faster than exact detection from codes by that factor.
+                     // > 1: the cascade is faster than exact detection from codes by that factor
+                     // (decode + detect with depths; decode + the yes/no query).
                      {"speedup_vs_ours_from_latent", (per_ours + per_decode) / per_cascade},
+                     {"speedup_vs_yes_no_from_latent", (per_any + per_decode) / per_cascade},
                      {"classify", o.classify},
                      // shares of all samples, as bench-detect's other rates
                      {"fp_rate", double(o.fp) / M},
@@ -237,6 +268,7 @@ void run_bench(const BenchCli& c) {
   row("FCL (paper's way)", per_paper);
   row("FCL self-traversal", per_self);
   row("ours (exact)", per_ours);
+  row("ours, yes/no only", per_any);
   std::printf("  decode %.3f ms per pose; FCL on %lld poses (%lld pair-list disagreements)\n",
               1e3 * per_decode, (long long)nf, (long long)fcl_disagree);
   std::printf("  learned vs exact labels: classify %.1f%%, fp %.1f%%, fn %.1f%% (collision share %.1f%%)\n",
@@ -251,9 +283,11 @@ void run_bench(const BenchCli& c) {
   if (cascade) {
     const auto& k = js["cascade"];
     std::printf("  cascade [%.4g, %.4g) to the exact detector: %.1f%% deferred, %.1f us/sample (%.1fx "
-                "faster than ours from latent), classify %.1f%%, fp %.1f%%, fn %.1f%%\n",
+                "faster than ours from latent, %.1fx than its yes/no query), classify %.1f%%, fp %.1f%%, "
+                "fn %.1f%%\n",
                 c.defer_band[0], c.defer_band[1], 100 * k["deferred_share"].get<double>(),
                 k["us_per_sample"].get<double>(), k["speedup_vs_ours_from_latent"].get<double>(),
+                k["speedup_vs_yes_no_from_latent"].get<double>(),
                 100 * k["classify"].get<double>(), 100 * k["fp_rate"].get<double>(),
                 100 * k["fn_rate"].get<double>());
   }
@@ -280,8 +314,8 @@ void register_bench(CLI::App& app) {
   b->add_option("--repeats", c->repeats, "passes of the learned detector (best counts)")->capture_default_str();
   b->add_option("--defer-band", c->defer_band,
                 "LO HI: also time and score the cascade that hands codes with LO <= P < HI to the "
-                "exact detector (decode + detect) and answers the rest by the network (evaluate's "
-                "defer band)")
+                "exact detector (decode + collides) and answers the rest by the network (evaluate's "
+                "defer band), run end to end")
       ->expected(2);
   b->add_flag("--json", c->json, "print one JSON object");
   b->callback([c] { run_bench(*c); });

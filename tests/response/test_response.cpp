@@ -652,6 +652,11 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
   EXPECT_NEAR(js["cascade"]["classify"].get<double>(), c_agree / 60.0, 1e-12);
   EXPECT_GE(js["cascade"]["classify"].get<double>(), js["accuracy"]["classify"].get<double>() - 1e-12);
   EXPECT_GT(js["cascade"]["us_per_sample"].get<double>(), 0);
+  // Run end to end: its stages inside its wall time; the yes/no exact query timed beside.
+  EXPECT_LE(js["cascade"]["network_s"].get<double>() + js["cascade"]["exact_s"].get<double>(),
+            js["cascade"]["s"].get<double>() + 1e-9);
+  EXPECT_GT(js["exact"]["ours_yes_no_ms_per_pose"].get<double>(), 0);
+  EXPECT_GT(js["cascade"]["speedup_vs_yes_no_from_latent"].get<double>(), 0);
   expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
                         " --samples 10 --fcl-samples 0 --defer-band 0.7 0.3");
   EXPECT_NEAR(js["accuracy"]["collision_share"].get<double>(), colliding / 60.0, 1e-12);
