@@ -25,6 +25,7 @@ the argument; unreadable files raise OSError; other library errors RuntimeError.
 """
 
 from ._lcollision import (  # noqa: F401
+    Cascade,
     CollisionResult,
     Detector,
     PoseSpace,
@@ -37,6 +38,7 @@ from ._lcollision import (  # noqa: F401
 from . import _lcollision
 
 __all__ = [
+    "Cascade",
     "CollisionResult",
     "Detector",
     "PoseSpace",

@@ -28,6 +28,7 @@
 #include "mesh/errors.h"
 #include "mesh/family.h"
 #include "mesh/io.h"
+#include "nn/cascade.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
@@ -401,6 +402,40 @@ py::object probability(const PyNet& n, const py::handle& z) {
   return std::move(a);
 }
 
+// The network with an exact fallback in [lo, hi) (nn/cascade.h); keeps its space and
+// detector alive.
+struct PyCascade {
+  std::shared_ptr<const PoseSpace> space;
+  std::shared_ptr<const CollisionDetectorNet> net;
+  std::unique_ptr<CascadeDetector> cascade;
+};
+
+py::dict cascade_detect(const PyCascade& c, const py::handle& z) {
+  bool batch = false;
+  const MatrixXfR Z = codes_from(z, "z", c.space->latent_dim(), batch);
+  CascadeResult r;
+  {
+    py::gil_scoped_release nogil;
+    r = c.cascade->detect(Z);
+  }
+  const py::ssize_t M = py::ssize_t(r.probability.size());
+  py::array_t<bool> hit(M), deferred(M);
+  py::array_t<float> p(M);
+  for (py::ssize_t i = 0; i < M; ++i) {
+    hit.mutable_data()[i] = r.colliding[i] != 0;
+    deferred.mutable_data()[i] = r.deferred[i] != 0;
+    p.mutable_data()[i] = r.probability[i];
+  }
+  py::dict d;
+  d["colliding"] = std::move(hit);
+  d["deferred"] = std::move(deferred);
+  d["probability"] = std::move(p);
+  d["deferred_count"] = r.deferred_count;
+  d["network_seconds"] = r.network_seconds;
+  d["exact_seconds"] = r.exact_seconds;
+  return d;
+}
+
 ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle& z,
                           const ResolveOptions& o) {
   bool batch = false;
@@ -559,6 +594,30 @@ PYBIND11_MODULE(_lcollision, m) {
            [](const PyNet& n, const py::handle& z) { return value_and_gradient(n, z, true); }, py::arg("z"),
            "(logit, dlogit/dz), shapes as probability_and_gradient (the logit does not saturate)");
   m.def("set_threads", &set_detector_threads, py::arg("n"), "libtorch/OpenBLAS threads of the learned detector");
+
+  py::class_<PyCascade, std::shared_ptr<PyCascade>>(
+      m, "Cascade",
+      "The learned detector with an exact fallback: codes with lo <= P < hi are decoded and "
+      "checked exactly, the rest answered by the network (P < lo: free, P >= hi: colliding). "
+      "The band: evaluate's 'defer' lo/hi, or active --calibration's.")
+      .def(py::init([](const PyPoseSpace& s, const PyNet& n, double lo, double hi, int threads) {
+             auto c = std::make_shared<PyCascade>();
+             c->space = s.space;
+             c->net = n.net;
+             CascadeOptions o;
+             o.lo = lo;
+             o.hi = hi;
+             o.threads = threads;
+             py::gil_scoped_release nogil;
+             c->cascade = std::make_unique<CascadeDetector>(*c->net, *c->space, o);
+             return c;
+           }), py::arg("space"), py::arg("detector"), py::arg("lo"), py::arg("hi"), py::kw_only(),
+           py::arg("threads") = 1)
+      .def_property_readonly("lo", [](const PyCascade& c) { return c.cascade->options().lo; })
+      .def_property_readonly("hi", [](const PyCascade& c) { return c.cascade->options().hi; })
+      .def("detect", &cascade_detect, py::arg("z"),
+           "z [L] or [B, L] -> dict: colliding bool [B], deferred bool [B] (answered exactly), "
+           "probability float32 [B], deferred_count, network_seconds, exact_seconds");
 
   py::class_<ResolveResult>(m, "ResolveResult", "Collision response of one code (lcollision.resolve).")
       .def_readonly("certified", &ResolveResult::certified, "decode(z) has no self-collision (exact detector)")

@@ -86,6 +86,34 @@ def test_detector_values(net, space, model):
         np.testing.assert_allclose(gi, pi * (1 - pi) * lgi, rtol=2e-3, atol=1e-6)
 
 
+def test_cascade_answers(net, space, model):
+    """The cascade: the network outside [lo, hi), exact detection of the decoded mesh inside
+    (against the exact detector's check); [0, inf) is exact detection; bad bands refused."""
+    Z = np.ascontiguousarray(np.vstack([model[2], space.sample_box(8, 0, 80)]))
+    p = net.probability(Z)
+    det = space.exact_detector()
+    truth = np.array([det.check(m).colliding for m in space.decode(Z)])
+    lo, hi = float(np.quantile(p, 0.3)), float(np.quantile(p, 0.7))
+    c = lcollision.Cascade(space, net, lo, hi)
+    assert (c.lo, c.hi) == (lo, hi)
+    r = c.detect(Z)
+    assert r["colliding"].dtype == bool and r["colliding"].shape == (Z.shape[0],)
+    np.testing.assert_array_equal(r["probability"], p)
+    inside = (p >= lo) & (p < hi)
+    assert 0 < inside.sum() < Z.shape[0]
+    np.testing.assert_array_equal(r["deferred"], inside)
+    assert r["deferred_count"] == inside.sum()
+    np.testing.assert_array_equal(r["colliding"][inside], truth[inside])
+    np.testing.assert_array_equal(r["colliding"][~inside], p[~inside] >= hi)
+    exact = lcollision.Cascade(space, net, 0.0, float("inf"), threads=2).detect(Z)
+    np.testing.assert_array_equal(exact["colliding"], truth)
+    assert lcollision.Cascade(space, net, 0.5, 0.5).detect(Z[0])["deferred_count"] == 0
+    with pytest.raises(ValueError, match="lo <= hi"):
+        lcollision.Cascade(space, net, 0.7, 0.3)
+    with pytest.raises(ValueError, match="z: has"):
+        c.detect(np.zeros(space.latent_dim + 1, dtype=np.float32))
+
+
 def _fd_directional(f, z, d, h):
     return (f(z + h * d) - f(z - h * d)) / (2 * h)
 
