@@ -79,6 +79,16 @@ ActiveOptions small_active() {
 
 struct Stop {};
 
+// A uniform test set (DIR/test.h5) with a seed the run never uses; returns its path.
+std::string uniform_test_set(const std::string& dir, std::int64_t samples, std::uint64_t seed) {
+  AugmentOptions a;
+  a.samples = samples;
+  a.seed = seed;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/test.h5", a);
+  return dir + "/test.h5";
+}
+
 }  // namespace
 
 TEST(LabelCodes, AgreesWithAugmentAndIgnoresOrderAndThreads) {
@@ -166,14 +176,8 @@ TEST(Active, ScheduleSpendsTheBudgetExactly) {
 
 TEST(Active, BudgetBoundaryDeterminismAndResume) {
   const std::string dir = temp("run");
-  // A uniform test set with a seed the run never uses.
-  AugmentOptions a;
-  a.samples = 400;
-  a.seed = 1234;
-  a.threads = 1;
-  augment_samples(model_dir(), dir + "/test.h5", a);
   ActiveOptions o = small_active();
-  o.test_data = dir + "/test.h5";
+  o.test_data = uniform_test_set(dir, 400, 1234);
   std::atomic<long> labels{0};
   o.on_label = [&] { ++labels; };
   const ActiveSummary s = active_learning(model_dir(), dir + "/a/det.pt", o);
@@ -273,16 +277,11 @@ TEST(Active, BudgetBoundaryDeterminismAndResume) {
 // interruption while labelling it resumes to the same files; the state reads back.
 TEST(Active, CalibrationSetIsHeldOutAndItsBandIsAppliedToTheTestSet) {
   const std::string dir = temp("calibration");
-  AugmentOptions a;
-  a.samples = 300;
-  a.seed = 4321;
-  a.threads = 1;
-  augment_samples(model_dir(), dir + "/test.h5", a);
-  const LabelledSamples test = read_samples(dir + "/test.h5");
   ActiveOptions o = small_active();
   o.budget = 200;
   o.calibration = 40;
-  o.test_data = dir + "/test.h5";
+  o.test_data = uniform_test_set(dir, 300, 4321);
+  const LabelledSamples test = read_samples(o.test_data);
   std::atomic<long> labels{0};
   o.on_label = [&] { ++labels; };
   const ActiveSummary s = active_learning(model_dir(), dir + "/a/det.pt", o);
