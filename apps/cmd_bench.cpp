@@ -1,7 +1,7 @@
 // The paper's Table 3 in one run:
 //   lcollision bench-detect --model MODEL_DIR --detector DETECTOR [--compare D2 ...]
 //                           [--samples 15000] [--seed S] [--batch 500] [--fcl-samples 1000]
-//                           [--defer-band LO HI] [--json]
+//                           [--defer-band LO HI | --calibration FILE.h5] [--json]
 // For the same latent samples (uniform in the model's 1.2x box): the learned detector on one
 // core in batches, against exact detection by (a) FCL as the paper used it (the model
 // collided with itself through the public API), (b) FCL with a self-traversal and (c) our
@@ -20,6 +20,7 @@
 #include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "collision/fcl_baseline.h"
 #include "collision/self_collision.h"
@@ -41,6 +42,7 @@ struct BenchCli {
   unsigned long long seed = 12345;
   int batch = 500, repeats = 3;
   std::vector<double> defer_band;  // --defer-band LO HI: the cascade (evaluate's "defer")
+  std::string calibration;         // --calibration FILE: the cascade with the band chosen there
   bool json = false;
 };
 
@@ -52,8 +54,10 @@ double seconds_since(Clock::time_point t0) {
 void run_bench(const BenchCli& c) {
   if (c.samples < 1 || c.batch < 1 || c.fcl_samples < 0 || c.repeats < 1)
     throw InvalidArgument("bench-detect: need --samples >= 1, --batch >= 1, --fcl-samples >= 0, --repeats >= 1");
-  const bool cascade = !c.defer_band.empty();
-  if (cascade)  // the band's checks up front (InvalidArgument before any work)
+  if (!c.calibration.empty() && !c.defer_band.empty())
+    throw InvalidArgument("bench-detect: --calibration and --defer-band both give the band; pass one");
+  const bool cascade = !c.defer_band.empty() || !c.calibration.empty();
+  if (!c.defer_band.empty())  // the band's checks up front (InvalidArgument before any work)
     apply_deferral_band(Eigen::VectorXf(), Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>(),
                         c.defer_band.at(0), c.defer_band.at(1));
   set_detector_threads(1);
@@ -61,6 +65,14 @@ void run_bench(const BenchCli& c) {
   const CollisionDetectorNet net =
       CollisionDetectorNet::load(c.detector, space.latent_dim(), space.embedding().z0());
   check_detector_model(net, c.detector, c.model);
+  std::array<double, 2> band{0, 0};
+  std::optional<CalibratedBand> cal;
+  if (!c.calibration.empty()) {
+    cal = calibrated_band(net, c.calibration, model_dims(c.model), EvaluateOptions{});
+    band = {cal->lo, cal->hi};
+  } else if (cascade) {
+    band = {c.defer_band.at(0), c.defer_band.at(1)};
+  }
   std::vector<CollisionDetectorNet> others;
   for (const std::string& path : c.compare) {
     others.push_back(CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0()));
@@ -211,8 +223,8 @@ void run_bench(const BenchCli& c) {
     // The cascade run end to end in batches, its answers scored against the exact labels
     // (and its counts checked against apply_deferral_band's, the rule evaluate reports).
     CascadeOptions co;
-    co.lo = c.defer_band[0];
-    co.hi = c.defer_band[1];
+    co.lo = band[0];
+    co.hi = band[1];
     const CascadeDetector cd(net, space, co);
     double net_s = 0, exact_s = 0;
     std::int64_t deferred = 0, cfp = 0, cfn = 0;
@@ -233,8 +245,8 @@ void run_bench(const BenchCli& c) {
     if (o.deferred != deferred || o.fp != cfp || o.fn != cfn)
       throw Error("bench-detect: the cascade's answers disagree with its band's counts");
     const double per_cascade = cascade_s / M;
-    js["cascade"] = {{"lo", c.defer_band[0]},
-                     {"hi", c.defer_band[1]},
+    js["cascade"] = {{"lo", band[0]},
+                     {"hi", band[1]},
                      {"deferred", o.deferred},
                      {"deferred_share", o.share},
                      {"s", cascade_s},
@@ -249,6 +261,10 @@ void run_bench(const BenchCli& c) {
                      // shares of all samples, as bench-detect's other rates
                      {"fp_rate", double(o.fp) / M},
                      {"fn_rate", double(o.fn) / M}};
+    if (cal)
+      js["cascade"]["calibration"] = {{"file", c.calibration},
+                                      {"samples", cal->samples},
+                                      {"share", cal->share}};
   }
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
@@ -285,7 +301,7 @@ void run_bench(const BenchCli& c) {
     std::printf("  cascade [%.4g, %.4g) to the exact detector: %.1f%% deferred, %.1f us/sample (%.1fx "
                 "faster than ours from latent, %.1fx than its yes/no query), classify %.1f%%, fp %.1f%%, "
                 "fn %.1f%%\n",
-                c.defer_band[0], c.defer_band[1], 100 * k["deferred_share"].get<double>(),
+                band[0], band[1], 100 * k["deferred_share"].get<double>(),
                 k["us_per_sample"].get<double>(), k["speedup_vs_ours_from_latent"].get<double>(),
                 k["speedup_vs_yes_no_from_latent"].get<double>(),
                 100 * k["classify"].get<double>(), 100 * k["fp_rate"].get<double>(),
@@ -317,6 +333,9 @@ void register_bench(CLI::App& app) {
                 "exact detector (decode + collides) and answers the rest by the network (evaluate's "
                 "defer band), run end to end")
       ->expected(2);
+  b->add_option("--calibration", c->calibration,
+                "FILE.h5: the cascade with the band evaluate chooses on every sample of this file "
+                "(classify >= 97%, fn <= 2%; e.g. active's DETECTOR.calibration.h5)");
   b->add_flag("--json", c->json, "print one JSON object");
   b->callback([c] { run_bench(*c); });
 }

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "commands.h"
 #include "data/samples.h"
@@ -20,52 +21,6 @@ namespace fs = std::filesystem;
 namespace lcol::cli {
 namespace {
 
-struct ModelDims {
-  int latent_dim = 0, z0 = 0;
-  std::string dir, fingerprint;  // the model folder and its fingerprint (samples.h)
-};
-
-// latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
-ModelDims model_dims(const std::string& model_dir) {
-  const std::string path = model_dir + "/model.json";
-  std::ifstream in(path);
-  if (!in) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
-  nlohmann::json js;
-  try {
-    in >> js;
-  } catch (const nlohmann::json::exception& e) {
-    throw ParseError(path, 0, std::string("not JSON: ") + e.what());
-  }
-  ModelDims d;
-  try {
-    d.latent_dim = js.at("latent_dim").get<int>();
-    d.z0 = js.at("z0").get<int>();
-  } catch (const nlohmann::json::exception&) {
-    throw ParseError(path, 0, "expected integer fields latent_dim and z0");
-  }
-  if (d.z0 < 1 || d.latent_dim <= d.z0)
-    throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
-                                  std::to_string(d.z0));
-  d.dir = model_dir;
-  d.fingerprint = model_fingerprint(model_dir);
-  return d;
-}
-
-LabelledSamples samples_for(const std::string& data, const ModelDims& d) {
-  // Samples of another model (same sizes, other embedding) would train or evaluate silently
-  // on meaningless codes.
-  const SamplesInfo info = read_samples_info(data);
-  if (info.model_fingerprint != d.fingerprint)
-    throw InvalidArgument(data + ": labelled with another model (fingerprint " +
-                          info.model_fingerprint + ", " + d.dir + " has " + d.fingerprint + ")");
-  LabelledSamples s = read_samples(data);
-  if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
-    throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +
-                        " and z0 " + std::to_string(s.domain_energy.cols()) +
-                        ", the model has " + std::to_string(d.latent_dim) + " and " +
-                        std::to_string(d.z0));
-  return s;
-}
 
 nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const DetectorEvaluation& e,
                                        const std::string& split) {
@@ -201,6 +156,7 @@ struct EvalCli {
   int threads = 1;
   EvaluateOptions eval;
   std::vector<double> defer_band;  // --defer-band LO HI
+  std::string calibration;         // --calibration FILE: the band chosen there
 };
 
 void run_evaluate(const EvalCli& c) {
@@ -219,6 +175,13 @@ void run_evaluate(const EvalCli& c) {
                           " (its validation split does not apply; use --all)");
   EvaluateOptions opt = c.eval;
   if (!c.defer_band.empty()) opt.defer_band = std::array<double, 2>{c.defer_band[0], c.defer_band[1]};
+  std::optional<CalibratedBand> cal;
+  if (!c.calibration.empty()) {
+    if (!c.defer_band.empty())
+      throw InvalidArgument("evaluate: --calibration and --defer-band both give the band; pass one");
+    cal = calibrated_band(net, c.calibration, dims, c.eval);
+    opt.defer_band = std::array<double, 2>{cal->lo, cal->hi};
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const DetectorEvaluation ev =
       evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices(), opt);
@@ -234,6 +197,12 @@ void run_evaluate(const EvalCli& c) {
                            {"fp_rate", a.fp_rate},
                            {"fn_rate", a.fn_rate}};
   }
+  if (cal)
+    js["calibration"] = {{"file", c.calibration},
+                         {"samples", cal->samples},
+                         {"lo", cal->lo},  // an infinite end is written as null
+                         {"hi", cal->hi},
+                         {"share", cal->share}};
   js["seconds"] = seconds;
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
@@ -254,6 +223,9 @@ void run_evaluate(const EvalCli& c) {
                 "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
                 100 * ev.defer_accuracy, 100 * ev.fn_target, 100 * ev.defer_share, ev.defer_lo,
                 ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
+    if (cal)
+      std::printf("  calibration %s (%lld samples): band [%.9g, %.9g) defers %.2f%% of them\n",
+                  c.calibration.c_str(), (long long)cal->samples, cal->lo, cal->hi, 100 * cal->share);
     if (ev.defer_applied) {
       const DeferralOutcome& a = *ev.defer_applied;
       std::printf("  given band [%.4g, %.4g): %.2f%% of the codes to the exact detector, then classify "
@@ -360,6 +332,10 @@ void register_detector(CLI::App& app) {
                  "detector's validation split) to these samples: codes with LO <= P < HI go to the "
                  "exact detector (inf allowed)")
       ->expected(2);
+  ev->add_option("--calibration", e->calibration,
+                 "FILE.h5: choose the deferral band on every sample of this file (for "
+                 "--defer-accuracy and --fn-target; e.g. active's DETECTOR.calibration.h5 or a "
+                 "uniform augment file used nowhere else) and apply it to --data");
   ev->add_flag("--json", e->json, "print one JSON object");
   ev->callback([e] { run_evaluate(*e); });
 

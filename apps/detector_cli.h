@@ -1,8 +1,12 @@
-// Detector architecture options shared by train-detector and active: --size full|compact and
-// explicit layer widths (--cse-hidden 256,128 --cp-hidden 128,64 --classifier-hidden 32),
-// which override the preset's.
+// Helpers of the detector commands: architecture options shared by train-detector and active
+// (--size full|compact and explicit layer widths --cse-hidden 256,128 --cp-hidden 128,64
+// --classifier-hidden 32, which override the preset's), the model's sizes and checked samples
+// files, and the deferral band of a calibration file.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <array>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "data/samples.h"
@@ -68,6 +72,68 @@ inline void check_detector_model(const CollisionDetectorNet& net, const std::str
   if (net.model_fingerprint() != f)
     throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
                           net.model_fingerprint() + ", " + model_dir + " has " + f + ")");
+}
+
+struct ModelDims {
+  int latent_dim = 0, z0 = 0;
+  std::string dir, fingerprint;  // the model folder and its fingerprint (samples.h)
+};
+
+// latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
+inline ModelDims model_dims(const std::string& model_dir) {
+  const std::string path = model_dir + "/model.json";
+  std::ifstream in(path);
+  if (!in) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
+  nlohmann::json js;
+  try {
+    in >> js;
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(path, 0, std::string("not JSON: ") + e.what());
+  }
+  ModelDims d;
+  try {
+    d.latent_dim = js.at("latent_dim").get<int>();
+    d.z0 = js.at("z0").get<int>();
+  } catch (const nlohmann::json::exception&) {
+    throw ParseError(path, 0, "expected integer fields latent_dim and z0");
+  }
+  if (d.z0 < 1 || d.latent_dim <= d.z0)
+    throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
+                                  std::to_string(d.z0));
+  d.dir = model_dir;
+  d.fingerprint = model_fingerprint(model_dir);
+  return d;
+}
+
+inline LabelledSamples samples_for(const std::string& data, const ModelDims& d) {
+  // Samples of another model (same sizes, other embedding) would train or evaluate silently
+  // on meaningless codes.
+  const SamplesInfo info = read_samples_info(data);
+  if (info.model_fingerprint != d.fingerprint)
+    throw InvalidArgument(data + ": labelled with another model (fingerprint " +
+                          info.model_fingerprint + ", " + d.dir + " has " + d.fingerprint + ")");
+  LabelledSamples s = read_samples(data);
+  if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
+    throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +
+                        " and z0 " + std::to_string(s.domain_energy.cols()) +
+                        ", the model has " + std::to_string(d.latent_dim) + " and " +
+                        std::to_string(d.z0));
+  return s;
+}
+
+// The deferral band chosen on a calibration samples file (DetectorEvaluation's defer band on
+// every sample of it, for the targets of `targets`): evaluate / bench-detect --calibration.
+struct CalibratedBand {
+  double lo = 0, hi = 0;     // [lo, hi), hi may be +infinity
+  double share = 0;          // of the calibration samples deferred
+  std::int64_t samples = 0;
+};
+inline CalibratedBand calibrated_band(const CollisionDetectorNet& net, const std::string& path,
+                                      const ModelDims& dims, const EvaluateOptions& targets) {
+  EvaluateOptions o = targets;
+  o.defer_band.reset();
+  const DetectorEvaluation e = evaluate(net, samples_for(path, dims), {}, o);
+  return CalibratedBand{e.defer_lo, e.defer_hi, e.defer_share, e.samples};
 }
 
 }  // namespace lcol::cli

@@ -481,6 +481,18 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_EQ(kl[1]["calibration"]["samples"], 8);
     EXPECT_EQ(kl[2]["calibration"], dir + "/k.pt.calibration.h5");
     EXPECT_EQ(read_samples(dir + "/k.pt.calibration.h5").size(), 8);
+    // evaluate --calibration: that file's band, applied to another file (the run's samples).
+    k = test::run_cli("evaluate --model " + m + " --detector " + dir + "/k.pt --data " + dir +
+                      "/k.pt.samples.h5 --all --json --calibration " + dir + "/k.pt.calibration.h5");
+    ASSERT_EQ(k.status, 0) << k.out;
+    const nlohmann::json ev = nlohmann::json::parse(k.out);
+    EXPECT_EQ(ev["calibration"]["samples"], 8);
+    EXPECT_EQ(ev["calibration"]["lo"], kl[1]["calibration"]["defer_lo"]);
+    EXPECT_EQ(ev["calibration"]["hi"], kl[1]["calibration"]["defer_hi"]);
+    EXPECT_EQ(ev["defer_applied"]["lo"], ev["calibration"]["lo"]);
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/k.pt --data " + dir +
+                                "/k.pt.samples.h5 --all --defer-band 0 1 --calibration " + dir +
+                                "/k.pt.calibration.h5");
     test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --seed 2 --calibration 40 --out " +
                                 dir + "/k2.pt" + common);
   }

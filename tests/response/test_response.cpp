@@ -659,6 +659,25 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
   EXPECT_GT(js["cascade"]["speedup_vs_yes_no_from_latent"].get<double>(), 0);
   expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
                         " --samples 10 --fcl-samples 0 --defer-band 0.7 0.3");
+  {
+    // --calibration FILE: the band evaluate chooses on every sample of FILE.
+    CmdResult a = cli("augment --model " + w.model_dir + " --samples 40 --seed 8 --threads 1 --out " + dir +
+                      "/cal.h5 --json");
+    ASSERT_EQ(a.status, 0) << a.out;
+    a = cli("evaluate --model " + w.model_dir + " --detector " + w.detector_path + " --data " + dir +
+            "/cal.h5 --all --json");
+    ASSERT_EQ(a.status, 0) << a.out;
+    const nlohmann::json band = nlohmann::json::parse(a.out)["defer"];
+    a = cli("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+            " --samples 30 --fcl-samples 0 --seed 3 --repeats 1 --calibration " + dir + "/cal.h5 --json");
+    ASSERT_EQ(a.status, 0) << a.out;
+    const nlohmann::json k = nlohmann::json::parse(a.out)["cascade"];
+    EXPECT_EQ(k["lo"], band["lo"]);
+    EXPECT_EQ(k["hi"], band["hi"]);
+    EXPECT_EQ(k["calibration"]["samples"], 40);
+    expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --samples 10 --fcl-samples 0 --defer-band 0.3 0.7 --calibration " + dir + "/cal.h5");
+  }
   EXPECT_NEAR(js["accuracy"]["collision_share"].get<double>(), colliding / 60.0, 1e-12);
   EXPECT_NEAR(js["accuracy"]["classify"].get<double>(), agree / 60.0, 1e-12);
   EXPECT_NEAR(js["accuracy"]["fn_rate"].get<double>(), fn / 60.0, 1e-12);
