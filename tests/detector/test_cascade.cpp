@@ -87,6 +87,9 @@ TEST(Cascade, NetworkOutsideTheBandExactInsideAsApplyDeferralBandCounts) {
     fp += r.colliding[i] && !f.truth[i];
     fn += !r.colliding[i] && f.truth[i];
   }
+  // The band must hold some codes but not all, or the checks above prove nothing.
+  ASSERT_GT(deferred, 0);
+  ASSERT_LT(deferred, M);
   EXPECT_EQ(r.deferred_count, deferred);
   const DeferralOutcome a = apply_deferral_band(p, f.truth, lo, hi);
   EXPECT_EQ(a.deferred, deferred);
