@@ -48,6 +48,12 @@ void register_report(CLI::App& app) {
   r->add_option("--poses", o->report.max_poses, "resolved poses in the 3D view")->capture_default_str();
   r->add_option("--three", o->report.three_dir,
                 "three.js npm package folder (default: the one installed at build time)");
+  r->add_option("--active", o->report.active,
+                "an `lcollision active` state file (DETECTOR.active.json; repeatable) for the active-learning "
+                "section, beside the run folder's own *.active.json");
+  r->add_option("--uniform", o->report.uniform,
+                "LABELS:FILE (repeatable): `lcollision evaluate --json` of a detector trained on LABELS uniform "
+                "exact labels, on the active runs' test set: the baseline of the active-learning plots");
   r->add_flag("--quiet", o->quiet, "print nothing but warnings");
   r->callback([o] { run_report(*o); });
 }

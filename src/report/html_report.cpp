@@ -374,6 +374,16 @@ std::string inline_svg(const std::string& path) {
 
 // ---- run contents ------------------------------------------------------------------------
 
+struct ActiveRun {  // one `lcollision active` state file
+  std::string file, name;
+  json state;
+};
+struct UniformBaseline {  // `lcollision evaluate --json` of a uniformly trained detector
+  double labels = 0;
+  std::string file;
+  json eval;
+};
+
 struct Run {
   std::string dir;
   std::vector<std::string> found, missing;
@@ -381,6 +391,8 @@ struct Run {
   bool has_run = false, has_eval = false, has_tables = false, has_bench = false,
        has_summary = false, has_poses = false;
   std::string fig4, fig5;
+  std::vector<ActiveRun> active;
+  std::vector<UniformBaseline> uniform;
 
   std::string path(const std::string& rel) const { return (fs::path(dir) / rel).string(); }
   bool exists(const std::string& rel) const {
@@ -720,6 +732,167 @@ std::string stages_section(const Run& run) {
   return section("stages", "Pipeline stages", b);
 }
 
+// ---- active learning -------------------------------------------------------------------------
+
+const char* kSeriesColours[] = {"#2f6fd0", "#d07a1f", "#3a9a4a", "#9a3ab0", "#b03030", "#208a8a"};
+
+// The rounds of an active run; a ParseError unless it is an `lcollision active` state file.
+const json& active_rounds(const ActiveRun& a) {
+  if (!a.state.is_object() || str(a.state, "format") != "lcollision-active-1")
+    throw ParseError(a.file, 0, "not an `lcollision active` state file (format \"lcollision-active-1\")");
+  const auto it = a.state.find("rounds");
+  if (it == a.state.end() || !it->is_array()) throw ParseError(a.file, 0, "expected \"rounds\": [...]");
+  for (const json& r : *it)
+    if (!r.is_object()) throw ParseError(a.file, 0, "every round must be an object");
+  return *it;
+}
+
+// r[key][sub] (NaN when either is absent).
+double sub(const json& r, const char* key, const char* subkey, const std::string& f) {
+  if (!r.is_object() || !r.contains(key) || !r[key].is_object()) return NAN;
+  return num(r[key], subkey, f);
+}
+
+std::string active_section(const Run& run) {
+  if (run.active.empty() && run.uniform.empty()) return "";
+  LinePlotOptions acc, share;
+  acc.title = "Test accuracy against exact labels";
+  acc.xlabel = "exact labels used";
+  acc.ylabel = "CLASSIFY on the test set";
+  acc.y_percent = true;
+  acc.references = {{0.97, "97%"}};
+  share.title = "Poses the cascade sends to the exact detector (97%, fn \u2264 2%)";
+  share.xlabel = acc.xlabel;
+  share.ylabel = "share of the test set";
+  share.y_percent = true;
+  share.ylo = 0;
+  std::vector<LineSeries> acc_s, share_s;
+  double xmin = INFINITY, xmax = 0;
+  const auto seen = [&](double x) {
+    if (std::isfinite(x) && x > 0) xmin = std::min(xmin, x), xmax = std::max(xmax, x);
+  };
+  std::string tables;
+  bool any_test = false;
+  for (size_t k = 0; k < run.active.size(); ++k) {
+    const ActiveRun& a = run.active[k];
+    const json& rounds = active_rounds(a);
+    const std::string colour = kSeriesColours[k % 6];
+    LineSeries net{a.name + ": network", colour, {}, {}, false, true};
+    LineSeries cas{a.name + ": cascade, calibrated band", colour, {}, {}, true, true};
+    LineSeries fitted{a.name + ": band fitted on the test set", colour, {}, {}, true, true};
+    LineSeries applied{a.name + ": calibrated band", colour, {}, {}, false, true};
+    std::string rows;
+    double total = NAN;
+    for (const json& r : rounds) {
+      const double x = num(r, "labels_used", a.file);
+      seen(x);
+      const json t = r.contains("test") && r["test"].is_object() ? r["test"] : json::object();
+      const json ap = t.contains("defer_applied") && t["defer_applied"].is_object() ? t["defer_applied"] : json::object();
+      const json cal = r.contains("calibration") && r["calibration"].is_object() ? r["calibration"] : json::object();
+      net.x.push_back(x), net.y.push_back(num(t, "classify", a.file));
+      cas.x.push_back(x), cas.y.push_back(num(ap, "classify", a.file));
+      fitted.x.push_back(x), fitted.y.push_back(num(t, "defer_share", a.file));
+      applied.x.push_back(x), applied.y.push_back(num(ap, "share", a.file));
+      if (std::isfinite(num(t, "classify", a.file))) any_test = true;
+      total = num(r, "total_seconds", a.file);
+      rows += "<tr><td class=\"num\">" + fmt_int(num(r, "round", a.file)) + "</td><td class=\"num\">" +
+              fmt_int(num(r, "labels", a.file)) + "</td><td class=\"num\">" + fmt_int(x) + "</td><td class=\"num\">" +
+              fmt_pct(num(r, "colliding_share", a.file)) + "</td><td class=\"num\">" +
+              fmt_pct(num(r, "validation_classify", a.file)) + "</td><td class=\"num ours\">" +
+              fmt_pct(num(t, "classify", a.file), 2) + "</td><td class=\"num\">" + fmt_pct(num(t, "fp_rate", a.file)) +
+              "</td><td class=\"num\">" + fmt_pct(num(t, "fn_rate", a.file)) + "</td><td class=\"num\">" +
+              fmt_g(num(t, "auc", a.file), 3) + "</td><td class=\"num\">" +
+              (std::isfinite(num(cal, "defer_lo", a.file))
+                   ? "[" + fmt_g(num(cal, "defer_lo", a.file), 4) + ", " + fmt_g(num(cal, "defer_hi", a.file), 4) + ")"
+                   : std::string(kDash)) +
+              "</td><td class=\"num\">" + fmt_pct(num(ap, "share", a.file)) + "</td><td class=\"num ours\">" +
+              fmt_pct(num(ap, "classify", a.file), 2) + "</td><td class=\"num\">" + fmt_pct(num(ap, "fn_rate", a.file)) +
+              "</td><td class=\"num\">" + fmt_s(num(r, "seconds", a.file)) + "</td></tr>";
+    }
+    acc_s.push_back(net);
+    if (std::any_of(cas.y.begin(), cas.y.end(), [](double v) { return std::isfinite(v); })) acc_s.push_back(cas);
+    if (std::any_of(applied.y.begin(), applied.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(applied);
+    if (std::any_of(fitted.y.begin(), fitted.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(fitted);
+    const json args = a.state.contains("arguments") && a.state["arguments"].is_object() ? a.state["arguments"] : json::object();
+    tables += "<h3>" + esc(a.name) + "</h3><p class=\"small\">Budget " + fmt_int(num(a.state, "budget", a.file)) +
+              " exact labels (" + fmt_int(num(a.state, "labels_used", a.file)) + " used" +
+              (std::isfinite(num(args, "calibration", a.file)) && num(args, "calibration", a.file) > 0
+                   ? ", " + fmt_int(num(args, "calibration", a.file)) + " of them a held-out calibration set"
+                   : std::string()) +
+              "), strategy <b>" + esc(str(args, "strategy")) + "</b>, " + fmt_int(num(args, "candidates", a.file)) +
+              " candidates per round, seed " + esc(str(args, "seed")) + "; " +
+              (num(a.state, "complete", a.file) == 1.0 ? "complete" : "<b>not complete</b>") + ", " +
+              fmt_s(total) + " in all. File <code>" + esc(a.file) + "</code>.</p>";
+    tables += "<div class=\"scroll\"><table class=\"data\"><thead><tr><th>round</th><th>new labels</th>"
+              "<th>labels used</th><th>colliding (chosen)</th><th>validation</th><th>test CLASSIFY</th>"
+              "<th>fp</th><th>fn</th><th>AUC</th><th>calibrated band</th><th>sent to exact</th>"
+              "<th>cascade CLASSIFY</th><th>cascade fn</th><th>round time</th></tr></thead><tbody>" +
+              rows + "</tbody></table></div>";
+  }
+  if (!run.uniform.empty()) {
+    std::vector<const UniformBaseline*> u;
+    for (const UniformBaseline& b : run.uniform) u.push_back(&b);
+    std::stable_sort(u.begin(), u.end(), [](auto* a, auto* b) { return a->labels < b->labels; });
+    LineSeries net{"uniform: network", "#777777", {}, {}, false, true};
+    LineSeries cas{"uniform: cascade", "#777777", {}, {}, true, true};
+    LineSeries sh{"uniform: its cascade band", "#777777", {}, {}, false, true};
+    std::string rows;
+    for (const UniformBaseline* b : u) {
+      seen(b->labels);
+      const json ap = b->eval.contains("defer_applied") && b->eval["defer_applied"].is_object() ? b->eval["defer_applied"]
+                      : b->eval.contains("defer") && b->eval["defer"].is_object()               ? b->eval["defer"]
+                                                                                                  : json::object();
+      net.x.push_back(b->labels), net.y.push_back(num(b->eval, "classify", b->file));
+      cas.x.push_back(b->labels), cas.y.push_back(num(ap, "classify", b->file));
+      sh.x.push_back(b->labels), sh.y.push_back(num(ap, "share", b->file));
+      rows += "<tr><td class=\"num\">" + fmt_int(b->labels) + "</td><td class=\"num ours\">" +
+              fmt_pct(num(b->eval, "classify", b->file), 2) + "</td><td class=\"num\">" +
+              fmt_pct(num(b->eval, "fp_rate", b->file)) + "</td><td class=\"num\">" +
+              fmt_pct(num(b->eval, "fn_rate", b->file)) + "</td><td class=\"num\">" +
+              fmt_g(num(b->eval, "auc", b->file), 3) + "</td><td class=\"num\">" + fmt_int(num(b->eval, "samples", b->file)) +
+              "</td><td class=\"num\">" + fmt_pct(num(ap, "share", b->file)) + "</td><td class=\"num\">" +
+              fmt_pct(num(ap, "classify", b->file), 2) + "</td><td><code>" + esc(b->file) + "</code></td></tr>";
+    }
+    acc_s.push_back(net);
+    if (std::any_of(cas.y.begin(), cas.y.end(), [](double v) { return std::isfinite(v); })) acc_s.push_back(cas);
+    if (std::any_of(sh.y.begin(), sh.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(sh);
+    tables += "<h3>Uniform baselines</h3><table class=\"data\"><thead><tr><th>exact labels</th><th>test CLASSIFY</th>"
+              "<th>fp</th><th>fn</th><th>AUC</th><th>test samples</th><th>sent to exact</th><th>cascade CLASSIFY</th>"
+              "<th>evaluate file</th></tr></thead><tbody>" + rows + "</tbody></table>";
+    any_test = any_test || std::any_of(net.y.begin(), net.y.end(), [](double v) { return std::isfinite(v); });
+  }
+  // The paper's uniform figures (SCAPE), where they fall inside the plotted label range.
+  {
+    LineSeries paper{"paper (SCAPE, uniform)", "#b0b0b0", {}, {}, false, false};
+    for (const auto& [x, y] : {std::pair{5e4, 0.828}, std::pair{2.5e6, 0.941}})
+      if (x >= xmin / 2 && x <= xmax * 2) paper.x.push_back(x), paper.y.push_back(y);
+    if (!paper.x.empty()) acc_s.push_back(paper);
+  }
+  acc.log_x = share.log_x = xmax > 8 * xmin;
+  std::string b;
+  if (any_test) {
+    b += "<div class=\"figs\"><figure>" + line_plot_svg(acc_s, acc) +
+         "<figcaption>Network alone (solid) and the cascade (dashed): the network with the exact "
+         "detector on the codes whose probability falls in the band chosen on held-out calibration "
+         "codes.</figcaption></figure>";
+    if (!share_s.empty())
+      b += "<figure>" + line_plot_svg(share_s, share) +
+           "<figcaption>The cascade's exact share: its band chosen on the calibration codes and "
+           "applied unchanged (solid), and the band the test set itself would choose "
+           "(dashed).</figcaption></figure>";
+    b += "</div>";
+  } else {
+    b += "<p class=\"missing\">The active runs were not scored on an independent test set "
+         "(<code>lcollision active --test FILE</code>); the table shows the validation split of the "
+         "chosen samples, which over-represents the hard cases.</p>";
+  }
+  b += tables;
+  return section("active", "Active learning (beyond the paper)", b,
+                 "Each round labels the candidate codes the detector is least sure of, retrains, "
+                 "and is scored on an independent uniform test set; uniform baselines are "
+                 "detectors trained on as many uniformly drawn labels, scored on the same set.");
+}
+
 std::string summary_value(const json& v) {
   if (v.is_number_integer() || v.is_number_unsigned()) return fmt_int(v.get<double>());
   if (v.is_number()) {
@@ -833,6 +1006,52 @@ ReportSummary write_report(const ReportOptions& o) {
       run.found.push_back(svg);
     } else {
       run.missing.push_back(svg);
+    }
+  }
+
+  // Active-learning state files: the options' and RUN/*.active.json (each once).
+  {
+    std::vector<std::string> files = o.active;
+    std::error_code ec;
+    std::vector<std::string> in_run;
+    for (const auto& e : fs::directory_iterator(o.run, ec)) {
+      const std::string n = e.path().filename().string();
+      if (e.is_regular_file(ec) && n.size() > 12 && n.compare(n.size() - 12, 12, ".active.json") == 0)
+        in_run.push_back(e.path().string());
+    }
+    std::sort(in_run.begin(), in_run.end());
+    files.insert(files.end(), in_run.begin(), in_run.end());
+    std::set<std::string> done;
+    for (const std::string& f : files) {
+      std::error_code ec2;
+      const fs::path canon = fs::weakly_canonical(f, ec2);
+      if (!done.insert(ec2 ? f : canon.string()).second) continue;
+      std::string name = fs::path(f).filename().string();
+      name = name.substr(0, name.size() > 12 ? name.size() - 12 : name.size());
+      ActiveRun a{f, name, load_json(f)};
+      active_rounds(a);  // validates
+      run.active.push_back(std::move(a));
+      run.found.push_back(f);
+    }
+    for (const std::string& spec : o.uniform) {
+      const size_t colon = spec.find(':');
+      double labels = NAN;
+      if (colon != std::string::npos && colon > 0) {
+        try {
+          size_t used = 0;
+          labels = std::stod(spec.substr(0, colon), &used);
+          if (used != colon) labels = NAN;
+        } catch (const std::exception&) {
+          labels = NAN;
+        }
+      }
+      if (!(labels >= 1) || !std::isfinite(labels) || colon + 1 >= spec.size())
+        throw InvalidArgument("--uniform: expected LABELS:FILE (e.g. 50000:eval_uniform.json), got \"" + spec + "\"");
+      UniformBaseline u{labels, spec.substr(colon + 1), json()};
+      u.eval = load_json(u.file);
+      expect_object(u.eval, u.file);
+      run.uniform.push_back(std::move(u));
+      run.found.push_back(spec.substr(colon + 1));
     }
   }
 
@@ -988,7 +1207,9 @@ ReportSummary write_report(const ReportOptions& o) {
   }
   for (size_t i = 0; i < meta.size(); ++i) h += (i ? " &middot; " : "") + meta[i];
   h += "</p><nav><a href=\"#viewer\">poses</a><a href=\"#domains\">domains</a><a href=\"#evaluation\">evaluation</a>"
-       "<a href=\"#response\">response</a><a href=\"#timing\">timing</a><a href=\"#files\">files</a></nav></div></header>\n<main class=\"wrap\">\n";
+       "<a href=\"#response\">response</a><a href=\"#timing\">timing</a>" +
+       std::string(run.active.empty() && run.uniform.empty() ? "" : "<a href=\"#active\">active learning</a>") +
+       "<a href=\"#files\">files</a></nav></div></header>\n<main class=\"wrap\">\n";
 
   // Key figures
   {
@@ -1010,6 +1231,17 @@ ReportSummary write_report(const ReportOptions& o) {
       const json sm = run.bench.contains("speedup_from_meshes") ? run.bench["speedup_from_meshes"] : json::object();
       const double x = num(sm, "fcl_paper", f);
       if (std::isfinite(x)) cards += card(fmt_x(x), "learned detection vs FCL", "paper: 21&times; (CPU)");
+    }
+    for (const ActiveRun& a : run.active) {  // the last round of each active run, when scored
+      const json& rounds = active_rounds(a);
+      if (rounds.empty()) continue;
+      const json& r = rounds.back();
+      const double c = sub(r, "test", "classify", a.file);
+      if (!std::isfinite(c)) continue;
+      const json t = r["test"];
+      const double share = sub(t, "defer_applied", "share", a.file), cc = sub(t, "defer_applied", "classify", a.file);
+      cards += card(fmt_pct(c), "active learning, " + fmt_int(num(r, "labels_used", a.file)) + " labels (" + esc(a.name) + ")",
+                    std::isfinite(share) ? "cascade: " + fmt_pct(cc) + " with " + fmt_pct(share) + " sent to exact" : "");
     }
     if (run.has_run) {
       const auto it = run.run.find("summary");
@@ -1067,6 +1299,7 @@ ReportSummary write_report(const ReportOptions& o) {
   h += evaluation_section(run);
   h += response_section(run, shown);
   h += timing_section(run);
+  h += active_section(run);
   h += stages_section(run);
   // Files
   {

@@ -10,6 +10,10 @@
 //   bench_detect.json learned vs exact detection timing (Table 3)
 //   resolve/          `lcollision resolve --out`: summary.json, poses.json, <id>_in.obj,
 //                     <id>_out.obj, fig4_iterations_time.svg, fig5_energy_change.svg
+//   *.active.json     `lcollision active` state files (also ReportOptions::active): the
+//                     "Active learning" section (test accuracy and the cascade's exact share
+//                     against labels per round, beside ReportOptions::uniform baselines); it
+//                     is left out, and not listed as missing, when there is none
 // Output (OUT, default RUN/report): index.html, data.js (meshes as base64 Float32/Uint32
 // arrays, window.LCOL_DATA), and, when three.js was installed at build time, three.min.js,
 // OrbitControls.js and THREE_LICENSE. Every file is written to PATH.tmp and renamed. The
@@ -36,6 +40,12 @@ struct ReportOptions {
   std::string three_dir;  // the npm package folder of three (node_modules/three); empty or
                           // without build/three.min.js: the page has no 3D viewer
   int max_poses = 8;      // resolved poses shown in the 3D viewer
+  // Active-learning state files (DETECTOR.active.json) shown beside RUN/*.active.json.
+  std::vector<std::string> active;
+  // Uniform baselines for the active-learning plots: "LABELS:FILE", FILE = `lcollision
+  // evaluate --json` of a detector trained on LABELS uniformly drawn exact labels, on the same
+  // test set as the active runs' --test (InvalidArgument when not of that form).
+  std::vector<std::string> uniform;
 };
 
 struct ReportSummary {

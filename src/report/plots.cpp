@@ -31,6 +31,7 @@ std::string escape(const std::string& s) {
     if (c == '<') o += "&lt;";
     else if (c == '>') o += "&gt;";
     else if (c == '&') o += "&amp;";
+    else if (c == '"') o += "&quot;";
     else o += c;
   }
   return o;
@@ -147,6 +148,183 @@ std::string histogram2d_svg(const Histogram2D& h, const std::string& title,
         << b << ")\"><title>" << c << "</title></rect>\n";
     }
   axes(o, f, h.xlo, h.xhi, h.ylo, h.yhi, xlabel, ylabel);
+  o << "</svg>\n";
+  return o.str();
+}
+
+namespace {
+
+// "50k", "1M", "2.5M", "0.3", "120": short tick labels.
+std::string compact(double v) {
+  char buf[32];
+  const double a = std::fabs(v);
+  if (a >= 1e6) std::snprintf(buf, sizeof buf, "%gM", v / 1e6);
+  else if (a >= 1e4) std::snprintf(buf, sizeof buf, "%gk", v / 1e3);
+  else std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// Multiples of a 1-2-5 step inside [lo, hi], about `want` of them.
+std::vector<double> linear_ticks(double lo, double hi, int want) {
+  std::vector<double> t;
+  if (!(hi > lo)) return {lo};
+  const double raw = (hi - lo) / want, mag = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * mag >= raw) {
+      step = m * mag;
+      break;
+    }
+  for (double v = std::ceil(lo / step - 1e-9) * step; v <= hi + 1e-9 * step; v += step)
+    t.push_back(std::fabs(v) < 1e-12 * step ? 0.0 : v);
+  return t;
+}
+
+// 1, 2, 5 x 10^k inside [lo, hi] (only the powers of ten when that gives more than 9).
+std::vector<double> log_ticks(double lo, double hi) {
+  std::vector<double> all, decades;
+  for (int k = int(std::floor(std::log10(lo))); k <= int(std::ceil(std::log10(hi))); ++k)
+    for (double m : {1.0, 2.0, 5.0}) {
+      const double v = m * std::pow(10.0, k);
+      if (v < lo * (1 - 1e-9) || v > hi * (1 + 1e-9)) continue;
+      all.push_back(v);
+      if (m == 1.0) decades.push_back(v);
+    }
+  if (all.size() > 9 && decades.size() >= 2) return decades;
+  return all;
+}
+
+}  // namespace
+
+std::string line_plot_svg(const std::vector<LineSeries>& series, const LinePlotOptions& opt) {
+  double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+  for (const LineSeries& s : series) {
+    if (s.x.size() != s.y.size())
+      throw InvalidArgument("line plot: series \"" + s.name + "\" has " + std::to_string(s.x.size()) +
+                            " x and " + std::to_string(s.y.size()) + " y values");
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
+      if (opt.log_x && !(s.x[i] > 0))
+        throw InvalidArgument("line plot: series \"" + s.name + "\" has x = " + num(s.x[i]) + " on a log axis");
+      xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);
+      ylo = std::min(ylo, s.y[i]), yhi = std::max(yhi, s.y[i]);
+    }
+  }
+  const bool empty = !(xlo <= xhi);
+  if (empty) xlo = opt.log_x ? 1 : 0, xhi = opt.log_x ? 10 : 1, ylo = 0, yhi = 1;
+  for (const auto& [v, label] : opt.references)
+    if (std::isfinite(v)) ylo = std::min(ylo, v), yhi = std::max(yhi, v);
+  // x range: padded (in log units on a log axis) so that end points do not sit on the frame.
+  if (opt.log_x) {
+    const double a = std::log10(xlo), b = std::log10(xhi), pad = std::max(0.08, 0.05 * (b - a));
+    xlo = std::pow(10.0, a - pad), xhi = std::pow(10.0, b + pad);
+  } else {
+    const double pad = xhi > xlo ? 0.05 * (xhi - xlo) : std::max(1.0, std::fabs(xlo) * 0.1);
+    xlo -= pad, xhi += pad;
+  }
+  {
+    const double pad = yhi > ylo ? 0.05 * (yhi - ylo) : std::max(opt.y_percent ? 0.01 : 1.0, std::fabs(ylo) * 0.1);
+    ylo -= pad, yhi += pad;
+  }
+  if (std::isfinite(opt.ylo)) ylo = opt.ylo;
+  if (std::isfinite(opt.yhi)) yhi = opt.yhi;
+  if (!(yhi > ylo)) yhi = ylo + 1;
+
+  // Legend rows below the plot (entries laid out left to right, wrapped).
+  Frame f;
+  f.W = 560;
+  const double legend_x0 = f.L, legend_w = f.W - f.L - f.R, row_h = 18;
+  std::vector<std::pair<double, int>> at;  // x offset, row of each entry
+  {
+    double x = 0;
+    int row = 0;
+    for (const LineSeries& s : series) {
+      const double w = 40 + 7.2 * double(s.name.size());
+      if (x > 0 && x + w > legend_w) x = 0, ++row;
+      at.push_back({x, row});
+      x += w;
+    }
+    const int rows = series.empty() ? 0 : at.back().second + 1;
+    f.B = 55 + rows * row_h + (rows ? 8 : 0);
+    f.H = 360 + rows * row_h + (rows ? 8 : 0);
+  }
+  const auto X = [&](double v) {
+    const double t = opt.log_x ? (std::log10(v) - std::log10(xlo)) / (std::log10(xhi) - std::log10(xlo))
+                               : (v - xlo) / (xhi - xlo);
+    return f.x0() + t * (f.x1() - f.x0());
+  };
+  const auto Y = [&](double v) { return f.y0() - (v - ylo) / (yhi - ylo) * (f.y0() - f.y1()); };
+  const auto ylabel_of = [&](double v, double step) {
+    char buf[32];
+    if (opt.y_percent) std::snprintf(buf, sizeof buf, step < 0.01 - 1e-12 ? "%.1f%%" : "%.0f%%", 100 * v);
+    else return num(v);
+    return std::string(buf);
+  };
+
+  std::ostringstream o;
+  header(o, f, opt.title);
+  // Grid and ticks.
+  const std::vector<double> yt = linear_ticks(ylo, yhi, 5);
+  const double ystep = yt.size() > 1 ? yt[1] - yt[0] : 1;
+  for (double v : yt) {
+    o << "<line x1=\"" << f.x0() << "\" y1=\"" << Y(v) << "\" x2=\"" << f.x1() << "\" y2=\"" << Y(v)
+      << "\" stroke=\"#e4e4e4\"/>\n<text x=\"" << f.x0() - 6 << "\" y=\"" << Y(v) + 4
+      << "\" text-anchor=\"end\">" << ylabel_of(v, ystep) << "</text>\n";
+  }
+  for (double v : opt.log_x ? log_ticks(xlo, xhi) : linear_ticks(xlo, xhi, 5)) {
+    o << "<line x1=\"" << X(v) << "\" y1=\"" << f.y0() << "\" x2=\"" << X(v) << "\" y2=\"" << f.y0() + 4
+      << "\" stroke=\"black\"/>\n<text x=\"" << X(v) << "\" y=\"" << f.y0() + 16
+      << "\" text-anchor=\"middle\">" << compact(v) << "</text>\n";
+  }
+  o << "<line x1=\"" << f.x0() << "\" y1=\"" << f.y0() << "\" x2=\"" << f.x1() << "\" y2=\"" << f.y0()
+    << "\" stroke=\"black\"/>\n<line x1=\"" << f.x0() << "\" y1=\"" << f.y0() << "\" x2=\"" << f.x0()
+    << "\" y2=\"" << f.y1() << "\" stroke=\"black\"/>\n";
+  o << "<text x=\"" << (f.x0() + f.x1()) / 2 << "\" y=\"" << f.y0() + 36 << "\" text-anchor=\"middle\">"
+    << escape(opt.xlabel) << "</text>\n<text transform=\"translate(16 " << (f.y0() + f.y1()) / 2
+    << ") rotate(-90)\" text-anchor=\"middle\">" << escape(opt.ylabel) << "</text>\n";
+  // Reference lines.
+  for (const auto& [v, label] : opt.references) {
+    if (!std::isfinite(v) || v < ylo || v > yhi) continue;
+    o << "<line class=\"ref\" x1=\"" << f.x0() << "\" y1=\"" << Y(v) << "\" x2=\"" << f.x1() << "\" y2=\""
+      << Y(v) << "\" stroke=\"#b03030\" stroke-dasharray=\"2 3\"/>\n<text x=\"" << f.x1() - 4 << "\" y=\""
+      << Y(v) - 4 << "\" text-anchor=\"end\" fill=\"#b03030\">" << escape(label) << "</text>\n";
+  }
+  // Series: polylines (broken at skipped points), then markers on top.
+  for (const LineSeries& s : series) {
+    std::vector<std::vector<std::pair<double, double>>> runs(1);
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      const bool ok = std::isfinite(s.x[i]) && std::isfinite(s.y[i]);
+      if (ok) runs.back().push_back({X(s.x[i]), Y(s.y[i])});
+      else if (!runs.back().empty()) runs.emplace_back();
+    }
+    if (s.line)
+      for (const auto& r : runs) {
+        if (r.size() < 2) continue;
+        o << "<polyline class=\"series\" fill=\"none\" stroke=\"" << escape(s.colour) << "\" stroke-width=\"2\""
+          << (s.dashed ? " stroke-dasharray=\"6 4\"" : "") << " points=\"";
+        for (size_t k = 0; k < r.size(); ++k) o << (k ? " " : "") << r[k].first << ',' << r[k].second;
+        o << "\"/>\n";
+      }
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
+      o << "<circle class=\"pt\" cx=\"" << X(s.x[i]) << "\" cy=\"" << Y(s.y[i]) << "\" r=\"3.5\" fill=\""
+        << escape(s.colour) << "\"><title>" << escape(s.name) << ": " << compact(s.x[i]) << ", "
+        << (opt.y_percent ? ylabel_of(s.y[i], 0.001) : num(s.y[i])) << "</title></circle>\n";
+    }
+  }
+  // Legend.
+  for (size_t k = 0; k < series.size(); ++k) {
+    const LineSeries& s = series[k];
+    const double x = legend_x0 + at[k].first, y = f.y0() + 52 + at[k].second * row_h;
+    o << "<g class=\"legend\"><line x1=\"" << x << "\" y1=\"" << y - 4 << "\" x2=\"" << x + 22 << "\" y2=\""
+      << y - 4 << "\" stroke=\"" << escape(s.colour) << "\" stroke-width=\"2\""
+      << (s.dashed ? " stroke-dasharray=\"6 4\"" : "") << (s.line ? "" : " stroke-opacity=\"0\"")
+      << "/><circle cx=\"" << x + 11 << "\" cy=\"" << y - 4 << "\" r=\"3.5\" fill=\"" << escape(s.colour)
+      << "\"/><text x=\"" << x + 28 << "\" y=\"" << y << "\">" << escape(s.name) << "</text></g>\n";
+  }
+  if (empty)
+    o << "<text x=\"" << (f.x0() + f.x1()) / 2 << "\" y=\"" << (f.y0() + f.y1()) / 2
+      << "\" text-anchor=\"middle\" fill=\"#888\">no data</text>\n";
   o << "</svg>\n";
   return o.str();
 }

@@ -1,7 +1,10 @@
 // Small self-contained SVG plots for the reports (no dependencies): a 1-D histogram and a
-// 2-D (joint) histogram drawn as a heat map, like the LCollision paper's Figures 4 and 5.
+// 2-D (joint) histogram drawn as a heat map, like the LCollision paper's Figures 4 and 5, and
+// a line chart (accuracy against labels of active learning).
 #pragma once
+#include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace lcol {
@@ -27,6 +30,30 @@ struct Histogram2D {
 std::string histogram_svg(const Histogram& h, const std::string& title, const std::string& xlabel);
 std::string histogram2d_svg(const Histogram2D& h, const std::string& title,
                             const std::string& xlabel, const std::string& ylabel);
+
+// One series of a line chart: points (x[i], y[i]) in the given order, joined by a polyline
+// (solid, or dashed) unless `line` is false, each drawn as a marker (class "pt", with a
+// tooltip "name: x, y"). Points with a non-finite coordinate are skipped (and break the line).
+struct LineSeries {
+  std::string name;
+  std::string colour = "#4a7bd0";  // any SVG colour
+  std::vector<double> x, y;        // equal lengths
+  bool dashed = false;
+  bool line = true;  // false: markers only
+};
+
+struct LinePlotOptions {
+  std::string title, xlabel, ylabel;
+  bool log_x = false;      // log10 x axis (every finite x must then be > 0); ticks at 1, 2, 5 x 10^k
+  bool y_percent = false;  // y values are shares in [0, 1]; ticks read "97%"
+  double ylo = NAN, yhi = NAN;  // y range; NaN: the data's range (with the references), padded 5%
+  std::vector<std::pair<double, std::string>> references;  // dotted horizontal lines (y, label)
+};
+
+// An SVG line chart with axes, ticks, the reference lines and a legend below the plot (one
+// entry per series, in order). Throws InvalidArgument when x and y of a series differ in
+// length, or a finite x is <= 0 on a log axis. A chart without finite points is an empty frame.
+std::string line_plot_svg(const std::vector<LineSeries>& series, const LinePlotOptions& options);
 
 // Writes text to PATH.tmp and renames it to PATH; throws IoError.
 void write_text_atomic(const std::string& path, const std::string& text);

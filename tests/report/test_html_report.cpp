@@ -318,6 +318,104 @@ TEST(ReportCli, WritesTheReportAndOneLineErrors) {
   test::expect_one_line_error("report --run " + fx.dir + "/missing", "no run folder");
 }
 
+// An `lcollision active` state file of two rounds (with --test and --calibration).
+json active_state(bool with_test) {
+  json rounds = json::array();
+  for (int r = 0; r < 2; ++r) {
+    json round = {{"round", r}, {"labels", 25000}, {"labels_used", 25000 * (r + 1)}, {"colliding_share", 0.5},
+                  {"validation_classify", 0.8 + 0.01 * r}, {"seconds", 100.0 + r}, {"total_seconds", 100.0 + 201.0 * r}};
+    if (with_test) {
+      round["test"] = {{"samples", 20000}, {"classify", r ? 0.8865 : 0.8512}, {"fp_rate", 0.2}, {"fn_rate", 0.08},
+                       {"auc", 0.94}, {"defer_share", 0.3}, {"defer_lo", 0.001}, {"defer_hi", 0.999},
+                       {"defer_applied", {{"lo", 0.001}, {"hi", 0.999}, {"share", r ? 0.3125 : 0.4}, {"classify", r ? 0.96875 : 0.9655},
+                                          {"fn_rate", 0.0175}}}};
+      round["calibration"] = {{"samples", 5000}, {"defer_lo", 0.001}, {"defer_hi", 0.999}};
+    }
+    rounds.push_back(round);
+  }
+  return {{"format", "lcollision-active-1"}, {"budget", 50000}, {"labels_used", 50000}, {"complete", true},
+          {"arguments", {{"strategy", "uncertainty"}, {"candidates", 200000}, {"seed", 1}, {"calibration", 5000}}},
+          {"rounds", rounds}};
+}
+
+TEST(Report, ActiveLearningSectionPlotsRoundsBesideUniformBaselines) {
+  const Fixture fx = make_run("report_active");
+  ReportOptions o = options_for(fx);
+  {  // no state file, no baseline: no section (and nothing reported missing for it)
+    write_report(o);
+    const std::string h = slurp(fx.dir + "/report/index.html");
+    EXPECT_FALSE(has(h, "id=\"active\""));
+  }
+  put(fx.dir + "/det.pt.active.json", active_state(true).dump());
+  const std::string other = test::fresh_temp_dir("report_active_other");
+  put(other + "/second.pt.active.json", active_state(false).dump());
+  put(other + "/uniform.json", json{{"classify", 0.8653}, {"fp_rate", 0.216}, {"fn_rate", 0.0967}, {"auc", 0.9366},
+                                    {"samples", 20000}, {"defer_applied", {{"share", 0.312}, {"classify", 0.9673}}}}
+                                   .dump());
+  o.active = {other + "/second.pt.active.json", fx.dir + "/det.pt.active.json"};  // the second one is also in RUN
+  o.uniform = {"5e4:" + other + "/uniform.json"};
+  const ReportSummary s = write_report(o);
+  EXPECT_TRUE(s.missing.empty()) << s.missing[0];
+  EXPECT_EQ(std::count(s.found.begin(), s.found.end(), other + "/uniform.json"), 1);
+  const std::string h = slurp(fx.dir + "/report/index.html");
+  EXPECT_TRUE(has(h, "id=\"active\""));
+  EXPECT_TRUE(has(h, "href=\"#active\""));
+  int shown_det = 0;
+  for (size_t p = h.find("<h3>det.pt</h3>"); p != std::string::npos; p = h.find("<h3>det.pt</h3>", p + 1)) ++shown_det;
+  EXPECT_EQ(shown_det, 1);  // named twice, shown once
+  EXPECT_TRUE(has(h, "<h3>second.pt</h3>"));
+  EXPECT_TRUE(has(h, "88.65%"));   // test CLASSIFY of round 1
+  EXPECT_TRUE(has(h, "96.88%"));   // the calibrated cascade's
+  EXPECT_TRUE(has(h, "31.2%"));    // its exact share
+  EXPECT_TRUE(has(h, "86.53%"));   // the uniform baseline
+  EXPECT_TRUE(has(h, "50&#8201;000"));
+  EXPECT_TRUE(has(h, "5&#8201;000 of them a held-out calibration set"));
+  EXPECT_TRUE(has(h, "active learning, 50&#8201;000 labels (det.pt)"));  // key card
+  EXPECT_TRUE(has(h, "Test accuracy against exact labels"));
+  EXPECT_TRUE(has(h, "class=\"pt\""));
+  EXPECT_TRUE(has(h, "det.pt: cascade, calibrated band"));
+  EXPECT_TRUE(has(h, "paper (SCAPE, uniform)"));  // 82.8% at 5e4 is inside the label range
+  EXPECT_TRUE(has(h, "uniform: network"));
+
+  // Only runs without a test set: said so, no plot.
+  ReportOptions q;
+  q.run = other;
+  write_report(q);
+  const std::string hq = slurp(other + "/report/index.html");
+  EXPECT_TRUE(has(hq, "id=\"active\""));
+  EXPECT_TRUE(has(hq, "were not scored on an independent test set"));
+  EXPECT_FALSE(has(hq, "Test accuracy against exact labels"));
+
+  // Bad inputs: typed errors naming the file or the option.
+  for (const char* spec : {"50000", "abc:f.json", "0:f.json", "5e4x:f.json", "100:"}) {
+    ReportOptions b = o;
+    b.uniform = {spec};
+    EXPECT_THROW(write_report(b), InvalidArgument) << spec;
+  }
+  ReportOptions b = o;
+  b.uniform = {"100:" + other + "/nope.json"};
+  EXPECT_THROW(write_report(b), IoError);
+  put(fx.dir + "/det.pt.active.json", json{{"format", "lcollision-model-1"}, {"rounds", json::array()}}.dump());
+  try {
+    write_report(o);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.file(), fx.dir + "/det.pt.active.json");
+  }
+  put(fx.dir + "/det.pt.active.json", json{{"format", "lcollision-active-1"}, {"rounds", 3}}.dump());
+  EXPECT_THROW(write_report(o), ParseError);
+  put(fx.dir + "/det.pt.active.json", json{{"format", "lcollision-active-1"}, {"rounds", {{{"labels_used", "many"}}}}}.dump());
+  EXPECT_THROW(write_report(o), ParseError);
+
+  // CLI: --active / --uniform, and a one-line error for a bad baseline.
+  fs::remove(fx.dir + "/det.pt.active.json");
+  const test::CmdResult r = test::run_cli("report --quiet --run " + fx.dir + " --active " + other +
+                                          "/second.pt.active.json --uniform 50000:" + other + "/uniform.json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(has(slurp(fx.dir + "/report/index.html"), "<h3>second.pt</h3>"));
+  test::expect_one_line_error("report --run " + fx.dir + " --uniform " + other + "/uniform.json", "LABELS:FILE");
+}
+
 // ---- headless Chromium -------------------------------------------------------------------
 
 namespace {

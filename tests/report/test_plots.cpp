@@ -41,3 +41,67 @@ TEST(Plots, JointHistogramCountsEveryPairOnce) {
   EXPECT_EQ(count(svg, "class=\"cell\""), 3);  // empty cells are not drawn
   EXPECT_THROW(Histogram2D::of({1, 2}, {1}, 2, 2, 0, 1, 0, 1), InvalidArgument);
 }
+
+namespace {
+// The values of attribute `attr` of every element starting with `tag` whose class is `cls`.
+std::vector<double> attribute_values(const std::string& svg, const std::string& tag, const std::string& cls,
+                                     const std::string& attr) {
+  std::vector<double> out;
+  const std::string open = "<" + tag + " class=\"" + cls + "\"";
+  for (size_t p = svg.find(open); p != std::string::npos; p = svg.find(open, p + 1)) {
+    const size_t end = svg.find('>', p);
+    const size_t a = svg.find(" " + attr + "=\"", p);
+    if (a == std::string::npos || a > end) continue;
+    out.push_back(std::stod(svg.substr(a + attr.size() + 3)));
+  }
+  return out;
+}
+}  // namespace
+
+TEST(Plots, LineChartPlacesPointsOnItsAxes) {
+  // Linear x: 0, 1, 3 -> horizontal gaps 1 : 2; y grows upwards (smaller SVG y).
+  LineSeries a{"net <a>", "#123456", {0, 1, 3}, {0.80, 0.85, 0.95}, false, true};
+  LinePlotOptions o;
+  o.title = "accuracy";
+  o.y_percent = true;
+  o.references = {{0.97, "97%"}};
+  std::string svg = line_plot_svg({a}, o);
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u);
+  std::vector<double> cx = attribute_values(svg, "circle", "pt", "cx"), cy = attribute_values(svg, "circle", "pt", "cy");
+  ASSERT_EQ(cx.size(), 3u);
+  EXPECT_NEAR((cx[2] - cx[1]) / (cx[1] - cx[0]), 2.0, 1e-3);
+  EXPECT_GT(cy[0], cy[1]);
+  EXPECT_NEAR((cy[1] - cy[2]) / (cy[0] - cy[1]), 2.0, 1e-3);  // 0.05 vs 0.10 apart
+  EXPECT_EQ(count(svg, "class=\"series\""), 1);
+  EXPECT_EQ(count(svg, "class=\"ref\""), 1);  // inside the (auto) range, which it widens
+  const std::vector<double> ry = attribute_values(svg, "line", "ref", "y1");
+  ASSERT_EQ(ry.size(), 1u);
+  EXPECT_LT(ry[0], cy[2]);  // 97% is above 95%
+  EXPECT_NE(svg.find("%</text>"), std::string::npos);  // percent ticks
+  EXPECT_NE(svg.find("net &lt;a&gt;"), std::string::npos);
+  EXPECT_EQ(count(svg, "class=\"legend\""), 1);
+
+  // Log x: 1e3, 1e4, 1e5 equally spaced; a NaN point breaks the line and is not drawn;
+  // markers-only series have no polyline; a fixed y range leaves out references outside it.
+  LineSeries b{"b", "red", {1e3, 1e4, NAN, 1e5, 1e6}, {0.5, 0.6, 0.7, 0.8, 0.9}, true, true};
+  LineSeries c{"c", "green", {2e3, 2e4}, {0.5, 0.55}, false, false};
+  o.log_x = true;
+  o.ylo = 0.4, o.yhi = 0.96;
+  svg = line_plot_svg({b, c}, o);
+  cx = attribute_values(svg, "circle", "pt", "cx");
+  ASSERT_EQ(cx.size(), 6u);  // 4 finite of b, 2 of c
+  EXPECT_NEAR(cx[1] - cx[0], cx[3] - cx[2], 1e-3);  // 1e3->1e4 and 1e5->1e6
+  EXPECT_NEAR(cx[5] - cx[4], cx[1] - cx[0], 1e-3);  // c's decade
+  EXPECT_EQ(count(svg, "class=\"series\""), 2);     // b: [1e3, 1e4] and [1e5, 1e6]; c: none
+  EXPECT_EQ(count(svg, "stroke-dasharray=\"6 4\" points"), 2);
+  EXPECT_EQ(count(svg, "class=\"ref\""), 0);  // 0.97 > yhi
+  EXPECT_NE(svg.find(">10k</text>"), std::string::npos);
+  EXPECT_NE(svg.find(">1M</text>"), std::string::npos);
+  EXPECT_EQ(count(svg, "class=\"legend\""), 2);
+
+  EXPECT_NE(line_plot_svg({}, LinePlotOptions{}).find("no data"), std::string::npos);
+  EXPECT_THROW(line_plot_svg({LineSeries{"bad", "red", {1, 2}, {1}, false, true}}, LinePlotOptions{}), InvalidArgument);
+  LinePlotOptions lg;
+  lg.log_x = true;
+  EXPECT_THROW(line_plot_svg({LineSeries{"zero", "red", {0, 1}, {1, 2}, false, true}}, lg), InvalidArgument);
+}
