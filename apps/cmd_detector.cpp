@@ -31,6 +31,10 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
                     v == DetectorVariant::ND;
   auto opt = [](bool on, double x) { return on ? nlohmann::ordered_json(x) : nlohmann::ordered_json(); };
   const auto& c = e.confusion;
+  nlohmann::ordered_json bins = nlohmann::ordered_json::array();
+  for (const EnergyBin& b : e.misses.bins)
+    bins.push_back({{"energy_lo", b.energy_lo}, {"energy_hi", b.energy_hi}, {"colliding", b.colliding},
+                    {"missed", b.missed}, {"fn_rate", b.fn_rate}});
   return {{"variant", to_string(v)},
           {"activation", to_string(net.activation())},
           {"split", split},
@@ -62,6 +66,16 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
             {"classify", e.defer_classify},
             {"fp_rate", e.defer_fp_rate},
             {"fn_rate", e.defer_fn_rate}}},
+          // The false negatives by the depth of what they miss (energy quartiles of the
+          // colliding samples; depth norm = sqrt(energy), mesh units; NaN is null).
+          {"misses",
+           {{"colliding", e.misses.colliding},
+            {"missed", e.misses.missed},
+            {"by_energy", bins},
+            {"depth_median", e.misses.depth_median},
+            {"missed_depth_median", e.misses.missed_depth_median},
+            {"missed_depth_max", e.misses.missed_depth_max},
+            {"missed_single_pair", e.misses.missed_single_pair}}},
           {"energy_scale", net.energy_scale()},
           {"rank_alpha", net.rank_alpha()},
           {"units", "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
@@ -223,6 +237,14 @@ void run_evaluate(const EvalCli& c) {
                 "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
                 100 * ev.defer_accuracy, 100 * ev.fn_target, 100 * ev.defer_share, ev.defer_lo,
                 ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
+    if (!ev.misses.bins.empty()) {
+      std::printf("  fn rate by energy quartile of the colliding codes (low to high):");
+      for (const EnergyBin& b : ev.misses.bins) std::printf(" %.2f%%", 100 * b.fn_rate);
+      std::printf("; depth norm sqrt(energy) median %.4g, of the misses median %.4g / max %.4g mesh units; "
+                  "%.1f%% of the misses have one colliding pair\n",
+                  ev.misses.depth_median, ev.misses.missed_depth_median, ev.misses.missed_depth_max,
+                  100 * ev.misses.missed_single_pair);
+    }
     if (cal)
       std::printf("  calibration %s (%lld samples): band [%.9g, %.9g) defers %.2f%% of them\n",
                   c.calibration.c_str(), (long long)cal->samples, cal->lo, cal->hi, 100 * cal->share);

@@ -1091,6 +1091,69 @@ DeferralOutcome apply_deferral_band(const Eigen::VectorXf& prob,
   return o;
 }
 
+MissProfile miss_profile(const Eigen::VectorXf& prob,
+                         const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                         const Eigen::VectorXd& energy, const Eigen::VectorXi& pairs, double threshold,
+                         int bins) {
+  const Eigen::Index n = prob.size();
+  if (colliding.size() != n || energy.size() != n || pairs.size() != n)
+    throw InvalidArgument("miss profile: " + std::to_string(n) + " probabilities, " +
+                          std::to_string(colliding.size()) + " labels, " + std::to_string(energy.size()) +
+                          " energies and " + std::to_string(pairs.size()) + " pair counts");
+  if (bins < 1) throw InvalidArgument("miss profile: bins must be >= 1, got " + std::to_string(bins));
+  std::vector<Eigen::Index> pos;
+  for (Eigen::Index r = 0; r < n; ++r) {
+    if (!colliding[r]) continue;
+    if (!(energy[r] >= 0) || !std::isfinite(energy[r]))
+      throw InvalidArgument("miss profile: sample " + std::to_string(r) + " collides with energy " +
+                            std::to_string(energy[r]));
+    pos.push_back(r);
+  }
+  MissProfile m;
+  const auto P = std::int64_t(pos.size());
+  m.colliding = P;
+  if (P == 0) return m;
+  std::stable_sort(pos.begin(), pos.end(), [&](Eigen::Index a, Eigen::Index b) { return energy[a] < energy[b]; });
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return double(NAN);
+    const size_t h = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(h), v.end());
+    if (v.size() % 2) return v[h];
+    const double hi = v[h];
+    return 0.5 * (*std::max_element(v.begin(), v.begin() + std::ptrdiff_t(h)) + hi);
+  };
+  std::vector<double> depth, missed_depth;
+  std::int64_t single = 0;
+  for (int b = 0; b < bins; ++b) {
+    const std::int64_t a = b * P / bins, e = (b + 1) * P / bins;
+    if (a == e) continue;
+    EnergyBin g;
+    g.energy_lo = energy[pos[size_t(a)]];
+    g.energy_hi = energy[pos[size_t(e - 1)]];
+    for (std::int64_t k = a; k < e; ++k) {
+      const Eigen::Index r = pos[size_t(k)];
+      const double d = std::sqrt(energy[r]);
+      depth.push_back(d);
+      ++g.colliding;
+      if (double(prob[r]) < threshold) {
+        ++g.missed;
+        missed_depth.push_back(d);
+        single += pairs[r] == 1;
+      }
+    }
+    g.fn_rate = double(g.missed) / double(g.colliding);
+    m.missed += g.missed;
+    m.bins.push_back(g);
+  }
+  m.depth_median = median(depth);
+  if (!missed_depth.empty()) {
+    m.missed_depth_median = median(missed_depth);
+    m.missed_depth_max = *std::max_element(missed_depth.begin(), missed_depth.end());
+    m.missed_single_pair = double(single) / double(missed_depth.size());
+  }
+  return m;
+}
+
 void classification_metrics(const Eigen::VectorXf& prob,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
                             double threshold, double fn_target, DetectorEvaluation& ev,
@@ -1198,6 +1261,12 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev, options.defer_accuracy);
   if (options.defer_band)
     ev.defer_applied = apply_deferral_band(pr.probability, y, (*options.defer_band)[0], (*options.defer_band)[1]);
+  {
+    Eigen::VectorXd e(n);
+    Eigen::VectorXi np(n);
+    for (int64_t r = 0; r < n; ++r) e[r] = s.energy[idx[size_t(r)]], np[r] = s.pairs[idx[size_t(r)]];
+    ev.misses = miss_profile(pr.probability, y, e, np, options.threshold, 4);
+  }
   // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
   std::mt19937_64 rng(0x5EEDull);
   std::vector<int64_t> perm(static_cast<size_t>(n));

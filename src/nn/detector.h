@@ -37,6 +37,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -238,6 +239,33 @@ struct DeferralOutcome {
   double fn_rate = 0;               // fn / colliding samples (0 when none)
 };
 
+// How deep the collisions are that a classifier misses. The colliding samples, sorted by their
+// exact energy (PDe-sum: the sum over colliding pairs of the squared penetration depth, squared
+// mesh units), are cut into `bins` groups of (nearly) equal count, floor(b P / bins) ..
+// floor((b + 1) P / bins) - 1 in that order (equal energies may fall in adjacent groups); each
+// group's fn rate is the share of it with probability < threshold. Depth norms are
+// sqrt(energy) in mesh units: for a pose whose deepest pair penetrates d and whose n pairs
+// collide, d <= sqrt(energy) <= sqrt(n) d.
+struct EnergyBin {
+  double energy_lo = 0, energy_hi = 0;  // smallest and largest energy in the group
+  std::int64_t colliding = 0, missed = 0;
+  double fn_rate = 0;                   // missed / colliding
+};
+struct MissProfile {
+  std::vector<EnergyBin> bins;      // ascending energy (empty when no sample collides)
+  std::int64_t colliding = 0, missed = 0;
+  double depth_median = NAN;        // median depth norm of the colliding samples
+  double missed_depth_median = NAN; // of the false negatives (NaN when none)
+  double missed_depth_max = NAN;
+  double missed_single_pair = NAN;  // share of the false negatives with exactly one colliding pair
+};
+// InvalidArgument for sizes that differ, bins < 1, a negative or non-finite energy of a
+// colliding sample. O(M log M).
+MissProfile miss_profile(const Eigen::VectorXf& probability,
+                         const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
+                         const Eigen::VectorXd& energy, const Eigen::VectorXi& pairs, double threshold,
+                         int bins = 4);
+
 struct DetectorEvaluation {
   std::int64_t samples = 0;
   double mse = 0;        // mean (Ssum - energy)^2, raw units (squared mesh units, squared)
@@ -274,6 +302,9 @@ struct DetectorEvaluation {
   double defer_fn_rate = 0;      //   is absent
   // With EvaluateOptions::defer_band: that band's outcome on these samples.
   std::optional<DeferralOutcome> defer_applied;
+  // The false negatives at `threshold` by the depth of the collision they miss (evaluate()
+  // sets it, in energy quartiles).
+  MissProfile misses;
 };
 
 // The outcome of band [lo, hi) on `probability` against `colliding` (M each). O(M).

@@ -507,7 +507,16 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   EXPECT_EQ(again[2]["complete"], true);
   const std::string samples = dir + "/d.pt.samples.h5";
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/d.pt --data " + samples + " --json");
-  EXPECT_EQ(r.status, 0) << r.out;
+  ASSERT_EQ(r.status, 0) << r.out;
+  {  // the misses by energy account for the confusion matrix's false negatives
+    const nlohmann::json ev = nlohmann::json::parse(r.out);
+    const nlohmann::json& mi = ev["misses"];
+    EXPECT_EQ(mi["missed"], ev["confusion"][1][0]);
+    EXPECT_EQ(mi["colliding"].get<long long>(), ev["confusion"][1][0].get<long long>() + ev["confusion"][1][1].get<long long>());
+    long long missed = 0;
+    for (const auto& b : mi["by_energy"]) missed += b["missed"].get<long long>();
+    EXPECT_EQ(missed, mi["missed"].get<long long>());
+  }
   r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
                     "/c.pt --epochs 1 --size compact --classifier-hidden 4 --init " + dir + "/d.pt --json" + "");
   EXPECT_NE(r.status, 0);  // other widths than the init's

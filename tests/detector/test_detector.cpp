@@ -87,6 +87,11 @@ TEST(Detector, LearnsSyntheticCollisionRule) {
   EXPECT_EQ(net.validation_indices().size(), 600u);
   EXPECT_EQ(net.train_indices().size(), 1400u);
   const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  // The miss profile accounts for every false negative of the confusion matrix.
+  EXPECT_EQ(ev.misses.colliding, ev.confusion[1][0] + ev.confusion[1][1]);
+  EXPECT_EQ(ev.misses.missed, ev.confusion[1][0]);
+  ASSERT_EQ(ev.misses.bins.size(), 4u);
+  for (size_t b = 1; b < 4; ++b) EXPECT_LE(ev.misses.bins[b - 1].energy_hi, ev.misses.bins[b].energy_lo);
   // Baseline for the energy: predicting the mean normalised energy.
   double mean = 0, var = 0;
   for (auto i : net.validation_indices()) mean += s.energy[i] / net.energy_scale();
@@ -394,6 +399,59 @@ TEST(Detector, InferenceTimeScapeSizes) {
 // The deferral band (cascade with the exact detector) against brute force over every band
 // [lo, hi) of the data's values and +infinity: it defers the fewest samples among the bands
 // that meet both targets, and its reported figures are those of the band it names.
+TEST(Metrics, MissProfileCountsFalseNegativesByEnergyQuartile) {
+  // 8 colliding samples (energies 1..8, given out of order) and 2 free ones; threshold 0.5.
+  // Sorted by energy the colliding ones are missed (p < 0.5) at energies 1, 2, 3 and 6.
+  Eigen::VectorXf p(10);
+  Eigen::VectorXd e(10);
+  Eigen::VectorXi np(10);
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> y(10);
+  //    energy:  3    8    1    0 (free)  6    2    4    5    7    0 (free)
+  p << 0.1f, 0.9f, 0.2f, 0.9f, 0.4f, 0.49f, 0.5f, 0.8f, 0.7f, 0.1f;
+  e << 9, 64, 1, 0, 36, 4, 16, 25, 49, 0;  // squared depths: depth norms 3, 8, 1, 6, 2, 4, 5, 7
+  np << 2, 5, 1, 0, 3, 1, 1, 2, 4, 0;
+  y << 1, 1, 1, 0, 1, 1, 1, 1, 1, 0;
+  const MissProfile m = miss_profile(p, y, e, np, 0.5, 4);
+  ASSERT_EQ(m.bins.size(), 4u);
+  EXPECT_EQ(m.colliding, 8);
+  EXPECT_EQ(m.missed, 4);
+  const double lo[4] = {1, 9, 25, 49}, hi[4] = {4, 16, 36, 64};
+  const std::int64_t missed[4] = {2, 1, 1, 0};
+  for (int b = 0; b < 4; ++b) {
+    EXPECT_EQ(m.bins[size_t(b)].colliding, 2) << b;
+    EXPECT_DOUBLE_EQ(m.bins[size_t(b)].energy_lo, lo[b]) << b;
+    EXPECT_DOUBLE_EQ(m.bins[size_t(b)].energy_hi, hi[b]) << b;
+    EXPECT_EQ(m.bins[size_t(b)].missed, missed[b]) << b;
+    EXPECT_DOUBLE_EQ(m.bins[size_t(b)].fn_rate, missed[b] / 2.0) << b;
+  }
+  EXPECT_DOUBLE_EQ(m.depth_median, 4.5);         // of 1..8
+  EXPECT_DOUBLE_EQ(m.missed_depth_median, 2.5);  // of 1, 2, 3, 6
+  EXPECT_DOUBLE_EQ(m.missed_depth_max, 6.0);
+  EXPECT_DOUBLE_EQ(m.missed_single_pair, 0.5);   // energies 1 and 4 (depths 1, 2) have one pair
+  // 3 bins of 8: groups of 2, 3, 3 (floor(b P / bins)); a bin per sample when bins > P.
+  const MissProfile m3 = miss_profile(p, y, e, np, 0.5, 3);
+  ASSERT_EQ(m3.bins.size(), 3u);
+  EXPECT_EQ(m3.bins[0].colliding, 2);
+  EXPECT_EQ(m3.bins[1].colliding, 3);
+  EXPECT_EQ(m3.bins[2].colliding, 3);
+  EXPECT_EQ(miss_profile(p, y, e, np, 0.5, 20).bins.size(), 8u);
+  // Threshold 0: nothing missed (NaN depths of the misses); no colliding sample: no bins.
+  const MissProfile none = miss_profile(p, y, e, np, 0.0, 4);
+  EXPECT_EQ(none.missed, 0);
+  EXPECT_TRUE(std::isnan(none.missed_depth_max));
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> free = y;
+  free.setZero();
+  EXPECT_TRUE(miss_profile(p, free, e, np, 0.5, 4).bins.empty());
+  // Bad input.
+  EXPECT_THROW(miss_profile(p, y, e, np, 0.5, 0), InvalidArgument);
+  EXPECT_THROW(miss_profile(p, y, e.head(9), np, 0.5, 4), InvalidArgument);
+  Eigen::VectorXd bad = e;
+  bad[0] = -1;
+  EXPECT_THROW(miss_profile(p, y, bad, np, 0.5, 4), InvalidArgument);
+  bad[0] = NAN;
+  EXPECT_THROW(miss_profile(p, y, bad, np, 0.5, 4), InvalidArgument);
+}
+
 TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
   std::mt19937_64 rng(33);
   std::uniform_int_distribution<int> grid(0, 30);
