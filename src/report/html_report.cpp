@@ -522,7 +522,27 @@ std::string evaluation_section(const Run& run) {
            " accuracy and fn &le; " + fmt_pct(num(d, "fn_target", f)) + "</th>" +
            vs(fmt_pct(num(d, "share", f)), kDash) + "</tr>";
     }
-    b += "</tbody></table><p class=\"small\">Variant <b>" + esc(variant) + "</b>";
+    b += "</tbody></table>";
+    if (e.contains("misses") && e["misses"].is_object() && e["misses"].contains("by_energy") &&
+        e["misses"]["by_energy"].is_array() && !e["misses"]["by_energy"].empty()) {
+      // The false negatives by the depth of the collision they miss (evaluate's misses).
+      const json& mi = e["misses"];
+      b += "<h3>Missed collisions by depth</h3><table class=\"data narrow\"><thead><tr><th>colliding codes, "
+           "by depth norm &radic;energy (mesh units)</th><th>codes</th><th>missed</th></tr></thead><tbody>";
+      for (const json& g : mi["by_energy"]) {
+        if (!g.is_object()) throw ParseError(f, 0, "\"misses\".\"by_energy\" must hold objects");
+        const double lo = num(g, "energy_lo", f), hi = num(g, "energy_hi", f);
+        b += "<tr><th>" + fmt_g(std::sqrt(lo), 3) + " &ndash; " + fmt_g(std::sqrt(hi), 3) + "</th><td class=\"num\">" +
+             fmt_int(num(g, "colliding", f)) + "</td><td class=\"num ours\">" + fmt_pct(num(g, "fn_rate", f)) + "</td></tr>";
+      }
+      b += "</tbody></table><p class=\"small\">Depth norm of the missed collisions: median " +
+           fmt_g(num(mi, "missed_depth_median", f), 3) + ", deepest " + fmt_g(num(mi, "missed_depth_max", f), 3) +
+           " (all colliding codes: median " + fmt_g(num(mi, "depth_median", f), 3) + "); " +
+           fmt_pct(num(mi, "missed_single_pair", f)) + " of the misses have a single colliding pair. "
+           "The deepest pair's depth d of a pose with n colliding pairs is between &radic;energy / &radic;n and "
+           "&radic;energy.</p>";
+    }
+    b += "<p class=\"small\">Variant <b>" + esc(variant) + "</b>";
     if (!str(e, "activation").empty()) b += ", activation " + esc(str(e, "activation"));
     if (!str(e, "split").empty()) b += ", " + esc(str(e, "split")) + " split";
     b += ". Energies are normalised by the detector's energy scale (" +

@@ -89,6 +89,11 @@ Fixture make_run(const std::string& name, bool everything = true) {
            {"collision_share", 0.6}, {"confusion", {{1100, 100}, {275, 1525}}},
            {"defer", {{"accuracy_target", 0.97}, {"fn_target", 0.02}, {"lo", 0.2}, {"hi", nullptr},
                       {"share", 0.3125}, {"classify", 0.97}, {"fp_rate", 0.0}, {"fn_rate", 0.01}}},
+           {"misses", {{"colliding", 1800}, {"missed", 275},
+                       {"by_energy", {{{"energy_lo", 1e-6}, {"energy_hi", 4e-4}, {"colliding", 450}, {"missed", 200}, {"fn_rate", 0.4444}},
+                                      {{"energy_lo", 4e-4}, {"energy_hi", 0.01}, {"colliding", 1350}, {"missed", 75}, {"fn_rate", 0.0556}}}},
+                       {"depth_median", 0.03}, {"missed_depth_median", 0.009}, {"missed_depth_max", 0.05},
+                       {"missed_single_pair", 0.07}}},
            {"energy_scale", 1e-4}, {"rank_alpha", 0.5}, {"units", "..."}}
           .dump());
   put(fx.dir + "/tables.json",
@@ -208,6 +213,9 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "80.9%"));    // paper energy decrease
   EXPECT_TRUE(has(h, "600&times;"));  // learned vs FCL
   EXPECT_TRUE(has(h, "1&#8201;525"));  // confusion tp
+  EXPECT_TRUE(has(h, "Missed collisions by depth"));
+  EXPECT_TRUE(has(h, "0.02 &ndash; 0.1"));  // sqrt of the second group's energies
+  EXPECT_TRUE(has(h, "44.4%"));
   EXPECT_TRUE(has(h, "class=\"legend\""));  // domain legend from model.json
   EXPECT_TRUE(has(h, "9.5"));                 // stage-1 bilevel error
   EXPECT_TRUE(has(h, "class=\"bar\""));   // Figure 5 inline
