@@ -175,8 +175,13 @@ std::vector<double> linear_ticks(double lo, double hi, int want) {
       step = m * mag;
       break;
     }
-  for (double v = std::ceil(lo / step - 1e-9) * step; v <= hi + 1e-9 * step; v += step)
-    t.push_back(std::fabs(v) < 1e-12 * step ? 0.0 : v);
+  // Integer multiples (a float accumulator could stall where step is below the spacing of lo).
+  const double k0 = std::ceil(lo / step - 1e-9), k1 = std::floor(hi / step + 1e-9);
+  if (!(k1 - k0 < 100) || !(k1 >= k0) || std::fabs(k0) > 1e15) return {lo, hi};
+  for (int i = 0; i <= int(k1 - k0); ++i) {
+    const double k = k0 + i;
+    t.push_back(k == 0 ? 0.0 : k * step);
+  }
   return t;
 }
 

@@ -100,6 +100,11 @@ TEST(Plots, LineChartPlacesPointsOnItsAxes) {
   EXPECT_EQ(count(svg, "class=\"legend\""), 2);
 
   EXPECT_NE(line_plot_svg({}, LinePlotOptions{}).find("no data"), std::string::npos);
+  // A range far below the spacing of its values still ends (ticks at the ends only).
+  LinePlotOptions narrow;
+  narrow.ylo = 1e6, narrow.yhi = std::nextafter(std::nextafter(1e6, 2e6), 2e6);  // 2 ulps apart
+  EXPECT_NE(line_plot_svg({LineSeries{"flat", "red", {1, 2}, {1e6, 1e6}, false, true}}, narrow).find("</svg>"),
+            std::string::npos);
   EXPECT_THROW(line_plot_svg({LineSeries{"bad", "red", {1, 2}, {1}, false, true}}, LinePlotOptions{}), InvalidArgument);
   LinePlotOptions lg;
   lg.log_x = true;
