@@ -767,10 +767,16 @@ const json& active_rounds(const ActiveRun& a) {
   return *it;
 }
 
-// r[key][sub] (NaN when either is absent).
-double sub(const json& r, const char* key, const char* subkey, const std::string& f) {
-  if (!r.is_object() || !r.contains(key) || !r[key].is_object()) return NAN;
-  return num(r[key], subkey, f);
+// j[key] when it is an object, else an empty object (never a copy).
+const json& member(const json& j, const char* key) {
+  static const json kEmpty = json::object();
+  if (!j.is_object()) return kEmpty;
+  const auto it = j.find(key);
+  return it != j.end() && it->is_object() ? *it : kEmpty;
+}
+
+bool any_finite(const std::vector<double>& v) {
+  return std::any_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
 }
 
 std::string active_section(const Run& run) {
@@ -806,9 +812,9 @@ std::string active_section(const Run& run) {
     for (const json& r : rounds) {
       const double x = num(r, "labels_used", a.file);
       seen(x);
-      const json t = r.contains("test") && r["test"].is_object() ? r["test"] : json::object();
-      const json ap = t.contains("defer_applied") && t["defer_applied"].is_object() ? t["defer_applied"] : json::object();
-      const json cal = r.contains("calibration") && r["calibration"].is_object() ? r["calibration"] : json::object();
+      const json& t = member(r, "test");
+      const json& ap = member(t, "defer_applied");
+      const json& cal = member(r, "calibration");
       net.x.push_back(x), net.y.push_back(num(t, "classify", a.file));
       cas.x.push_back(x), cas.y.push_back(num(ap, "classify", a.file));
       fitted.x.push_back(x), fitted.y.push_back(num(t, "defer_share", a.file));
@@ -830,10 +836,10 @@ std::string active_section(const Run& run) {
               "</td><td class=\"num\">" + fmt_s(num(r, "seconds", a.file)) + "</td></tr>";
     }
     acc_s.push_back(net);
-    if (std::any_of(cas.y.begin(), cas.y.end(), [](double v) { return std::isfinite(v); })) acc_s.push_back(cas);
-    if (std::any_of(applied.y.begin(), applied.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(applied);
-    if (std::any_of(fitted.y.begin(), fitted.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(fitted);
-    const json args = a.state.contains("arguments") && a.state["arguments"].is_object() ? a.state["arguments"] : json::object();
+    if (any_finite(cas.y)) acc_s.push_back(cas);
+    if (any_finite(applied.y)) share_s.push_back(applied);
+    if (any_finite(fitted.y)) share_s.push_back(fitted);
+    const json& args = member(a.state, "arguments");
     tables += "<h3>" + esc(a.name) + "</h3><p class=\"small\">Budget " + fmt_int(num(a.state, "budget", a.file)) +
               " exact labels (" + fmt_int(num(a.state, "labels_used", a.file)) + " used" +
               (std::isfinite(num(args, "calibration", a.file)) && num(args, "calibration", a.file) > 0
@@ -859,9 +865,8 @@ std::string active_section(const Run& run) {
     std::string rows;
     for (const UniformBaseline* b : u) {
       seen(b->labels);
-      const json ap = b->eval.contains("defer_applied") && b->eval["defer_applied"].is_object() ? b->eval["defer_applied"]
-                      : b->eval.contains("defer") && b->eval["defer"].is_object()               ? b->eval["defer"]
-                                                                                                  : json::object();
+      // The band applied to the test set when evaluate had one, else its test-fitted band.
+      const json& ap = member(b->eval, "defer_applied").empty() ? member(b->eval, "defer") : member(b->eval, "defer_applied");
       net.x.push_back(b->labels), net.y.push_back(num(b->eval, "classify", b->file));
       cas.x.push_back(b->labels), cas.y.push_back(num(ap, "classify", b->file));
       sh.x.push_back(b->labels), sh.y.push_back(num(ap, "share", b->file));
@@ -874,12 +879,12 @@ std::string active_section(const Run& run) {
               fmt_pct(num(ap, "classify", b->file), 2) + "</td><td><code>" + esc(b->file) + "</code></td></tr>";
     }
     acc_s.push_back(net);
-    if (std::any_of(cas.y.begin(), cas.y.end(), [](double v) { return std::isfinite(v); })) acc_s.push_back(cas);
-    if (std::any_of(sh.y.begin(), sh.y.end(), [](double v) { return std::isfinite(v); })) share_s.push_back(sh);
+    if (any_finite(cas.y)) acc_s.push_back(cas);
+    if (any_finite(sh.y)) share_s.push_back(sh);
     tables += "<h3>Uniform baselines</h3><table class=\"data\"><thead><tr><th>exact labels</th><th>test CLASSIFY</th>"
               "<th>fp</th><th>fn</th><th>AUC</th><th>test samples</th><th>sent to exact</th><th>cascade CLASSIFY</th>"
               "<th>evaluate file</th></tr></thead><tbody>" + rows + "</tbody></table>";
-    any_test = any_test || std::any_of(net.y.begin(), net.y.end(), [](double v) { return std::isfinite(v); });
+    any_test = any_test || any_finite(net.y);
   }
   // The paper's uniform figures (SCAPE), where they fall inside the plotted label range.
   {
@@ -1256,10 +1261,11 @@ ReportSummary write_report(const ReportOptions& o) {
       const json& rounds = active_rounds(a);
       if (rounds.empty()) continue;
       const json& r = rounds.back();
-      const double c = sub(r, "test", "classify", a.file);
+      const json& t = member(r, "test");
+      const double c = num(t, "classify", a.file);
       if (!std::isfinite(c)) continue;
-      const json t = r["test"];
-      const double share = sub(t, "defer_applied", "share", a.file), cc = sub(t, "defer_applied", "classify", a.file);
+      const json& ap = member(t, "defer_applied");
+      const double share = num(ap, "share", a.file), cc = num(ap, "classify", a.file);
       cards += card(fmt_pct(c), "active learning, " + fmt_int(num(r, "labels_used", a.file)) + " labels (" + esc(a.name) + ")",
                     std::isfinite(share) ? "cascade: " + fmt_pct(cc) + " with " + fmt_pct(share) + " sent to exact" : "");
     }

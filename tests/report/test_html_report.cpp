@@ -358,7 +358,7 @@ TEST(Report, ActiveLearningSectionPlotsRoundsBesideUniformBaselines) {
   const std::string other = test::fresh_temp_dir("report_active_other");
   put(other + "/second.pt.active.json", active_state(false).dump());
   put(other + "/uniform.json", json{{"classify", 0.8653}, {"fp_rate", 0.216}, {"fn_rate", 0.0967}, {"auc", 0.9366},
-                                    {"samples", 20000}, {"defer_applied", {{"share", 0.312}, {"classify", 0.9673}}}}
+                                    {"samples", 20000}, {"defer_applied", {{"share", 0.287}, {"classify", 0.9673}}}}
                                    .dump());
   o.active = {other + "/second.pt.active.json", fx.dir + "/det.pt.active.json"};  // the second one is also in RUN
   o.uniform = {"5e4:" + other + "/uniform.json"};
@@ -375,6 +375,8 @@ TEST(Report, ActiveLearningSectionPlotsRoundsBesideUniformBaselines) {
   EXPECT_TRUE(has(h, "88.65%"));   // test CLASSIFY of round 1
   EXPECT_TRUE(has(h, "96.88%"));   // the calibrated cascade's
   EXPECT_TRUE(has(h, "31.2%"));    // its exact share
+  EXPECT_TRUE(has(h, "28.7%"));    // the uniform baseline's
+  EXPECT_TRUE(has(h, "96.73%"));   // and its cascade
   EXPECT_TRUE(has(h, "86.53%"));   // the uniform baseline
   EXPECT_TRUE(has(h, "50&#8201;000"));
   EXPECT_TRUE(has(h, "5&#8201;000 of them a held-out calibration set"));
