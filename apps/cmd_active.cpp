@@ -159,6 +159,7 @@ void register_active(CLI::App& app) {
   add_architecture_options(cmd, c->arch);
   add_schedule_options(cmd, c->o.det);
   add_clearance_option(cmd, c->o.det);
+  add_pd_target_option(cmd, c->o.det);
   cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
   cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();
   cmd->add_option("--train-fraction", c->o.det.train_fraction,

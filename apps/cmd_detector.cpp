@@ -37,6 +37,7 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
                     {"missed", b.missed}, {"fn_rate", b.fn_rate}});
   return {{"variant", to_string(v)},
           {"activation", to_string(net.activation())},
+          {"pd_target", to_string(net.pd_target())},
           {"split", split},
           {"samples", e.samples},
           {"mse", opt(energy, e.mse)},
@@ -78,7 +79,10 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
             {"missed_single_pair", e.misses.missed_single_pair}}},
           {"energy_scale", net.energy_scale()},
           {"rank_alpha", net.rank_alpha()},
-          {"units", "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
+          {"units", net.pd_target() == PdTarget::Depth
+                        ? "mse: squared energy units (mesh units^2)^2; *_norm: energies / energy_scale; "
+                          "rank: depth norms sqrt(energy) / sqrt(energy_scale)"
+                        : "mse: squared energy units (mesh units^2)^2; *_norm and rank: energies / energy_scale"}};
 }
 
 struct TrainCli {
@@ -141,6 +145,7 @@ void run_train(TrainCli c) {
                                  {"teacher", c.det.teacher},
                                  {"transfer", c.transfer},
                                  {"clearance_weight", c.det.w_clear},
+                                 {"pd_target", to_string(c.det.pd_target)},
                                  {"transfer_seed", c.transfer_seed},
                                  {"seconds", seconds},
                                  {"validation", evaluation_json(net, ev, "validation")}};
@@ -319,6 +324,7 @@ void register_detector(CLI::App& app) {
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
       ->capture_default_str();
   add_clearance_option(train, t->det);
+  add_pd_target_option(train, t->det);
   train->add_option("--transfer", t->transfer,
                     "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "
                     "outputs beside the labels (needs --teacher; not exact labels)")

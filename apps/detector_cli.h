@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 #include <array>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -54,6 +55,17 @@ inline void add_clearance_option(CLI::App* cmd, DetectorNetOptions& o) {
                   "energies with this loss weight, and let the classifier read it (0: the paper's network)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+}
+
+// What L_PD regresses (train-detector, active): the paper's energies or depth norms.
+inline void add_pd_target_option(CLI::App* cmd, DetectorNetOptions& o) {
+  static const std::map<std::string, PdTarget> names = {{"energy", PdTarget::Energy},
+                                                        {"depth", PdTarget::Depth}};
+  cmd->add_option("--pd-target", o.pd_target,
+                  "what the collision predictors regress: energy (the paper's: sum of PD^2 per "
+                  "domain) | depth (its square root per domain, linear across the contact boundary)")
+      ->transform(CLI::CheckedTransformer(names))
+      ->default_str("energy");
 }
 
 inline std::string widths_string(const std::vector<int>& v) {

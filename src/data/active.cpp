@@ -101,6 +101,7 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
   if (d.lr_final != 1) js["lr_final"] = d.lr_final;
   if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
   if (d.w_clear != 0) js["w_clear"] = d.w_clear;
+  if (d.pd_target != PdTarget::Energy) js["pd_target"] = to_string(d.pd_target);
   if (o.calibration != 0) js["calibration"] = o.calibration;
   return js;
 }

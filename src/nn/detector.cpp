@@ -106,6 +106,14 @@ Activation parse_activation(const std::string& n) {
   throw InvalidArgument("unknown activation '" + n + "' (relu, silu, softplus)");
 }
 
+PdTarget parse_pd_target(const std::string& n) {
+  if (n == "energy") return PdTarget::Energy;
+  if (n == "depth") return PdTarget::Depth;
+  throw InvalidArgument("unknown PD target '" + n + "' (energy, depth)");
+}
+
+std::string to_string(PdTarget t) { return t == PdTarget::Depth ? "depth" : "energy"; }
+
 std::string to_string(Activation a) {
   switch (a) {
     case Activation::ReLU: return "relu";
@@ -276,6 +284,8 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     m.push_back(int64_t(options.seed));
     m.push_back(options.total_abs);
     m.push_back(n_samples);
+    // Since session 11, only for depth targets (energy detectors keep the older header).
+    if (options.pd_target == PdTarget::Depth) m.push_back(int64_t(options.pd_target));
     return torch::tensor(m, torch::kInt64);
   }
   torch::Tensor reals() const {
@@ -348,6 +358,20 @@ void check_options(const DetectorNetOptions& o) {
                           std::to_string(o.w_clear));
 }
 
+// Energies (squared mesh units) -> depth-norm targets in place: each domain energy e_k ->
+// sqrt(max(e_k, 0)), each total -> the sum of its row (the Ssum that L_PD asks for).
+void depth_norm_targets(MatrixXfR& domain_energy, Eigen::VectorXd& energy) {
+  for (Eigen::Index i = 0; i < domain_energy.rows(); ++i) {
+    double t = 0;
+    for (Eigen::Index k = 0; k < domain_energy.cols(); ++k) {
+      const float d = std::sqrt(std::max(domain_energy(i, k), 0.0f));
+      domain_energy(i, k) = d;
+      t += d;
+    }
+    energy[i] = domain_energy.cols() ? t : std::sqrt(std::max(energy[i], 0.0));
+  }
+}
+
 // The cosine schedule's rate at `step` of `total` steps (constant when lr_final == 1).
 double scheduled_lr(const DetectorNetOptions& o, int64_t step, int64_t total) {
   if (o.lr_final >= 1 || total <= 1) return o.lr;
@@ -394,8 +418,16 @@ double weights_signature(const torch::nn::Module& m) {
 }  // namespace
 
 CollisionDetectorNet CollisionDetectorNet::train(
-    const LabelledSamples& samples, int z0, const DetectorNetOptions& o,
+    const LabelledSamples& given, int z0, const DetectorNetOptions& o,
     const std::string& checkpoint, const std::function<void(const DetectorProgress&)>& progress) {
+  // Depth targets: train on a copy whose energies are depth norms (checked like the input).
+  LabelledSamples depth_copy;
+  if (o.pd_target == PdTarget::Depth) {
+    check_samples(given, int(given.zall.cols()), z0, "train-detector");
+    depth_copy = given;
+    depth_norm_targets(depth_copy.domain_energy, depth_copy.energy);
+  }
+  const LabelledSamples& samples = o.pd_target == PdTarget::Depth ? depth_copy : given;
   const int L = int(samples.zall.cols()), K = z0;
   if (K < 1 || L <= K || (L - K) % K != 0)
     throw InvalidArgument("train-detector: latent_dim " + std::to_string(L) +
@@ -446,6 +478,8 @@ CollisionDetectorNet CollisionDetectorNet::train(
       diff = "CP widths " + widths(io.cp_hidden) + " vs " + widths(o.cp_hidden);
     else if (io.classifier_hidden != o.classifier_hidden)
       diff = "classifier widths " + widths(io.classifier_hidden) + " vs " + widths(o.classifier_hidden);
+    else if (io.pd_target != o.pd_target)
+      diff = "PD target " + to_string(io.pd_target) + " vs " + to_string(o.pd_target);
     else if ((io.w_clear > 0) != (o.w_clear > 0))
       diff = std::string("clearance head ") + (io.w_clear > 0 ? "yes" : "no") + " vs " + (o.w_clear > 0 ? "yes" : "no");
     if (!diff.empty())
@@ -554,7 +588,11 @@ CollisionDetectorNet CollisionDetectorNet::train(
     if (per_domain) Tt = torch::empty({NT, K}, torch::kFloat32);
     for (int64_t b = 0; b < NT; b += 4096) {
       const int64_t c = std::min<int64_t>(4096, NT - b);
-      const DetectorPrediction p = teacher->predict(C.middleRows(b, c));
+      DetectorPrediction p = teacher->predict(C.middleRows(b, c));
+      if (o.pd_target == PdTarget::Depth) {  // the teacher's energies as depth norms
+        if (per_domain) depth_norm_targets(p.domain_energy, p.energy);
+        else for (Eigen::Index i = 0; i < p.energy.size(); ++i) p.energy[i] = std::sqrt(std::max(p.energy[i], 0.0));
+      }
       float* yt = Yt.data_ptr<float>() + b;
       float* et = Et.data_ptr<float>() + b;
       for (int64_t i = 0; i < c; ++i) yt[i] = p.probability[i], et[i] = float(p.energy[i] / m.scale);
@@ -578,6 +616,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(o.distill));
   }
   if (NT > 0) real_bits.push_back(double_bits(transfer_sum));
+  if (o.pd_target == PdTarget::Depth) real_bits.push_back(double_bits(2.0));
   torch::Tensor C;  // normalised clearance targets
   if (m.has_clear()) {
     C = (torch::from_blob(const_cast<float*>(samples.clearance.data()), {M}, torch::kFloat32)
@@ -769,10 +808,17 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
     const Impl::Out o = impl_->evaluate_raw(t);
     const torch::Tensor p = torch::sigmoid(o.logit).contiguous();
     std::memcpy(r.probability.data() + b, p.data_ptr<float>(), sizeof(float) * size_t(n));
-    const torch::Tensor e = (o.ssum.to(torch::kFloat64) * impl_->scale).contiguous();
+    const bool depth = impl_->options.pd_target == PdTarget::Depth;
+    // Depth targets: e_k = max(S_k, 0)^2, the total their sum (nd: max(Ssum, 0)^2).
+    const auto to_energy = [&](const torch::Tensor& x) {
+      const torch::Tensor raw = x.to(torch::kFloat64) * impl_->scale;
+      return depth ? raw.clamp_min(0).pow(2) : raw;
+    };
+    const torch::Tensor e =
+        (depth && o.S.defined() ? to_energy(o.S).sum(1) : to_energy(o.ssum)).contiguous();
     std::memcpy(r.energy.data() + b, e.data_ptr<double>(), sizeof(double) * size_t(n));
     if (o.S.defined()) {
-      const torch::Tensor s = (o.S.to(torch::kFloat64) * impl_->scale).to(torch::kFloat32).contiguous();
+      const torch::Tensor s = to_energy(o.S).to(torch::kFloat32).contiguous();
       if (r.domain_energy.cols() == 0) r.domain_energy.resize(M, impl_->K);
       std::memcpy(r.domain_energy.row(b).data(), s.data_ptr<float>(), sizeof(float) * size_t(s.numel()));
     }
@@ -838,7 +884,13 @@ int CollisionDetectorNet::z0() const { return impl_->K; }
 DetectorVariant CollisionDetectorNet::variant() const { return impl_->options.variant; }
 Activation CollisionDetectorNet::activation() const { return impl_->options.activation; }
 const DetectorNetOptions& CollisionDetectorNet::options() const { return impl_->options; }
-double CollisionDetectorNet::energy_scale() const { return impl_->scale; }
+double CollisionDetectorNet::energy_scale() const {
+  return impl_->options.pd_target == PdTarget::Depth ? impl_->scale * impl_->scale : impl_->scale;
+}
+double CollisionDetectorNet::depth_scale() const {
+  return impl_->options.pd_target == PdTarget::Depth ? impl_->scale : std::sqrt(impl_->scale);
+}
+PdTarget CollisionDetectorNet::pd_target() const { return impl_->options.pd_target; }
 const std::string& CollisionDetectorNet::model_fingerprint() const { return impl_->fingerprint; }
 void CollisionDetectorNet::set_model_fingerprint(const std::string& fingerprint) {
   impl_->fingerprint = fingerprint;
@@ -910,7 +962,11 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
     v->assign(m + pos, m + pos + c);
     pos += c;
   }
-  if (pos + 5 != n || o.cse_hidden.empty()) throw Error(path + ": damaged detector header");
+  if ((pos + 5 != n && pos + 6 != n) || o.cse_hidden.empty()) throw Error(path + ": damaged detector header");
+  if (pos + 6 == n) {
+    if (m[pos + 5] != int64_t(PdTarget::Depth)) throw Error(path + ": damaged detector header (PD target)");
+    o.pd_target = PdTarget::Depth;
+  }
   o.epochs = int(m[pos]), o.batch = int(m[pos + 1]), o.seed = std::uint64_t(m[pos + 2]);
   o.total_abs = m[pos + 3] != 0;
   const auto* r = reals.data_ptr<double>();
@@ -1279,7 +1335,11 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
       const int64_t q = perm[size_t(r)];
       const double de = s.energy[idx[size_t(q)]] - s.energy[idx[size_t(r)]];
       if (de == 0) continue;
-      const double ds = (pr.energy[q] - pr.energy[r]) / scale;
+      // Depth targets rank in their own unit (sqrt of the predicted energies, monotone in
+      // them: rank_accuracy is the same either way).
+      const double ds = net.pd_target() == PdTarget::Depth
+                            ? (std::sqrt(std::max(pr.energy[q], 0.0)) - std::sqrt(std::max(pr.energy[r], 0.0))) / net.depth_scale()
+                            : (pr.energy[q] - pr.energy[r]) / scale;
       const double sg = de > 0 ? 1.0 : -1.0;
       hinge += std::max(0.0, net.rank_alpha() - sg * ds);
       good += sg * ds > 0;
@@ -1323,6 +1383,9 @@ CollisionDetectorNet CollisionDetectorNet::ensemble(std::vector<CollisionDetecto
     if (m->options.variant != first.options.variant)
       throw InvalidArgument("ensemble: detector " + std::to_string(i) + " is variant " +
                             to_string(m->options.variant) + ", the first " + to_string(first.options.variant));
+    if (m->options.pd_target != first.options.pd_target)
+      throw InvalidArgument("ensemble: detector " + std::to_string(i) + " regresses " +
+                            to_string(m->options.pd_target) + ", the first " + to_string(first.options.pd_target));
     if (m->fingerprint != first.fingerprint)
       throw InvalidArgument("ensemble: detector " + std::to_string(i) + " was trained for another model (fingerprint '" +
                             m->fingerprint + "' vs '" + first.fingerprint + "')");

@@ -6,6 +6,11 @@
 //   Energies are in squared mesh units (PDe-sum of Algorithm 1); the networks regress them
 //   in a normalised unit, raw / energy_scale(), where energy_scale() is the mean energy of
 //   the colliding training samples (stored with the detector).
+//   PdTarget::Depth (beyond the paper) regresses depth norms instead: t_k = sqrt(e_k) of the
+//   domain energies e_k (mesh units) and E = sum_k t_k, in units of the mean E of the
+//   colliding training samples (depth_scale()); energy_scale() is then its square. Such a
+//   target grows linearly across the contact boundary, where sum PD^2 is flat. predict()
+//   still returns energies (squared mesh units): e_k = max(S_k, 0)^2 and their sum.
 //
 // Networks (paper section 4.1):
 //   CSE:  Zall (standardised per coordinate with the training mean/std) -> 512 -> 256 -> 256,
@@ -61,6 +66,14 @@ enum class DetectorVariant {
 DetectorVariant parse_detector_variant(const std::string& name);
 std::string to_string(DetectorVariant v);
 
+enum class PdTarget {
+  Energy,  // the paper's: S_k regress the domain energies (squared mesh units)
+  Depth,   // S_k regress sqrt of the domain energies (mesh units), Ssum their sum
+};
+// "energy" | "depth"; InvalidArgument otherwise.
+PdTarget parse_pd_target(const std::string& name);
+std::string to_string(PdTarget t);
+
 enum class Activation {
   ReLU,      // the paper's
   SiLU,      // smooth
@@ -87,6 +100,8 @@ struct DetectorNetOptions {
   double train_fraction = 0.7;     // the rest is the validation split
   double w_pd = 5, w_rank = 2, w_entropy = 2;
   bool total_abs = false;          // true: |Ssum - E| as the notes write it; false: squared
+  // What L_PD and L_rank regress (see the header comment). Stored with the detector.
+  PdTarget pd_target = PdTarget::Energy;
   // Clearance head and its loss weight (> 0 needs samples with clearance: augment
   // --clearance); 0: no head, the paper's network. Stored with the detector.
   double w_clear = 0;              // >= 0
@@ -195,7 +210,10 @@ class CollisionDetectorNet {
   DetectorVariant variant() const;
   Activation activation() const;
   const DetectorNetOptions& options() const;  // as trained (threads/checkpoint_every not stored)
-  double energy_scale() const;  // raw energy per normalised unit
+  double energy_scale() const;  // raw energy per normalised unit (Depth: depth_scale()^2)
+  // Depth targets: mesh units per normalised unit of S_k; energy targets: sqrt(energy_scale()).
+  double depth_scale() const;
+  PdTarget pd_target() const;
   double rank_alpha() const;    // the ranking margin, normalised units
   bool has_clearance_head() const;  // options().w_clear > 0 (the first network's for an ensemble)
   // The seeded split of the training samples (sorted indices into them), and their count.

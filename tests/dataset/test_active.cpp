@@ -558,6 +558,20 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                                 "/clr2.pt --epochs 1 --clearance-weight 1");
   }
+  {
+    // Depth-norm targets end to end: stored with the detector, reported by evaluate; a bad
+    // name is a one-line error.
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/dep.pt --epochs 1 --size compact --json --pd-target depth");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(nlohmann::json::parse(r.out)["pd_target"], "depth");
+    EXPECT_EQ(CollisionDetectorNet::load(dir + "/dep.pt").pd_target(), PdTarget::Depth);
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/dep.pt --data " + samples + " --all --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(nlohmann::json::parse(r.out)["pd_target"], "depth");
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/dep2.pt --epochs 1 --pd-target sqrt");
+  }
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;
   {

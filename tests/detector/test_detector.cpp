@@ -277,6 +277,82 @@ TEST(Detector, SaveLoadRoundTrip) {
   EXPECT_THROW(CollisionDetectorNet::load(d.file("junk.pt")), Error);
 }
 
+// Depth targets: the networks regress sqrt of the domain energies (their sum as the total) in
+// units of the mean depth sum of the colliding training samples; predict() returns energies.
+TEST(Detector, DepthTargetRegressesDepthNormsAndRoundTrips) {
+  const LabelledSamples s = synthetic(2000, 1);
+  EXPECT_EQ(parse_pd_target("depth"), PdTarget::Depth);
+  EXPECT_EQ(to_string(PdTarget::Energy), "energy");
+  EXPECT_THROW(parse_pd_target("sqrt"), InvalidArgument);
+  DetectorNetOptions o;
+  o.cse_hidden = {128, 64, 64};
+  o.cp_hidden = {128, 64, 64, 32};
+  o.classifier_hidden = {32, 32};
+  o.epochs = 15;
+  o.activation = Activation::SiLU;
+  o.pd_target = PdTarget::Depth;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+  EXPECT_EQ(net.pd_target(), PdTarget::Depth);
+  // The unit: the mean over colliding training samples of sum_k sqrt(e_k).
+  double sum = 0;
+  int n = 0;
+  for (auto i : net.train_indices())
+    if (s.colliding[i]) sum += std::sqrt(double(s.domain_energy(i, 0))) + std::sqrt(double(s.domain_energy(i, 1))), ++n;
+  ASSERT_GT(n, 0);
+  EXPECT_NEAR(net.depth_scale(), sum / n, 1e-6 * sum / n);
+  EXPECT_DOUBLE_EQ(net.energy_scale(), net.depth_scale() * net.depth_scale());
+  // Energies out: non-negative per domain, the total their sum; the depth norms are learned.
+  const DetectorPrediction p = net.predict(s.zall);
+  ASSERT_EQ(p.domain_energy.cols(), 2);
+  double se = 0, var = 0, mean = 0;
+  std::vector<double> truth;
+  for (auto i : net.validation_indices())
+    for (int k = 0; k < 2; ++k) truth.push_back(std::sqrt(double(s.domain_energy(i, k))) / net.depth_scale());
+  for (double t : truth) mean += t / double(truth.size());
+  size_t j = 0;
+  for (auto i : net.validation_indices())
+    for (int k = 0; k < 2; ++k, ++j) {
+      const double d = std::sqrt(double(p.domain_energy(i, k))) / net.depth_scale();
+      se += (d - truth[j]) * (d - truth[j]), var += (truth[j] - mean) * (truth[j] - mean);
+    }
+  for (Eigen::Index i = 0; i < s.zall.rows(); ++i) {
+    EXPECT_GE(p.domain_energy.row(i).minCoeff(), 0.f);
+    EXPECT_NEAR(p.energy[i], double(p.domain_energy(i, 0)) + double(p.domain_energy(i, 1)), 1e-6 * (p.energy[i] + 1e-12));
+  }
+  std::printf("depth target: depth mse %.4f of variance %.4f\n", se / double(truth.size()), var / double(truth.size()));
+  EXPECT_LT(se, 0.05 * var);
+  const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  EXPECT_GT(ev.classify, 0.9);
+  EXPECT_GT(ev.rank_accuracy, 0.75);
+  EXPECT_NEAR(ev.mse, ev.mse_norm * net.energy_scale() * net.energy_scale(), 1e-6 * ev.mse);
+  // The file keeps the target; an energy detector of the same seed is another function.
+  TempDir d;
+  net.save(d.file("depth.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("depth.pt"), 6, 2);
+  EXPECT_EQ(back.pd_target(), PdTarget::Depth);
+  EXPECT_EQ(back.depth_scale(), net.depth_scale());
+  EXPECT_TRUE(same_prediction(p, back.predict(s.zall)));
+  DetectorNetOptions oe = o;
+  oe.pd_target = PdTarget::Energy;
+  oe.epochs = 1;
+  const CollisionDetectorNet energy = CollisionDetectorNet::train(s, 2, oe);
+  EXPECT_EQ(energy.pd_target(), PdTarget::Energy);
+  energy.save(d.file("energy.pt"));
+  EXPECT_EQ(CollisionDetectorNet::load(d.file("energy.pt")).pd_target(), PdTarget::Energy);
+  // Warm starts and ensembles do not mix the two targets.
+  oe.init = d.file("depth.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, oe), InvalidArgument);
+  std::vector<CollisionDetectorNet> mixed;
+  mixed.push_back(CollisionDetectorNet::load(d.file("depth.pt")));
+  mixed.push_back(CollisionDetectorNet::load(d.file("energy.pt")));
+  EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(mixed)), InvalidArgument);
+  // A warm start of the same target reproduces the init with 0 epochs.
+  DetectorNetOptions ow = o;
+  ow.init = d.file("depth.pt");
+  ow.epochs = 0;
+  EXPECT_TRUE(same_prediction(CollisionDetectorNet::train(s, 2, ow).predict(s.zall), p));
+}
+
 TEST(Detector, GradientMatchesFiniteDifferences) {
   const LabelledSamples s = synthetic(300, 6);
   for (Activation a : {Activation::Softplus, Activation::SiLU}) {
