@@ -6,7 +6,6 @@
 #include <CLI/CLI.hpp>
 #include <array>
 #include <fstream>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -57,14 +56,13 @@ inline void add_clearance_option(CLI::App* cmd, DetectorNetOptions& o) {
       ->capture_default_str();
 }
 
-// What L_PD regresses (train-detector, active): the paper's energies or depth norms.
+// What L_PD regresses (train-detector, active): the paper's energies or depth norms (names as
+// parse_pd_target reads them; a bad one is its InvalidArgument).
 inline void add_pd_target_option(CLI::App* cmd, DetectorNetOptions& o) {
-  static const std::map<std::string, PdTarget> names = {{"energy", PdTarget::Energy},
-                                                        {"depth", PdTarget::Depth}};
-  cmd->add_option("--pd-target", o.pd_target,
-                  "what the collision predictors regress: energy (the paper's: sum of PD^2 per "
-                  "domain) | depth (its square root per domain, linear across the contact boundary)")
-      ->transform(CLI::CheckedTransformer(names))
+  cmd->add_option_function<std::string>(
+         "--pd-target", [&o](const std::string& name) { o.pd_target = parse_pd_target(name); },
+         "what the collision predictors regress: energy (the paper's: sum of PD^2 per domain) | "
+         "depth (its square root per domain, linear across the contact boundary)")
       ->default_str("energy");
 }
 

@@ -798,6 +798,7 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
                           " columns, expected " + std::to_string(impl_->L));
   torch::NoGradGuard ng;
   const int64_t M = Z.rows();
+  const bool depth = impl_->options.pd_target == PdTarget::Depth;
   DetectorPrediction r;
   r.probability.resize(M);
   r.energy.resize(M);
@@ -808,7 +809,6 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
     const Impl::Out o = impl_->evaluate_raw(t);
     const torch::Tensor p = torch::sigmoid(o.logit).contiguous();
     std::memcpy(r.probability.data() + b, p.data_ptr<float>(), sizeof(float) * size_t(n));
-    const bool depth = impl_->options.pd_target == PdTarget::Depth;
     // Depth targets: e_k = max(S_k, 0)^2, the total their sum (nd: max(Ssum, 0)^2).
     const auto to_energy = [&](const torch::Tensor& x) {
       const torch::Tensor raw = x.to(torch::kFloat64) * impl_->scale;

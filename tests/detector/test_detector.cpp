@@ -325,7 +325,7 @@ TEST(Detector, DepthTargetRegressesDepthNormsAndRoundTrips) {
   EXPECT_GT(ev.classify, 0.9);
   EXPECT_GT(ev.rank_accuracy, 0.75);
   EXPECT_NEAR(ev.mse, ev.mse_norm * net.energy_scale() * net.energy_scale(), 1e-6 * ev.mse);
-  // The file keeps the target; an energy detector of the same seed is another function.
+  // The file keeps the target (and an energy detector's file keeps its own).
   TempDir d;
   net.save(d.file("depth.pt"));
   const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("depth.pt"), 6, 2);
