@@ -159,6 +159,13 @@ void register_active(CLI::App& app) {
   add_architecture_options(cmd, c->arch);
   add_schedule_options(cmd, c->o.det);
   add_clearance_option(cmd, c->o.det);
+  add_contact_option(cmd, c->o.det);
+  cmd->add_option("--contact-regions", c->o.contact_regions,
+                  "R: geodesic regions of the model's reference for the contact types every label "
+                  "carries (augment --contacts R; a --data start set must have the same); only used "
+                  "with --contact-weight")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   add_pd_target_option(cmd, c->o.det);
   cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
   cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();

@@ -25,6 +25,7 @@ struct AugmentCli {
   bool json = false, clearance = false;
   int clearance_points = 600;
   double clearance_exclusion = 0.12;
+  int contacts = 0;  // R > 0: also the contact types
 };
 
 void parse_shard(const std::string& s, AugmentOptions& o) {
@@ -47,6 +48,7 @@ void run_augment(const AugmentCli& c) {
   o.block = c.block;
   o.vertex_energy = c.vertex_energy;
   if (c.clearance) o.clearance_points = c.clearance_points, o.clearance_exclusion = c.clearance_exclusion;
+  o.contact_regions = c.contacts;
   o.threads = c.threads;
   parse_shard(c.shard, o);
   const std::int64_t rows = [&] {
@@ -155,6 +157,11 @@ void register_data(CLI::App& app) {
                     "pairs nearer than this x the reference's extent at rest are ignored")
         ->check(CLI::Range(0.0, 10.0))
         ->capture_default_str();
+    cmd->add_option("--contacts", c->contacts,
+                    "R >= 1: also label each sample's contact types with R geodesic regions of the "
+                    "model's reference (which region pairs its intersecting triangle pairs join; "
+                    "/contacts bit rows, the target of train-detector --contact-weight)")
+        ->check(CLI::PositiveNumber);
     cmd->add_flag("--json", c->json,
                   "print one JSON object: file, first, rows, computed, resumed_at, colliding, "
                   "seconds, samples_per_s, threads, complete");

@@ -145,6 +145,8 @@ void run_train(TrainCli c) {
                                  {"teacher", c.det.teacher},
                                  {"transfer", c.transfer},
                                  {"clearance_weight", c.det.w_clear},
+                                 {"contact_weight", c.det.w_contact},
+                                 {"contact_regions", net.contact_regions()},
                                  {"pd_target", to_string(c.det.pd_target)},
                                  {"transfer_seed", c.transfer_seed},
                                  {"seconds", seconds},
@@ -162,6 +164,10 @@ void run_train(TrainCli c) {
                 c.det.init.empty() ? "" : ("; warm start from " + c.det.init).c_str(),
                 c.det.teacher.empty() ? "" : ("; distilled from " + c.det.teacher).c_str(),
                 c.transfer > 0 ? (" with " + std::to_string(c.transfer) + " transfer codes").c_str() : "");
+    if (net.contact_regions() > 0)
+      std::printf("  contact head: %d regions, %d types (their noisy OR is the classifier), weight %g\n",
+                  net.contact_regions(), net.contact_regions() * (net.contact_regions() + 1) / 2,
+                  net.options().w_contact);
     std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
                 "mse %.4g (normalised %.4g)\n",
                 100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
@@ -324,6 +330,7 @@ void register_detector(CLI::App& app) {
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
       ->capture_default_str();
   add_clearance_option(train, t->det);
+  add_contact_option(train, t->det);
   add_pd_target_option(train, t->det);
   train->add_option("--transfer", t->transfer,
                     "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "

@@ -56,6 +56,16 @@ inline void add_clearance_option(CLI::App* cmd, DetectorNetOptions& o) {
       ->capture_default_str();
 }
 
+// The contact head (train-detector, active).
+inline void add_contact_option(CLI::App* cmd, DetectorNetOptions& o) {
+  cmd->add_option("--contact-weight", o.w_contact,
+                  "contact head: predict each contact type (which pair of body regions touches; "
+                  "samples from augment --contacts R) with this loss weight, the collision probability "
+                  "being their noisy OR (0: the paper's classifier)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+}
+
 // What L_PD regresses (train-detector, active): the paper's energies or depth norms (names as
 // parse_pd_target reads them; a bad one is its InvalidArgument).
 inline void add_pd_target_option(CLI::App* cmd, DetectorNetOptions& o) {

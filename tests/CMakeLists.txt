@@ -38,6 +38,10 @@ lcol_stage_tests(dataset lcol_data lcol_nn lcol_acap lcol_core)
 if(TARGET test_dataset)  # also runs augment/merge/decode through the CLI
   target_compile_definitions(test_dataset PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>")
   target_link_libraries(test_dataset PRIVATE lcol_active)  # active learning (test_active.cpp)
+  # Damaged contact attributes and datasets are written with the HDF5 C API (test_samples.cpp).
+  target_include_directories(test_dataset PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+  target_compile_definitions(test_dataset PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
+  target_link_libraries(test_dataset PRIVATE ${HDF5_C_LIBRARIES})
   add_dependencies(test_dataset lcollision)
 endif()
 

@@ -101,6 +101,10 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
   if (d.lr_final != 1) js["lr_final"] = d.lr_final;
   if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
   if (d.w_clear != 0) js["w_clear"] = d.w_clear;
+  if (d.w_contact != 0) {
+    js["w_contact"] = d.w_contact;
+    js["contact_regions"] = o.contact_regions;
+  }
   if (d.pd_target != PdTarget::Energy) js["pd_target"] = to_string(d.pd_target);
   if (o.calibration != 0) js["calibration"] = o.calibration;
   return js;
@@ -248,6 +252,8 @@ LabelledSamples take_rows(const LabelledSamples& s, std::int64_t begin, std::int
   r.pairs = s.pairs.segment(begin, n);
   r.colliding = s.colliding.segment(begin, n);
   if (s.clearance.size() > 0) r.clearance = s.clearance.segment(begin, n);
+  r.contact_regions = s.contact_regions;
+  if (s.contacts.rows() > 0) r.contacts = s.contacts.middleRows(begin, n);
   return r;
 }
 
@@ -341,8 +347,11 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   // With the clearance head every label carries its clearance (the default options of
   // collision/clearance.h), and so must a start set.
   ClearanceOptions clearance{0, 0.12};
+  ExtraLabels extra;  // the optional labels of every label_codes of the run
   if (o.det.w_clear > 0) {
     clearance = ClearanceOptions{};
+    extra.clearance_points = clearance.points;
+    extra.clearance_exclusion = clearance.exclusion;
     if (!o.start_data.empty()) {
       const SamplesInfo si = read_samples_info(o.start_data);
       if (start.clearance.size() != start.size() || si.clearance_points != clearance.points ||
@@ -352,6 +361,23 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                               (si.clearance_points > 0 ? std::to_string(si.clearance_points) + " points, exclusion " +
                                                               std::to_string(si.clearance_exclusion)
                                                         : std::string("no clearance")));
+    }
+  }
+  // With the contact head every label carries its contact types (o.contact_regions regions),
+  // and so must a start set.
+  if (o.det.w_contact > 0) {
+    extra.contact_regions = o.contact_regions;
+    if (o.contact_regions < 1 || o.contact_regions > int(space.reference().rows()))
+      throw InvalidArgument("active: --contact-regions " + std::to_string(o.contact_regions) + ": expected 1.." +
+                            std::to_string(space.reference().rows()) + " (the reference's vertices)");
+    if (!o.start_data.empty()) {
+      const SamplesInfo si = read_samples_info(o.start_data);
+      if (start.contacts.rows() != start.size() || si.contact_regions != o.contact_regions)
+        throw InvalidArgument("active: the contact head with --contact-regions " + std::to_string(o.contact_regions) +
+                              " needs --data labelled with augment --contacts " + std::to_string(o.contact_regions) +
+                              "; " + o.start_data + " has " +
+                              (si.contact_regions > 0 ? std::to_string(si.contact_regions) + " contact regions"
+                                                      : std::string("no contact types")));
     }
   }
   const std::vector<std::int64_t> schedule = active_schedule(train_budget, o.rounds, initial);
@@ -428,7 +454,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                                             std::to_string(trained));
   } else {
     if (rounds_done > 0) throw IoError(samples_path, "missing (the run's labels)");
-    create_codes_file(samples_path, model_dir, space, train_budget, o.seed, clearance.points, clearance.exclusion);
+    create_codes_file(samples_path, model_dir, space, train_budget, o.seed, extra);
   }
 
   // The calibration set: labelled before round 0 (resuming a partly labelled file), held out.
@@ -445,7 +471,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
       have = in.done;
     } else {
       if (rounds_done > 0) throw IoError(cal_path, "missing (the run's calibration labels)");
-      create_codes_file(cal_path, model_dir, space, ncal, cseed, clearance.points, clearance.exclusion);
+      create_codes_file(cal_path, model_dir, space, ncal, cseed, extra);
     }
     const MatrixXfR Zc = space.box().sample(cseed, 0, ncal);
     if (have < ncal) {
@@ -455,8 +481,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
       for (std::int64_t b = have; b < ncal; b += o.block) {
         const std::int64_t n = std::min(o.block, ncal - b);
         write_codes_rows(cal_path, b,
-                         label_codes(space, Zc.middleRows(b, n), o.threads, o.on_label, clearance.points,
-                                     clearance.exclusion));
+                         label_codes(space, Zc.middleRows(b, n), o.threads, o.on_label, extra));
       }
     }
     cal = read_samples(cal_path);
@@ -588,8 +613,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
           if (o.on_label) o.on_label();
         for (std::int64_t b = reuse; b < need; b += o.block) {
           const std::int64_t n = std::min(o.block, need - b);
-          const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label,
-                                                  clearance.points, clearance.exclusion);
+          const LabelledSamples lab = label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label, extra);
           write_codes_rows(samples_path, trained + b, lab);
         }
         rr.label_seconds = since(t_label);
@@ -620,8 +644,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
         for (std::int64_t b = reuse; b < need; b += o.block) {
           const std::int64_t n = std::min(o.block, need - b);
           write_codes_rows(samples_path, b,
-                           label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label,
-                                       clearance.points, clearance.exclusion));
+                           label_codes(space, chosen.middleRows(b, n), o.threads, o.on_label, extra));
         }
       }
       rr.label_seconds = since(t_label);

@@ -71,6 +71,9 @@ struct ActiveOptions {
   std::int64_t calibration = 0;      // N held-out uniform labels for the deferral band (0: none;
                                      // 0 <= N < budget, counted in it)
   DetectorNetOptions det;            // architecture and training; det.epochs: round 0
+  // Regions of the contact types (collision/contacts.h) every label carries when the detector
+  // has the contact head (det.w_contact > 0; a start set must have the same); unused otherwise.
+  int contact_regions = 32;
   int round_epochs = -1;             // epochs of rounds >= 1 (-1: det.epochs)
   std::string test_data;             // optional uniform test file, evaluated after each round
   std::string samples_out;           // default OUT.samples.h5

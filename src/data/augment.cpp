@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "collision/clearance.h"
+#include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "data/samples_file.h"
@@ -60,11 +61,12 @@ void parallel_rows(tbb::task_arena& arena, std::int64_t n, F&& f) {
 // Labels rows.zall (n codes) into rows: decoded kDecodeRows at a time, exact detector, pairs,
 // colliding, energy, per-domain energies attention * vertex_energy (and the per-vertex
 // energies of the first nve rows; the clearances when `clearance` is given, rows.clearance
-// sized n). The one labelling routine of augment and label_codes.
+// sized n; the contact types when `contacts` is given, rows.contacts sized n x row_bytes()).
+// The one labelling routine of augment and label_codes.
 void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
                 const Eigen::MatrixXd& attention, tbb::task_arena& arena, SampleRows& rows,
                 std::int64_t nve, const std::function<void()>& on_sample,
-                const ClearanceEvaluator* clearance) {
+                const ClearanceEvaluator* clearance, const ContactRegions* contacts) {
   const std::int64_t n = rows.zall.rows();
   parallel_rows(arena, (n + kDecodeRows - 1) / kDecodeRows, [&](std::int64_t mb) {
     const std::int64_t i0 = mb * kDecodeRows, m = std::min(kDecodeRows, n - i0);
@@ -78,6 +80,7 @@ void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
       rows.domain_energy.row(i) = (attention * r.vertex_energy).cast<float>().transpose();
       if (i < nve) rows.vertex_energy.row(i) = r.vertex_energy.cast<float>().transpose();
       if (clearance) rows.clearance[i] = float(clearance->clearance(V));
+      if (contacts) contacts->mark(r, rows.contacts.row(i).data());
       if (on_sample) on_sample();
     }
   });
@@ -136,6 +139,9 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   if (want.clearance_points > 0)
     clearance = std::make_unique<ClearanceEvaluator>(
         space.reference(), ClearanceOptions{want.clearance_points, want.clearance_exclusion});
+  std::unique_ptr<ContactRegions> contacts;
+  if (want.contact_regions > 0)
+    contacts = std::make_unique<ContactRegions>(space.reference(), space.faces(), want.contact_regions);
   tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::task_arena::automatic);
   one_blas_thread();
   const auto t0 = std::chrono::steady_clock::now();
@@ -147,7 +153,8 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     const std::int64_t nve = std::clamp<std::int64_t>(S - b, 0, n);
     rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
     rows.clearance.resize(clearance ? n : 0);
-    label_rows(space, detector, attention, arena, rows, nve, o.on_sample, clearance.get());
+    rows.contacts.resize(contacts ? n : 0, contacts ? contacts->row_bytes() : 0);
+    label_rows(space, detector, attention, arena, rows, nve, o.on_sample, clearance.get(), contacts.get());
     file.write_rows(b, rows);
     file.flush();
     file.mark_done(b, b + n);
@@ -163,13 +170,13 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
 }
 
 LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads,
-                            const std::function<void()>& on_sample, int clearance_points,
-                            double clearance_exclusion) {
+                            const std::function<void()>& on_sample, const ExtraLabels& extra) {
   const int L = space.latent_dim(), K = space.embedding().z0();
   if (Z.cols() != L)
     throw InvalidArgument("label_codes: codes have " + std::to_string(Z.cols()) +
                           " columns, the model's latent_dim is " + std::to_string(L));
   if (!Z.allFinite()) throw InvalidArgument("label_codes: codes contain NaN or infinite values");
+  if (extra.contact_regions != 0) check_contact_regions(extra.contact_regions, int(space.reference().rows()), "label_codes");
   const SelfCollisionDetector detector(space.faces(), space.reference());
   const Eigen::MatrixXd attention = space.embedding().attention().cast<double>();  // z0 x #V
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
@@ -179,11 +186,15 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   rows.zall = Z;
   rows.vertex_energy.resize(0, 0);
   std::unique_ptr<ClearanceEvaluator> clearance;
-  if (clearance_points > 0)
-    clearance = std::make_unique<ClearanceEvaluator>(space.reference(),
-                                                     ClearanceOptions{clearance_points, clearance_exclusion});
+  if (extra.clearance_points > 0)
+    clearance = std::make_unique<ClearanceEvaluator>(
+        space.reference(), ClearanceOptions{extra.clearance_points, extra.clearance_exclusion});
+  std::unique_ptr<ContactRegions> contacts;
+  if (extra.contact_regions > 0)
+    contacts = std::make_unique<ContactRegions>(space.reference(), space.faces(), extra.contact_regions);
   rows.clearance.resize(clearance ? Z.rows() : 0);
-  label_rows(space, detector, attention, arena, rows, 0, on_sample, clearance.get());
+  rows.contacts.resize(contacts ? Z.rows() : 0, contacts ? contacts->row_bytes() : 0);
+  label_rows(space, detector, attention, arena, rows, 0, on_sample, clearance.get(), contacts.get());
   LabelledSamples s;
   s.zall = std::move(rows.zall);
   s.domain_energy = std::move(rows.domain_energy);
@@ -192,12 +203,14 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   s.colliding = Eigen::Map<const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>>(
       rows.colliding.data(), Eigen::Index(rows.colliding.size()));
   s.clearance = std::move(rows.clearance);
+  s.contact_regions = contacts ? extra.contact_regions : 0;
+  s.contacts = std::move(rows.contacts);
   return s;
 }
 
 void create_codes_file(const std::string& path, const std::string& model_dir,
                        const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
-                       int clearance_points, double clearance_exclusion) {
+                       const ExtraLabels& extra) {
   if (capacity <= 0) throw InvalidArgument(path + ": a codes file needs a positive capacity");
   SamplesInfo in;
   in.source = kCodesSource;
@@ -209,10 +222,14 @@ void create_codes_file(const std::string& path, const std::string& model_dir,
   in.z0 = space.embedding().z0();
   in.vertices = int(space.reference().rows());
   in.model_fingerprint = model_fingerprint(model_dir);
-  if (clearance_points > 0) {
-    check_clearance_options({clearance_points, clearance_exclusion}, path);
-    in.clearance_points = clearance_points;
-    in.clearance_exclusion = clearance_exclusion;
+  if (extra.clearance_points > 0) {
+    check_clearance_options({extra.clearance_points, extra.clearance_exclusion}, path);
+    in.clearance_points = extra.clearance_points;
+    in.clearance_exclusion = extra.clearance_exclusion;
+  }
+  if (extra.contact_regions != 0) {
+    check_contact_regions(extra.contact_regions, in.vertices, path);
+    in.contact_regions = extra.contact_regions;
   }
   SamplesFile f = SamplesFile::create(path, in);
   f.commit();
@@ -235,6 +252,14 @@ void write_codes_rows(const std::string& path, std::int64_t begin, const Labelle
   if (in.clearance_points > 0 && s.clearance.size() != n)
     throw InvalidArgument(path + ": the file stores clearances and the samples have " +
                           std::to_string(s.clearance.size()) + " for " + std::to_string(n) + " rows");
+  if (in.contact_regions > 0 && n > 0 &&
+      (s.contact_regions != in.contact_regions || s.contacts.rows() != n ||
+       s.contacts.cols() != contact_row_bytes(in.contact_regions)))
+    throw InvalidArgument(path + ": the file stores contact types of " + std::to_string(in.contact_regions) +
+                          " regions and the samples have " +
+                          (s.contact_regions > 0 ? std::to_string(s.contact_regions) + " regions, " : std::string("none, ")) +
+                          std::to_string(s.contacts.rows()) + " rows of " + std::to_string(s.contacts.cols()) +
+                          " bytes for " + std::to_string(n) + " rows");
   // Rows after the new ones are no longer valid (a resumed run rewrites from `begin` on).
   const std::vector<std::uint8_t> done = f.read_done();
   const auto last = std::find(done.rbegin(), done.rend(), std::uint8_t(1));
@@ -252,6 +277,7 @@ void write_codes_rows(const std::string& path, std::int64_t begin, const Labelle
   rows.colliding.assign(s.colliding.data(), s.colliding.data() + n);
   rows.vertex_energy.resize(0, 0);
   if (in.clearance_points > 0) rows.clearance = s.clearance;
+  if (in.contact_regions > 0) rows.contacts = s.contacts;
   f.write_rows(begin, rows);
   f.flush();
   f.mark_done(begin, begin + n);

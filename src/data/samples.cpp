@@ -10,6 +10,7 @@
 #include <mutex>
 
 #include "collision/clearance.h"
+#include "collision/contacts.h"
 #include "data/samples_file.h"
 #include "mesh/errors.h"
 
@@ -45,6 +46,7 @@ constexpr const char* kFormat = "lcollision-samples-1";
 constexpr std::int64_t kChunkRows1 = 4096;   // 1-D datasets
 constexpr std::int64_t kChunkRows2 = 1024;   // zall, domain_energy
 constexpr std::int64_t kChunkRowsV = 16;     // vertex_energy
+constexpr std::int64_t kChunkRowsC = 4096;   // contacts (a few bytes per row)
 
 [[noreturn]] void fail_io(const std::string& path, const std::string& what) { throw IoError(path, what); }
 
@@ -209,6 +211,8 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
     write_attr(path, root, "clearance_exclusion", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE,
                &info.clearance_exclusion);
   }
+  if (info.contact_regions > 0)
+    write_attr(path, root, "contact_regions", H5T_STD_I32LE, H5T_NATIVE_INT, &info.contact_regions);
   const std::int64_t M = info.rows;
   f.zall_ = make_dataset(path, root, "zall", H5T_IEEE_F32LE, M, info.latent_dim, kChunkRows2);
   f.domain_ = make_dataset(path, root, "domain_energy", H5T_IEEE_F32LE, M, info.z0, kChunkRows2);
@@ -221,6 +225,9 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
     f.vertex_ = make_dataset(path, root, "vertex_energy", H5T_IEEE_F32LE, S, info.vertices, kChunkRowsV);
   if (info.clearance_points > 0)
     f.clearance_ = make_dataset(path, root, "clearance", H5T_IEEE_F32LE, M, 0, kChunkRows1);
+  if (info.contact_regions > 0)
+    f.contacts_ = make_dataset(path, root, "contacts", H5T_STD_U8LE, M, contact_row_bytes(info.contact_regions),
+                               kChunkRowsC);
   f.flush();
   return f;
 }
@@ -261,6 +268,11 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
       throw ParseError(path, 0, "bad clearance attributes (points " + std::to_string(in.clearance_points) +
                                     ", exclusion " + std::to_string(in.clearance_exclusion) + ")");
   }
+  if (H5Aexists(root, "contact_regions") > 0) {
+    in.contact_regions = read_attr<int>(path, root, "contact_regions", H5T_NATIVE_INT);
+    if (in.contact_regions <= 0 || in.contact_regions > kMaxContactRegions)
+      throw ParseError(path, 0, "bad contact_regions attribute " + std::to_string(in.contact_regions));
+  }
   if (in.source != "uniform" && in.source != kCodesSource)
     throw ParseError(path, 0, "unknown source \"" + in.source + "\" (expected uniform or codes)");
   if (H5Lexists(root, "done", H5P_DEFAULT) <= 0) throw ParseError(path, 0, "missing dataset /done");
@@ -297,6 +309,8 @@ void SamplesFile::open_datasets() {
   if (in.vertex_energy_samples > 0)
     vertex_ = open_dataset(path_, root, "vertex_energy", vertex_energy_rows(), in.vertices);
   if (in.clearance_points > 0) clearance_ = open_dataset(path_, root, "clearance", in.rows, 0);
+  if (in.contact_regions > 0)
+    contacts_ = open_dataset(path_, root, "contacts", in.rows, contact_row_bytes(in.contact_regions));
 }
 
 void SamplesFile::write_rows(std::int64_t begin, const SampleRows& r) {
@@ -310,6 +324,11 @@ void SamplesFile::write_rows(std::int64_t begin, const SampleRows& r) {
   if (info_.clearance_points > 0) {
     if (r.clearance.size() != n) throw InvalidArgument(path_ + ": missing clearances");
     write_slab(path_, clearance_, H5T_NATIVE_FLOAT, begin, n, 0, r.clearance.data());
+  }
+  if (info_.contact_regions > 0) {
+    const int C = contact_row_bytes(info_.contact_regions);
+    if (r.contacts.rows() != n || r.contacts.cols() != C) throw InvalidArgument(path_ + ": missing contact types");
+    write_slab(path_, contacts_, H5T_NATIVE_UINT8, begin, n, C, r.contacts.data());
   }
   const std::int64_t nv = std::clamp<std::int64_t>(vertex_energy_rows() - begin, 0, n);
   if (nv > 0) {
@@ -338,6 +357,9 @@ void SamplesFile::read_rows(std::int64_t begin, std::int64_t n, SampleRows& r, b
   read_slab(path_, colliding_, H5T_NATIVE_UINT8, begin, n, 0, r.colliding.data());
   r.clearance.resize(info_.clearance_points > 0 ? n : 0);
   read_slab(path_, clearance_, H5T_NATIVE_FLOAT, begin, r.clearance.size(), 0, r.clearance.data());
+  const int C = info_.contact_regions > 0 ? contact_row_bytes(info_.contact_regions) : 0;
+  r.contacts.resize(C > 0 ? n : 0, C);
+  read_slab(path_, contacts_, H5T_NATIVE_UINT8, begin, r.contacts.rows(), C, r.contacts.data());
   const std::int64_t nv = ve ? std::clamp<std::int64_t>(vertex_energy_rows() - begin, 0, n) : 0;
   r.vertex_energy.resize(nv, info_.vertices);
   read_slab(path_, vertex_, H5T_NATIVE_FLOAT, begin, nv, info_.vertices, r.vertex_energy.data());
@@ -355,7 +377,7 @@ void SamplesFile::flush() {
 
 void SamplesFile::commit() {
   zall_.reset(), domain_.reset(), energy_.reset(), pairs_.reset(), colliding_.reset();
-  done_.reset(), vertex_.reset();
+  done_.reset(), vertex_.reset(), clearance_.reset(), contacts_.reset();
   if (file_.close() < 0) fail_io(path_, "HDF5: close failed");
   if (!tmp_.empty()) {
     std::error_code ec;
@@ -368,7 +390,7 @@ void SamplesFile::commit() {
 SamplesFile::~SamplesFile() {
   if (!tmp_.empty() && file_) {  // created but never committed: leave no half file behind
     zall_.reset(), domain_.reset(), energy_.reset(), pairs_.reset(), colliding_.reset();
-    done_.reset(), vertex_.reset(), file_.reset();
+    done_.reset(), vertex_.reset(), clearance_.reset(), contacts_.reset(), file_.reset();
     std::error_code ec;
     fs::remove(tmp_, ec);
   }
@@ -409,6 +431,10 @@ SamplesInfo expected_info(const AugmentOptions& o, int latent_dim, int z0, int v
     in.clearance_points = o.clearance_points;
     in.clearance_exclusion = o.clearance_exclusion;
   }
+  if (o.contact_regions != 0) {
+    check_contact_regions(o.contact_regions, vertices, "augment");
+    in.contact_regions = o.contact_regions;
+  }
   return in;
 }
 
@@ -435,7 +461,15 @@ std::string attribute_difference(const SamplesInfo& a, const SamplesInfo& b, boo
     return d("clearance_points", a.clearance_points, b.clearance_points);
   if (a.clearance_exclusion != b.clearance_exclusion)
     return d("clearance_exclusion", a.clearance_exclusion, b.clearance_exclusion);
+  if (a.contact_regions != b.contact_regions) return d("contact_regions", a.contact_regions, b.contact_regions);
   return "";
+}
+
+void check_contact_regions(int regions, int vertices, const std::string& context) {
+  if (regions < 1 || regions > std::min(vertices, kMaxContactRegions))
+    throw InvalidArgument(context + ": contact types need 1 <= regions <= " +
+                          std::to_string(std::min(vertices, kMaxContactRegions)) +
+                          " (the reference's vertices), got " + std::to_string(regions));
 }
 
 SamplesInfo read_samples_info(const std::string& path) { return SamplesFile::open(path, false).info(); }
@@ -477,6 +511,8 @@ LabelledSamples read_samples(const std::string& path) {
   s.colliding = Eigen::Map<const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>>(
       r.colliding.data(), Eigen::Index(r.colliding.size()));
   s.clearance = std::move(r.clearance);
+  s.contact_regions = in.contact_regions;
+  s.contacts = std::move(r.contacts);
   return s;
 }
 

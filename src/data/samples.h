@@ -11,11 +11,16 @@
 //   /vertex_energy  float32 [S, #V]   optional: per-vertex PDe of samples 0..S-1
 //   /clearance      float32 [M]       optional (augment --clearance): the vertex clearance of
 //                                     collision/clearance.h, mesh units, >= 0
+//   /contacts       uint8   [M, C]    optional (augment --contacts R): the contact types of
+//                                     collision/contacts.h with R regions of the reference, one
+//                                     bit row per sample, C = contact_row_bytes(R) (type t = bit
+//                                     t % 8 of byte t / 8); all zero exactly when colliding is 0
 // Root attributes: format = "lcollision-samples-1", seed, first (index of row 0 in the run),
 // total (M of the whole run), latent_dim, z0, vertices, model_fingerprint (hash of the
 // model's embedding file, so files of different models are never mixed), vertex_energy_samples
-// (S; a shard holds the vertex_energy rows of its own samples below S), and with /clearance
-// clearance_points (P > 0) and clearance_exclusion (absent: no clearance).
+// (S; a shard holds the vertex_energy rows of its own samples below S), with /clearance
+// clearance_points (P > 0) and clearance_exclusion (absent: no clearance), and with /contacts
+// contact_regions (int32 R > 0; absent: no contacts).
 //   Optional root attribute source: absent (or "uniform") for augment's files, whose row i is
 // code i of the box for `seed`; "codes" for files of arbitrary labelled codes (label_codes,
 // `lcollision active`): their rows were chosen by whoever wrote them (seed: that run's seed),
@@ -52,6 +57,10 @@ struct LabelledSamples {
   Eigen::VectorXi pairs;                                     // M
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> colliding;  // M
   Eigen::VectorXf clearance;                                 // M, or empty when not labelled
+  // Contact types (collision/contacts.h) with `contact_regions` regions of the model's
+  // reference: M x contact_row_bytes(R) bit rows; empty (and R = 0) when not labelled.
+  int contact_regions = 0;
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> contacts;
   std::int64_t size() const { return zall.rows(); }
 };
 
@@ -70,6 +79,7 @@ struct SamplesInfo {
   std::string source = "uniform";  // "uniform" (augment) or kCodesSource
   int clearance_points = 0;        // > 0: the file has /clearance (ClearanceOptions::points)
   double clearance_exclusion = 0;  // its ClearanceOptions::exclusion
+  int contact_regions = 0;         // > 0: the file has /contacts with this many regions
   std::int64_t done = 0;           // rows done
   std::int64_t first_missing = -1;  // first row not done, -1 when complete
 };
@@ -88,6 +98,8 @@ struct AugmentOptions {
   // > 0: also label the clearance (collision/clearance.h) with these options.
   int clearance_points = 0;
   double clearance_exclusion = 0.12;
+  // > 0: also label the contact types (collision/contacts.h) with this many regions.
+  int contact_regions = 0;
   int threads = 0;                   // TBB workers (0: all cores)
   // Called from worker threads after each sample (thread-safe use only, e.g. a counter).
   std::function<void()> on_sample;
@@ -116,26 +128,39 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
 // InvalidArgument on overlaps, gaps, incomplete or mismatching shards.
 void merge_samples(const std::vector<std::string>& shards, const std::string& out);
 
+// The optional labels beyond the paper's (label_codes, create_codes_file; AugmentOptions has
+// the same fields).
+struct ExtraLabels {
+  // > 0: the clearance (collision/clearance.h) with these options.
+  int clearance_points = 0;
+  double clearance_exclusion = 0.12;
+  // > 0: the contact types (collision/contacts.h) with this many regions of the reference.
+  int contact_regions = 0;
+};
+
 // Labels arbitrary codes (rows of Z, latent_dim() floats each) exactly as augment labels its
 // box samples: PoseSpace decoding (bit-identical per row), the exact detector on the decoded
 // mesh, pairs, colliding, energy and per-domain energies attention * vertex_energy. A row's
 // labels depend on that row only (not on the others, the thread count or the order).
 // `threads`: TBB workers (0: all cores); `on_sample` is called from the workers after each.
-// clearance_points > 0: also the clearance (with clearance_exclusion), else it stays empty.
+// extra.clearance_points > 0: also the clearance, else it stays empty; extra.contact_regions
+// > 0: also the contact types (contacts, contact_regions), else they stay empty (R = 0).
+// InvalidArgument for bad extra options.
 LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int threads = 0,
-                            const std::function<void()>& on_sample = {}, int clearance_points = 0,
-                            double clearance_exclusion = 0.12);
+                            const std::function<void()>& on_sample = {},
+                            const ExtraLabels& extra = {});
 
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
 // room for `capacity` rows (attributes from the model, seed recorded as given; with
-// /clearance when clearance_points > 0) ...
+// /clearance when extra.clearance_points > 0, with /contacts when extra.contact_regions > 0) ...
 void create_codes_file(const std::string& path, const std::string& model_dir,
                        const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
-                       int clearance_points = 0, double clearance_exclusion = 0.12);
+                       const ExtraLabels& extra = {});
 // ... rows [begin, begin + s.size()) written, flushed, then marked done (done rows after them
 // are cleared first: a resumed writer continues from `begin`). InvalidArgument on a file
 // that is not a codes file, rows beyond its capacity or mismatching columns, or samples
-// without clearances for a file with /clearance (a file without it ignores them).
+// without clearances for a file with /clearance, or without contact types of the file's
+// regions for a file with /contacts (a file without them ignores them).
 void write_codes_rows(const std::string& path, std::int64_t begin, const LabelledSamples& s);
 // ... or written in one go (capacity = s.size(); PATH.part, then renamed).
 void write_codes_file(const std::string& path, const std::string& model_dir,

@@ -14,6 +14,8 @@ namespace lcol {
 struct SampleRows {
   MatrixXfR zall, domain_energy, vertex_energy;  // vertex_energy: rows of the range below S
   Eigen::VectorXf clearance;                     // n when the file has /clearance, else empty
+  // n x contact_row_bytes(R) when the file has /contacts, else empty.
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> contacts;
   Eigen::VectorXd energy;
   Eigen::VectorXi pairs;
   std::vector<std::uint8_t> colliding;
@@ -55,12 +57,16 @@ class SamplesFile {
   std::string path_, tmp_;  // tmp_ non-empty while a created file is not committed
   SamplesInfo info_;
   h5::Id file_;
-  h5::Id zall_, domain_, energy_, pairs_, colliding_, done_, vertex_, clearance_;
+  h5::Id zall_, domain_, energy_, pairs_, colliding_, done_, vertex_, clearance_, contacts_;
 };
 
 // The attributes a run with these parameters has; throws InvalidArgument on bad options.
 SamplesInfo expected_info(const AugmentOptions& o, int latent_dim, int z0, int vertices,
                           const std::string& fingerprint);
+// Contact regions R of a samples file: 1 <= R <= min(vertices, kMaxContactRegions) (R (R + 1)
+// fits an int, as contacts.h computes the type count); InvalidArgument("<context>: ...") otherwise.
+inline constexpr int kMaxContactRegions = 46340;
+void check_contact_regions(int regions, int vertices, const std::string& context);
 // "" when a and b have the same attributes (except `first` when ignore_first), else what
 // differs ("seed 3 vs 4").
 std::string attribute_difference(const SamplesInfo& a, const SamplesInfo& b, bool ignore_first);

@@ -137,14 +137,20 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   torch::Tensor nd_w, nd_b;                         // nd head [S0, 1], [1]
   torch::Tensor cl_w, cl_b;                         // clearance head [S0, 1], [1] (w_clear > 0)
   double clear_scale = 1;                           // clearance per normalised unit
+  int regions = 0;                                  // contact regions R (w_contact > 0)
+  torch::Tensor ct_w, ct_b;                         // contact head [S0, T], [T], T = R (R + 1) / 2
 
   bool nd() const { return options.variant == DetectorVariant::ND; }
   bool has_clear() const { return options.w_clear > 0; }
+  bool has_contact() const { return options.w_contact > 0; }
+  int64_t contact_types() const { return int64_t(regions) * (regions + 1) / 2; }
 
   // Parameters drawn like torch::nn::Linear's default, U(-1/sqrt(in), 1/sqrt(in)), from a
   // generator of the seed only.
-  void init(int l, int k, const DetectorNetOptions& o) {
+  // contact_regions: R of the contact head (with o.w_contact > 0, else ignored).
+  void init(int l, int k, const DetectorNetOptions& o, int contact_regions = 0) {
     L = l, K = k, D = (l - k) / k, options = o;
+    regions = o.w_contact > 0 ? contact_regions : 0;
     auto gen = make_gen(o.seed * 0x9E3779B97F4A7C15ull + 1);
     auto uni = [&](std::vector<int64_t> shape, int64_t fan_in) {
       const double b = 1.0 / std::sqrt(double(fan_in));
@@ -179,7 +185,8 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     in = cls_in + (has_clear() ? 1 : 0);
     std::vector<int> widths = o.classifier_hidden;
     widths.push_back(1);
-    for (size_t i = 0; i < widths.size(); ++i) {
+    // With the contact head the noisy OR of the types is the classifier: no classifier MLP.
+    for (size_t i = 0; !has_contact() && i < widths.size(); ++i) {
       const int64_t out = widths[i];
       cls_w.push_back(register_parameter("cls_w" + std::to_string(i), uni({in, out}, in)));
       cls_b.push_back(register_parameter("cls_b" + std::to_string(i), uni({out}, in)));
@@ -188,6 +195,10 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     if (has_clear()) {  // drawn last: the other parameters are drawn as without the head
       cl_w = register_parameter("cl_w", uni({s0, 1}, s0));
       cl_b = register_parameter("cl_b", uni({1}, s0));
+    }
+    if (has_contact()) {
+      ct_w = register_parameter("ct_w", uni({s0, contact_types()}, s0));
+      ct_b = register_parameter("ct_b", uni({contact_types()}, s0));
     }
   }
 
@@ -209,6 +220,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     torch::Tensor ssum;  // [B]
     torch::Tensor logit; // [B]
     torch::Tensor clear; // [B] normalised predicted clearance (undefined without the head)
+    torch::Tensor types; // [B, T] contact-type logits (undefined without the contact head)
   };
 
   // zs: standardised codes [B, L].
@@ -238,6 +250,14 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
       o.ssum = o.S.sum(1);
       cls = o.S;
     }
+    if (has_contact()) {
+      // Noisy OR: log P(free) = sum_t log(1 - p_t); logit = log(1 - P(free)) - log P(free).
+      // P(free) is capped at 1 - 1e-6 (logit >= -13.8) so that the log stays finite.
+      o.types = torch::addmm(ct_b, h, ct_w);
+      const torch::Tensor log_free = torch::log_sigmoid(-o.types).sum(1).clamp_max(-1e-6);
+      o.logit = torch::log(-torch::expm1(log_free)) - log_free;
+      return o;
+    }
     if (has_clear()) cls = torch::cat({cls, o.clear.unsqueeze(1)}, 1);
     for (size_t i = 0; i < cls_w.size(); ++i) {
       cls = torch::addmm(cls_b[i], cls, cls_w[i]);
@@ -257,7 +277,8 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   Out evaluate_raw(const torch::Tensor& z) const {
     Out o = forward(standardise(z));
     if (members.empty()) return o;
-    o.clear = torch::Tensor();  // an ensemble reports no clearance
+    o.clear = torch::Tensor();  // an ensemble reports no clearance and no contact types
+    o.types = torch::Tensor();
     for (const auto& m : members) {
       const Out q = m->forward(m->standardise(z));
       const double r = m->scale / scale;
@@ -284,8 +305,10 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     m.push_back(int64_t(options.seed));
     m.push_back(options.total_abs);
     m.push_back(n_samples);
-    // Since session 11, only for depth targets (energy detectors keep the older header).
-    if (options.pd_target == PdTarget::Depth) m.push_back(int64_t(options.pd_target));
+    // Since session 11, only for depth targets or (session 12) the contact head, which also
+    // appends R (other detectors keep the older header).
+    if (options.pd_target == PdTarget::Depth || has_contact()) m.push_back(int64_t(options.pd_target));
+    if (has_contact()) m.push_back(regions);
     return torch::tensor(m, torch::kInt64);
   }
   torch::Tensor reals() const {
@@ -295,6 +318,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
                              options.w_rank, options.w_entropy, options.lr_final,
                              options.weight_decay};
     if (has_clear()) r.push_back(options.w_clear), r.push_back(clear_scale);
+    if (has_contact()) r.push_back(options.w_contact);  // the header says whether it is there
     return torch::tensor(r, torch::kFloat64);
   }
 
@@ -356,6 +380,9 @@ void check_options(const DetectorNetOptions& o) {
   if (!(o.w_clear >= 0) || !std::isfinite(o.w_clear))
     throw InvalidArgument("train-detector: the clearance weight must be finite and >= 0, not " +
                           std::to_string(o.w_clear));
+  if (!(o.w_contact >= 0) || !std::isfinite(o.w_contact))
+    throw InvalidArgument("train-detector: the contact weight must be finite and >= 0, not " +
+                          std::to_string(o.w_contact));
 }
 
 // Energies (squared mesh units) -> depth-norm targets in place: each domain energy e_k ->
@@ -442,6 +469,12 @@ CollisionDetectorNet CollisionDetectorNet::train(
                           " clearances for " + std::to_string(M) + " samples");
   if (o.w_clear > 0 && !samples.clearance.allFinite())
     throw InvalidArgument("train-detector: the samples' clearances are not all finite");
+  if (o.w_contact > 0 && (samples.contact_regions < 1 || samples.contacts.rows() != M ||
+                          samples.contacts.cols() != (int64_t(samples.contact_regions) * (samples.contact_regions + 1) / 2 + 7) / 8))
+    throw InvalidArgument("train-detector: a contact weight needs samples labelled with their contact types "
+                          "(augment --contacts R); these have " + std::to_string(samples.contacts.rows()) +
+                          " contact rows of " + std::to_string(samples.contacts.cols()) + " bytes (R = " +
+                          std::to_string(samples.contact_regions) + ") for " + std::to_string(M) + " samples");
   torch::set_num_threads(std::max(1, o.threads));
   set_blas_threads(std::max(1, o.threads));
 
@@ -482,6 +515,9 @@ CollisionDetectorNet CollisionDetectorNet::train(
       diff = "PD target " + to_string(io.pd_target) + " vs " + to_string(o.pd_target);
     else if ((io.w_clear > 0) != (o.w_clear > 0))
       diff = std::string("clearance head ") + (io.w_clear > 0 ? "yes" : "no") + " vs " + (o.w_clear > 0 ? "yes" : "no");
+    else if (init->contact_regions() != (o.w_contact > 0 ? samples.contact_regions : 0))
+      diff = "contact regions " + std::to_string(init->contact_regions()) + " vs " +
+             std::to_string(o.w_contact > 0 ? samples.contact_regions : 0);
     if (!diff.empty())
       throw InvalidArgument("train-detector: --init " + o.init + " has another architecture (" + diff +
                             "); a warm start needs the same one");
@@ -495,7 +531,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   CollisionDetectorNet net;
   net.impl_ = std::make_unique<Impl>();
   Impl& m = *net.impl_;
-  m.init(L, K, o);
+  m.init(L, K, o, samples.contact_regions);
   m.options.transfer.reset();  // not stored with the detector
   m.n_samples = M;
   if (init) {
@@ -624,6 +660,24 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(o.w_clear));
     real_bits.push_back(double_bits(samples.clearance.cast<double>().sum()));
   }
+  // Contact targets: the bit rows as a tensor [M, bytes], unpacked per batch.
+  torch::Tensor CT;
+  if (m.has_contact()) {
+    CT = torch::from_blob(const_cast<std::uint8_t*>(samples.contacts.data()),
+                          {M, int64_t(samples.contacts.cols())}, torch::kUInt8).clone();
+    double sig = 0;
+    for (int64_t i = 0; i < samples.contacts.size(); ++i) sig += double(samples.contacts.data()[i]) * double(i % 13 + 1);
+    real_bits.push_back(double_bits(o.w_contact));
+    real_bits.push_back(double_bits(double(samples.contact_regions)));
+    real_bits.push_back(double_bits(sig));
+  }
+  const torch::Tensor bit_shifts = torch::arange(8, torch::kUInt8);
+  const int64_t n_types = m.contact_types();
+  auto contact_targets = [&](const torch::Tensor& idx) {  // [B, T] float 0/1
+    const torch::Tensor rows = CT.index_select(0, idx);    // [B, bytes]
+    return rows.unsqueeze(2).bitwise_right_shift(bit_shifts).bitwise_and(1)
+        .reshape({idx.size(0), -1}).narrow(1, 0, n_types).to(torch::kFloat32);
+  };
   // Non-default schedules and decay only (checkpoints of the paper's recipe stay as they were).
   if (o.lr_final != 1 || o.weight_decay != 0) {
     real_bits.push_back(double_bits(o.lr_final));
@@ -705,6 +759,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
         out.ssum = head(both.ssum, true), tout.ssum = head(both.ssum, false);
         out.S = head(both.S, true), tout.S = head(both.S, false);
         out.clear = head(both.clear, true);
+        out.types = head(both.types, true);
       } else {
         out = m.forward(Z.index_select(0, idx));
       }
@@ -728,6 +783,10 @@ CollisionDetectorNet CollisionDetectorNet::train(
       if (use_pd) loss = loss + o.w_pd * pd;
       if (use_rank) loss = loss + o.w_rank * rank;
       if (m.has_clear()) loss = loss + o.w_clear * (out.clear - C.index_select(0, idx)).pow(2).mean();
+      if (m.has_contact())
+        loss = loss + o.w_contact * torch::binary_cross_entropy_with_logits(
+                                        out.types, contact_targets(idx), {}, {}, at::Reduction::None)
+                                        .sum(1).mean();
       if (NT > 0) {
         loss = loss + o.w_entropy * torch::binary_cross_entropy_with_logits(tout.logit, Yt.index_select(0, tidx));
         if (use_pd) {
@@ -822,6 +881,11 @@ DetectorPrediction CollisionDetectorNet::predict(const MatrixXfR& Z) const {
       if (r.domain_energy.cols() == 0) r.domain_energy.resize(M, impl_->K);
       std::memcpy(r.domain_energy.row(b).data(), s.data_ptr<float>(), sizeof(float) * size_t(s.numel()));
     }
+    if (o.types.defined()) {
+      const torch::Tensor q = torch::sigmoid(o.types).contiguous();
+      if (r.contact_probability.rows() == 0) r.contact_probability.resize(M, q.size(1));
+      std::memcpy(r.contact_probability.row(b).data(), q.data_ptr<float>(), sizeof(float) * size_t(q.numel()));
+    }
     if (o.clear.defined()) {
       const torch::Tensor c = (o.clear.to(torch::kFloat64) * impl_->clear_scale).contiguous();
       if (r.clearance.size() == 0) r.clearance.resize(M);
@@ -897,6 +961,7 @@ void CollisionDetectorNet::set_model_fingerprint(const std::string& fingerprint)
 }
 double CollisionDetectorNet::rank_alpha() const { return impl_->alpha; }
 bool CollisionDetectorNet::has_clearance_head() const { return impl_->has_clear(); }
+int CollisionDetectorNet::contact_regions() const { return impl_->regions; }
 const std::vector<std::int64_t>& CollisionDetectorNet::train_indices() const { return impl_->train_idx; }
 const std::vector<std::int64_t>& CollisionDetectorNet::validation_indices() const { return impl_->val_idx; }
 std::int64_t CollisionDetectorNet::trained_samples() const { return impl_->n_samples; }
@@ -936,7 +1001,7 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   }
   if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
       (meta[0].item<int64_t>() != kFormat && meta[0].item<int64_t>() != kEnsembleFormat) ||
-      (reals.numel() != 7 && reals.numel() != 9 && reals.numel() != 11) || reals.dim() != 1 ||
+      reals.numel() < 7 || reals.numel() > 12 || reals.numel() == 8 || reals.dim() != 1 ||
       reals.dtype() != torch::kFloat64)
     throw Error(path + ": unsupported detector format");
   const auto* m = meta.data_ptr<int64_t>();
@@ -962,25 +1027,38 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
     v->assign(m + pos, m + pos + c);
     pos += c;
   }
-  if ((pos + 5 != n && pos + 6 != n) || o.cse_hidden.empty()) throw Error(path + ": damaged detector header");
-  if (pos + 6 == n) {
-    if (m[pos + 5] != int64_t(PdTarget::Depth)) throw Error(path + ": damaged detector header (PD target)");
-    o.pd_target = PdTarget::Depth;
+  if ((pos + 5 != n && pos + 6 != n && pos + 7 != n) || o.cse_hidden.empty())
+    throw Error(path + ": damaged detector header");
+  // pos + 6: a depth detector (session 11); pos + 7: the PD target, then the contact regions.
+  if (pos + 6 == n && m[pos + 5] != int64_t(PdTarget::Depth)) throw Error(path + ": damaged detector header (PD target)");
+  if (pos + 6 <= n) {
+    if (m[pos + 5] != int64_t(PdTarget::Energy) && m[pos + 5] != int64_t(PdTarget::Depth))
+      throw Error(path + ": damaged detector header (PD target)");
+    o.pd_target = PdTarget(m[pos + 5]);
   }
+  const int regions = pos + 7 == n ? int(m[pos + 6]) : 0;
+  if (pos + 7 == n && (regions < 1 || regions > 4096)) throw Error(path + ": damaged detector header (contact regions)");
+  // The reals: 7 or 9 (+ 2 with the clearance head) (+ 1, w_contact, with the contact head).
+  const int64_t nr = reals.numel() - (regions > 0 ? 1 : 0);
+  if (nr != 7 && nr != 9 && nr != 11) throw Error(path + ": unsupported detector format");
   o.epochs = int(m[pos]), o.batch = int(m[pos + 1]), o.seed = std::uint64_t(m[pos + 2]);
   o.total_abs = m[pos + 3] != 0;
   const auto* r = reals.data_ptr<double>();
   o.lr = r[2], o.train_fraction = r[3], o.w_pd = r[4], o.w_rank = r[5], o.w_entropy = r[6];
   if (reals.numel() >= 9) o.lr_final = r[7], o.weight_decay = r[8];
-  if (reals.numel() == 11) {
+  if (nr == 11) {
     o.w_clear = r[9];
     if (!(o.w_clear > 0) || !(r[10] > 0) || !std::isfinite(r[10]))
       throw Error(path + ": damaged detector (clearance head)");
   }
+  if (regions > 0) {
+    o.w_contact = r[nr];
+    if (!(o.w_contact > 0) || !std::isfinite(o.w_contact)) throw Error(path + ": damaged detector (contact head)");
+  }
 
   auto dp = std::make_unique<DetImpl>();
   DetImpl& d = *dp;
-  d.init(L, K, o);
+  d.init(L, K, o, regions);
   d.n_samples = m[pos + 4];
   d.scale = r[0], d.alpha = r[1];
   if (d.has_clear()) d.clear_scale = r[10];
@@ -1359,6 +1437,7 @@ std::int64_t network_flops(const CollisionDetectorNet::Impl& d) {
     for (const torch::Tensor& w : *ws) f += 2 * w.numel();  // [in, out] or [K, in, out]
   if (d.nd()) f += 2 * d.nd_w.numel();
   if (d.has_clear()) f += 2 * d.cl_w.numel();
+  if (d.has_contact()) f += 2 * d.ct_w.numel();
   return f;
 }
 }  // namespace

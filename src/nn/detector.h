@@ -20,6 +20,14 @@
 //         all K run as one batched product (weights [K, in, out]); Ssum = sum_k S_k.
 //   Classifier: (S_1..S_K) -> 64 -> 64 -> logit; probability = sigmoid(logit).
 //   Variant nd ("no decomposition"): CSE -> one linear scalar Ssum; classifier on Ssum.
+//   Contact head (w_contact > 0, beyond the paper): a linear map S0 -> T logits l_t, one per
+//   contact type of collision/contacts.h (R regions of the reference, T = R (R + 1) / 2,
+//   R from the samples: augment --contacts R); it replaces the classifier: the collision
+//   probability is their noisy OR, P = 1 - prod_t (1 - sigmoid(l_t)), as a logit
+//   log(1 - F) - log F with log F = sum_t log sigmoid(-l_t), capped at -1e-6 (logit >= -13.8).
+//   Each type is a simpler boundary (one pair of body parts) than their union, and every
+//   exact label says which types it holds, not only whether one does. The CP heads and
+//   L_PD / L_rank stay as in the variant.
 //   Clearance head (w_clear > 0, beyond the paper): a linear map S0 -> c, the predicted
 //   clearance of collision/clearance.h in units of its std over the training split; the
 //   classifier then reads (S_1..S_K, c) (nd: (Ssum, c)). It gives the free side of the
@@ -33,7 +41,9 @@
 //               over all pairs of training samples (normalised units; ties are skipped)
 //   L_entropy = binary cross entropy of the classifier against `colliding`
 //   L_clear   = mean_batch (c - clearance / clear_scale)^2 (with the head only)
-//   L = 5 L_PD + 2 L_rank + 2 L_entropy (+ w_clear L_clear); the variants drop terms (see
+//   L_contact = mean_batch sum_t BCE(l_t, type t present) (contact head only; weight
+//               w_contact: each type's term weighs w_contact / w_entropy of the classifier's)
+//   L = 5 L_PD + 2 L_rank + 2 L_entropy (+ w_clear L_clear + w_contact L_contact); the variants drop terms (see
 //   DetectorVariant).
 //
 // Determinism: the same options (seed, thread count) on the same samples give bit-identical
@@ -105,6 +115,11 @@ struct DetectorNetOptions {
   // Clearance head and its loss weight (> 0 needs samples with clearance: augment
   // --clearance); 0: no head, the paper's network. Stored with the detector.
   double w_clear = 0;              // >= 0
+  // Contact head and its loss weight (> 0 needs samples with contact types: augment
+  // --contacts R); 0: no head. With the head the collision probability is the noisy OR of
+  // the T = R (R + 1) / 2 contact-type probabilities (see the header comment). Stored with
+  // the detector, as is R (taken from the samples).
+  double w_contact = 0;            // >= 0
   std::uint64_t seed = 0;          // weights, split, batch order, rank pairs
   int threads = 1;                 // libtorch/OpenBLAS threads (results reproducible per count)
   int checkpoint_every = 1;        // epochs
@@ -155,6 +170,9 @@ struct DetectorPrediction {
   // M predicted clearances (mesh units) for one network with the clearance head; empty
   // otherwise (no head, or an ensemble).
   Eigen::VectorXd clearance;
+  // M x T contact-type probabilities (collision/contacts.h: type t of the detector's R
+  // regions) for one network with the contact head; empty otherwise.
+  MatrixXfR contact_probability;
 };
 
 class CollisionDetectorNet {
@@ -216,6 +234,7 @@ class CollisionDetectorNet {
   PdTarget pd_target() const;
   double rank_alpha() const;    // the ranking margin, normalised units
   bool has_clearance_head() const;  // options().w_clear > 0 (the first network's for an ensemble)
+  int contact_regions() const;      // R of the contact head; 0 without (the first network's)
   // The seeded split of the training samples (sorted indices into them), and their count.
   const std::vector<std::int64_t>& train_indices() const;
   const std::vector<std::int64_t>& validation_indices() const;

@@ -406,7 +406,7 @@ TEST(Active, ClearanceHeadLabelsEveryRow) {
   ASSERT_EQ(s.clearance.size(), 80);
   const PoseSpace space = PoseSpace::load(model_dir());
   const ClearanceOptions def;
-  EXPECT_EQ(label_codes(space, s.zall, 1, {}, def.points, def.exclusion).clearance, s.clearance);
+  EXPECT_EQ(label_codes(space, s.zall, 1, {}, ExtraLabels{def.points, def.exclusion}).clearance, s.clearance);
   EXPECT_EQ(read_samples_info(out + ".samples.h5").clearance_points, def.points);
   EXPECT_TRUE(CollisionDetectorNet::load(out).has_clearance_head());
   // A start set from augment without --clearance cannot feed the head.
@@ -433,6 +433,71 @@ TEST(Active, ClearanceHeadLabelsEveryRow) {
   good.initial = 0;
   EXPECT_EQ(active_learning(model_dir(), dir + "/e.pt", good).labels_used, 80);
   EXPECT_EQ(read_samples(dir + "/e.pt.samples.h5").clearance.head(30), read_samples(dir + "/startc.h5").clearance);
+}
+
+// With the contact head every label of the run (calibration included) carries the contact
+// types label_codes gives with --contact-regions R, the state records R, and a start set
+// without contact types, or with another R, is refused.
+TEST(Active, ContactHeadLabelsEveryRow) {
+  const std::string dir = temp("contacts");
+  ActiveOptions o = small_active();
+  o.budget = 80;
+  o.rounds = 1;
+  o.initial = 0;  // 32 and 32 after the calibration set
+  o.calibration = 16;
+  o.det.w_contact = 1;
+  o.contact_regions = 4;
+  const std::string out = dir + "/c.pt";
+  const ActiveSummary sum = active_learning(model_dir(), out, o);
+  EXPECT_EQ(sum.labels_used, 80);
+  const PoseSpace& sp = space();
+  for (const std::string& f : {out + ".samples.h5", out + ".calibration.h5"}) {
+    const LabelledSamples s = read_samples(f);
+    ASSERT_EQ(s.size(), f == out + ".samples.h5" ? 64 : 16) << f;
+    EXPECT_EQ(s.contact_regions, 4) << f;
+    EXPECT_EQ(read_samples_info(f).contact_regions, 4) << f;
+    EXPECT_EQ(label_codes(sp, s.zall, 1, {}, ExtraLabels{0, 0.12, 4}).contacts, s.contacts) << f;
+    EXPECT_EQ(s.clearance.size(), 0) << f;
+  }
+  // Resuming with another R is a run with other arguments.
+  ActiveOptions other = o;
+  other.contact_regions = 5;
+  EXPECT_THROW(active_learning(model_dir(), out, other), InvalidArgument);
+  other.contact_regions = 0;
+  EXPECT_THROW(active_learning(model_dir(), dir + "/z.pt", other), InvalidArgument);
+  // A start set from augment without --contacts, or with another R, cannot feed the head.
+  AugmentOptions a;
+  a.samples = 30;
+  a.seed = 3;
+  a.threads = 1;
+  augment_samples(model_dir(), dir + "/start.h5", a);
+  a.contact_regions = 3;
+  augment_samples(model_dir(), dir + "/start3.h5", a);
+  for (const char* f : {"/start.h5", "/start3.h5"}) {
+    ActiveOptions bad = o;
+    bad.calibration = 0;
+    bad.start_data = dir + f;
+    bad.initial = 0;  // the start set's size
+    try {
+      active_learning(model_dir(), dir + "/d.pt", bad);
+      ADD_FAILURE() << f << " was accepted";
+    } catch (const InvalidArgument& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(std::string(f) == "/start.h5" ? "no contact types" : "3 contact regions"),
+                std::string::npos) << what;
+      EXPECT_NE(what.find("--contact-regions 4"), std::string::npos) << what;
+    }
+  }
+  EXPECT_FALSE(fs::exists(dir + "/d.pt.samples.h5"));
+  // ... one with the run's R can; its rows are copied with their contact types.
+  a.contact_regions = 4;
+  augment_samples(model_dir(), dir + "/start4.h5", a);
+  ActiveOptions good = o;
+  good.calibration = 0;
+  good.start_data = dir + "/start4.h5";
+  good.initial = 0;
+  EXPECT_EQ(active_learning(model_dir(), dir + "/e.pt", good).labels_used, 80);
+  EXPECT_EQ(read_samples(dir + "/e.pt.samples.h5").contacts.topRows(30), read_samples(dir + "/start4.h5").contacts);
 }
 
 TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
@@ -571,6 +636,31 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_EQ(nlohmann::json::parse(r.out)["pd_target"], "depth");
     test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                                 "/dep2.pt --epochs 1 --pd-target sqrt");
+  }
+  {
+    // Contact labels and the contact head end to end: augment --contacts, train-detector
+    // --contact-weight (its R from the samples, stored), evaluate; samples without contact
+    // types are a one-line error.
+    r = test::run_cli("augment --model " + m + " --samples 48 --seed 9 --threads 1 --contacts 6 --out " + dir +
+                      "/ct.h5 --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    r = test::run_cli("train-detector --model " + m + " --data " + dir + "/ct.h5 --out " + dir +
+                      "/ct.pt --epochs 1 --json --contact-weight 0.5" + common);
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json js = nlohmann::json::parse(r.out);
+    EXPECT_EQ(js["contact_weight"], 0.5);
+    EXPECT_EQ(js["contact_regions"], 6);
+    const CollisionDetectorNet ct = CollisionDetectorNet::load(dir + "/ct.pt");
+    EXPECT_EQ(ct.contact_regions(), 6);
+    EXPECT_EQ(ct.predict(read_samples(dir + "/ct.h5").zall).contact_probability.cols(), 21);
+    r = test::run_cli("train-detector --model " + m + " --data " + dir + "/ct.h5 --out " + dir +
+                      "/ct_text.pt --epochs 1 --contact-weight 0.5" + common);
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_NE(r.out.find("contact head: 6 regions, 21 types"), std::string::npos) << r.out;
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/ct.pt --data " + samples + " --all --json");
+    EXPECT_EQ(r.status, 0) << r.out;
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/ct2.pt --epochs 1 --contact-weight 0.5");
   }
   r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/c.pt --data " + samples + " --all --json");
   EXPECT_EQ(r.status, 0) << r.out;

@@ -2,6 +2,7 @@
 // independent recomputation, determinism (bytes), shards + merge, resumption, invariance to
 // block size and threads, decode, typed errors, and the three commands through the CLI.
 #include <gtest/gtest.h>
+#include <hdf5.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -18,6 +19,7 @@
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
 #include "collision/clearance.h"
+#include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -222,7 +224,7 @@ TEST(Augment, ClearanceLabelsMergeAndResume) {
   const SamplesInfo in = read_samples_info(dir + "/c.h5");
   EXPECT_EQ(in.clearance_points, 50);
   EXPECT_EQ(in.clearance_exclusion, 0.1);
-  const LabelledSamples l = label_codes(space, s.zall, 2, {}, 50, 0.1);
+  const LabelledSamples l = label_codes(space, s.zall, 2, {}, ExtraLabels{50, 0.1});
   EXPECT_EQ(l.clearance, s.clearance);
   expect_same_data(l, s);
   EXPECT_EQ(label_codes(space, s.zall, 1).clearance.size(), 0);
@@ -264,6 +266,219 @@ TEST(Augment, ClearanceLabelsMergeAndResume) {
   bad.clearance_points = 10;
   bad.clearance_exclusion = -1;
   EXPECT_THROW(augment_samples(model_dir(), dir + "/b.h5", bad), InvalidArgument);
+}
+
+// --contacts R: each row's contact bits are ContactRegions::mark of the exact detector's pairs
+// on the decoded mesh (recomputed here), all zero exactly when the sample is free; label_codes
+// gives the same rows; shards merge and runs resume to identical bytes; a resume with another
+// R (or none) is refused; files without it have neither /contacts nor contact_regions.
+TEST(Augment, ContactLabelsMergeAndResume) {
+  const std::string dir = temp("contacts");
+  constexpr int R = 5;
+  AugmentOptions o = options(40);
+  o.contact_regions = R;
+  augment_samples(model_dir(), dir + "/c.h5", o);
+  const LabelledSamples s = read_samples(dir + "/c.h5");
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const ContactRegions cr(space.reference(), space.faces(), R);
+  ASSERT_EQ(s.contact_regions, R);
+  ASSERT_EQ(s.contacts.rows(), 40);
+  ASSERT_EQ(s.contacts.cols(), contact_row_bytes(R));
+  ASSERT_EQ(contact_row_bytes(R), 2);  // 15 types: the last byte has unused bits
+  std::vector<std::uint8_t> row(size_t(cr.row_bytes()));
+  std::int64_t colliding = 0, several = 0;
+  for (std::int64_t i = 0; i < 40; ++i) {
+    const Vertices V = space.decode(s.zall.row(i))[0];
+    const CollisionResult r = brute_force_self_collisions(V, space.faces());
+    cr.mark(r, row.data());
+    int types = 0;
+    for (int b = 0; b < cr.row_bytes(); ++b) {
+      EXPECT_EQ(s.contacts(i, b), row[size_t(b)]) << "sample " << i << " byte " << b;
+      types += __builtin_popcount(s.contacts(i, b));
+    }
+    for (int t = cr.types(); t < 8 * cr.row_bytes(); ++t) EXPECT_FALSE(contact_bit(&s.contacts(i, 0), t));
+    EXPECT_EQ(types > 0, s.colliding[i] != 0) << "sample " << i;
+    colliding += s.colliding[i] != 0;
+    several += types > 1;
+  }
+  EXPECT_GT(colliding, 0);
+  EXPECT_LT(colliding, 40);
+  std::printf("%lld of 40 samples collide, %lld with several contact types\n", (long long)colliding,
+              (long long)several);
+  EXPECT_EQ(read_samples_info(dir + "/c.h5").contact_regions, R);
+  const LabelledSamples l = label_codes(space, s.zall, 2, {}, ExtraLabels{0, 0.12, R});
+  EXPECT_EQ(l.contact_regions, R);
+  EXPECT_EQ(l.contacts, s.contacts);
+  expect_same_data(l, s);
+  EXPECT_EQ(l.clearance.size(), 0);
+  const LabelledSamples none = label_codes(space, s.zall, 1);
+  EXPECT_EQ(none.contact_regions, 0);
+  EXPECT_EQ(none.contacts.size(), 0);
+  // Without --contacts: neither the dataset nor the attribute (not even their names), the
+  // other labels the same.
+  AugmentOptions plain = o;
+  plain.contact_regions = 0;
+  augment_samples(model_dir(), dir + "/p.h5", plain);
+  const LabelledSamples p = read_samples(dir + "/p.h5");
+  EXPECT_EQ(p.contact_regions, 0);
+  EXPECT_EQ(p.contacts.size(), 0);
+  expect_same_data(p, s);
+  EXPECT_EQ(read_samples_info(dir + "/p.h5").contact_regions, 0);
+  EXPECT_EQ(bytes(dir + "/p.h5").find("contact"), std::string::npos);
+  EXPECT_NE(bytes(dir + "/c.h5").find("contact_regions"), std::string::npos);
+  {
+    const hid_t f = H5Fopen((dir + "/p.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    EXPECT_EQ(H5Lexists(f, "contacts", H5P_DEFAULT), 0);
+    EXPECT_EQ(H5Aexists(f, "contact_regions"), 0);
+    H5Fclose(f);
+  }
+  // Clearances and contact types together.
+  AugmentOptions both = o;
+  both.clearance_points = 50;
+  both.clearance_exclusion = 0.1;
+  augment_samples(model_dir(), dir + "/b.h5", both);
+  const LabelledSamples bs = read_samples(dir + "/b.h5");
+  EXPECT_EQ(bs.contacts, s.contacts);
+  EXPECT_EQ(bs.clearance, label_codes(space, s.zall, 1, {}, ExtraLabels{50, 0.1}).clearance);
+  // Shards merge to the single run's bytes; shards of another R do not merge.
+  std::vector<std::string> shards;
+  for (int i : {1, 0}) {
+    AugmentOptions sh = o;
+    sh.shard_index = i;
+    sh.shard_count = 2;
+    shards.push_back(dir + "/s" + std::to_string(i) + ".h5");
+    augment_samples(model_dir(), shards.back(), sh);
+  }
+  merge_samples(shards, dir + "/m.h5");
+  EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/c.h5"));
+  AugmentOptions sh4 = o;
+  sh4.contact_regions = 4;
+  sh4.shard_index = 1;
+  sh4.shard_count = 2;
+  augment_samples(model_dir(), dir + "/t1.h5", sh4);
+  EXPECT_THROW(merge_samples({shards[1], dir + "/t1.h5"}, dir + "/m2.h5"), InvalidArgument);
+  // Interrupted and resumed: the same bytes; another R, or none, refuses to resume.
+  AugmentOptions stop = o;
+  stop.on_block = [](std::int64_t, std::int64_t) { return false; };
+  augment_samples(model_dir(), dir + "/r.h5", stop);
+  EXPECT_EQ(read_samples_info(dir + "/r.h5").done, 16);
+  for (int other_r : {4, 6, 0}) {
+    AugmentOptions other = o;
+    other.contact_regions = other_r;
+    try {
+      augment_samples(model_dir(), dir + "/r.h5", other);
+      ADD_FAILURE() << "resumed with " << other_r << " regions";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("contact_regions"), std::string::npos) << e.what();
+    }
+  }
+  augment_samples(model_dir(), dir + "/r.h5", o);
+  EXPECT_EQ(bytes(dir + "/r.h5"), bytes(dir + "/c.h5"));
+  // Bad R.
+  AugmentOptions bad = o;
+  bad.contact_regions = -1;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/x.h5", bad), InvalidArgument);
+  bad.contact_regions = int(space.reference().rows()) + 1;
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/x.h5", bad), InvalidArgument);
+  EXPECT_FALSE(fs::exists(dir + "/x.h5"));
+  EXPECT_THROW(label_codes(space, s.zall, 1, {}, ExtraLabels{0, 0.12, -2}), InvalidArgument);
+}
+
+// A contact_regions attribute <= 0, or a /contacts dataset of another shape than R gives, is a
+// ParseError naming the file (read_samples and read_samples_info).
+TEST(Augment, DamagedContactLayoutIsAParseError) {
+  const std::string dir = temp("contacts_bad");
+  AugmentOptions o = options(20);
+  o.contact_regions = 5;  // 2 bytes per row
+  augment_samples(model_dir(), dir + "/c.h5", o);
+  const std::string good = bytes(dir + "/c.h5");
+  auto set_regions = [&](const std::string& path, int value) {
+    {
+      std::ofstream f(path, std::ios::binary);
+      f.write(good.data(), std::streamsize(good.size()));
+    }
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    const hid_t a = H5Aopen(f, "contact_regions", H5P_DEFAULT);
+    ASSERT_GE(a, 0);
+    ASSERT_GE(H5Awrite(a, H5T_NATIVE_INT, &value), 0);
+    H5Aclose(a);
+    H5Fclose(f);
+  };
+  // 0 and -3: bad attribute; 6 (3 bytes per row) and 2 (1 byte): the dataset's shape is wrong.
+  for (int value : {0, -3, 6, 2}) {
+    const std::string path = dir + "/bad" + std::to_string(value) + ".h5";
+    set_regions(path, value);
+    for (int k = 0; k < 2; ++k) {
+      try {
+        if (k == 0) read_samples(path);
+        else read_samples_info(path);
+        ADD_FAILURE() << "contact_regions " << value << " was accepted";
+      } catch (const ParseError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find(path), std::string::npos) << what;
+        EXPECT_NE(what.find(value > 0 ? "/contacts" : "contact_regions"), std::string::npos) << what;
+      }
+    }
+  }
+  // A file that claims contacts without the dataset.
+  const std::string path = dir + "/nodata.h5";
+  {
+    AugmentOptions plain = o;
+    plain.contact_regions = 0;
+    augment_samples(model_dir(), path, plain);
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    const hid_t sp = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, "contact_regions", H5T_STD_I32LE, sp, H5P_DEFAULT, H5P_DEFAULT);
+    const int five = 5;
+    ASSERT_GE(H5Awrite(a, H5T_NATIVE_INT, &five), 0);
+    H5Aclose(a);
+    H5Sclose(sp);
+    H5Fclose(f);
+  }
+  EXPECT_THROW(read_samples(path), ParseError);
+}
+
+// Codes files with /contacts: a round trip of label_codes' rows; rows without contact types,
+// or of another R, are refused naming the file; a file without /contacts ignores them.
+TEST(Codes, ContactsRoundTripAndRefusals) {
+  const std::string dir = temp("codes_contacts");
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const MatrixXfR Z = space.box().sample(11, 0, 24);
+  const LabelledSamples s = label_codes(space, Z, 2, {}, ExtraLabels{0, 0.12, 5});
+  ASSERT_EQ(s.contacts.rows(), 24);
+  ASSERT_EQ(s.contacts.cols(), contact_row_bytes(5));
+  const std::string path = dir + "/c.h5";
+  create_codes_file(path, model_dir(), space, 30, 4, ExtraLabels{0, 0.12, 5});
+  EXPECT_EQ(read_samples_info(path).contact_regions, 5);
+  EXPECT_EQ(read_samples(path).size(), 0);
+  write_codes_rows(path, 0, s);
+  const LabelledSamples back = read_samples(path);
+  EXPECT_EQ(back.contact_regions, 5);
+  EXPECT_EQ(back.contacts, s.contacts);
+  expect_same_data(back, s);
+  // Without contact types, or with those of another R (4: the same row size).
+  ASSERT_EQ(contact_row_bytes(4), contact_row_bytes(5));
+  for (const LabelledSamples& wrong : {label_codes(space, Z.topRows(4), 1),
+                                       label_codes(space, Z.topRows(4), 1, {}, ExtraLabels{0, 0.12, 4})}) {
+    try {
+      write_codes_rows(path, 24, wrong);
+      ADD_FAILURE() << "rows with " << wrong.contact_regions << " regions were written";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(read_samples(path).size(), 24);
+  // A file without /contacts takes the rows and drops their contact types.
+  const std::string plain = dir + "/p.h5";
+  create_codes_file(plain, model_dir(), space, 24, 4);
+  write_codes_rows(plain, 0, s);
+  EXPECT_EQ(read_samples(plain).contacts.size(), 0);
+  EXPECT_EQ(read_samples_info(plain).contact_regions, 0);
+  EXPECT_THROW(create_codes_file(dir + "/x.h5", model_dir(), space, 4, 4, ExtraLabels{0, 0.12, -1}),
+               InvalidArgument);
 }
 
 TEST(Decode, WritesTheStoredSamplesAndTheirLabels) {
@@ -398,6 +613,26 @@ TEST(Cli, AugmentMergeDecode) {
   for (int i = 3; i < 6; ++i) EXPECT_TRUE(fs::exists(dir + "/meshes/" + std::to_string(i) + ".obj"));
   EXPECT_TRUE(fs::exists(dir + "/meshes/labels.json"));
   for (const char* c : {"augment", "merge", "decode"}) EXPECT_EQ(cli(std::string(c) + " --help").status, 0);
+}
+
+// augment --contacts R through the CLI (the library's bytes); R < 1 is a one-line error.
+TEST(Cli, AugmentContacts) {
+  const std::string dir = temp("cli_contacts"), m = model_dir();
+  const std::string common = "--model " + m + " --samples 20 --seed 5 --threads 2 --block 16";
+  const CmdResult r = cli("augment " + common + " --contacts 3 --out " + dir + "/c.h5");
+  ASSERT_EQ(r.status, 0) << r.out;
+  AugmentOptions o = options(20);
+  o.contact_regions = 3;
+  augment_samples(m, dir + "/lib.h5", o);
+  EXPECT_EQ(bytes(dir + "/lib.h5"), bytes(dir + "/c.h5"));
+  EXPECT_EQ(read_samples_info(dir + "/c.h5").contact_regions, 3);
+  expect_one_line_error("augment " + common + " --contacts 0 --out " + dir + "/z.h5");
+  expect_one_line_error("augment " + common + " --contacts -2 --out " + dir + "/z.h5");
+  EXPECT_FALSE(fs::exists(dir + "/z.h5"));
+  // Resuming with another R.
+  expect_one_line_error("augment " + common + " --contacts 4 --out " + dir + "/c.h5");
+  const CmdResult h = cli("augment --help");
+  EXPECT_NE(h.out.find("--contacts"), std::string::npos) << h.out;
 }
 
 TEST(Cli, KilledRunResumesToTheSameFile) {

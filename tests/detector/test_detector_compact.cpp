@@ -323,6 +323,104 @@ TEST(ClearanceHead, RegressesTheClearanceRoundTripsAndResumes) {
   EXPECT_THROW(CollisionDetectorNet::train(nan, 2, o), InvalidArgument);
 }
 
+// The contact head: with R = 2 regions (T = 3 types: (0,0), (0,1), (1,1)) and the synthetic
+// rule "type (k,k) when domain k collides", the head learns each type (held-out accuracy), its
+// noisy OR is the collision probability (1 - prod (1 - q_t), also through the logit and its
+// gradient), it replaces the classifier (FLOPs), and it round-trips through a file and a
+// checkpoint; samples without contact rows, a warm start across the head and a negative
+// weight are typed errors.
+TEST(ContactHead, LearnsTheTypesTheirNoisyOrIsTheProbabilityAndRoundTrips) {
+  auto with_contacts = [](LabelledSamples s) {
+    s.contact_regions = 2;
+    s.contacts.setZero(s.size(), 1);
+    for (std::int64_t i = 0; i < s.size(); ++i)
+      s.contacts(i, 0) = std::uint8_t((s.domain_energy(i, 0) > 0 ? 1 : 0) | (s.domain_energy(i, 1) > 0 ? 4 : 0));
+    return s;
+  };
+  const LabelledSamples s = with_contacts(synthetic(1500, 41)), t = with_contacts(synthetic(800, 42));
+  DetectorNetOptions o = tiny();
+  o.epochs = 8;
+  o.lr = 3e-3;
+  o.w_contact = 2;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+  EXPECT_EQ(net.contact_regions(), 2);
+  const DetectorPrediction p = net.predict(t.zall);
+  ASSERT_EQ(p.contact_probability.rows(), t.size());
+  ASSERT_EQ(p.contact_probability.cols(), 3);
+  int right_types = 0, right = 0;
+  for (std::int64_t i = 0; i < t.size(); ++i) {
+    double free = 1;
+    for (int k = 0; k < 3; ++k) free *= 1 - double(p.contact_probability(i, k));
+    const double want = 1 - free;  // P(free) is capped at exp(-1e-6): p >= 1e-6
+    EXPECT_NEAR(p.probability[i], want, 2e-5 + 1e-4 * want) << i;
+    right_types += (p.contact_probability(i, 0) >= 0.5) == (t.contacts(i, 0) & 1 ? true : false);
+    right_types += (p.contact_probability(i, 2) >= 0.5) == (t.contacts(i, 0) & 4 ? true : false);
+    right += (p.probability[i] >= 0.5) == (t.colliding[i] != 0);
+  }
+  EXPECT_GT(double(right_types) / double(2 * t.size()), 0.9);
+  EXPECT_GT(double(right) / double(t.size()), 0.9);
+  EXPECT_LT(p.contact_probability.col(1).maxCoeff(), 0.5);  // (0,1) never occurs
+  // The logit is the noisy OR's, and its gradient matches central differences.
+  float z[6], g[6];
+  for (int j = 0; j < 6; ++j) z[j] = t.zall(3, j);
+  const double l = net.logit_and_gradient(z, g);
+  EXPECT_NEAR(1 / (1 + std::exp(-l)), p.probability[3], 1e-5);
+  for (int j = 0; j < 6; ++j) {
+    float a[6], b[6], ga[6];
+    std::copy(z, z + 6, a), std::copy(z, z + 6, b);
+    a[j] += 1e-2f, b[j] -= 1e-2f;
+    const double fd = (net.logit_and_gradient(a, ga) - net.logit_and_gradient(b, ga)) / 2e-2;
+    EXPECT_NEAR(g[j], fd, 0.05 * std::abs(fd) + 0.02) << j;
+  }
+  // FLOPs: no classifier MLP (8 + 8 x 1 multiply-adds on K = 2 inputs), the S0 x T map instead.
+  DetectorNetOptions plain = o;
+  plain.w_contact = 0;
+  const CollisionDetectorNet without = CollisionDetectorNet::train(s, 2, plain);
+  EXPECT_EQ(without.contact_regions(), 0);
+  EXPECT_EQ(without.predict(t.zall).contact_probability.size(), 0);
+  EXPECT_EQ(net.flops_per_sample() - without.flops_per_sample(), 2 * (16 * 3) - 2 * (2 * 8 + 8 * 1));
+  // File and checkpoint round trips, a 0-epoch warm start.
+  TempDir d;
+  net.save(d.file("c.pt"));
+  const CollisionDetectorNet back = CollisionDetectorNet::load(d.file("c.pt"));
+  EXPECT_EQ(back.contact_regions(), 2);
+  EXPECT_EQ(back.options().w_contact, 2.0);
+  const DetectorPrediction q = back.predict(t.zall);
+  EXPECT_TRUE(same(q, p));
+  EXPECT_EQ(q.contact_probability, p.contact_probability);
+  const std::string ck = d.file("c.ckpt");
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, o, ck,
+                                           [](const DetectorProgress& pr) {
+                                             if (pr.epoch == 3) throw Stop{};
+                                           }),
+               Stop);
+  EXPECT_EQ(CollisionDetectorNet::train(s, 2, o, ck).predict(t.zall).probability, p.probability);
+  DetectorNetOptions warm = o;
+  warm.init = d.file("c.pt");
+  warm.epochs = 0;
+  EXPECT_EQ(CollisionDetectorNet::train(s, 2, warm).predict(t.zall).probability, p.probability);
+  // With depth targets too (the header then holds both).
+  DetectorNetOptions depth = o;
+  depth.pd_target = PdTarget::Depth;
+  depth.epochs = 1;
+  const CollisionDetectorNet dn = CollisionDetectorNet::train(s, 2, depth);
+  dn.save(d.file("cd.pt"));
+  const CollisionDetectorNet dback = CollisionDetectorNet::load(d.file("cd.pt"));
+  EXPECT_EQ(dback.pd_target(), PdTarget::Depth);
+  EXPECT_EQ(dback.contact_regions(), 2);
+  EXPECT_EQ(dback.predict(t.zall).probability, dn.predict(t.zall).probability);
+  // Errors.
+  warm.w_contact = 0;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, warm), InvalidArgument);  // other architecture
+  EXPECT_THROW(CollisionDetectorNet::train(synthetic(100, 43), 2, o), InvalidArgument);  // no contacts
+  LabelledSamples wrong = s;
+  wrong.contact_regions = 5;  // rows of 2 bytes expected
+  EXPECT_THROW(CollisionDetectorNet::train(wrong, 2, o), InvalidArgument);
+  DetectorNetOptions neg = o;
+  neg.w_contact = -1;
+  EXPECT_THROW(CollisionDetectorNet::train(s, 2, neg), InvalidArgument);
+}
+
 // An ensemble is the mean logit of its members (so its probability is the sigmoid of that),
 // its energies the mean energies, its gradient the mean gradient; it round-trips through one
 // file, nests flat, counts every member's FLOPs, and refuses members of other codes, a
