@@ -58,6 +58,21 @@ void parallel_rows(tbb::task_arena& arena, std::int64_t n, F&& f) {
   if (error) std::rethrow_exception(error);
 }
 
+// The evaluators of the optional labels (null when not asked for), built once per run.
+struct OptionalLabellers {
+  std::unique_ptr<ClearanceEvaluator> clearance;
+  std::unique_ptr<ContactRegions> contacts;
+};
+OptionalLabellers optional_labellers(const PoseSpace& space, const ExtraLabels& extra) {
+  OptionalLabellers l;
+  if (extra.clearance_points > 0)
+    l.clearance = std::make_unique<ClearanceEvaluator>(
+        space.reference(), ClearanceOptions{extra.clearance_points, extra.clearance_exclusion});
+  if (extra.contact_regions > 0)
+    l.contacts = std::make_unique<ContactRegions>(space.reference(), space.faces(), extra.contact_regions);
+  return l;
+}
+
 // Labels rows.zall (n codes) into rows: decoded kDecodeRows at a time, exact detector, pairs,
 // colliding, energy, per-domain energies attention * vertex_energy (and the per-vertex
 // energies of the first nve rows; the clearances when `clearance` is given, rows.clearance
@@ -135,13 +150,10 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   const Eigen::MatrixXd attention = space.embedding().attention().cast<double>();  // z0 x #V
   const int L = want.latent_dim, K = want.z0, nv = want.vertices;
   const std::int64_t S = file.vertex_energy_rows();
-  std::unique_ptr<ClearanceEvaluator> clearance;
-  if (want.clearance_points > 0)
-    clearance = std::make_unique<ClearanceEvaluator>(
-        space.reference(), ClearanceOptions{want.clearance_points, want.clearance_exclusion});
-  std::unique_ptr<ContactRegions> contacts;
-  if (want.contact_regions > 0)
-    contacts = std::make_unique<ContactRegions>(space.reference(), space.faces(), want.contact_regions);
+  const OptionalLabellers extra =
+      optional_labellers(space, ExtraLabels{want.clearance_points, want.clearance_exclusion, want.contact_regions});
+  const ClearanceEvaluator* clearance = extra.clearance.get();
+  const ContactRegions* contacts = extra.contacts.get();
   tbb::task_arena arena(o.threads > 0 ? o.threads : tbb::task_arena::automatic);
   one_blas_thread();
   const auto t0 = std::chrono::steady_clock::now();
@@ -154,7 +166,7 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     rows.vertex_energy.resize(nve, nve > 0 ? nv : 0);
     rows.clearance.resize(clearance ? n : 0);
     rows.contacts.resize(contacts ? n : 0, contacts ? contacts->row_bytes() : 0);
-    label_rows(space, detector, attention, arena, rows, nve, o.on_sample, clearance.get(), contacts.get());
+    label_rows(space, detector, attention, arena, rows, nve, o.on_sample, clearance, contacts);
     file.write_rows(b, rows);
     file.flush();
     file.mark_done(b, b + n);
@@ -185,16 +197,12 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   rows.resize(Z.rows(), L, K);
   rows.zall = Z;
   rows.vertex_energy.resize(0, 0);
-  std::unique_ptr<ClearanceEvaluator> clearance;
-  if (extra.clearance_points > 0)
-    clearance = std::make_unique<ClearanceEvaluator>(
-        space.reference(), ClearanceOptions{extra.clearance_points, extra.clearance_exclusion});
-  std::unique_ptr<ContactRegions> contacts;
-  if (extra.contact_regions > 0)
-    contacts = std::make_unique<ContactRegions>(space.reference(), space.faces(), extra.contact_regions);
+  const OptionalLabellers labellers = optional_labellers(space, extra);
+  const ClearanceEvaluator* clearance = labellers.clearance.get();
+  const ContactRegions* contacts = labellers.contacts.get();
   rows.clearance.resize(clearance ? Z.rows() : 0);
   rows.contacts.resize(contacts ? Z.rows() : 0, contacts ? contacts->row_bytes() : 0);
-  label_rows(space, detector, attention, arena, rows, 0, on_sample, clearance.get(), contacts.get());
+  label_rows(space, detector, attention, arena, rows, 0, on_sample, clearance, contacts);
   LabelledSamples s;
   s.zall = std::move(rows.zall);
   s.domain_energy = std::move(rows.domain_energy);

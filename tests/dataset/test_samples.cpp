@@ -75,6 +75,19 @@ void expect_same_data(const LabelledSamples& a, const LabelledSamples& b) {
   EXPECT_EQ(a.colliding, b.colliding);
 }
 
+// The run of `o` as two shards dir/s1.h5, dir/s0.h5 (in that order).
+std::vector<std::string> two_shards(const AugmentOptions& o, const std::string& dir) {
+  std::vector<std::string> shards;
+  for (int i : {1, 0}) {
+    AugmentOptions sh = o;
+    sh.shard_index = i;
+    sh.shard_count = 2;
+    shards.push_back(dir + "/s" + std::to_string(i) + ".h5");
+    augment_samples(model_dir(), shards.back(), sh);
+  }
+  return shards;
+}
+
 }  // namespace
 
 TEST(Augment, LabelsEqualAnIndependentRecomputation) {
@@ -237,15 +250,7 @@ TEST(Augment, ClearanceLabelsMergeAndResume) {
   expect_same_data(p, s);
   EXPECT_EQ(read_samples_info(dir + "/p.h5").clearance_points, 0);
   // Shards merge to the single run's bytes.
-  std::vector<std::string> shards;
-  for (int i : {1, 0}) {
-    AugmentOptions sh = o;
-    sh.shard_index = i;
-    sh.shard_count = 2;
-    shards.push_back(dir + "/s" + std::to_string(i) + ".h5");
-    augment_samples(model_dir(), shards.back(), sh);
-  }
-  merge_samples(shards, dir + "/m.h5");
+  merge_samples(two_shards(o, dir), dir + "/m.h5");
   EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/c.h5"));
   // Interrupted and resumed: the same bytes; other clearance options refuse to resume.
   AugmentOptions stop = o;
@@ -342,14 +347,7 @@ TEST(Augment, ContactLabelsMergeAndResume) {
   EXPECT_EQ(bs.contacts, s.contacts);
   EXPECT_EQ(bs.clearance, label_codes(space, s.zall, 1, {}, ExtraLabels{50, 0.1}).clearance);
   // Shards merge to the single run's bytes; shards of another R do not merge.
-  std::vector<std::string> shards;
-  for (int i : {1, 0}) {
-    AugmentOptions sh = o;
-    sh.shard_index = i;
-    sh.shard_count = 2;
-    shards.push_back(dir + "/s" + std::to_string(i) + ".h5");
-    augment_samples(model_dir(), shards.back(), sh);
-  }
+  const std::vector<std::string> shards = two_shards(o, dir);
   merge_samples(shards, dir + "/m.h5");
   EXPECT_EQ(bytes(dir + "/m.h5"), bytes(dir + "/c.h5"));
   AugmentOptions sh4 = o;
