@@ -13,6 +13,7 @@
 #include <numeric>
 #include <random>
 
+#include "collision/contacts.h"
 #include "mesh/errors.h"
 #include "nn/torch_util.h"
 
@@ -143,7 +144,7 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
   bool nd() const { return options.variant == DetectorVariant::ND; }
   bool has_clear() const { return options.w_clear > 0; }
   bool has_contact() const { return options.w_contact > 0; }
-  int64_t contact_types() const { return int64_t(regions) * (regions + 1) / 2; }
+  int64_t contact_types() const { return lcol::contact_types(regions); }
 
   // Parameters drawn like torch::nn::Linear's default, U(-1/sqrt(in), 1/sqrt(in)), from a
   // generator of the seed only.
@@ -470,7 +471,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
   if (o.w_clear > 0 && !samples.clearance.allFinite())
     throw InvalidArgument("train-detector: the samples' clearances are not all finite");
   if (o.w_contact > 0 && (samples.contact_regions < 1 || samples.contacts.rows() != M ||
-                          samples.contacts.cols() != (int64_t(samples.contact_regions) * (samples.contact_regions + 1) / 2 + 7) / 8))
+                          samples.contacts.cols() != contact_row_bytes(samples.contact_regions)))
     throw InvalidArgument("train-detector: a contact weight needs samples labelled with their contact types "
                           "(augment --contacts R); these have " + std::to_string(samples.contacts.rows()) +
                           " contact rows of " + std::to_string(samples.contacts.cols()) + " bytes (R = " +
