@@ -1,13 +1,16 @@
 // Stage 2 commands:
 //   lcollision train-detector --model MODEL_DIR --data FILE.h5 --variant V --out DETECTOR ...
 //   lcollision evaluate --model MODEL_DIR --detector DETECTOR --data FILE.h5 [--all] [--json]
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <optional>
 
+#include "collision/contacts.h"
 #include "commands.h"
 #include "data/samples.h"
 #include "detector_cli.h"
@@ -21,6 +24,39 @@ namespace fs = std::filesystem;
 namespace lcol::cli {
 namespace {
 
+
+nlohmann::ordered_json contact_types_json(const std::optional<ContactTypeStats>& c) {
+  if (!c) return nullptr;
+  return {{"regions", c->regions},
+          {"types", c->positives.size()},
+          {"samples", c->samples},
+          {"types_present", c->types_present},
+          {"recall", c->recall},
+          {"precision", c->precision},
+          {"exact_sets", c->exact_sets},
+          {"exact_sets_colliding", c->exact_sets_colliding},
+          {"positives", c->positives},
+          {"predicted", c->predicted},
+          {"hits", c->hits}};
+}
+
+// "(3, 17) 41% of 1203": the types with the most missed samples, at most n of them.
+std::string worst_contact_types(const ContactTypeStats& c, int n) {
+  std::vector<int> t(c.positives.size());
+  std::iota(t.begin(), t.end(), 0);
+  auto missed = [&](int i) { return c.positives[size_t(i)] - c.hits[size_t(i)]; };
+  std::stable_sort(t.begin(), t.end(), [&](int a, int b) { return missed(a) > missed(b); });
+  std::string out;
+  for (int k = 0; k < n && k < int(t.size()) && missed(t[size_t(k)]) > 0; ++k) {
+    const int i = t[size_t(k)];
+    const ContactTypePair ab = contact_type_pair(c.regions, i);
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%s(%d, %d) %lld of %lld missed", out.empty() ? "" : ", ", ab.a, ab.b,
+                  (long long)missed(i), (long long)c.positives[size_t(i)]);
+    out += buf;
+  }
+  return out;
+}
 
 nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const DetectorEvaluation& e,
                                        const std::string& split) {
@@ -77,6 +113,10 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
             {"missed_depth_median", e.misses.missed_depth_median},
             {"missed_depth_max", e.misses.missed_depth_max},
             {"missed_single_pair", e.misses.missed_single_pair}}},
+          // The contact head's types (null without the head or without the samples' types):
+          // per type t (collision/contacts.h type_index over R regions) the samples that have
+          // it, that are predicted to (p_t >= threshold), and both.
+          {"contact_types", contact_types_json(e.contact_types)},
           {"energy_scale", net.energy_scale()},
           {"rank_alpha", net.rank_alpha()},
           {"units", net.pd_target() == PdTarget::Depth
@@ -255,6 +295,15 @@ void run_evaluate(const EvalCli& c) {
                   "%.1f%% of the misses have one colliding pair\n",
                   ev.misses.depth_median, ev.misses.missed_depth_median, ev.misses.missed_depth_max,
                   100 * ev.misses.missed_single_pair);
+    }
+    if (ev.contact_types) {
+      const ContactTypeStats& ct = *ev.contact_types;
+      std::printf("  contact types (%d regions, %zu types, %lld occur): recall %.2f%%, precision %.2f%% over "
+                  "(sample, type); the exact set of types for %.2f%% of the codes (%.2f%% of those with any)\n",
+                  ct.regions, ct.positives.size(), (long long)ct.types_present, 100 * ct.recall,
+                  100 * ct.precision, 100 * ct.exact_sets, 100 * ct.exact_sets_colliding);
+      const std::string worst = worst_contact_types(ct, 5);
+      if (!worst.empty()) std::printf("  most missed types (regions a, b): %s\n", worst.c_str());
     }
     if (cal)
       std::printf("  calibration %s (%lld samples): band [%.9g, %.9g) defers %.2f%% of them\n",

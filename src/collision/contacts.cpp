@@ -75,6 +75,16 @@ int ContactRegions::type_index(int a, int b) const {
   return a * regions_ - a * (a - 1) / 2 + (b - a);
 }
 
+ContactTypePair contact_type_pair(int regions, int t) {
+  if (regions < 1 || t < 0 || t >= contact_types(regions))
+    throw InvalidArgument("contact types: type " + std::to_string(t) + " outside [0, " +
+                          std::to_string(regions < 1 ? 0 : contact_types(regions)) + ") of " +
+                          std::to_string(regions) + " regions");
+  int a = 0;
+  while (t >= regions - a) t -= regions - a++;  // row a of the upper triangle has R - a types
+  return {a, a + t};
+}
+
 void ContactRegions::mark(const CollisionResult& result, std::uint8_t* row) const {
   std::memset(row, 0, size_t(row_bytes()));
   const int nf = int(face_region_.size());

@@ -58,4 +58,11 @@ inline bool contact_bit(const std::uint8_t* row, int t) { return (row[t >> 3] >>
 inline int contact_types(int regions) { return regions * (regions + 1) / 2; }
 inline int contact_row_bytes(int regions) { return (contact_types(regions) + 7) / 8; }
 
+// The regions {a, b}, a <= b, of type t of R regions (the inverse of type_index).
+// InvalidArgument unless R >= 1 and 0 <= t < T.
+struct ContactTypePair {
+  int a = 0, b = 0;
+};
+ContactTypePair contact_type_pair(int regions, int t);
+
 }  // namespace lcol

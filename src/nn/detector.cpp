@@ -1226,6 +1226,54 @@ DeferralOutcome apply_deferral_band(const Eigen::VectorXf& prob,
   return o;
 }
 
+ContactTypeStats contact_type_stats(const MatrixXfR& prob,
+                                    const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic,
+                                                        Eigen::RowMajor>& contacts,
+                                    int regions, double threshold) {
+  if (regions < 1) throw InvalidArgument("contact type stats: R must be >= 1, got " + std::to_string(regions));
+  const int T = contact_types(regions);
+  if (prob.cols() != T || contacts.cols() != contact_row_bytes(regions) || contacts.rows() != prob.rows())
+    throw InvalidArgument("contact type stats: " + std::to_string(prob.rows()) + " x " + std::to_string(prob.cols()) +
+                          " probabilities and " + std::to_string(contacts.rows()) + " x " +
+                          std::to_string(contacts.cols()) + " contact bytes for R = " + std::to_string(regions) +
+                          " (expected M x " + std::to_string(T) + " and M x " +
+                          std::to_string(contact_row_bytes(regions)) + ")");
+  if (!(threshold >= 0 && threshold <= 1))
+    throw InvalidArgument("contact type stats: threshold " + std::to_string(threshold) + " outside [0, 1]");
+  ContactTypeStats st;
+  st.regions = regions;
+  st.samples = prob.rows();
+  st.positives.assign(size_t(T), 0);
+  st.predicted.assign(size_t(T), 0);
+  st.hits.assign(size_t(T), 0);
+  std::int64_t exact = 0, with_types = 0, exact_with_types = 0;
+  for (Eigen::Index r = 0; r < prob.rows(); ++r) {
+    const std::uint8_t* row = contacts.row(r).data();
+    bool same = true, any = false;
+    for (int t = 0; t < T; ++t) {
+      const bool y = contact_bit(row, t), p = double(prob(r, t)) >= threshold;
+      st.positives[size_t(t)] += y;
+      st.predicted[size_t(t)] += p;
+      st.hits[size_t(t)] += y && p;
+      same = same && y == p;
+      any = any || y;
+    }
+    exact += same;
+    with_types += any;
+    exact_with_types += same && any;
+  }
+  std::int64_t pos = 0, pred = 0, hit = 0;
+  for (int t = 0; t < T; ++t) {
+    pos += st.positives[size_t(t)], pred += st.predicted[size_t(t)], hit += st.hits[size_t(t)];
+    st.types_present += st.positives[size_t(t)] > 0;
+  }
+  if (pos > 0) st.recall = double(hit) / double(pos);
+  if (pred > 0) st.precision = double(hit) / double(pred);
+  if (st.samples > 0) st.exact_sets = double(exact) / double(st.samples);
+  if (with_types > 0) st.exact_sets_colliding = double(exact_with_types) / double(with_types);
+  return st;
+}
+
 MissProfile miss_profile(const Eigen::VectorXf& prob,
                          const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
                          const Eigen::VectorXd& energy, const Eigen::VectorXi& pairs, double threshold,
@@ -1401,6 +1449,12 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
     Eigen::VectorXi np(n);
     for (int64_t r = 0; r < n; ++r) e[r] = s.energy[idx[size_t(r)]], np[r] = s.pairs[idx[size_t(r)]];
     ev.misses = miss_profile(pr.probability, y, e, np, options.threshold, 4);
+  }
+  if (net.contact_regions() > 0 && s.contact_regions == net.contact_regions() &&
+      pr.contact_probability.rows() == n) {
+    Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> c(n, s.contacts.cols());
+    for (int64_t r = 0; r < n; ++r) c.row(r) = s.contacts.row(idx[size_t(r)]);
+    ev.contact_types = contact_type_stats(pr.contact_probability, c, net.contact_regions(), options.threshold);
   }
   // Ranking on 4 rounds of random pairings (fixed seed: the figure depends on the data only).
   std::mt19937_64 rng(0x5EEDull);

@@ -303,6 +303,29 @@ MissProfile miss_profile(const Eigen::VectorXf& probability,
                          const Eigen::VectorXd& energy, const Eigen::VectorXi& pairs, double threshold,
                          int bins = 4);
 
+// How well a contact head names each sample's contact types (collision/contacts.h: type t
+// joins regions contact_type_pair(R, t)). Type t is predicted for a sample when its
+// probability is >= the threshold. Counts are over the evaluated samples.
+struct ContactTypeStats {
+  int regions = 0;                      // R (T = R (R + 1) / 2 types)
+  std::int64_t samples = 0;
+  std::vector<std::int64_t> positives;  // T: samples that have type t
+  std::vector<std::int64_t> predicted;  // T: samples with p_t >= threshold
+  std::vector<std::int64_t> hits;       // T: samples that have it and are predicted to
+  std::int64_t types_present = 0;       // types with at least one positive
+  double recall = NAN;      // sum hits / sum positives over (sample, type) (NaN: no positive)
+  double precision = NAN;   // sum hits / sum predicted (NaN: nothing predicted)
+  double exact_sets = NAN;  // share of samples whose predicted type set is exactly their own
+  double exact_sets_colliding = NAN;  // the same among samples with at least one type
+};
+// probability: M x T (DetectorPrediction::contact_probability), contacts: M x ceil(T / 8)
+// bit rows (LabelledSamples::contacts) of the same R. InvalidArgument for shapes that do not
+// match R, R < 1, or a threshold outside [0, 1]. O(M T).
+ContactTypeStats contact_type_stats(const MatrixXfR& probability,
+                                    const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic,
+                                                        Eigen::RowMajor>& contacts,
+                                    int regions, double threshold = 0.5);
+
 struct DetectorEvaluation {
   std::int64_t samples = 0;
   double mse = 0;        // mean (Ssum - energy)^2, raw units (squared mesh units, squared)
@@ -342,6 +365,9 @@ struct DetectorEvaluation {
   // The false negatives at `threshold` by the depth of the collision they miss (evaluate()
   // sets it, in energy quartiles).
   MissProfile misses;
+  // The contact head's types (evaluate() sets it when the detector has the head and the
+  // samples carry contact types of the same R; absent otherwise).
+  std::optional<ContactTypeStats> contact_types;
 };
 
 // The outcome of band [lo, hi) on `probability` against `colliding` (M each). O(M).

@@ -11,10 +11,12 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 
+#include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
@@ -265,6 +267,13 @@ double num(const json& j, const char* key, const std::string& file) {
   if (!it->is_number()) throw ParseError(file, 0, std::string("\"") + key + "\" is not a number");
   return it->get<double>();
 }
+// j[key] when it is an object, else an empty object (never a copy).
+const json& member(const json& j, const char* key) {
+  static const json kEmpty = json::object();
+  if (!j.is_object()) return kEmpty;
+  const auto it = j.find(key);
+  return it != j.end() && it->is_object() ? *it : kEmpty;
+}
 std::string str(const json& j, const char* key) {
   if (!j.is_object()) return "";
   const auto it = j.find(key);
@@ -496,6 +505,95 @@ std::string vs(const std::string& ours, const std::string& paper) {
   return "<td class=\"num ours\">" + ours + "</td><td class=\"num paper\">" + paper + "</td>";
 }
 
+// The contact head's types (evaluate.json "contact_types"): how often each pair of body
+// regions touches and how many of those contacts the head names, as two region x region
+// heat maps, and the types it misses most. Empty without the head's figures.
+std::string contact_types_block(const json& c, const std::string& f) {
+  if (c.empty()) return "";
+  const double regions = num(c, "regions", f), samples = num(c, "samples", f);
+  if (!(regions >= 1 && regions <= 4096) || !(samples >= 0))
+    throw ParseError(f, 0, "\"contact_types\" needs \"regions\" in [1, 4096] and \"samples\" >= 0");
+  const int R = int(regions), T = contact_types(R);
+  auto counts = [&](const char* key) {
+    const auto it = c.find(key);
+    if (it == c.end() || !it->is_array() || it->size() != size_t(T))
+      throw ParseError(f, 0, std::string("\"contact_types\".\"") + key + "\" must hold " + std::to_string(T) +
+                                 " counts (R = " + std::to_string(R) + ")");
+    std::vector<double> v;
+    for (const json& x : *it) {
+      if (!x.is_number() || x.get<double>() < 0)
+        throw ParseError(f, 0, std::string("\"contact_types\".\"") + key + "\" must hold counts >= 0");
+      v.push_back(x.get<double>());
+    }
+    return v;
+  };
+  const std::vector<double> pos = counts("positives"), pred = counts("predicted"), hit = counts("hits");
+  constexpr double kMinCodes = 10;  // recall is shown for types with at least this many codes
+  const double nan = NAN;
+  std::vector<double> share(size_t(R) * R, nan), recall(size_t(R) * R, nan);
+  std::vector<std::string> tip_share(share.size()), tip_recall(share.size());
+  double top = 0;
+  for (int t = 0; t < T; ++t) {
+    const ContactTypePair ab = contact_type_pair(R, t);
+    const std::string name = "regions " + std::to_string(ab.a) + " and " + std::to_string(ab.b) + ": ";
+    for (const auto& [r, k] : {std::pair<int, int>{ab.a, ab.b}, {ab.b, ab.a}}) {
+      const size_t i = size_t(r) * R + size_t(k);
+      if (pos[size_t(t)] > 0) {
+        share[i] = samples > 0 ? pos[size_t(t)] / samples : nan;
+        tip_share[i] = name + fmt_int(pos[size_t(t)]) + " codes (" + fmt_pct(share[i]) + ")";
+        top = std::max(top, std::isfinite(share[i]) ? share[i] : 0.0);
+      }
+      if (pos[size_t(t)] >= kMinCodes) {
+        recall[i] = hit[size_t(t)] / pos[size_t(t)];
+        tip_recall[i] = name + fmt_pct(recall[i]) + " of " + fmt_int(pos[size_t(t)]) + " found";
+      }
+    }
+  }
+  std::string b = "<h3>Contact types</h3><p class=\"small\">The contact head predicts which pairs of the " +
+                  std::to_string(R) + " body regions touch (" + std::to_string(T) +
+                  " types; regions are geodesic farthest-point regions of the reference, numbered in seed "
+                  "order from vertex 0; a region with itself is a fold inside it). Over (code, type): recall " +
+                  fmt_pct(num(c, "recall", f)) + ", precision " + fmt_pct(num(c, "precision", f)) + "; " +
+                  fmt_int(num(c, "types_present", f)) + " types occur; the whole set of types is exactly right for " +
+                  fmt_pct(num(c, "exact_sets", f)) + " of the codes (" + fmt_pct(num(c, "exact_sets_colliding", f)) +
+                  " of those that collide).</p><div class=\"figs\">";
+  HeatmapOptions h;
+  h.xlabel = h.ylabel = "region";
+  h.percent = true;
+  h.sqrt_scale = true;
+  h.title = "How often each region pair touches";
+  h.hi = top > 0 ? top : 1;
+  h.tooltips = tip_share;
+  b += "<figure>" + heatmap_svg(share, R, R, h) +
+       "<figcaption>Share of the evaluated codes in which regions a and b touch (symmetric; "
+       "blank: never).</figcaption></figure>";
+  h.title = "Share of each contact the head names";
+  h.lo = 0, h.hi = 1, h.sqrt_scale = false;
+  h.low = "#d73027", h.high = "#4575b4";
+  h.tooltips = tip_recall;
+  b += "<figure>" + heatmap_svg(recall, R, R, h) +
+       "<figcaption>Recall of each type: the share of the codes with it for which the head says so "
+       "(blue: found, red: missed; blank: fewer than " + fmt_int(kMinCodes) + " codes).</figcaption></figure></div>";
+  // The types with the most missed codes.
+  std::vector<int> order(static_cast<size_t>(T));
+  std::iota(order.begin(), order.end(), 0);
+  auto missed = [&](int t) { return pos[size_t(t)] - hit[size_t(t)]; };
+  std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return missed(x) > missed(y); });
+  std::string rows;
+  for (int k = 0; k < 8 && k < T && missed(order[size_t(k)]) > 0; ++k) {
+    const int t = order[size_t(k)];
+    const ContactTypePair ab = contact_type_pair(R, t);
+    rows += "<tr><th>" + std::to_string(ab.a) + " &ndash; " + std::to_string(ab.b) + "</th><td class=\"num\">" +
+            fmt_int(pos[size_t(t)]) + "</td><td class=\"num ours\">" + fmt_int(missed(t)) + "</td><td class=\"num\">" +
+            fmt_pct(hit[size_t(t)] / pos[size_t(t)]) + "</td><td class=\"num\">" +
+            (pred[size_t(t)] > 0 ? fmt_pct(hit[size_t(t)] / pred[size_t(t)]) : std::string(kDash)) + "</td></tr>";
+  }
+  if (!rows.empty())
+    b += "<table class=\"data narrow\"><thead><tr><th>most missed: regions</th><th>codes</th><th>missed</th>"
+         "<th>recall</th><th>precision</th></tr></thead><tbody>" + rows + "</tbody></table>";
+  return b;
+}
+
 std::string evaluation_section(const Run& run) {
   std::string b;
   if (run.has_eval) {
@@ -583,6 +681,7 @@ std::string evaluation_section(const Run& run) {
       b += "<p class=\"missing\">No confusion matrix in evaluate.json.</p>";
     }
     b += "</div></div>";
+    b += contact_types_block(member(e, "contact_types"), f);
   } else {
     b += missing_note("evaluate.json");
   }
@@ -767,13 +866,6 @@ const json& active_rounds(const ActiveRun& a) {
   return *it;
 }
 
-// j[key] when it is an object, else an empty object (never a copy).
-const json& member(const json& j, const char* key) {
-  static const json kEmpty = json::object();
-  if (!j.is_object()) return kEmpty;
-  const auto it = j.find(key);
-  return it != j.end() && it->is_object() ? *it : kEmpty;
-}
 
 bool any_finite(const std::vector<double>& v) {
   return std::any_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });

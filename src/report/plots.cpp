@@ -1,11 +1,13 @@
 #include "report/plots.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string>
 
 #include "mesh/errors.h"
 
@@ -148,6 +150,74 @@ std::string histogram2d_svg(const Histogram2D& h, const std::string& title,
         << b << ")\"><title>" << c << "</title></rect>\n";
     }
   axes(o, f, h.xlo, h.xhi, h.ylo, h.yhi, xlabel, ylabel);
+  o << "</svg>\n";
+  return o.str();
+}
+
+std::string heatmap_svg(const std::vector<double>& values, int rows, int cols, const HeatmapOptions& op) {
+  if (rows < 1 || cols < 1 || values.size() != size_t(rows) * size_t(cols) ||
+      (!op.tooltips.empty() && op.tooltips.size() != values.size()))
+    throw InvalidArgument("heatmap: " + std::to_string(values.size()) + " values and " +
+                          std::to_string(op.tooltips.size()) + " tooltips for " + std::to_string(rows) + " x " +
+                          std::to_string(cols) + " cells");
+  if (!(op.hi > op.lo)) throw InvalidArgument("heatmap: the colour range needs hi > lo");
+  auto rgb = [](const std::string& c) {
+    std::array<int, 3> v{};
+    if (c.size() != 7 || c[0] != '#' || c.find_first_not_of("0123456789abcdefABCDEF", 1) != std::string::npos)
+      throw InvalidArgument("heatmap: colour \"" + c + "\" is not #rrggbb");
+    for (int k = 0; k < 3; ++k) v[size_t(k)] = std::stoi(c.substr(size_t(1 + 2 * k), 2), nullptr, 16);
+    return v;
+  };
+  const std::array<int, 3> a = rgb(op.low), z = rgb(op.high);
+  auto colour = [&](double v) {
+    double t = std::clamp((v - op.lo) / (op.hi - op.lo), 0.0, 1.0);
+    if (op.sqrt_scale) t = std::sqrt(t);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "rgb(%d,%d,%d)", int(std::lround(a[0] + t * (z[0] - a[0]))),
+                  int(std::lround(a[1] + t * (z[1] - a[1]))), int(std::lround(a[2] + t * (z[2] - a[2]))));
+    return std::string(buf);
+  };
+  Frame f;
+  f.W = 470, f.H = 440, f.L = 50, f.R = 70, f.T = 40, f.B = 50;
+  const double side = std::min(f.x1() - f.x0(), f.y0() - f.y1());
+  const double cw = side / cols, ch = side / rows, x0 = f.x0(), y0 = f.y1();
+  std::ostringstream o;
+  header(o, f, op.title);
+  o << "<rect x=\"" << x0 << "\" y=\"" << y0 << "\" width=\"" << cw * cols << "\" height=\"" << ch * rows
+    << "\" fill=\"none\" stroke=\"#bbb\"/>\n";
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const size_t i = size_t(r) * size_t(cols) + size_t(c);
+      const double v = values[i];
+      if (std::isnan(v)) continue;
+      o << "<rect class=\"cell\" x=\"" << x0 + c * cw << "\" y=\"" << y0 + r * ch << "\" width=\"" << cw
+        << "\" height=\"" << ch << "\" fill=\"" << colour(v) << "\"><title>"
+        << escape(op.tooltips.empty() ? num(v) : op.tooltips[i]) << "</title></rect>\n";
+    }
+  const int every = op.tick_every > 0 ? op.tick_every : std::max(1, (std::max(rows, cols) + 7) / 8);
+  for (int c = 0; c < cols; c += every)
+    o << "<text x=\"" << x0 + (c + 0.5) * cw << "\" y=\"" << y0 + rows * ch + 14
+      << "\" text-anchor=\"middle\" font-size=\"10\">" << c << "</text>\n";
+  for (int r = 0; r < rows; r += every)
+    o << "<text x=\"" << x0 - 4 << "\" y=\"" << y0 + (r + 0.5) * ch + 3
+      << "\" text-anchor=\"end\" font-size=\"10\">" << r << "</text>\n";
+  o << "<text x=\"" << x0 + cols * cw / 2 << "\" y=\"" << y0 + rows * ch + 32 << "\" text-anchor=\"middle\">"
+    << escape(op.xlabel) << "</text>\n"
+    << "<text transform=\"translate(14 " << y0 + rows * ch / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
+    << escape(op.ylabel) << "</text>\n";
+  // Colour bar: 20 steps from lo (bottom) to hi (top).
+  const double bx = x0 + cols * cw + 16, bh = rows * ch;
+  for (int k = 0; k < 20; ++k)
+    o << "<rect x=\"" << bx << "\" y=\"" << y0 + bh * (19 - k) / 20.0 << "\" width=\"12\" height=\""
+      << bh / 20.0 + 0.5 << "\" fill=\"" << colour(op.lo + (k + 0.5) / 20.0 * (op.hi - op.lo)) << "\"/>\n";
+  auto bar_label = [&](double v) {
+    if (!op.percent) return num(v);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g%%", 100 * v);
+    return std::string(buf);
+  };
+  o << "<text x=\"" << bx + 16 << "\" y=\"" << y0 + 10 << "\" font-size=\"10\">" << bar_label(op.hi) << "</text>\n"
+    << "<text x=\"" << bx + 16 << "\" y=\"" << y0 + bh << "\" font-size=\"10\">" << bar_label(op.lo) << "</text>\n";
   o << "</svg>\n";
   return o.str();
 }

@@ -55,6 +55,25 @@ struct LinePlotOptions {
 // length, or a finite x is <= 0 on a log axis. A chart without finite points is an empty frame.
 std::string line_plot_svg(const std::vector<LineSeries>& series, const LinePlotOptions& options);
 
+// A matrix drawn as a grid of coloured cells (e.g. body-region pairs): values rows x cols,
+// row-major, row 0 at the top, column 0 at the left. A cell's colour runs from `low` at lo to
+// `high` at hi (values clamped into [lo, hi]; sqrt-scaled with `sqrt_scale`, so that small
+// values stay visible); NaN cells are left blank. Each drawn cell is a <rect class="cell">
+// with a tooltip: tooltips[i] when given (rows x cols strings), else its value. Row and column
+// indices are written every `tick_every` cells; a colour bar with lo and hi is drawn beside.
+struct HeatmapOptions {
+  std::string title, xlabel, ylabel;
+  double lo = 0, hi = 1;
+  bool percent = false;     // the colour bar reads lo and hi as percentages
+  bool sqrt_scale = false;
+  std::string low = "#ffffff", high = "#1f4e9c";  // #rrggbb
+  int tick_every = 0;       // 0: about 8 labels per axis
+  std::vector<std::string> tooltips;
+};
+// InvalidArgument for rows or cols < 1, values (or non-empty tooltips) not rows x cols,
+// !(hi > lo), or a colour that is not #rrggbb.
+std::string heatmap_svg(const std::vector<double>& values, int rows, int cols, const HeatmapOptions& options);
+
 // Writes text to PATH.tmp and renames it to PATH; throws IoError.
 void write_text_atomic(const std::string& path, const std::string& text);
 

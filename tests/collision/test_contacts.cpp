@@ -107,12 +107,18 @@ TEST(ContactRegions, TypeIndexIsABijectionOntoTheUpperTriangle) {
         const int t = cr.type_index(a, b);
         EXPECT_EQ(t, expect++);  // row-major over the upper triangle
         EXPECT_EQ(cr.type_index(b, a), t);
+        const ContactTypePair ab = contact_type_pair(R, t);  // the inverse
+        EXPECT_EQ(ab.a, a);
+        EXPECT_EQ(ab.b, b);
         seen.insert(t);
       }
     EXPECT_EQ(int(seen.size()), cr.types());
     EXPECT_THROW(cr.type_index(R, 0), InvalidArgument);
     EXPECT_THROW(cr.type_index(0, -1), InvalidArgument);
+    EXPECT_THROW(contact_type_pair(R, cr.types()), InvalidArgument);
+    EXPECT_THROW(contact_type_pair(R, -1), InvalidArgument);
   }
+  EXPECT_THROW(contact_type_pair(0, 0), InvalidArgument);
 }
 
 TEST(ContactRegions, MarkSetsTheTypesOfTheDetectorsPairs) {

@@ -15,6 +15,7 @@
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
 #include "collision/clearance.h"
+#include "collision/contacts.h"
 #include "data/active.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -659,6 +660,31 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_NE(r.out.find("contact head: 6 regions, 21 types"), std::string::npos) << r.out;
     r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/ct.pt --data " + samples + " --all --json");
     EXPECT_EQ(r.status, 0) << r.out;
+    EXPECT_TRUE(nlohmann::json::parse(r.out)["contact_types"].is_null()) << r.out;  // no types in these samples
+    // On samples with the types: per-type counts of the head against the file's own bits.
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/ct.pt --data " + dir + "/ct.h5 --all --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    {
+      const nlohmann::json c = nlohmann::json::parse(r.out)["contact_types"];
+      ASSERT_TRUE(c.is_object()) << r.out;
+      EXPECT_EQ(c["regions"], 6);
+      EXPECT_EQ(c["samples"], 48);
+      const LabelledSamples cs = read_samples(dir + "/ct.h5");
+      ASSERT_EQ(c["positives"].size(), 21u);
+      std::int64_t present = 0;
+      for (int t = 0; t < 21; ++t) {
+        std::int64_t n = 0;
+        for (Eigen::Index i = 0; i < cs.contacts.rows(); ++i) n += contact_bit(cs.contacts.row(i).data(), t);
+        EXPECT_EQ(c["positives"][size_t(t)].get<std::int64_t>(), n) << t;
+        EXPECT_LE(c["hits"][size_t(t)].get<std::int64_t>(), n) << t;
+        EXPECT_LE(c["hits"][size_t(t)].get<std::int64_t>(), c["predicted"][size_t(t)].get<std::int64_t>()) << t;
+        present += n > 0;
+      }
+      EXPECT_EQ(c["types_present"].get<std::int64_t>(), present);
+    }
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/ct.pt --data " + dir + "/ct.h5 --all");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_NE(r.out.find("contact types (6 regions, 21 types"), std::string::npos) << r.out;
     test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                                 "/ct2.pt --epochs 1 --contact-weight 0.5");
   }

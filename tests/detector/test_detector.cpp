@@ -475,6 +475,45 @@ TEST(Detector, InferenceTimeScapeSizes) {
 // The deferral band (cascade with the exact detector) against brute force over every band
 // [lo, hi) of the data's values and +infinity: it defers the fewest samples among the bands
 // that meet both targets, and its reported figures are those of the band it names.
+// Contact type figures on a hand-made case: R = 2 (types (0,0), (0,1), (1,1) = bits 0, 1, 2).
+TEST(Metrics, ContactTypeStatsCountPerTypeAndExactSets) {
+  MatrixXfR p(4, 3);
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> c(4, 1);
+  p << 0.9f, 0.1f, 0.2f,  // predicted {0}, has {0}: exact
+      0.6f, 0.7f, 0.1f,   // predicted {0, 1}, has {1}: a false type
+      0.1f, 0.2f, 0.3f,   // predicted {}, has {2}: a missed type
+      0.5f, 0.0f, 0.0f;   // predicted {0} (p = threshold counts), has {}: a false type
+  c << 1, 2, 4, 0;
+  const ContactTypeStats s = contact_type_stats(p, c, 2, 0.5);
+  EXPECT_EQ(s.regions, 2);
+  EXPECT_EQ(s.samples, 4);
+  EXPECT_EQ(s.positives, (std::vector<std::int64_t>{1, 1, 1}));
+  EXPECT_EQ(s.predicted, (std::vector<std::int64_t>{3, 1, 0}));
+  EXPECT_EQ(s.hits, (std::vector<std::int64_t>{1, 1, 0}));
+  EXPECT_EQ(s.types_present, 3);
+  EXPECT_DOUBLE_EQ(s.recall, 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(s.precision, 2.0 / 4.0);
+  EXPECT_DOUBLE_EQ(s.exact_sets, 1.0 / 4.0);
+  EXPECT_DOUBLE_EQ(s.exact_sets_colliding, 1.0 / 3.0);
+  // A stricter threshold: only 0.9 and 0.7 are types.
+  const ContactTypeStats h = contact_type_stats(p, c, 2, 0.65);
+  EXPECT_EQ(h.predicted, (std::vector<std::int64_t>{1, 1, 0}));
+  EXPECT_DOUBLE_EQ(h.precision, 1.0);
+  EXPECT_DOUBLE_EQ(h.exact_sets, 3.0 / 4.0);
+  // No types at all: recall and precision are undefined.
+  const ContactTypeStats z = contact_type_stats(MatrixXfR::Zero(2, 3),
+                                                Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic,
+                                                              Eigen::RowMajor>::Zero(2, 1), 2, 0.5);
+  EXPECT_TRUE(std::isnan(z.recall));
+  EXPECT_TRUE(std::isnan(z.precision));
+  EXPECT_TRUE(std::isnan(z.exact_sets_colliding));
+  EXPECT_DOUBLE_EQ(z.exact_sets, 1.0);
+  EXPECT_THROW(contact_type_stats(p, c, 3, 0.5), InvalidArgument);    // 6 types, 1 byte
+  EXPECT_THROW(contact_type_stats(p, c.topRows(3), 2, 0.5), InvalidArgument);
+  EXPECT_THROW(contact_type_stats(p, c, 0, 0.5), InvalidArgument);
+  EXPECT_THROW(contact_type_stats(p, c, 2, 1.5), InvalidArgument);
+}
+
 TEST(Metrics, MissProfileCountsFalseNegativesByEnergyQuartile) {
   // 8 colliding samples (energies 1..8, given out of order) and 2 free ones; threshold 0.5.
   // Sorted by energy the colliding ones are missed (p < 0.5) at energies 1, 2, 3 and 6.

@@ -360,6 +360,27 @@ TEST(ContactHead, LearnsTheTypesTheirNoisyOrIsTheProbabilityAndRoundTrips) {
   EXPECT_GT(double(right_types) / double(2 * t.size()), 0.9);
   EXPECT_GT(double(right) / double(t.size()), 0.9);
   EXPECT_LT(p.contact_probability.col(1).maxCoeff(), 0.5);  // (0,1) never occurs
+  // evaluate() reports the head's types against the samples' own (counted here directly).
+  const DetectorEvaluation ev = evaluate(net, t);
+  ASSERT_TRUE(ev.contact_types.has_value());
+  const ContactTypeStats& ct = *ev.contact_types;
+  EXPECT_EQ(ct.regions, 2);
+  EXPECT_EQ(ct.samples, t.size());
+  for (int k = 0; k < 3; ++k) {
+    std::int64_t pos = 0, pred = 0, hit = 0;
+    for (std::int64_t i = 0; i < t.size(); ++i) {
+      const bool y = (t.contacts(i, 0) >> k) & 1, q = p.contact_probability(i, k) >= 0.5f;
+      pos += y, pred += q, hit += y && q;
+    }
+    EXPECT_EQ(ct.positives[size_t(k)], pos) << k;
+    EXPECT_EQ(ct.predicted[size_t(k)], pred) << k;
+    EXPECT_EQ(ct.hits[size_t(k)], hit) << k;
+  }
+  EXPECT_EQ(ct.positives[1], 0);
+  EXPECT_EQ(ct.types_present, 2);
+  EXPECT_GT(ct.recall, 0.8);
+  EXPECT_GT(ct.exact_sets, 0.8);
+  EXPECT_FALSE(evaluate(net, synthetic(50, 44)).contact_types.has_value());  // samples without types
   // The logit is the noisy OR's, and its gradient matches central differences.
   float z[6], g[6];
   for (int j = 0; j < 6; ++j) z[j] = t.zall(3, j);

@@ -94,6 +94,11 @@ Fixture make_run(const std::string& name, bool everything = true) {
                                       {{"energy_lo", 4e-4}, {"energy_hi", 0.01}, {"colliding", 1350}, {"missed", 75}, {"fn_rate", 0.0556}}}},
                        {"depth_median", 0.03}, {"missed_depth_median", 0.009}, {"missed_depth_max", 0.05},
                        {"missed_single_pair", 0.07}}},
+           // R = 2: types (0,0), (0,1), (1,1).
+           {"contact_types", {{"regions", 2}, {"types", 3}, {"samples", 3000}, {"types_present", 2},
+                              {"recall", 285.0 / 350}, {"precision", 285.0 / 305}, {"exact_sets", 0.8},
+                              {"exact_sets_colliding", 0.7}, {"positives", {300, 0, 50}},
+                              {"predicted", {280, 5, 20}}, {"hits", {270, 0, 15}}}},
            {"energy_scale", 1e-4}, {"rank_alpha", 0.5}, {"units", "..."}}
           .dump());
   put(fx.dir + "/tables.json",
@@ -216,6 +221,19 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "Missed collisions by depth"));
   EXPECT_TRUE(has(h, "0.02 &ndash; 0.1"));  // sqrt of the second group's energies
   EXPECT_TRUE(has(h, "44.4%"));
+  // Contact types: two region heat maps (4 + 3 cells: (0,1) never occurs, so it is blank in
+  // both) and the most missed types, (1,1) (35 of 50) before (0,0) (30 of 300).
+  EXPECT_TRUE(has(h, "<h3>Contact types</h3>"));
+  EXPECT_TRUE(has(h, "recall 81.4%, precision 93.4%"));
+  EXPECT_TRUE(has(h, "regions 0 and 0: 300 codes (10.0%)"));
+  EXPECT_TRUE(has(h, "regions 1 and 1: 30.0% of 50 found"));
+  EXPECT_FALSE(has(h, "regions 0 and 1:"));
+  {
+    const size_t a = h.find("<th>1 &ndash; 1</th>"), b = h.find("<th>0 &ndash; 0</th>");
+    ASSERT_NE(a, std::string::npos);
+    ASSERT_NE(b, std::string::npos);
+    EXPECT_LT(a, b);
+  }
   EXPECT_TRUE(has(h, "class=\"legend\""));  // domain legend from model.json
   EXPECT_TRUE(has(h, "9.5"));                 // stage-1 bilevel error
   EXPECT_TRUE(has(h, "class=\"bar\""));   // Figure 5 inline
@@ -297,6 +315,13 @@ TEST(Report, BadInputIsATypedErrorNamingTheFile) {
   put(fx.dir + "/evaluate.json", "{\"classify\": \"high\"}");
   EXPECT_THROW(write_report(o), ParseError);
   put(fx.dir + "/evaluate.json", "[1, 2]");
+  EXPECT_THROW(write_report(o), ParseError);
+  // Contact figures of the wrong length for their R, or negative counts.
+  put(fx.dir + "/evaluate.json", R"({"contact_types": {"regions": 3, "samples": 10, "positives": [1, 2, 3],
+                                     "predicted": [1, 2, 3], "hits": [1, 2, 3]}})");
+  EXPECT_THROW(write_report(o), ParseError);
+  put(fx.dir + "/evaluate.json", R"({"contact_types": {"regions": 1, "samples": 10, "positives": [-1],
+                                     "predicted": [1], "hits": [1]}})");
   EXPECT_THROW(write_report(o), ParseError);
   fs::remove(fx.dir + "/evaluate.json");
   put(fx.dir + "/resolve/poses.json", "{\"id\": 1}");

@@ -110,3 +110,47 @@ TEST(Plots, LineChartPlacesPointsOnItsAxes) {
   lg.log_x = true;
   EXPECT_THROW(line_plot_svg({LineSeries{"zero", "red", {0, 1}, {1, 2}, false, true}}, lg), InvalidArgument);
 }
+
+// A heat map draws one cell per finite value, at its row and column, coloured between the two
+// end colours, with the given tooltips; NaN cells are blank, and bad shapes are refused.
+TEST(Plots, HeatmapPlacesCellsByRowAndColumn) {
+  const double nan = NAN;
+  const std::vector<double> v = {0.0, 1.0, nan,  //
+                                 0.5, 2.0, -1.0};
+  HeatmapOptions o;
+  o.title = "pairs <a, b>";
+  o.low = "#000000";
+  o.high = "#ff0000";
+  const std::string svg = heatmap_svg(v, 2, 3, o);
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u);
+  EXPECT_EQ(count(svg, "class=\"cell\""), 5);  // the NaN is not drawn
+  const std::vector<double> x = attribute_values(svg, "rect", "cell", "x"),
+                            y = attribute_values(svg, "rect", "cell", "y"),
+                            w = attribute_values(svg, "rect", "cell", "width");
+  ASSERT_EQ(x.size(), 5u);
+  // Cells in row-major order: (0,0), (0,1), (1,0), (1,1), (1,2).
+  EXPECT_NEAR(x[1] - x[0], w[0], 0.01);  // 6 significant digits in the SVG
+  EXPECT_NEAR(x[2], x[0], 1e-9);
+  EXPECT_NEAR(x[4] - x[2], 2 * w[0], 0.01);
+  EXPECT_GT(y[2], y[0]);  // row 1 below row 0
+  EXPECT_NEAR(y[3], y[2], 1e-9);
+  // Colours: 0 -> low, 1 and 2 (clamped) -> high, 0.5 -> half way, -1 clamped to low.
+  EXPECT_EQ(count(svg, "fill=\"rgb(0,0,0)\"><title>"), 2);
+  EXPECT_EQ(count(svg, "fill=\"rgb(255,0,0)\"><title>"), 2);
+  EXPECT_EQ(count(svg, "fill=\"rgb(128,0,0)\"><title>"), 1);
+  EXPECT_NE(svg.find("pairs &lt;a, b&gt;"), std::string::npos);
+  o.sqrt_scale = true;  // 0.5 -> sqrt(0.5) = 0.707 of the way
+  EXPECT_EQ(count(heatmap_svg(v, 2, 3, o), "fill=\"rgb(180,0,0)\"><title>"), 1);
+  o.tooltips = {"a", "b", "c", "d", "e & f", "g"};
+  EXPECT_NE(heatmap_svg(v, 2, 3, o).find("<title>e &amp; f</title>"), std::string::npos);
+  o.tooltips = {"a"};
+  EXPECT_THROW(heatmap_svg(v, 2, 3, o), InvalidArgument);
+  o.tooltips.clear();
+  EXPECT_THROW(heatmap_svg(v, 3, 3, o), InvalidArgument);
+  EXPECT_THROW(heatmap_svg({}, 0, 0, o), InvalidArgument);
+  o.hi = o.lo;
+  EXPECT_THROW(heatmap_svg(v, 2, 3, o), InvalidArgument);
+  o.hi = 1;
+  o.high = "red";
+  EXPECT_THROW(heatmap_svg(v, 2, 3, o), InvalidArgument);
+}
