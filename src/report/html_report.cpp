@@ -549,7 +549,7 @@ std::string contact_types_block(const json& c, const std::string& f) {
       }
     }
   }
-  std::string b = "<h3>Contact types</h3><p class=\"small\">The contact head predicts which pairs of the " +
+  std::string b = "<h3 id=\"contact-types\">Contact types</h3><p class=\"small\">The contact head predicts which pairs of the " +
                   std::to_string(R) + " body regions touch (" + std::to_string(T) +
                   " types; regions are geodesic farthest-point regions of the reference, numbered in seed "
                   "order from vertex 0; a region with itself is a fold inside it). Over (code, type): recall " +

@@ -223,7 +223,7 @@ TEST(Report, FullRunHasEverySection) {
   EXPECT_TRUE(has(h, "44.4%"));
   // Contact types: two region heat maps (4 + 3 cells: (0,1) never occurs, so it is blank in
   // both) and the most missed types, (1,1) (35 of 50) before (0,0) (30 of 300).
-  EXPECT_TRUE(has(h, "<h3>Contact types</h3>"));
+  EXPECT_TRUE(has(h, "<h3 id=\"contact-types\">Contact types</h3>"));
   EXPECT_TRUE(has(h, "recall 81.4%, precision 93.4%"));
   EXPECT_TRUE(has(h, "regions 0 and 0: 300 codes (10.0%)"));
   EXPECT_TRUE(has(h, "regions 1 and 1: 30.0% of 50 found"));
