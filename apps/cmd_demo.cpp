@@ -43,6 +43,10 @@ struct DemoCli {
   // SiLU: smooth for the response's SQP solver and it trains at these settings (softplus
   // stalled at the majority class on the body's samples and on SCAPE at lr 3e-3).
   std::string activation = "silu";
+  // R > 0: label the samples' contact types with R regions and train the detector with the
+  // contact head (augment --contacts R, train-detector --contact-weight 0.65); 0: the
+  // paper's classifier.
+  int contact_regions = 32;
 };
 
 
@@ -135,7 +139,8 @@ void run_demo(const DemoCli& c) {
   // (the stages would resume with mixed settings otherwise).
   const nlohmann::ordered_json settings = {{"quick", q},         {"seed", c.seed},
                                            {"poses", P},         {"samples", M},
-                                           {"resolve", R},       {"activation", c.activation}};
+                                           {"resolve", R},       {"activation", c.activation},
+                                           {"contact_regions", c.contact_regions}};
   const fs::path settings_path = dir / "demo_settings.json";
   if (fs::exists(settings_path, ec)) {
     const nlohmann::json old = read_json(settings_path);
@@ -155,6 +160,15 @@ void run_demo(const DemoCli& c) {
   // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
   // samples, so smaller batches and more epochs to get enough steps.
   const std::string epochs = q ? "15" : "30", batch = q ? "64" : "256", lr = q ? "1e-3" : "3e-3";
+  std::vector<std::string> contacts, contact_head;
+  if (c.contact_regions > 0) {
+    contacts = {"--contacts", std::to_string(c.contact_regions)};
+    contact_head = {"--contact-weight", "0.65"};
+  }
+  auto with = [](std::vector<std::string> a, const std::vector<std::string>& more) {
+    a.insert(a.end(), more.begin(), more.end());
+    return a;
+  };
   std::vector<Stage> stages = {
       {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
@@ -169,13 +183,15 @@ void run_demo(const DemoCli& c) {
        {"domains", "--model", path("model"), "--out", path("domains.ply")},
        "", path("domains.ply")},
       {"augment", "label " + std::to_string(M) + " latent samples exactly",
-       {"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
-        "--out", path("samples.h5"), "--json"},
+       with({"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
+             "--out", path("samples.h5"), "--json"}, contacts),
        path("augment.json"), path("augment.json")},
-      {"stage2", "train the collision detector (stage 2, " + c.activation + ")",
-       {"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
-        path("detector.pt"), "--variant", "ours", "--activation", c.activation, "--epochs",
-        epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
+      {"stage2", "train the collision detector (stage 2, " + c.activation +
+                     (c.contact_regions > 0 ? ", contact head on " + std::to_string(c.contact_regions) + " regions" : std::string()) + ")",
+       with({"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
+             path("detector.pt"), "--variant", "ours", "--activation", c.activation, "--epochs",
+             epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
+            contact_head),
        path("train_detector.json"), path("train_detector.json")},
       {"evaluate", "evaluate on the validation split",
        {"evaluate", "--model", path("model"), "--detector", path("detector.pt"), "--data",
@@ -293,6 +309,11 @@ void register_demo(CLI::App& app) {
   d->add_option("--resolve", c->resolve, "colliding poses to resolve (default 100, quick 10)");
   d->add_option("--activation", c->activation, "detector activation: relu | silu | softplus")
       ->capture_default_str();
+  d->add_option("--contact-regions", c->contact_regions,
+                "R: label the samples' contact types with R body regions and train the detector's "
+                "contact head on them (0: the paper's classifier)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 256));
   d->callback([c] { run_demo(*c); });
 }
 
