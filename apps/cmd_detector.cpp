@@ -1,13 +1,11 @@
 // Stage 2 commands:
 //   lcollision train-detector --model MODEL_DIR --data FILE.h5 --variant V --out DETECTOR ...
 //   lcollision evaluate --model MODEL_DIR --detector DETECTOR --data FILE.h5 [--all] [--json]
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <numeric>
 #include <optional>
 
 #include "collision/contacts.h"
@@ -40,19 +38,14 @@ nlohmann::ordered_json contact_types_json(const std::optional<ContactTypeStats>&
           {"hits", c->hits}};
 }
 
-// "(3, 17) 41% of 1203": the types with the most missed samples, at most n of them.
+// "(3, 17) 41 of 1203 missed, ...": the types with the most missed samples, at most n of them.
 std::string worst_contact_types(const ContactTypeStats& c, int n) {
-  std::vector<int> t(c.positives.size());
-  std::iota(t.begin(), t.end(), 0);
-  auto missed = [&](int i) { return c.positives[size_t(i)] - c.hits[size_t(i)]; };
-  std::stable_sort(t.begin(), t.end(), [&](int a, int b) { return missed(a) > missed(b); });
   std::string out;
-  for (int k = 0; k < n && k < int(t.size()) && missed(t[size_t(k)]) > 0; ++k) {
-    const int i = t[size_t(k)];
+  for (int i : most_missed_types(c.positives, c.hits, n)) {
     const ContactTypePair ab = contact_type_pair(c.regions, i);
     char buf[96];
     std::snprintf(buf, sizeof buf, "%s(%d, %d) %lld of %lld missed", out.empty() ? "" : ", ", ab.a, ab.b,
-                  (long long)missed(i), (long long)c.positives[size_t(i)]);
+                  (long long)(c.positives[size_t(i)] - c.hits[size_t(i)]), (long long)c.positives[size_t(i)]);
     out += buf;
   }
   return out;

@@ -85,6 +85,20 @@ ContactTypePair contact_type_pair(int regions, int t) {
   return {a, a + t};
 }
 
+std::vector<int> most_missed_types(const std::vector<std::int64_t>& positives,
+                                   const std::vector<std::int64_t>& hits, int n) {
+  if (positives.size() != hits.size() || n < 0)
+    throw InvalidArgument("contact types: " + std::to_string(positives.size()) + " positives and " +
+                          std::to_string(hits.size()) + " hits, n = " + std::to_string(n));
+  std::vector<int> t;
+  for (size_t i = 0; i < positives.size(); ++i)
+    if (positives[i] - hits[i] > 0) t.push_back(int(i));
+  auto missed = [&](int i) { return positives[size_t(i)] - hits[size_t(i)]; };
+  std::stable_sort(t.begin(), t.end(), [&](int a, int b) { return missed(a) > missed(b); });
+  if (t.size() > size_t(n)) t.resize(size_t(n));
+  return t;
+}
+
 void ContactRegions::mark(const CollisionResult& result, std::uint8_t* row) const {
   std::memset(row, 0, size_t(row_bytes()));
   const int nf = int(face_region_.size());

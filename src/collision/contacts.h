@@ -65,4 +65,10 @@ struct ContactTypePair {
 };
 ContactTypePair contact_type_pair(int regions, int t);
 
+// The types missed most often: those with positives[t] - hits[t] > 0, most missed first (ties:
+// the lower type), at most n of them. positives, hits: T counts each (InvalidArgument when
+// their sizes differ or n < 0).
+std::vector<int> most_missed_types(const std::vector<std::int64_t>& positives,
+                                   const std::vector<std::int64_t>& hits, int n);
+
 }  // namespace lcol

@@ -11,7 +11,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <numeric>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -519,15 +518,16 @@ std::string contact_types_block(const json& c, const std::string& f) {
     if (it == c.end() || !it->is_array() || it->size() != size_t(T))
       throw ParseError(f, 0, std::string("\"contact_types\".\"") + key + "\" must hold " + std::to_string(T) +
                                  " counts (R = " + std::to_string(R) + ")");
-    std::vector<double> v;
+    std::vector<std::int64_t> v;
     for (const json& x : *it) {
-      if (!x.is_number() || x.get<double>() < 0)
+      if (!x.is_number() || !(x.get<double>() >= 0 && x.get<double>() < 9e15))
         throw ParseError(f, 0, std::string("\"contact_types\".\"") + key + "\" must hold counts >= 0");
-      v.push_back(x.get<double>());
+      v.push_back(std::int64_t(x.get<double>()));
     }
     return v;
   };
-  const std::vector<double> pos = counts("positives"), pred = counts("predicted"), hit = counts("hits");
+  const std::vector<std::int64_t> pi = counts("positives"), qi = counts("predicted"), hi = counts("hits");
+  const std::vector<double> pos(pi.begin(), pi.end()), pred(qi.begin(), qi.end()), hit(hi.begin(), hi.end());
   constexpr double kMinCodes = 10;  // recall is shown for types with at least this many codes
   const double nan = NAN;
   std::vector<double> share(size_t(R) * R, nan), recall(size_t(R) * R, nan);
@@ -575,13 +575,9 @@ std::string contact_types_block(const json& c, const std::string& f) {
        "<figcaption>Recall of each type: the share of the codes with it for which the head says so "
        "(blue: found, red: missed; blank: fewer than " + fmt_int(kMinCodes) + " codes).</figcaption></figure></div>";
   // The types with the most missed codes.
-  std::vector<int> order(static_cast<size_t>(T));
-  std::iota(order.begin(), order.end(), 0);
   auto missed = [&](int t) { return pos[size_t(t)] - hit[size_t(t)]; };
-  std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return missed(x) > missed(y); });
   std::string rows;
-  for (int k = 0; k < 8 && k < T && missed(order[size_t(k)]) > 0; ++k) {
-    const int t = order[size_t(k)];
+  for (int t : most_missed_types(pi, hi, 8)) {
     const ContactTypePair ab = contact_type_pair(R, t);
     rows += "<tr><th>" + std::to_string(ab.a) + " &ndash; " + std::to_string(ab.b) + "</th><td class=\"num\">" +
             fmt_int(pos[size_t(t)]) + "</td><td class=\"num ours\">" + fmt_int(missed(t)) + "</td><td class=\"num\">" +

@@ -119,6 +119,13 @@ TEST(ContactRegions, TypeIndexIsABijectionOntoTheUpperTriangle) {
     EXPECT_THROW(contact_type_pair(R, -1), InvalidArgument);
   }
   EXPECT_THROW(contact_type_pair(0, 0), InvalidArgument);
+  // Most missed first, ties to the lower type, fully found types left out, at most n.
+  const std::vector<std::int64_t> pos = {5, 9, 3, 0, 7}, hits = {2, 9, 0, 0, 4};
+  EXPECT_EQ(most_missed_types(pos, hits, 10), (std::vector<int>{0, 2, 4}));
+  EXPECT_EQ(most_missed_types(pos, hits, 2), (std::vector<int>{0, 2}));
+  EXPECT_TRUE(most_missed_types(pos, hits, 0).empty());
+  EXPECT_THROW(most_missed_types(pos, {1}, 3), InvalidArgument);
+  EXPECT_THROW(most_missed_types(pos, hits, -1), InvalidArgument);
 }
 
 TEST(ContactRegions, MarkSetsTheTypesOfTheDetectorsPairs) {
