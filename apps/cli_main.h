@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <exception>
 #include <new>
@@ -25,6 +26,26 @@ inline std::string executable_beside(const std::string& name) {
   self[n] = 0;
   const std::string s(self);
   return s.substr(0, s.rfind('/') + 1) + name;
+}
+
+// libgomp (libtorch's intra-op threads) reads OMP_WAIT_POLICY when it is loaded; its default
+// lets idle threads spin, which on busy cores makes two threads several times slower than one
+// (see set_torch_threads in src/nn/torch_util.h). Sets PASSIVE unless the user chose a policy.
+inline void prefer_sleeping_openmp_threads() { setenv("OMP_WAIT_POLICY", "PASSIVE", 0); }
+
+// True when ARGV asks for more than one thread: "--threads N" or "--threads=N" with N > 1.
+inline bool asks_for_threads(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    std::string v;
+    if (a == "--threads" && i + 1 < argc) v = argv[i + 1];
+    else if (a.rfind("--threads=", 0) == 0) v = a.substr(10);
+    else continue;
+    char* end = nullptr;
+    const long n = std::strtol(v.c_str(), &end, 10);
+    if (end != v.c_str() && *end == 0 && n > 1) return true;
+  }
+  return false;
 }
 
 inline int run_app(CLI::App& app, int argc, char** argv) {

@@ -149,6 +149,10 @@ void register_active(CLI::App& app) {
                   "N uniform labels held out (counted in --budget) to choose each round's deferral band "
                   "(DETECTOR.calibration.h5); the band is applied to --test")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--defer-confidence", c->o.defer_confidence,
+                  "C, 0 or in [0.5, 1): choose the calibration band so that the Wilson upper bounds at level C of "
+                  "its error and fn rates meet 97% / 2% (evaluate --defer-confidence; 0: on the codes)")
+      ->capture_default_str();
   cmd->add_option("--epochs", c->o.det.epochs, "epochs of round 0")->capture_default_str();
   cmd->add_option("--round-epochs", c->o.round_epochs, "epochs of the warm-started rounds (default --epochs)");
   cmd->add_option("--test", c->o.test_data,

@@ -169,6 +169,9 @@ void run_demo(const DemoCli& c) {
     a.insert(a.end(), more.begin(), more.end());
     return a;
   };
+  // Threads: stage 1's products are small, and one thread is faster than two even on idle
+  // cores (27 s vs 31 s for the quick stage 1); stage 2 gets two (OpenMP, passive waiting: see
+  // set_torch_threads in src/nn/torch_util.h).
   std::vector<Stage> stages = {
       {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
@@ -177,7 +180,7 @@ void run_demo(const DemoCli& c) {
       {"stage1", "ACAP features and the bilevel autoencoder (stage 1)",
        {"train-embedding", "--family", path("poses"), "--out", path("model"), "--z0", "10",
         "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed, "--holdout-every", "10",
-        "--threads", "2", "--json"},
+        "--threads", "1", "--json"},
        path("embedding.json"), path("embedding.json")},
       {"domains", "the soft domain decomposition (paper Figure 2)",
        {"domains", "--model", path("model"), "--out", path("domains.ply")},

@@ -90,6 +90,7 @@ nlohmann::ordered_json evaluation_json(const CollisionDetectorNet& net, const De
           {"defer",
            {{"accuracy_target", e.defer_accuracy},
             {"fn_target", e.fn_target},
+            {"confidence", e.defer_confidence},
             {"lo", e.defer_lo},
             {"hi", e.defer_hi},
             {"share", e.defer_share},
@@ -277,9 +278,12 @@ void run_evaluate(const EvalCli& c) {
     std::printf("  threshold %.3g; AUC %.4f; fn <= %.1f%% at threshold %.4g: fp %.2f%%, classify %.2f%%\n",
                 ev.threshold, ev.auc, 100 * ev.fn_target, ev.fn_target_threshold,
                 100 * ev.fn_target_fp_rate, 100 * ev.fn_target_classify);
-    std::printf("  deferral for classify >= %.1f%% and fn <= %.1f%%: %.2f%% of the codes to the exact "
+    const std::string bound = ev.defer_confidence > 0
+                                  ? " (Wilson upper bounds at " + std::to_string(int(std::lround(100 * ev.defer_confidence))) + "%)"
+                                  : "";
+    std::printf("  deferral for classify >= %.1f%% and fn <= %.1f%%%s: %.2f%% of the codes to the exact "
                 "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
-                100 * ev.defer_accuracy, 100 * ev.fn_target, 100 * ev.defer_share, ev.defer_lo,
+                100 * ev.defer_accuracy, 100 * ev.fn_target, bound.c_str(), 100 * ev.defer_share, ev.defer_lo,
                 ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
     if (!ev.misses.bins.empty()) {
       std::printf("  fn rate by energy quartile of the colliding codes (low to high):");
@@ -404,6 +408,11 @@ void register_detector(CLI::App& app) {
                  "probability band) for this combined accuracy and the --fn-target fn rate")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  ev->add_option("--defer-confidence", e->eval.defer_confidence,
+                 "C, 0 or in [0.5, 1): choose that band so that the Wilson upper bounds at level C of its "
+                 "error and fn rates meet the targets (a margin for a band chosen on a calibration "
+                 "set and applied elsewhere; 0: the targets on these samples)")
+      ->capture_default_str();
   ev->add_option("--defer-band", e->defer_band,
                  "LO HI: also apply this deferral band (chosen elsewhere, e.g. by evaluate on the "
                  "detector's validation split) to these samples: codes with LO <= P < HI go to the "

@@ -23,6 +23,7 @@ constexpr const char* kLearningCommands[] = {
 int run_learning(char** argv) {
   const std::string path = lcol::cli::executable_beside("lcollision-learn");
   argv[0] = const_cast<char*>(path.c_str());
+  lcol::cli::prefer_sleeping_openmp_threads();
   execv(path.c_str(), argv);
   std::fprintf(stderr, "lcollision: error: cannot run %s: %s\n", path.c_str(), std::strerror(errno));
   return 1;

@@ -53,8 +53,9 @@ if(TARGET test_response)  # also runs `resolve` through the CLI
 endif()
 
 # The command-line tool as a user runs it.
-add_executable(test_apps apps/test_cli_check.cpp apps/test_cli_malformed.cpp)
-target_link_libraries(test_apps PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+add_executable(test_apps apps/test_cli_check.cpp apps/test_cli_malformed.cpp apps/test_cli_threads.cpp)
+target_link_libraries(test_apps PRIVATE nlohmann_json::nlohmann_json CLI11::CLI11 GTest::gtest GTest::gtest_main)
+target_include_directories(test_apps PRIVATE ${PROJECT_SOURCE_DIR}/apps ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(test_apps PRIVATE LCOL_CLI="$<TARGET_FILE:lcollision>"
   LCOL_SHARED_DATA="${LCOL_SHARED_DATA}" LCOL_TEST_DATA="${LCOL_TEST_DATA}")
 add_dependencies(test_apps lcollision)

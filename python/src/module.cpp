@@ -593,7 +593,10 @@ PYBIND11_MODULE(_lcollision, m) {
       .def("logit_and_gradient",
            [](const PyNet& n, const py::handle& z) { return value_and_gradient(n, z, true); }, py::arg("z"),
            "(logit, dlogit/dz), shapes as probability_and_gradient (the logit does not saturate)");
-  m.def("set_threads", &set_detector_threads, py::arg("n"), "libtorch/OpenBLAS threads of the learned detector");
+  m.def("set_threads", &set_detector_threads, py::arg("n"),
+        "libtorch threads of the learned detector (OpenBLAS stays at one); n > 1 wants "
+        "OMP_WAIT_POLICY=PASSIVE in the environment before Python starts (libgomp reads it when "
+        "it is loaded)");
 
   py::class_<PyCascade, std::shared_ptr<PyCascade>>(
       m, "Cascade",

@@ -99,6 +99,7 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
           {"distill", d.teacher.empty() ? 0.0 : d.distill}};
   // Recorded only when not the paper's recipe (states of earlier runs stay resumable).
   if (d.lr_final != 1) js["lr_final"] = d.lr_final;
+  if (o.defer_confidence != 0) js["defer_confidence"] = o.defer_confidence;  // it chose each round's band
   if (d.weight_decay != 0) js["weight_decay"] = d.weight_decay;
   if (d.w_clear != 0) js["w_clear"] = d.w_clear;
   if (d.w_contact != 0) {
@@ -126,6 +127,7 @@ json evaluation_json(const DetectorEvaluation& e) {
           // and fn <= fn_target (evaluate's defer band; recorded since session 7), and the
           // band itself with its figures (since session 9).
           {"defer_share", e.defer_share},
+          {"defer_confidence", e.defer_confidence},  // since session 14
           {"defer_lo", band_end(e.defer_lo)},
           {"defer_hi", band_end(e.defer_hi)},
           {"defer_classify", e.defer_classify},
@@ -192,6 +194,7 @@ DetectorEvaluation evaluation_from_json(const json& t) {
   e.fn_target_threshold = number("fn_target_threshold", nan);
   e.fn_target_fp_rate = number("fn_target_fp_rate", nan);
   e.defer_share = number("defer_share", nan);
+  e.defer_confidence = number("defer_confidence", 0);
   // Since session 9.
   if (t.contains("defer_lo")) {
     e.defer_lo = band_end(t.at("defer_lo"));
@@ -299,6 +302,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   const auto t_call = Clock::now();
   if (o.strategy != "uncertainty" && o.strategy != "ensemble" && o.strategy != "boundary")
     throw InvalidArgument("active: unknown strategy '" + o.strategy + "' (uncertainty, ensemble, boundary)");
+  error_budget(0, 0.0, o.defer_confidence);  // refuses a level neither 0 nor in [0.5, 1), before any labelling
   if (o.strategy == "ensemble" && o.ensemble < 2)
     throw InvalidArgument("active: --ensemble needs at least 2 members");
   if (!(o.uniform_share >= 0 && o.uniform_share <= 1))
@@ -672,7 +676,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     rr.validation_classify = evaluate(net, data, net.validation_indices()).classify;
     if (ncal > 0) {
       rr.calibrated = true;
-      rr.calibration = evaluate(net, cal);
+      EvaluateOptions co;
+      co.defer_confidence = o.defer_confidence;
+      rr.calibration = evaluate(net, cal, {}, co);
     }
     if (test.size() > 0) {
       rr.tested = true;

@@ -70,6 +70,8 @@ struct ActiveOptions {
   double uniform_share = 0;          // 0..1: share of a round's labels drawn at random
   std::int64_t calibration = 0;      // N held-out uniform labels for the deferral band (0: none;
                                      // 0 <= N < budget, counted in it)
+  double defer_confidence = 0;       // the calibration band's confidence level (evaluate
+                                     // --defer-confidence; DetectorEvaluation::defer_confidence)
   DetectorNetOptions det;            // architecture and training; det.epochs: round 0
   // Regions of the contact types (collision/contacts.h) every label carries when the detector
   // has the contact head (det.w_contact > 0; a start set must have the same); unused otherwise.

@@ -22,7 +22,7 @@ namespace lcol {
 namespace {
 
 using nn_detail::atomic_save;
-using nn_detail::set_blas_threads;
+using nn_detail::set_torch_threads;
 using nn_detail::to_tensor;
 
 constexpr int64_t kFormat = 1;          // one network
@@ -476,8 +476,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
                           "(augment --contacts R); these have " + std::to_string(samples.contacts.rows()) +
                           " contact rows of " + std::to_string(samples.contacts.cols()) + " bytes (R = " +
                           std::to_string(samples.contact_regions) + ") for " + std::to_string(M) + " samples");
-  torch::set_num_threads(std::max(1, o.threads));
-  set_blas_threads(std::max(1, o.threads));
+  set_torch_threads(o.threads);
 
   if (!o.teacher.empty() && !(o.distill >= 0 && o.distill <= 1))
     throw InvalidArgument("train-detector: distillation weight must be in [0, 1]");
@@ -1146,9 +1145,10 @@ namespace {
 // budget is found by binary search (fp(j) does not increase with j); the band with the
 // fewest deferred samples wins (the first such i on ties).
 void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& y,
-                   double fn_target, double accuracy, DetectorEvaluation& ev) {
+                   double fn_target, double accuracy, double confidence, DetectorEvaluation& ev) {
   const auto n = static_cast<size_t>(prob.size());
   ev.defer_accuracy = accuracy;
+  ev.defer_confidence = confidence;
   std::vector<size_t> order(n);
   std::iota(order.begin(), order.end(), size_t(0));
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return prob[Eigen::Index(a)] < prob[Eigen::Index(b)]; });
@@ -1168,8 +1168,8 @@ void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t
     pos_below[c] = pos;
     neg_from[c] = N - (std::int64_t(cut[c]) - pos);
   }
-  const auto fn_budget = static_cast<std::int64_t>(std::floor(fn_target * double(P) + 1e-9));
-  const auto err_budget = static_cast<std::int64_t>(std::floor((1.0 - accuracy) * double(n) + 1e-9));
+  const std::int64_t fn_budget = error_budget(P, fn_target, confidence);
+  const std::int64_t err_budget = error_budget(std::int64_t(n), 1.0 - accuracy, confidence);
   size_t best_i = 0, best_j = cut.size() - 1;  // defer everything
   for (size_t i = 0; i < cut.size(); ++i) {
     if (pos_below[i] > fn_budget || pos_below[i] > err_budget) break;  // pos_below grows with i
@@ -1196,6 +1196,33 @@ void deferral_band(const Eigen::VectorXf& prob, const Eigen::Matrix<std::uint8_t
 }
 
 }  // namespace
+
+std::int64_t error_budget(std::int64_t n, double rate, double confidence) {
+  if (!(rate >= 0 && rate <= 1)) throw InvalidArgument("error_budget: rate must be in [0, 1]");
+  if (!(confidence == 0 || (confidence >= 0.5 && confidence < 1)))
+    throw InvalidArgument("the deferral band's confidence level (--defer-confidence) must be 0 or in [0.5, 1), got " +
+                          std::to_string(confidence));
+  if (n <= 0) return 0;
+  if (confidence == 0) return std::min(n, static_cast<std::int64_t>(std::floor(rate * double(n) + 1e-9)));
+  // z: the standard normal C-quantile, by bisection on 0.5 erfc(-z / sqrt 2) = C.
+  double zl = -10, zh = 10;
+  for (int it = 0; it < 200; ++it) {
+    const double zm = 0.5 * (zl + zh);
+    (0.5 * std::erfc(-zm / std::sqrt(2.0)) < confidence ? zl : zh) = zm;
+  }
+  const double z = 0.5 * (zl + zh), z2 = z * z, nn = double(n);
+  auto upper = [&](std::int64_t k) {  // Wilson score upper bound of k / n
+    const double p = double(k) / nn;
+    return (p + z2 / (2 * nn) + z * std::sqrt(std::max(0.0, p * (1 - p) / nn + z2 / (4 * nn * nn)))) / (1 + z2 / nn);
+  };
+  if (upper(0) > rate) return 0;  // even no error is not enough evidence: the caller's band defers more
+  std::int64_t lo = 0, hi = n;    // upper(lo) <= rate; find the largest such k (upper grows with k)
+  while (lo < hi) {
+    const std::int64_t mid = lo + (hi - lo + 1) / 2;
+    if (upper(mid) <= rate) lo = mid; else hi = mid - 1;
+  }
+  return lo;
+}
 
 DeferralOutcome apply_deferral_band(const Eigen::VectorXf& prob,
                                     const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
@@ -1340,7 +1367,7 @@ MissProfile miss_profile(const Eigen::VectorXf& prob,
 void classification_metrics(const Eigen::VectorXf& prob,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
                             double threshold, double fn_target, DetectorEvaluation& ev,
-                            double defer_accuracy) {
+                            double defer_accuracy, double defer_confidence) {
   const Eigen::Index n = prob.size();
   if (colliding.size() != n)
     throw InvalidArgument("evaluate: " + std::to_string(n) + " probabilities but " +
@@ -1349,7 +1376,7 @@ void classification_metrics(const Eigen::VectorXf& prob,
     throw InvalidArgument("evaluate: threshold and fn target must be in [0, 1]");
   if (!(defer_accuracy >= 0 && defer_accuracy <= 1))
     throw InvalidArgument("evaluate: the deferral accuracy target must be in [0, 1]");
-  deferral_band(prob, colliding, fn_target, defer_accuracy, ev);
+  deferral_band(prob, colliding, fn_target, defer_accuracy, defer_confidence, ev);
   ev.threshold = threshold;
   ev.fn_target = fn_target;
   ev.confusion = {};
@@ -1441,7 +1468,8 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   ev.mse = se / double(n);
   ev.mse_norm = ev.mse / (scale * scale);
   ev.domain_mse_norm = pr.domain_energy.cols() ? sd / double(n * K) : 0.0;
-  classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev, options.defer_accuracy);
+  classification_metrics(pr.probability, y, options.threshold, options.fn_target, ev, options.defer_accuracy,
+                         options.defer_confidence);
   if (options.defer_band)
     ev.defer_applied = apply_deferral_band(pr.probability, y, (*options.defer_band)[0], (*options.defer_band)[1]);
   {
@@ -1549,8 +1577,7 @@ double measure_sgemm_gflops(int n, int repeats) {
 }
 
 void set_detector_threads(int n) {
-  torch::set_num_threads(std::max(1, n));
-  set_blas_threads(std::max(1, n));
+  set_torch_threads(n);
 }
 
 }  // namespace lcol

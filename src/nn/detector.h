@@ -121,7 +121,9 @@ struct DetectorNetOptions {
   // the detector, as is R (taken from the samples).
   double w_contact = 0;            // >= 0
   std::uint64_t seed = 0;          // weights, split, batch order, rank pairs
-  int threads = 1;                 // libtorch/OpenBLAS threads (results reproducible per count)
+  // libtorch intra-op threads (results reproducible per count); OpenBLAS stays at one thread;
+  // n > 1 wants OMP_WAIT_POLICY=PASSIVE in the environment, see EmbeddingOptions::threads.
+  int threads = 1;
   int checkpoint_every = 1;        // epochs
   // Warm start: a detector file training starts from instead of fresh weights: its weights
   // and its normalisation (code mean/std, energy scale, ranking margin) are kept, so before
@@ -355,6 +357,10 @@ struct DetectorEvaluation {
   // never split). defer_lo / defer_hi are +infinity when no code is answered free /
   // colliding by the network; deferring everything always qualifies, so the band exists.
   double defer_accuracy = 0.97;  // the combined accuracy asked for
+  // 0: the targets hold on these samples. C in [0.5, 1): for a band chosen here to be applied
+  // elsewhere (a calibration set), they hold for the one-sided Wilson upper bounds at level C
+  // of the error and fn rates (error_budget), a margin that grows as the samples get fewer.
+  double defer_confidence = 0;
   double defer_lo = 0, defer_hi = 0;
   double defer_share = 0;        // share of samples deferred (exact checks per query)
   double defer_classify = 0;     // combined accuracy, fp rate (of the free samples) and
@@ -369,6 +375,12 @@ struct DetectorEvaluation {
   // samples carry contact types of the same R; absent otherwise).
   std::optional<ContactTypeStats> contact_types;
 };
+
+// The most errors k in [0, n] that meet the rate target: k <= rate n (confidence 0), or,
+// for confidence C in [0.5, 1), the one-sided Wilson score upper bound of k/n at level C is
+// <= rate (z = the standard normal C-quantile). n >= 0; InvalidArgument for a rate outside
+// [0, 1] or a confidence neither 0 nor in [0.5, 1). O(log n).
+std::int64_t error_budget(std::int64_t n, double rate, double confidence = 0);
 
 // The outcome of band [lo, hi) on `probability` against `colliding` (M each). O(M).
 // InvalidArgument for sizes that differ or unless 0 <= lo <= hi (NaN refused, hi may be
@@ -385,12 +397,13 @@ DeferralOutcome apply_deferral_band(const Eigen::VectorXf& probability,
 void classification_metrics(const Eigen::VectorXf& probability,
                             const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>& colliding,
                             double threshold, double fn_target, DetectorEvaluation& ev,
-                            double defer_accuracy = 0.97);
+                            double defer_accuracy = 0.97, double defer_confidence = 0);
 
 struct EvaluateOptions {
   double threshold = 0.5;   // colliding when P >= threshold
   double fn_target = 0.02;  // the operating point reported beside it
   double defer_accuracy = 0.97;  // the deferral band's accuracy target (DetectorEvaluation)
+  double defer_confidence = 0;   // its confidence level (DetectorEvaluation::defer_confidence)
   // A band [lo, hi) chosen elsewhere, applied to these samples (evaluate's defer_applied).
   std::optional<std::array<double, 2>> defer_band;
 };
@@ -401,7 +414,8 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
                             const std::vector<std::int64_t>& indices = {},
                             const EvaluateOptions& options = {});
 
-// libtorch intra-op and OpenBLAS threads for inference (train() sets them from its options).
+// libtorch intra-op threads for inference, OpenBLAS at one thread (train() sets them from its
+// options; n > 1 wants OMP_WAIT_POLICY=PASSIVE, see EmbeddingOptions::threads).
 void set_detector_threads(int n);
 
 // The machine's single-precision matrix product rate (GFLOP/s) through the same libtorch and

@@ -19,7 +19,7 @@ namespace lcol {
 namespace {
 
 using nn_detail::atomic_save;
-using nn_detail::set_blas_threads;
+using nn_detail::set_torch_threads;
 using nn_detail::to_eigen;
 using nn_detail::to_tensor;
 
@@ -277,8 +277,7 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   if (Xe.rows() < 2) throw InvalidArgument("train-embedding: need at least 2 poses");
   if (o.z0 < 1 || o.z2 < 1 || o.batch < 1)
     throw InvalidArgument("train-embedding: z0, z2 and batch must be positive");
-  torch::set_num_threads(std::max(1, o.threads));
-  set_blas_threads(std::max(1, o.threads));
+  set_torch_threads(o.threads);
   torch::manual_seed(o.seed);
   BilevelEmbedding emb;
   emb.impl_ = std::make_unique<Impl>();

@@ -70,7 +70,10 @@ struct EmbeddingOptions {
   double sparsity = 5.0;  // group-sparsity weight on C (SCAPE: mean max attention 0.27 at 0.5, 0.46 at 5, 0.56 at 30)
   double dmin = 0.2, dmax = 0.4;
   std::uint64_t seed = 0;
-  int threads = 1;        // libtorch intra-op threads (results are reproducible per count)
+  // libtorch intra-op threads (results are reproducible per count; OpenBLAS stays at one).
+  // n > 1 wants OMP_WAIT_POLICY=PASSIVE in the process environment (the CLI sets it): with
+  // libgomp's spinning default two threads on busy cores are several times slower than one.
+  int threads = 1;
   int checkpoint_every = 100;  // epochs
 };
 

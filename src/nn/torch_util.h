@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <string>
@@ -13,12 +14,19 @@
 
 namespace lcol::nn_detail {
 
-// libtorch's thread setting does not reach OpenBLAS's own pool, whose idle threads spin and
-// yield; on a busy 2-core machine that costs more than the products. Set it directly when
-// the BLAS in use is OpenBLAS (found at run time, so any libblas.so.3 works).
-inline void set_blas_threads(int n) {
+// The threads of the networks: n libtorch intra-op (OpenMP) threads and a single-threaded
+// OpenBLAS. libtorch's setting does not reach OpenBLAS's own pool, and two pools on the same
+// cores starve each other: train-detector (batch 256, 2 cores) took 73 s with 2 + 2 threads
+// against 38 s with 1 + 1 on an idle machine, and OpenBLAS's pool alone collapses when the
+// cores are busy (2 BLAS threads under two busy loops: > 150 s; 1 thread: 65 s). OpenMP's
+// threads must also sleep rather than spin between regions on busy cores: `lcollision`
+// starts lcollision-learn with OMP_WAIT_POLICY=PASSIVE (libgomp reads it at load time, so a
+// program that links the library sets it in its own environment): 68 s with 2 threads
+// against 63 s with one under the same load, where spinning threads took several times longer. The BLAS is found at run time, so any libblas.so.3 works.
+inline void set_torch_threads(int n) {
+  torch::set_num_threads(std::max(1, n));
   using Fn = void (*)(int);
-  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(n);
+  if (auto f = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(1);
 }
 
 // Row-major float matrix <-> 2-D float32 tensor (copies).

@@ -545,6 +545,7 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     ASSERT_EQ(kl.size(), 3u) << k.out;
     EXPECT_EQ(kl[0]["labels_used"], 24);
     EXPECT_EQ(kl[1]["calibration"]["samples"], 8);
+    EXPECT_EQ(kl[1]["calibration"]["defer_confidence"], 0.0);  // the level that chose the band
     EXPECT_EQ(kl[2]["calibration"], dir + "/k.pt.calibration.h5");
     EXPECT_EQ(read_samples(dir + "/k.pt.calibration.h5").size(), 8);
     // evaluate --calibration: that file's band, applied to another file (the run's samples).
@@ -556,6 +557,20 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     EXPECT_EQ(ev["calibration"]["lo"], kl[1]["calibration"]["defer_lo"]);
     EXPECT_EQ(ev["calibration"]["hi"], kl[1]["calibration"]["defer_hi"]);
     EXPECT_EQ(ev["defer_applied"]["lo"], ev["calibration"]["lo"]);
+    EXPECT_EQ(ev["defer"]["confidence"], 0.0);
+    // --defer-confidence: the band chosen with Wilson budgets, reported with its level; a
+    // level below 0.5 is a one-line error (evaluate and active).
+    k = test::run_cli("evaluate --model " + m + " --detector " + dir + "/k.pt --data " + dir +
+                      "/k.pt.samples.h5 --all --json --defer-confidence 0.9 --calibration " + dir + "/k.pt.calibration.h5");
+    ASSERT_EQ(k.status, 0) << k.out;
+    const nlohmann::json evc = nlohmann::json::parse(k.out);
+    EXPECT_EQ(evc["defer"]["confidence"], 0.9);
+    EXPECT_GE(evc["defer"]["share"].get<double>(), ev["defer"]["share"].get<double>());
+    EXPECT_GE(evc["calibration"]["share"].get<double>(), ev["calibration"]["share"].get<double>());
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/k.pt --data " + dir +
+                                "/k.pt.samples.h5 --all --defer-confidence 0.3");
+    test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --seed 2 --defer-confidence 0.2 --out " +
+                                dir + "/k3.pt" + common);
     test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/k.pt --data " + dir +
                                 "/k.pt.samples.h5 --all --defer-band 0 1 --calibration " + dir +
                                 "/k.pt.calibration.h5");

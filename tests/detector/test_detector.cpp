@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "../common/synthetic_samples.h"
+#include <dlfcn.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -567,6 +568,32 @@ TEST(Metrics, MissProfileCountsFalseNegativesByEnergyQuartile) {
   EXPECT_THROW(miss_profile(p, y, bad, np, 0.5, 4), InvalidArgument);
 }
 
+// error_budget: k <= rate n without a confidence level; with one, the largest k whose Wilson
+// upper bound is within the rate (values from the formula at the 90% quantile z = 1.2816).
+TEST(Metrics, ErrorBudgetPointAndWilson) {
+  EXPECT_EQ(error_budget(100, 0.03), 3);
+  EXPECT_EQ(error_budget(1000, 0.03), 30);
+  EXPECT_EQ(error_budget(7, 1.0), 7);
+  EXPECT_EQ(error_budget(0, 0.5, 0.9), 0);
+  EXPECT_EQ(error_budget(100, 0.03, 0.9), 0);  // even 1 error of 100: bound 3.28% > 3%
+  EXPECT_EQ(error_budget(10, 0.03, 0.9), 0);
+  EXPECT_EQ(error_budget(1000, 0.03, 0.9), 23);
+  EXPECT_EQ(error_budget(5000, 0.03, 0.9), 134);
+  EXPECT_EQ(error_budget(20000, 0.02, 0.9), 374);
+  EXPECT_NEAR(double(error_budget(20000, 0.02, 0.5)), 400, 1);  // z = 0: the point budget
+  for (std::int64_t n : {1, 50, 999, 123456})  // never above the point budget; grows with n
+    EXPECT_LE(error_budget(n, 0.05, 0.95), error_budget(n, 0.05));
+  EXPECT_LE(error_budget(5000, 0.03, 0.95), error_budget(5000, 0.03, 0.9));
+  EXPECT_THROW(error_budget(10, 1.5), InvalidArgument);
+  EXPECT_THROW(error_budget(10, 0.1, 1.0), InvalidArgument);
+  EXPECT_THROW(error_budget(10, 0.1, -0.1), InvalidArgument);
+  EXPECT_THROW(error_budget(10, 0.1, 0.3), InvalidArgument);  // below 0.5: looser than no margin
+  DetectorEvaluation ev;  // the band's level is refused the same way
+  EXPECT_THROW(classification_metrics(Eigen::VectorXf::Constant(4, 0.5f),
+                                      Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Ones(4), 0.5, 0.02, ev, 0.97, 0.3),
+               InvalidArgument);
+}
+
 TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
   std::mt19937_64 rng(33);
   std::uniform_int_distribution<int> grid(0, 30);
@@ -600,16 +627,38 @@ TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
     };
     std::vector<double> cand{inf};
     for (int k = 0; k < n; ++k) cand.push_back(p[k]);
-    int best = n + 1;
-    for (double lo : cand)
-      for (double hi : cand) {
-        if (hi < lo) continue;
-        double fn, fp;
-        const int d = band(lo, hi, fn, fp);
-        if (fn <= std::floor(fn_target * P + 1e-9) && fn + fp <= std::floor((1 - accuracy) * n + 1e-9))
-          best = std::min(best, d);
-      }
+    auto smallest = [&](double fn_budget, double err_budget) {
+      int best = n + 1;
+      for (double lo : cand)
+        for (double hi : cand) {
+          if (hi < lo) continue;
+          double fn, fp;
+          const int d = band(lo, hi, fn, fp);
+          if (fn <= fn_budget && fn + fp <= err_budget) best = std::min(best, d);
+        }
+      return best;
+    };
+    const int best = smallest(std::floor(fn_target * P + 1e-9), std::floor((1 - accuracy) * n + 1e-9));
     ASSERT_LE(best, n) << trial;
+    // With a confidence level the budgets are the Wilson ones (scanned here from the bound's
+    // formula at z = 1.2816, the 90% normal quantile): the same search, never a smaller band.
+    {
+      auto wilson = [](int m, double rate) {
+        const double z = 1.2815515655446004, z2 = z * z;
+        int k = 0;
+        for (int c = 0; c <= m; ++c) {
+          const double q = double(c) / m;
+          if ((q + z2 / (2 * m) + z * std::sqrt(q * (1 - q) / m + z2 / (4.0 * m * m))) / (1 + z2 / m) <= rate) k = c;
+        }
+        return m > 0 ? k : 0;
+      };
+      DetectorEvaluation evc;
+      classification_metrics(p, y, 0.5, fn_target, evc, accuracy, 0.9);
+      const int bestc = smallest(wilson(int(P), fn_target), wilson(n, 1 - accuracy));
+      EXPECT_NEAR(evc.defer_share * n, bestc, 1e-9) << trial;
+      EXPECT_GE(bestc, best) << trial;
+      EXPECT_EQ(evc.defer_confidence, 0.9);
+    }
     EXPECT_NEAR(ev.defer_share * n, best, 1e-9) << trial;
     double fn, fp;
     EXPECT_EQ(band(ev.defer_lo, ev.defer_hi, fn, fp), best) << trial;
@@ -735,4 +784,22 @@ TEST(Metrics, ThresholdAucAndFnTargetMatchBruteForce) {
                                       Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(2), 1.5,
                                       0.02, one),
                InvalidArgument);
+}
+
+// The networks' threads are libtorch's OpenMP threads only: OpenBLAS's own pool stays at one
+// thread whatever the count (two pools on the same cores starve each other; see
+// set_torch_threads in src/nn/torch_util.h), also after training with several threads.
+TEST(Detector, ThreadCountsLeaveOpenBlasSingleThreaded) {
+  using Get = int (*)();
+  const auto get = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  if (!get) GTEST_SKIP() << "the BLAS in use is not OpenBLAS";
+  set_detector_threads(2);
+  EXPECT_EQ(get(), 1);
+  DetectorNetOptions o = small_options();
+  o.epochs = 1;
+  o.threads = 2;
+  CollisionDetectorNet::train(synthetic(64, 3), 2, o);
+  EXPECT_EQ(get(), 1);
+  set_detector_threads(1);
+  EXPECT_EQ(get(), 1);
 }
