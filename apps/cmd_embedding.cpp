@@ -16,6 +16,7 @@
 #include "nn/embedding_eval.h"
 #include "nn/pose_space.h"
 #include "progress.h"
+#include "report/plots.h"
 
 namespace fs = std::filesystem;
 
@@ -153,12 +154,8 @@ void run_domains(const DomainOptions& o) {
   const int K = int(M.rows());
   std::vector<Eigen::Vector3f> palette(K);
   for (int k = 0; k < K; ++k) {
-    const float h = std::fmod(k * 0.618034f, 1.0f) * 6.0f;
-    const float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
-    Eigen::Vector3f c = h < 1 ? Eigen::Vector3f(1, x, 0) : h < 2 ? Eigen::Vector3f(x, 1, 0)
-                      : h < 3 ? Eigen::Vector3f(0, 1, x) : h < 4 ? Eigen::Vector3f(0, x, 1)
-                      : h < 5 ? Eigen::Vector3f(x, 0, 1) : Eigen::Vector3f(1, 0, x);
-    palette[k] = 0.15f + 0.85f * c.array();
+    const std::array<float, 3> c = golden_hue(k);
+    palette[k] = 0.15f + 0.85f * Eigen::Vector3f(c[0], c[1], c[2]).array();
   }
   std::vector<std::array<unsigned char, 3>> colours(M.cols());
   for (Eigen::Index i = 0; i < M.cols(); ++i) {

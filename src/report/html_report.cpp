@@ -2,6 +2,7 @@
 #include "report/html_report.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -507,7 +508,7 @@ std::string vs(const std::string& ours, const std::string& paper) {
 // The contact head's types (evaluate.json "contact_types"): how often each pair of body
 // regions touches and how many of those contacts the head names, as two region x region
 // heat maps, and the types it misses most. Empty without the head's figures.
-std::string contact_types_block(const json& c, const std::string& f) {
+std::string contact_types_block(const json& c, const std::string& f, const std::string& region_html) {
   if (c.empty()) return "";
   const double regions = num(c, "regions", f), samples = num(c, "samples", f);
   if (!(regions >= 1 && regions <= 4096) || !(samples >= 0))
@@ -587,10 +588,11 @@ std::string contact_types_block(const json& c, const std::string& f) {
   if (!rows.empty())
     b += "<table class=\"data narrow\"><thead><tr><th>most missed: regions</th><th>codes</th><th>missed</th>"
          "<th>recall</th><th>precision</th></tr></thead><tbody>" + rows + "</tbody></table>";
-  return b;
+  return b + region_html;
 }
 
-std::string evaluation_section(const Run& run) {
+// REGIONS: the contact regions' block (region_block), or a note, shown with the contact types.
+std::string evaluation_section(const Run& run, const std::string& regions) {
   std::string b;
   if (run.has_eval) {
     const json& e = run.evaluate;
@@ -677,7 +679,7 @@ std::string evaluation_section(const Run& run) {
       b += "<p class=\"missing\">No confusion matrix in evaluate.json.</p>";
     }
     b += "</div></div>";
-    b += contact_types_block(member(e, "contact_types"), f);
+    b += contact_types_block(member(e, "contact_types"), f, regions);
   } else {
     b += missing_note("evaluate.json");
   }
@@ -1022,21 +1024,49 @@ std::string key_label(std::string k) {
   return esc(k);
 }
 
-// The colour of domain k in `lcollision domains` (apps/cmd_embedding.cpp: golden-angle
-// hues, 0.15 + 0.85 rgb); keep the two in step.
+// The colour of domain k in `lcollision domains` (apps/cmd_embedding.cpp: golden_hue,
+// 0.15 + 0.85 rgb).
 std::string domain_colour(int k) {
-  const float h = std::fmod(float(k) * 0.618034f, 1.0f) * 6.0f;
-  const float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
-  float c[3];
-  if (h < 1) c[0] = 1, c[1] = x, c[2] = 0;
-  else if (h < 2) c[0] = x, c[1] = 1, c[2] = 0;
-  else if (h < 3) c[0] = 0, c[1] = 1, c[2] = x;
-  else if (h < 4) c[0] = 0, c[1] = x, c[2] = 1;
-  else if (h < 5) c[0] = x, c[1] = 0, c[2] = 1;
-  else c[0] = 1, c[1] = 0, c[2] = x;
+  const std::array<float, 3> c = golden_hue(k);
   char b[16];
   std::snprintf(b, sizeof b, "#%02x%02x%02x", int(std::lround(255 * (0.15f + 0.85f * c[0]))),
                 int(std::lround(255 * (0.15f + 0.85f * c[1]))), int(std::lround(255 * (0.15f + 0.85f * c[2]))));
+  return b;
+}
+
+// The colour of contact region k: golden-angle hues at three lightness levels, so that
+// neighbouring indices differ in hue and every third index also in lightness.
+std::array<unsigned char, 3> region_rgb(int k) {
+  const std::array<float, 3> c = golden_hue(k);
+  static constexpr float kLo[3] = {0.25f, 0.05f, 0.45f}, kSpan[3] = {0.75f, 0.6f, 0.55f};
+  const int l = k % 3;
+  std::array<unsigned char, 3> rgb;
+  for (int i = 0; i < 3; ++i) rgb[size_t(i)] = (unsigned char)std::lround(255 * (kLo[l] + kSpan[l] * c[size_t(i)]));
+  return rgb;
+}
+
+// The contact regions' view (when the run has a viewer) and legend: region k's colour, its
+// number as in the heat maps, and its vertex count.
+std::string region_block(const std::vector<int>& vertex_region, int R, bool viewer, const std::string& no_viewer) {
+  std::vector<int> size(size_t(R), 0);
+  for (int r : vertex_region) ++size[size_t(r)];
+  std::string b = "<h3 id=\"contact-regions\">The regions</h3>";
+  b += viewer ? "<div class=\"view\" id=\"region-view\"><div class=\"hint\">drag to rotate</div></div>" : no_viewer;
+  constexpr int kLegend = 128;  // more swatches than this say little
+  if (R <= kLegend) {
+    b += "<div class=\"legend\">";
+    for (int k = 0; k < R; ++k) {
+      const auto c = region_rgb(k);
+      char col[8];
+      std::snprintf(col, sizeof col, "#%02x%02x%02x", c[0], c[1], c[2]);
+      b += "<span class=\"lg\"><i style=\"background:" + std::string(col) + "\"></i>" + std::to_string(k) +
+           " <small>" + fmt_int(size[size_t(k)]) + " v</small></span>";
+    }
+    b += "</div>";
+  }
+  b += "<p class=\"small\">The reference of the model (front and back) coloured by contact region, the "
+       "numbers of the heat maps above (each vertex in the region of its geodesically nearest seed; a "
+       "triangle counts in its first vertex's region).</p>";
   return b;
 }
 
@@ -1254,6 +1284,40 @@ ReportSummary write_report(const ReportOptions& o) {
   } else {
     run.missing.push_back("domains.ply");
   }
+  // ---- the contact head's regions (evaluate.json "contact_types"), on the model's reference ----
+  json regions_js = nullptr;
+  std::vector<int> vertex_region;
+  int region_count = 0;
+  std::string region_note;
+  if (run.has_eval) {
+    const json& ct = member(run.evaluate, "contact_types");
+    const auto r = ct.find("regions");
+    if (r != ct.end() && r->is_number() && r->get<double>() >= 1 && r->get<double>() <= 4096 &&
+        r->get<double>() == std::floor(r->get<double>()))
+      region_count = int(r->get<double>());  // otherwise contact_types_block reports the error
+  }
+  if (region_count > 0) {
+    if (!run.exists("model/reference.obj")) {
+      region_note = missing_note("model/reference.obj (the mesh the contact regions are drawn on)");
+    } else {
+      const TriMesh ref = read_obj(run.path("model/reference.obj"));
+      if (region_count > ref.V.rows()) {
+        res.warnings.push_back("evaluate.json names " + std::to_string(region_count) + " contact regions, more than the " +
+                               std::to_string(ref.V.rows()) + " vertices of model/reference.obj");
+      } else {
+        const ContactRegions cr(ref.V, ref.F, region_count);
+        vertex_region = cr.vertex_region();
+        std::vector<unsigned char> rgb;
+        rgb.reserve(vertex_region.size() * 3);
+        for (int k : vertex_region) {
+          const auto c = region_rgb(k);
+          rgb.insert(rgb.end(), c.begin(), c.end());
+        }
+        regions_js = {{"topology", topology_of(topos, ref.F, ref.V)}, {"v", positions_b64(ref.V)},
+                      {"c", base64(rgb.data(), rgb.size())}, {"coloured", true}, {"regions", region_count}};
+      }
+    }
+  }
   json model;
   const bool has_model = run.load("model/model.json", model);
   if (has_model) expect_object(model, run.path("model/model.json"));
@@ -1289,7 +1353,7 @@ ReportSummary write_report(const ReportOptions& o) {
   const std::string name = run.has_run && !str(run.run, "name").empty() ? str(run.run, "name")
                                                                         : fs::path(o.run).filename().string();
   json data = {{"name", name}, {"topologies", topo_js}, {"poses", poses_js}, {"domains", domains_js},
-               {"viewer", res.viewer}, {"viewer_note", res.viewer_note}};
+               {"regions", regions_js}, {"viewer", res.viewer}, {"viewer_note", res.viewer_note}};
   // "</" cannot end a script here: the file is loaded by src, but keep it safe anyway.
   write_text_atomic((fs::path(out) / "data.js").string(), "window.LCOL_DATA = " + data.dump() + ";\n");
 
@@ -1410,7 +1474,8 @@ ReportSummary write_report(const ReportOptions& o) {
     if (has_model) b += stage1_block(model, run.path("model/model.json"));
     h += section("domains", "Domain decomposition (Figure 2)", b, lead);
   }
-  h += evaluation_section(run);
+  h += evaluation_section(run, vertex_region.empty() ? region_note
+                                                   : region_block(vertex_region, region_count, res.viewer, no_viewer));
   h += response_section(run, shown);
   h += timing_section(run);
   h += active_section(run);

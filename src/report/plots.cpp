@@ -417,4 +417,15 @@ void write_text_atomic(const std::string& path, const std::string& text) {
   if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
 }
 
+std::array<float, 3> golden_hue(int k) {
+  const float h = std::fmod(float(k) * 0.618034f, 1.0f) * 6.0f;
+  const float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
+  if (h < 1) return {1, x, 0};
+  if (h < 2) return {x, 1, 0};
+  if (h < 3) return {0, 1, x};
+  if (h < 4) return {0, x, 1};
+  if (h < 5) return {x, 0, 1};
+  return {1, 0, x};
+}
+
 }  // namespace lcol

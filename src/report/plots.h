@@ -2,6 +2,7 @@
 // 2-D (joint) histogram drawn as a heat map, like the LCollision paper's Figures 4 and 5, and
 // a line chart (accuracy against labels of active learning).
 #pragma once
+#include <array>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -73,6 +74,10 @@ struct HeatmapOptions {
 // InvalidArgument for rows or cols < 1, values (or non-empty tooltips) not rows x cols,
 // !(hi > lo), or a colour that is not #rrggbb.
 std::string heatmap_svg(const std::vector<double>& values, int rows, int cols, const HeatmapOptions& options);
+
+// The golden-angle palette: the fully saturated colour of hue frac(0.618034 k) for index
+// k >= 0, rgb in [0, 1] (the domains of `lcollision domains` and the report's legends).
+std::array<float, 3> golden_hue(int k);
 
 // Writes text to PATH.tmp and renames it to PATH; throws IoError.
 void write_text_atomic(const std::string& path, const std::string& text);

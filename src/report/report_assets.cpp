@@ -38,7 +38,7 @@ button.on{background:var(--accent);border-color:var(--accent);color:#fff}
 button small{opacity:.75}
 .toggles{display:flex;gap:12px;align-items:center;font-size:13px;color:var(--mute)}
 .view{position:relative;height:520px;background:var(--view);border-radius:12px;overflow:hidden;border:1px solid var(--line)}
-#domain-view{height:560px}
+#domain-view{height:560px}#region-view{height:480px}
 .view canvas{display:block;width:100%;height:100%}
 .tag{position:absolute;top:12px;background:rgba(255,255,255,.9);border:1px solid var(--line);border-radius:8px;padding:4px 10px;font-size:13px;pointer-events:none}
 .tag.l{left:12px}.tag.r{right:12px}
@@ -297,21 +297,21 @@ function showPose(id){
   poseView.frame();markSelected();poseView.request();
 }
 
-// ---- domains ----
-var domView=null;
-function showDomains(){
-  if(!domView||!D.domains)return;
-  disposeTree(domView.content);domView.content.clear();
-  var g=baseGeometry(D.domains.topology,D.domains.v);
-  if(D.domains.coloured)g.setAttribute('color',new THREE.BufferAttribute(bytes(D.domains.c),3,true));
+// ---- domains and contact regions: a coloured reference, front and back ----
+var domView=null,regView=null;
+function showColoured(view,d){
+  if(!view||!d)return;
+  disposeTree(view.content);view.content.clear();
+  var g=baseGeometry(d.topology,d.v);
+  if(d.coloured)g.setAttribute('color',new THREE.BufferAttribute(bytes(d.c),3,true));
   g.computeBoundingBox();var c=new THREE.Vector3();g.boundingBox.getCenter(c);
-  var front=wrapMesh([new THREE.Mesh(g,D.domains.coloured?domMat:bodyMat)],c);
-  var back=wrapMesh([new THREE.Mesh(g,D.domains.coloured?domMat:bodyMat)],c);
+  var front=wrapMesh([new THREE.Mesh(g,d.coloured?domMat:bodyMat)],c);
+  var back=wrapMesh([new THREE.Mesh(g,d.coloured?domMat:bodyMat)],c);
   back.children[0].rotateOnWorldAxis(new THREE.Vector3(0,1,0),Math.PI);
   front.updateMatrixWorld(true);var b=new THREE.Box3().setFromObject(front),s=new THREE.Vector3();b.getSize(s);
   var off=s.x*0.6+0.04*s.y;front.position.x=-off;back.position.x=off;
-  domView.content.add(front);domView.content.add(back);
-  domView.frame();domView.request();
+  view.content.add(front);view.content.add(back);
+  view.frame();view.request();
 }
 
 try{
@@ -319,10 +319,13 @@ try{
   if(pe&&D.poses.length){poseView=new View(pe,'poses');views.push(poseView);}
   var de=document.getElementById('domain-view');
   if(de&&D.domains){domView=new View(de,'domains');views.push(domView);}
+  var rge=document.getElementById('region-view');
+  if(rge&&D.regions){regView=new View(rge,'regions');views.push(regView);}
   views.forEach(function(v){v.resize();});
   updateMaterials();
   if(poseView)showPose(current);
-  if(domView)showDomains();
+  showColoured(domView,D.domains);
+  showColoured(regView,D.regions);
   views.forEach(function(v){v.draw();});  // the first frame at once (also in headless browsers)
   if(!views.length)root.setAttribute('data-lcol-status','ok');
 }catch(e){fail(e&&e.message?e.message:String(e));}
@@ -336,7 +339,7 @@ var ub=document.getElementById('upaxis');
 if(ub)ub.addEventListener('click',function(){
   upSetting=UPS[(UPS.indexOf(upSetting)+1)%UPS.length];
   ub.textContent='up: '+upSetting;
-  if(poseView)showPose(current);if(domView)showDomains();
+  if(poseView)showPose(current);showColoured(domView,D.domains);showColoured(regView,D.regions);
 });
 var rc=document.getElementById('resetcam');
 if(rc)rc.addEventListener('click',function(){views.forEach(function(v){v.frame();v.request();});});

@@ -9,12 +9,14 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <set>
 #include <sstream>
 
 #include "../common/cli.h"
 #include "../common/temp_dir.h"
 #include "../common/tube_family.h"
+#include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
@@ -45,6 +47,23 @@ json report_data(const std::string& out) {
   const size_t a = s.find('{'), b = s.rfind('}');
   if (a == std::string::npos || b == std::string::npos) return nullptr;
   return json::parse(s.substr(a, b - a + 1));
+}
+
+// Standard base64 (no line breaks) back to bytes.
+std::string unbase64(const std::string& in) {
+  static const std::string abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  unsigned acc = 0;
+  int bits = 0;
+  for (char ch : in) {
+    if (ch == '=') break;
+    const size_t v = abc.find(ch);
+    if (v == std::string::npos) continue;
+    acc = (acc << 6) | unsigned(v);
+    bits += 6;
+    if (bits >= 8) out.push_back(char((acc >> (bits -= 8)) & 0xff));
+  }
+  return out;
 }
 
 // A run folder as `lcollision demo` writes it, on the tube family: pose "in" is pinched
@@ -271,6 +290,34 @@ TEST(Report, FullRunHasEverySection) {
     EXPECT_EQ(p["before"]["v"].get<std::string>().size(), size_t((pinched.rest.V.rows() * 12 + 2) / 3 * 4));
   }
   EXPECT_TRUE(d["domains"]["coloured"].get<bool>());
+  // The contact regions (R = 2, from evaluate.json) on the model's reference: each vertex has
+  // its region's colour (one per region, distinct), the legend counts each region's vertices,
+  // and the view sits with the contact types.
+  {
+    const test::Family plain = test::tube_family(9, 1.0, 0.0);
+    const ContactRegions cr(plain.rest.V, plain.rest.F, 2);
+    ASSERT_TRUE(d["regions"].is_object());
+    EXPECT_EQ(d["regions"]["topology"], 0);  // the poses' and domains' topology
+    EXPECT_EQ(d["regions"]["regions"], 2);
+    EXPECT_EQ(d["regions"]["v"], d["domains"]["v"]);  // the same reference positions
+    const std::string rgb = unbase64(d["regions"]["c"].get<std::string>());
+    ASSERT_EQ(rgb.size(), 3 * cr.vertex_region().size());
+    std::map<int, std::string> colour;
+    int count[2] = {0, 0};
+    for (size_t i = 0; i < cr.vertex_region().size(); ++i) {
+      const int r = cr.vertex_region()[i];
+      ++count[r];
+      const auto [it, fresh] = colour.emplace(r, rgb.substr(3 * i, 3));
+      EXPECT_EQ(it->second, rgb.substr(3 * i, 3)) << "vertex " << i;
+    }
+    ASSERT_EQ(colour.size(), 2u);
+    EXPECT_NE(colour[0], colour[1]);
+    EXPECT_TRUE(has(h, "id=\"contact-regions\""));
+    EXPECT_TRUE(has(h, "</i>0 <small>" + std::to_string(count[0]) + " v</small>"));
+    EXPECT_TRUE(has(h, "</i>1 <small>" + std::to_string(count[1]) + " v</small>"));
+    EXPECT_EQ(has(h, "id=\"region-view\""), s.viewer);
+    EXPECT_LT(h.find("id=\"contact-types\""), h.find("id=\"contact-regions\""));
+  }
 
   // --poses limits the 3D selection; --out elsewhere.
   ReportOptions o = options_for(fx);
@@ -278,6 +325,38 @@ TEST(Report, FullRunHasEverySection) {
   o.out = fx.dir + "/other";
   EXPECT_EQ(write_report(o).poses_shown, 1);
   EXPECT_EQ(report_data(o.out)["poses"].size(), 1u);
+}
+
+// The contact regions need the model's reference: without it a note says so; with more
+// regions than the reference has vertices, a warning (and no view); never a crash.
+TEST(Report, ContactRegionsWithoutTheirReference) {
+  Fixture fx = make_run("report_regions");
+  fs::remove(fx.dir + "/model/reference.obj");
+  ReportSummary s = write_report(options_for(fx));
+  std::string h = slurp(fx.dir + "/report/index.html");
+  EXPECT_TRUE(has(h, "<h3 id=\"contact-types\">Contact types</h3>"));
+  EXPECT_TRUE(has(h, "model/reference.obj (the mesh the contact regions are drawn on)"));
+  EXPECT_FALSE(has(h, "id=\"contact-regions\""));
+  EXPECT_TRUE(report_data(fx.dir + "/report")["regions"].is_null());
+  // A reference with fewer vertices than regions: a triangle, R = 4 (10 types).
+  fx = make_run("report_regions_small");
+  Vertices V(3, 3);
+  V << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  Faces F(1, 3);
+  F << 0, 1, 2;
+  write_obj(fx.dir + "/model/reference.obj", V, F);
+  json e = json::parse(slurp(fx.dir + "/evaluate.json"));
+  e["contact_types"] = {{"regions", 4}, {"types", 10}, {"samples", 5}, {"types_present", 1}, {"recall", 1.0},
+                        {"precision", 1.0}, {"exact_sets", 1.0}, {"exact_sets_colliding", 1.0},
+                        {"positives", {1, 0, 0, 0, 0, 0, 0, 0, 0, 0}}, {"predicted", {1, 0, 0, 0, 0, 0, 0, 0, 0, 0}},
+                        {"hits", {1, 0, 0, 0, 0, 0, 0, 0, 0, 0}}};
+  put(fx.dir + "/evaluate.json", e.dump());
+  s = write_report(options_for(fx));
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_TRUE(has(s.warnings[0], "4 contact regions, more than the 3 vertices"));
+  h = slurp(fx.dir + "/report/index.html");
+  EXPECT_FALSE(has(h, "id=\"contact-regions\""));
+  EXPECT_TRUE(report_data(fx.dir + "/report")["regions"].is_null());
 }
 
 TEST(Report, EmptyRunSaysWhatIsMissing) {

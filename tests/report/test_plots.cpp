@@ -1,6 +1,7 @@
 // Histogram binning against hand counts, and the SVG documents they draw.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "mesh/errors.h"
@@ -153,4 +154,22 @@ TEST(Plots, HeatmapPlacesCellsByRowAndColumn) {
   o.hi = 1;
   o.high = "red";
   EXPECT_THROW(heatmap_svg(v, 2, 3, o), InvalidArgument);
+}
+
+// The golden-angle palette: hue frac(0.618034 k) on the six sextants of the colour wheel.
+TEST(Plots, GoldenHueKnownValues) {
+  const std::array<float, 3> red = golden_hue(0);
+  EXPECT_FLOAT_EQ(red[0], 1.f);
+  EXPECT_FLOAT_EQ(red[1], 0.f);
+  EXPECT_FLOAT_EQ(red[2], 0.f);
+  const std::array<float, 3> c1 = golden_hue(1);  // h = 6 x 0.618034 = 3.708: sextant (0, x, 1)
+  EXPECT_FLOAT_EQ(c1[0], 0.f);
+  EXPECT_NEAR(c1[1], 1.f - std::fabs(std::fmod(6 * 0.618034f, 2.f) - 1.f), 1e-6);
+  EXPECT_NEAR(c1[1], 0.2918f, 1e-3);
+  EXPECT_FLOAT_EQ(c1[2], 1.f);
+  for (int k = 0; k < 200; ++k) {  // saturated: one channel 1, one 0, all in [0, 1]
+    const std::array<float, 3> c = golden_hue(k);
+    EXPECT_FLOAT_EQ(std::max({c[0], c[1], c[2]}), 1.f) << k;
+    EXPECT_FLOAT_EQ(std::min({c[0], c[1], c[2]}), 0.f) << k;
+  }
 }
