@@ -1,0 +1,228 @@
+#!/usr/bin/env python3
+"""Experiment (session 15): does each contact type depend on few code dimensions, and does a
+network that sees only those learn the types (and so the collision bit) from fewer labels?
+
+A contact type (regions a, b of R geodesic regions, as `augment --contacts R`) depends on the
+relative motion of its two regions. The script measures, by central differences of the
+decoder on a few training codes, how much each latent dimension d moves region a against
+region b (RMS of d(x_i - x_j)/dz_d over i in a, j in b; for a = b over pairs inside a), keeps
+for each type the dimensions with at least --keep times its largest sensitivity, and trains
+  --arch trunk   a shared 512-256-256 SiLU MLP with one logit per type (the baseline: the
+                 contact head of `train-detector --contact-weight`, as contact_types.py --loss or)
+  --arch masked  one small MLP per type (--hidden H1,H2) on the type's dimensions only
+  --arch both    the two logits added
+--inputs zdist feeds every arch the codes and, from the decoded mesh, per type the smallest
+distance between --keys farthest-point-sampled vertices of its two regions (for a = b: the
+smallest current / reference distance ratio of the pairs inside the region), normalised: is a
+coarse geometric summary worth its decode (SCAPE 0.33 ms) per query?
+The collision probability is the noisy OR of the type probabilities (types seen fewer than
+--min-count times in the training split share one "other" output of the trunk, or of an
+unmasked small MLP for --arch masked). Loss: BCE on the collision bit + W x mean BCE of the
+types. Same recipe as the other prototypes (AdamW 1e-3, decay 0.1, cosine to 1%, batch 64, a
+seeded 70% of the training file). Prints test accuracy / fp / fn every 5 epochs.
+
+  PYTHONPATH=build/python /usr/bin/python3 scripts/experiments/type_masks.py \
+      MODEL_DIR TRAIN.h5 TEST.h5 [--arch masked] [--keep 0.2] [--weight 0.65]
+
+TRAIN.h5 must carry contact types (`augment --contacts R`). Needs Debian's python3-torch,
+python3-numpy and python3-h5py. Seeds are fixed.
+"""
+import argparse
+import time
+
+import h5py
+import numpy as np
+import torch
+
+import lcollision
+from contact_types import geodesic_regions
+from key_vertex_inputs import farthest_points
+
+
+def sensitivities(space, Z, sd, vreg, R, eps=0.05):
+    """Per latent dimension d: (d, per code and region mean of dx/dz_d [B, R, 3], mean of
+    |dx/dz_d|^2 [B, R]), by central differences of the decoder (normalised units)."""
+    nv = len(vreg)
+    onehot = np.zeros((nv, R))
+    onehot[np.arange(nv), vreg] = 1
+    cnt = onehot.sum(0)
+    for d in range(Z.shape[1]):
+        Zp, Zm = Z.copy(), Z.copy()
+        Zp[:, d] += eps * sd[d]
+        Zm[:, d] -= eps * sd[d]
+        dx = (space.decode(Zp).astype(np.float64) - space.decode(Zm).astype(np.float64)) / (2 * eps)
+        mean = np.einsum("bvc,vr->brc", dx, onehot) / cnt[None, :, None]
+        sq = np.einsum("bv,vr->br", (dx ** 2).sum(2), onehot) / cnt[None, :]
+        yield d, mean, sq
+
+
+def type_sensitivity(space, Z, sd, vreg, R):
+    """S [T, D] (types in type_index order): RMS over the codes of E||dx_i - dx_j||^2 over
+    i in a, j in b = sq_a + sq_b - 2 mean_a . mean_b."""
+    D = Z.shape[1]
+    a_idx, b_idx = np.triu_indices(R)
+    S = np.zeros((len(a_idx), D))
+    for d, mean, sq in sensitivities(space, Z, sd, vreg, R):
+        dot = np.einsum("brc,bsc->brs", mean, mean)
+        e = sq[:, a_idx] + sq[:, b_idx] - 2 * dot[:, a_idx, b_idx]
+        S[:, d] = np.sqrt(np.maximum(e, 0).mean(0))
+    return S
+
+
+def region_distances(space, Z, keys, vreg, R):
+    """[B, T] per type: min key-point distance between its regions (a != b) or min
+    current/reference distance ratio inside the region (a = b); types without a key pair: 10."""
+    kreg = vreg[keys]
+    ref = np.asarray(space.reference)[keys]
+    dref = np.linalg.norm(ref[:, None] - ref[None], axis=2)
+    ia, ib = np.triu_indices(R)
+    pair_type = np.full((R, R), -1)
+    pair_type[ia, ib] = np.arange(len(ia))
+    pair_type[ib, ia] = np.arange(len(ia))
+    i, j = np.triu_indices(len(keys), 1)  # key pairs i < j
+    ti = pair_type[kreg[i], kreg[j]]
+    order = np.argsort(ti, kind="stable")
+    i, j, ti = i[order], j[order], ti[order]
+    present, starts = np.unique(ti, return_index=True)
+    same = kreg[i] == kreg[j]
+    scale = np.where(same, 1 / np.maximum(dref[i, j], 1e-9), 1.0).astype(np.float32)
+    out = np.full((len(Z), len(ia)), 10.0, np.float32)
+    for b in range(0, len(Z), 500):
+        V = space.decode(Z[b:b + 500])[:, keys, :].astype(np.float32)
+        val = np.linalg.norm(V[:, i] - V[:, j], axis=2) * scale
+        out[b:b + 500, present] = np.minimum.reduceat(val, starts, axis=1)
+    return out
+
+
+class Grouped(torch.nn.Module):
+    """K small MLPs, each on the masked input: X [B, D] -> logits [B, K]."""
+
+    def __init__(self, mask, h1, h2):
+        super().__init__()
+        K, D = mask.shape
+        self.register_buffer("mask", torch.tensor(mask, dtype=torch.float32)[:, :, None])
+        fan = mask.sum(1).clip(min=1)
+        self.w1 = torch.nn.Parameter(torch.randn(K, D, h1) / torch.tensor(np.sqrt(fan), dtype=torch.float32)[:, None, None])
+        self.b1 = torch.nn.Parameter(torch.zeros(K, h1))
+        self.w2 = torch.nn.Parameter(torch.randn(K, h1, h2) / np.sqrt(h1))
+        self.b2 = torch.nn.Parameter(torch.zeros(K, h2))
+        self.w3 = torch.nn.Parameter(torch.randn(K, h2) / np.sqrt(h2))
+        self.b3 = torch.nn.Parameter(torch.zeros(K))
+
+    def forward(self, X):
+        h = torch.nn.functional.silu(torch.einsum("bd,kdh->bkh", X, self.w1 * self.mask) + self.b1)
+        h = torch.nn.functional.silu(torch.einsum("bkh,khg->bkg", h, self.w2) + self.b2)
+        return torch.einsum("bkg,kg->bk", h, self.w3) + self.b3
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("model")
+    ap.add_argument("train")
+    ap.add_argument("test")
+    ap.add_argument("--arch", choices=["trunk", "masked", "both"], default="masked")
+    ap.add_argument("--keep", type=float, default=0.2)
+    ap.add_argument("--hidden", default="32,16")
+    ap.add_argument("--weight", type=float, default=0.65)
+    ap.add_argument("--min-count", type=int, default=30)
+    ap.add_argument("--epochs", type=int, default=30)
+    ap.add_argument("--sens-codes", type=int, default=200)
+    ap.add_argument("--inputs", choices=["z", "zdist"], default="z")
+    ap.add_argument("--keys", type=int, default=256)
+    ap.add_argument("--train-samples", type=int, default=0, help="use only the first N samples")
+    a = ap.parse_args()
+    torch.set_num_threads(1)
+    lcollision.set_threads(1)
+    space = lcollision.PoseSpace(a.model)
+    h = h5py.File(a.train, "r")
+    R = int(h.attrs["contact_regions"])
+    Ztr, ytr = h["zall"][:], h["colliding"][:].astype(np.float32)
+    T = R * (R + 1) // 2
+    bits = np.unpackbits(h["contacts"][:], axis=1, bitorder="little")[:, :T]
+    if a.train_samples:
+        Ztr, ytr, bits = Ztr[:a.train_samples], ytr[:a.train_samples], bits[:a.train_samples]
+    h = h5py.File(a.test, "r")
+    Zte, yte = h["zall"][:], h["colliding"][:].astype(np.float32)
+    assert np.all((bits.sum(1) > 0) == (ytr > 0.5)), "contact bits disagree with colliding"
+
+    ntr = int(0.7 * len(Ztr))
+    tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
+    counts = bits[tri].sum(0)
+    types = np.flatnonzero(counts >= a.min_count)
+    K = len(types)
+    Y = np.concatenate([bits[:, types], (np.delete(bits, types, axis=1).sum(1) > 0)[:, None]], 1)
+    Y = Y.astype(np.float32)
+    mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
+    t0 = time.time()
+    vreg = geodesic_regions(np.asarray(space.reference), np.asarray(space.faces), R)
+    S = type_sensitivity(space, Ztr[tri[:a.sens_codes]], sd, vreg, R)[types]
+    mask = S >= a.keep * S.max(1, keepdims=True)
+    nd = mask.sum(1)
+    print(f"{K} types (>= {a.min_count} of {ntr}), other share {Y[tri, K].mean():.4f}; "
+          f"sensitivities in {time.time() - t0:.0f} s; dims per type at keep {a.keep}: "
+          f"mean {nd.mean():.1f} median {np.median(nd):.0f} min {nd.min()} max {nd.max()} of {Ztr.shape[1]}",
+          flush=True)
+
+    Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
+    if a.inputs == "zdist":
+        t0 = time.time()
+        keys = farthest_points(np.asarray(space.reference), a.keys)
+        Ftr, Fte = (region_distances(space, Z, keys, vreg, R) for Z in (Ztr, Zte))
+        fm, fs = Ftr[tri].mean(0), Ftr[tri].std(0) + 1e-6
+        Xtr = np.concatenate([Xtr, (Ftr - fm) / fs], 1)
+        Xte = np.concatenate([Xte, (Fte - fm) / fs], 1)
+        mask = np.concatenate([mask, np.ones((K, Ftr.shape[1]), bool)], 1)
+        print(f"region distances of {a.keys} keys in {time.time() - t0:.0f} s", flush=True)
+    Xtr, Xte = torch.tensor(Xtr, dtype=torch.float32), torch.tensor(Xte, dtype=torch.float32)
+    ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y)
+    torch.manual_seed(0)
+    D = Xtr.shape[1]
+    h1, h2 = (int(x) for x in a.hidden.split(","))
+    mods = torch.nn.ModuleDict()
+    if a.arch in ("trunk", "both"):
+        mods["trunk"] = torch.nn.Sequential(torch.nn.Linear(D, 512), torch.nn.SiLU(),
+                                            torch.nn.Linear(512, 256), torch.nn.SiLU(),
+                                            torch.nn.Linear(256, 256), torch.nn.SiLU(),
+                                            torch.nn.Linear(256, K + 1))
+    if a.arch in ("masked", "both"):
+        full = np.ones((1, D), bool)
+        mods["grouped"] = Grouped(np.concatenate([mask, full]), h1, h2)
+    nparam = sum(p.numel() for p in mods.parameters())
+    print(f"arch {a.arch}: {nparam} parameters", flush=True)
+
+    def forward(X):
+        tl = sum(m(X) for m in mods.values())
+        log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
+        return torch.log(-torch.expm1(log_free)) - log_free, tl
+
+    B = 64
+    steps = a.epochs * (ntr // B)
+    opt = torch.optim.AdamW(mods.parameters(), 1e-3, weight_decay=0.1)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
+    bce = torch.nn.BCEWithLogitsLoss()
+    tri_t = torch.tensor(tri)
+    t0 = time.time()
+    for e in range(a.epochs):
+        order = torch.randperm(ntr)
+        for b in range(0, ntr - B + 1, B):
+            j = tri_t[order[b:b + B]]
+            opt.zero_grad()
+            g, tl = forward(Xtr[j])
+            loss = bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
+            loss.backward()
+            opt.step()
+            sched.step()
+        if e % 5 == 4 or e == a.epochs - 1:
+            with torch.no_grad():
+                p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)]).numpy()
+            pred = p >= 0.5
+            acc = np.mean(pred == (yte > 0.5))
+            fp = np.mean(pred[yte < 0.5])
+            fn = np.mean(~pred[yte > 0.5])
+            print(f"epoch {e + 1}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% "
+                  f"({time.time() - t0:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
