@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 import lcollision
+from recipe import fit, rates
 
 
 def geodesic_regions(ref, faces, n):
@@ -172,38 +173,27 @@ def main():
             g = torch.log(-torch.expm1(log_free.clamp(max=-1e-6))) - log_free
         return g, types_logit, o[:, K + 2:K + 2 + D], o[:, K + 2 + D:]
 
-    B = 64
-    steps = a.epochs * (ntr // B)
-    opt = torch.optim.AdamW(params, 1e-3, weight_decay=0.1)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
     bce = torch.nn.BCEWithLogitsLoss()
-    tri_t = torch.tensor(tri)
-    for e in range(a.epochs):
-        order = torch.randperm(ntr)
-        for b in range(0, ntr - B + 1, B):
-            j = tri_t[order[b:b + B]]
-            opt.zero_grad()
-            g, tl, de, td = forward(Xtr[j])
-            loss = bce(g, ytr_t[j])
-            if a.loss != "bce":
-                loss = loss + a.weight * bce(tl, Y_t[j])
-            if a.domain_weight > 0:
-                loss = loss + a.domain_weight * ((de - D_t[j]) ** 2).mean()
-            if a.type_depth_weight > 0:
-                loss = loss + a.type_depth_weight * ((td - T_t[j]) ** 2).mean()
-            loss.backward()
-            opt.step()
-            sched.step()
-        if e % 5 == 4 or e == a.epochs - 1:
-            with torch.no_grad():
-                p = torch.sigmoid(forward(Xte)[0])
-            c = yte_t > 0.5
-            acc = ((p >= 0.5) == c).float().mean().item()
-            fn = ((p < 0.5) & c).sum().item() / max(1, c.sum().item())
-            fp = ((p >= 0.5) & ~c).sum().item() / max(1, (~c).sum().item())
-            print(f"{a.loss} w={a.weight} dw={a.domain_weight} tdw={a.type_depth_weight} R={a.regions} epoch {e + 1}: test classify {acc:.4f} "
-                  f"fp {fp:.3f} fn {fn:.3f} ({time.time() - t:.0f} s)", flush=True)
+
+    def batch_loss(j):
+        g, tl, de, td = forward(Xtr[j])
+        loss = bce(g, ytr_t[j])
+        if a.loss != "bce":
+            loss = loss + a.weight * bce(tl, Y_t[j])
+        if a.domain_weight > 0:
+            loss = loss + a.domain_weight * ((de - D_t[j]) ** 2).mean()
+        if a.type_depth_weight > 0:
+            loss = loss + a.type_depth_weight * ((td - T_t[j]) ** 2).mean()
+        return loss
+
+    def report(epoch):
+        with torch.no_grad():
+            p = torch.sigmoid(forward(Xte)[0])
+        acc, fp, fn = rates(p, yte_t > 0.5)
+        print(f"{a.loss} w={a.weight} dw={a.domain_weight} tdw={a.type_depth_weight} R={a.regions} epoch {epoch}: test classify {acc:.4f} "
+              f"fp {fp:.3f} fn {fn:.3f} ({time.time() - t:.0f} s)", flush=True)
+
+    fit(params, tri, a.epochs, batch_loss, report)
     return 0
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 import lcollision
+from recipe import fit, rates
 
 
 def farthest_points(ref, n):
@@ -83,30 +84,16 @@ def main():
     net = torch.nn.Sequential(torch.nn.Linear(Xtr.shape[1], 512), torch.nn.SiLU(),
                               torch.nn.Linear(512, 256), torch.nn.SiLU(),
                               torch.nn.Linear(256, 256), torch.nn.SiLU(), torch.nn.Linear(256, 1))
-    B = 64
-    steps = a.epochs * (ntr // B)
-    opt = torch.optim.AdamW(net.parameters(), 1e-3, weight_decay=0.1)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
     lossf = torch.nn.BCEWithLogitsLoss()
-    tri_t = torch.tensor(tri)
-    for e in range(a.epochs):
-        order = torch.randperm(ntr)
-        for b in range(0, ntr - B + 1, B):
-            j = tri_t[order[b:b + B]]
-            opt.zero_grad()
-            lossf(net(Xtr[j]).squeeze(1), ytr[j]).backward()
-            opt.step()
-            sched.step()
-        if e % 5 == 4 or e == a.epochs - 1:
-            with torch.no_grad():
-                p = torch.sigmoid(net(Xte).squeeze(1))
-            col = yte > 0.5
-            acc = ((p >= 0.5) == col).float().mean().item()
-            fn = ((p < 0.5) & col).sum().item() / max(1, col.sum().item())
-            fp = ((p >= 0.5) & ~col).sum().item() / max(1, (~col).sum().item())
-            print(f"{a.input} keys={a.keys} epoch {e + 1}: test classify {acc:.4f} fp {fp:.3f} "
-                  f"fn {fn:.3f} ({time.time() - t:.0f} s)", flush=True)
+
+    def report(epoch):
+        with torch.no_grad():
+            p = torch.sigmoid(net(Xte).squeeze(1))
+        acc, fp, fn = rates(p, yte > 0.5)
+        print(f"{a.input} keys={a.keys} epoch {epoch}: test classify {acc:.4f} fp {fp:.3f} "
+              f"fn {fn:.3f} ({time.time() - t:.0f} s)", flush=True)
+
+    fit(net.parameters(), tri, a.epochs, lambda j: lossf(net(Xtr[j]).squeeze(1), ytr[j]), report)
     return 0
 
 

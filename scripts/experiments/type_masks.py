@@ -37,6 +37,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
+from recipe import fit, rates
 
 
 def sensitivities(space, Z, sd, vreg, R, eps=0.05):
@@ -195,33 +196,21 @@ def main():
         log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
         return torch.log(-torch.expm1(log_free)) - log_free, tl
 
-    B = 64
-    steps = a.epochs * (ntr // B)
-    opt = torch.optim.AdamW(mods.parameters(), 1e-3, weight_decay=0.1)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
     bce = torch.nn.BCEWithLogitsLoss()
-    tri_t = torch.tensor(tri)
+
+    def batch_loss(j):
+        g, tl = forward(Xtr[j])
+        return bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
+
+    def report(epoch):
+        with torch.no_grad():
+            p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)])
+        acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
+        print(f"epoch {epoch}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% "
+              f"({time.time() - t0:.0f} s)", flush=True)
+
     t0 = time.time()
-    for e in range(a.epochs):
-        order = torch.randperm(ntr)
-        for b in range(0, ntr - B + 1, B):
-            j = tri_t[order[b:b + B]]
-            opt.zero_grad()
-            g, tl = forward(Xtr[j])
-            loss = bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
-            loss.backward()
-            opt.step()
-            sched.step()
-        if e % 5 == 4 or e == a.epochs - 1:
-            with torch.no_grad():
-                p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)]).numpy()
-            pred = p >= 0.5
-            acc = np.mean(pred == (yte > 0.5))
-            fp = np.mean(pred[yte < 0.5])
-            fn = np.mean(~pred[yte > 0.5])
-            print(f"epoch {e + 1}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% "
-                  f"({time.time() - t0:.0f} s)", flush=True)
+    fit(mods.parameters(), tri, a.epochs, batch_loss, report)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,34 @@
+"""The training recipe the Python prototypes share (sessions 11-15): AdamW lr 1e-3, weight
+decay 0.1, cosine decay to 1% over all steps, batch 64, one seeded shuffle per epoch of the
+training rows, a test report every 5 epochs and after the last."""
+import numpy as np
+import torch
+
+
+def fit(params, train_rows, epochs, batch_loss, report, batch=64):
+    """Trains `params` on `train_rows` (indices): batch_loss(rows tensor) -> scalar loss;
+    report(epoch, 1-based) after every 5th and the last epoch."""
+    ntr = len(train_rows)
+    steps = epochs * (ntr // batch)
+    opt = torch.optim.AdamW(params, 1e-3, weight_decay=0.1)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
+    rows = torch.as_tensor(train_rows)
+    for e in range(epochs):
+        order = torch.randperm(ntr)
+        for b in range(0, ntr - batch + 1, batch):
+            opt.zero_grad()
+            batch_loss(rows[order[b:b + batch]]).backward()
+            opt.step()
+            sched.step()
+        if e % 5 == 4 or e == epochs - 1:
+            report(e + 1)
+
+
+def rates(p, colliding):
+    """(accuracy, fp rate, fn rate) of probabilities p >= 0.5 against bool labels (tensors)."""
+    pred = p >= 0.5
+    acc = (pred == colliding).float().mean().item()
+    fn = (~pred & colliding).sum().item() / max(1, colliding.sum().item())
+    fp = (pred & ~colliding).sum().item() / max(1, (~colliding).sum().item())
+    return acc, fp, fn
