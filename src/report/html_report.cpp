@@ -1024,6 +1024,57 @@ std::string key_label(std::string k) {
   return esc(k);
 }
 
+// The cards of run.json's "summary" (`lcollision demo`'s key figures): the keys the demo
+// writes get a label and a unit; those the headline cards already show (from evaluate.json,
+// resolve/summary.json, bench_detect.json, when present) are left out; any other scalar key
+// is shown as it is, after them.
+std::string run_summary_cards(const json& summary, bool has_eval, bool has_resolve, bool fcl_card_shown) {
+  enum Unit { kShare, kMm, kMs, kUs, kTimes };
+  enum Shown { kNowhere, kEval, kResolve, kBench };
+  struct Known { const char* key; const char* label; Unit unit; Shown shown; };
+  static const Known known[] = {
+      {"classify", "collision classification accuracy", kShare, kEval},
+      {"fp_rate", "false positives", kShare, kEval},
+      {"fn_rate", "false negatives", kShare, kEval},
+      {"collision_share", "colliding samples (evaluation)", kShare, kNowhere},
+      {"certified_rate", "responses certified collision-free", kShare, kResolve},
+      {"certified_by_rounds_rate", "responses certified by the learned rounds", kShare, kNowhere},
+      {"fallback_rate", "responses certified by the exact fallback", kShare, kNowhere},
+      {"classifier_success", "response success (classifier)", kShare, kResolve},
+      {"drift_mm", "mean vertex drift of a response", kMm, kNowhere},
+      {"median_ms", "median time per response", kMs, kNowhere},
+      {"learned_us_per_sample", "learned detection per pose", kUs, kNowhere},
+      {"speedup_vs_fcl_paper", "learned detection vs FCL", kTimes, kBench},
+      {"speedup_vs_exact", "learned detection vs the exact detector", kTimes, kNowhere},
+  };
+  std::string cards;
+  const auto known_number = [&](const std::string& k) {
+    for (const Known& c : known)
+      if (k == c.key) return summary.at(k).is_number();
+    return false;
+  };
+  for (const Known& f : known) {  // in the table's order
+    const auto it = summary.find(f.key);
+    if (it == summary.end() || !it->is_number()) continue;
+    if ((f.shown == kEval && has_eval) || (f.shown == kResolve && has_resolve) ||
+        (f.shown == kBench && fcl_card_shown))
+      continue;
+    const double x = it->get<double>();
+    std::string value;
+    switch (f.unit) {
+      case kShare: value = fmt_pct(x); break;
+      case kMm: value = fmt_g(x, 4) + " mm"; break;
+      case kMs: value = fmt_g(x, 4) + " ms"; break;
+      case kUs: value = fmt_g(x, 4) + " &micro;s"; break;
+      case kTimes: value = fmt_x(x); break;
+    }
+    cards += card(value, f.label);
+  }
+  for (const auto& [k, v] : summary.items())  // then the others, as they are
+    if (!v.is_object() && !v.is_array() && !known_number(k)) cards += card(summary_value(v), key_label(k));
+  return cards;
+}
+
 // The colour of domain k in `lcollision domains` (apps/cmd_embedding.cpp: golden_hue,
 // 0.15 + 0.85 rgb).
 std::string domain_colour(int k) {
@@ -1391,6 +1442,7 @@ ReportSummary write_report(const ReportOptions& o) {
   // Key figures
   {
     std::string cards;
+    bool fcl_card = false;  // the bench's learned-vs-FCL card is shown
     if (run.has_eval) {
       const std::string f = run.path("evaluate.json");
       cards += card(fmt_pct(num(run.evaluate, "classify", f)), "collision classification accuracy", "paper: 82.8%");
@@ -1407,7 +1459,8 @@ ReportSummary write_report(const ReportOptions& o) {
       const std::string f = run.path("bench_detect.json");
       const json sm = run.bench.contains("speedup_from_meshes") ? run.bench["speedup_from_meshes"] : json::object();
       const double x = num(sm, "fcl_paper", f);
-      if (std::isfinite(x)) cards += card(fmt_x(x), "learned detection vs FCL", "paper: 21&times; (CPU)");
+      fcl_card = std::isfinite(x);
+      if (fcl_card) cards += card(fmt_x(x), "learned detection vs FCL", "paper: 21&times; (CPU)");
     }
     for (const ActiveRun& a : run.active) {  // the last round of each active run, when scored
       const json& rounds = active_rounds(a);
@@ -1424,8 +1477,7 @@ ReportSummary write_report(const ReportOptions& o) {
     if (run.has_run) {
       const auto it = run.run.find("summary");
       if (it != run.run.end() && it->is_object())
-        for (const auto& [k, v] : it->items())
-          if (!v.is_object() && !v.is_array()) cards += card(summary_value(v), key_label(k));
+        cards += run_summary_cards(*it, run.has_eval, run.has_summary, fcl_card);
     }
     if (!cards.empty()) h += "<section id=\"key\" class=\"cards\">" + cards + "</section>\n";
   }

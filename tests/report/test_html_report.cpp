@@ -359,6 +359,58 @@ TEST(Report, ContactRegionsWithoutTheirReference) {
   EXPECT_TRUE(report_data(fx.dir + "/report")["regions"].is_null());
 }
 
+// The key-figure section of a report page.
+std::string key_section(const std::string& h) {
+  const size_t a = h.find("id=\"key\"");
+  if (a == std::string::npos) return "";
+  return h.substr(a, h.find("</section>", a) - a);
+}
+std::string card_html(const std::string& value, const std::string& label) {
+  return "<div class=\"value\">" + value + "</div><div class=\"label\">" + label + "</div>";
+}
+
+TEST(Report, RunSummaryCardsHaveUnitsAndLeaveOutTheHeadline) {
+  const Fixture fx = make_run("report_summary_cards");
+  put(fx.dir + "/run.json",
+      json{{"name", "tube fixture"},
+           {"summary", {{"classify", 0.8444}, {"fp_rate", 0.7655}, {"certified_rate", 1.0},
+                        {"classifier_success", 1.0}, {"certified_by_rounds_rate", 0.5},
+                        {"drift_mm", 116.2376}, {"median_ms", 345.585}, {"learned_us_per_sample", 99.7152},
+                        {"speedup_vs_fcl_paper", 3782.9}, {"speedup_vs_exact", 53.95},
+                        {"custom_count", 3}, {"note", "a<b"}}}}
+          .dump());
+  const std::string out = fx.dir + "/report";
+  write_report(options_for(fx));
+  std::string k = key_section(slurp(out + "/index.html"));
+  ASSERT_FALSE(k.empty());
+  EXPECT_TRUE(has(k, card_html("50.0%", "responses certified by the learned rounds")));
+  EXPECT_TRUE(has(k, card_html("116.2 mm", "mean vertex drift of a response")));
+  EXPECT_TRUE(has(k, card_html("345.6 ms", "median time per response")));
+  EXPECT_TRUE(has(k, card_html("99.72 &micro;s", "learned detection per pose")));
+  EXPECT_TRUE(has(k, card_html("54&times;", "learned detection vs the exact detector")));
+  EXPECT_TRUE(has(k, card_html("3", "custom count")));  // unknown keys as they are
+  EXPECT_TRUE(has(k, card_html("a&lt;b", "note")));
+  // In the order of the demo's figures (not the keys' alphabetical one), the unknown ones last.
+  EXPECT_LT(k.find("by the learned rounds"), k.find("mean vertex drift"));
+  EXPECT_LT(k.find("mean vertex drift"), k.find("median time per response"));
+  EXPECT_LT(k.find("vs the exact detector"), k.find("custom count"));
+  // The headline cards (evaluate.json, resolve/summary.json, bench_detect.json) are not repeated.
+  EXPECT_FALSE(has(k, "84.4%"));
+  EXPECT_FALSE(has(k, "3783&times;"));
+  EXPECT_FALSE(has(k, "<div class=\"label\">classify</div>"));
+  EXPECT_FALSE(has(k, "<div class=\"label\">certified rate</div>"));
+  EXPECT_EQ(k.find("responses certified collision-free"), k.rfind("responses certified collision-free"));
+  // Without those files the run's own figures take their place, as percentages.
+  fs::remove(fx.dir + "/evaluate.json");
+  fs::remove(fx.dir + "/bench_detect.json");
+  write_report(options_for(fx));
+  k = key_section(slurp(out + "/index.html"));
+  EXPECT_TRUE(has(k, card_html("84.4%", "collision classification accuracy")));
+  EXPECT_TRUE(has(k, card_html("76.5%", "false positives")) || has(k, card_html("76.6%", "false positives")));
+  EXPECT_TRUE(has(k, card_html("3783&times;", "learned detection vs FCL")));
+  EXPECT_EQ(k.find("responses certified collision-free"), k.rfind("responses certified collision-free"));
+}
+
 TEST(Report, EmptyRunSaysWhatIsMissing) {
   const std::string dir = test::fresh_temp_dir("report_empty");
   ReportOptions o;
