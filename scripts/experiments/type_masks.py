@@ -7,7 +7,7 @@ relative motion of its two regions. The script measures, by central differences 
 decoder on a few training codes, how much each latent dimension d moves region a against
 region b (RMS of d(x_i - x_j)/dz_d over i in a, j in b; for a = b over pairs inside a), keeps
 for each type the dimensions with at least --keep times its largest sensitivity, and trains
-  --arch trunk   a shared 512-256-256 SiLU MLP with one logit per type (the baseline: the
+  --arch trunk   a shared SiLU MLP (--trunk widths, default 512,256,256) with one logit per type (the baseline: the
                  contact head of `train-detector --contact-weight`, as contact_types.py --loss or)
   --arch masked  one small MLP per type (--hidden H1,H2) on the type's dimensions only
   --arch both    the two logits added
@@ -124,6 +124,7 @@ def main():
     ap.add_argument("--arch", choices=["trunk", "masked", "both"], default="masked")
     ap.add_argument("--keep", type=float, default=0.2)
     ap.add_argument("--hidden", default="32,16")
+    ap.add_argument("--trunk", default="512,256,256", help="the shared trunk's widths")
     ap.add_argument("--weight", type=float, default=0.65)
     ap.add_argument("--min-count", type=int, default=30)
     ap.add_argument("--epochs", type=int, default=30)
@@ -181,10 +182,11 @@ def main():
     h1, h2 = (int(x) for x in a.hidden.split(","))
     mods = torch.nn.ModuleDict()
     if a.arch in ("trunk", "both"):
-        mods["trunk"] = torch.nn.Sequential(torch.nn.Linear(D, 512), torch.nn.SiLU(),
-                                            torch.nn.Linear(512, 256), torch.nn.SiLU(),
-                                            torch.nn.Linear(256, 256), torch.nn.SiLU(),
-                                            torch.nn.Linear(256, K + 1))
+        layers, width = [], D
+        for w in (int(x) for x in a.trunk.split(",")):
+            layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
+            width = w
+        mods["trunk"] = torch.nn.Sequential(*layers, torch.nn.Linear(width, K + 1))
     if a.arch in ("masked", "both"):
         full = np.ones((1, D), bool)
         mods["grouped"] = Grouped(np.concatenate([mask, full]), h1, h2)
