@@ -5,9 +5,10 @@ import numpy as np
 import torch
 
 
-def fit(params, train_rows, epochs, batch_loss, report, batch=64):
+def fit(params, train_rows, epochs, batch_loss, report, batch=64, after_step=None):
     """Trains `params` on `train_rows` (indices): batch_loss(rows tensor) -> scalar loss;
-    report(epoch, 1-based) after every 5th and the last epoch."""
+    report(epoch, 1-based) after every 5th and the last epoch; after_step() after every
+    optimiser step (e.g. a weight average)."""
     ntr = len(train_rows)
     steps = epochs * (ntr // batch)
     opt = torch.optim.AdamW(params, 1e-3, weight_decay=0.1)
@@ -21,6 +22,8 @@ def fit(params, train_rows, epochs, batch_loss, report, batch=64):
             batch_loss(rows[order[b:b + batch]]).backward()
             opt.step()
             sched.step()
+            if after_step is not None:
+                after_step()
         if e % 5 == 4 or e == epochs - 1:
             report(e + 1)
 

@@ -19,7 +19,10 @@ The collision probability is the noisy OR of the type probabilities (types seen 
 --min-count times in the training split share one "other" output of the trunk, or of an
 unmasked small MLP for --arch masked). Loss: BCE on the collision bit + W x mean BCE of the
 types. Same recipe as the other prototypes (AdamW 1e-3, decay 0.1, cosine to 1%, batch 64, a
-seeded 70% of the training file). Prints test accuracy / fp / fn every 5 epochs.
+seeded 70% of the training file, --train-share). Prints test accuracy / fp / fn every 5 epochs.
+Regularisers of the trunk (session 16): --dropout P after each hidden layer, --input-noise S
+(Gaussian noise of std S added to the normalised codes of each batch), --ema D (the test
+reports use an exponential moving average of the weights with decay D per step).
 
   PYTHONPATH=build/python /usr/bin/python3 scripts/experiments/type_masks.py \
       MODEL_DIR TRAIN.h5 TEST.h5 [--arch masked] [--keep 0.2] [--weight 0.65]
@@ -132,6 +135,10 @@ def main():
     ap.add_argument("--inputs", choices=["z", "zdist"], default="z")
     ap.add_argument("--keys", type=int, default=256)
     ap.add_argument("--train-samples", type=int, default=0, help="use only the first N samples")
+    ap.add_argument("--train-share", type=float, default=0.7, help="share of the file trained on")
+    ap.add_argument("--dropout", type=float, default=0.0)
+    ap.add_argument("--input-noise", type=float, default=0.0)
+    ap.add_argument("--ema", type=float, default=0.0)
     a = ap.parse_args()
     torch.set_num_threads(1)
     lcollision.set_threads(1)
@@ -147,7 +154,7 @@ def main():
     Zte, yte = h["zall"][:], h["colliding"][:].astype(np.float32)
     assert np.all((bits.sum(1) > 0) == (ytr > 0.5)), "contact bits disagree with colliding"
 
-    ntr = int(0.7 * len(Ztr))
+    ntr = int(a.train_share * len(Ztr))
     tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
     counts = bits[tri].sum(0)
     types = np.flatnonzero(counts >= a.min_count)
@@ -185,6 +192,8 @@ def main():
         layers, width = [], D
         for w in (int(x) for x in a.trunk.split(",")):
             layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
+            if a.dropout > 0:
+                layers.append(torch.nn.Dropout(a.dropout))
             width = w
         mods["trunk"] = torch.nn.Sequential(*layers, torch.nn.Linear(width, K + 1))
     if a.arch in ("masked", "both"):
@@ -201,18 +210,37 @@ def main():
     bce = torch.nn.BCEWithLogitsLoss()
 
     def batch_loss(j):
-        g, tl = forward(Xtr[j])
+        X = Xtr[j]
+        if a.input_noise > 0:
+            X = X + a.input_noise * torch.randn_like(X)
+        g, tl = forward(X)
         return bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
 
-    def report(epoch):
+    params = list(mods.parameters())
+    ema = [q.detach().clone() for q in params]
+
+    def average():
         with torch.no_grad():
+            for q, e in zip(params, ema):
+                e.mul_(a.ema).add_(q, alpha=1 - a.ema)
+
+    def report(epoch):
+        mods.eval()
+        live = [q.detach().clone() for q in params]
+        with torch.no_grad():
+            if a.ema > 0:
+                for q, e in zip(params, ema):
+                    q.copy_(e)
             p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)])
+            for q, l in zip(params, live):
+                q.copy_(l)
+        mods.train()
         acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
         print(f"epoch {epoch}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% "
               f"({time.time() - t0:.0f} s)", flush=True)
 
     t0 = time.time()
-    fit(mods.parameters(), tri, a.epochs, batch_loss, report)
+    fit(params, tri, a.epochs, batch_loss, report, after_step=average if a.ema > 0 else None)
 
 
 if __name__ == "__main__":
