@@ -217,7 +217,7 @@ def main():
         return bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
 
     params = list(mods.parameters())
-    ema = [q.detach().clone() for q in params]
+    ema = [q.detach().clone() for q in params] if a.ema > 0 else []
 
     def average():
         with torch.no_grad():
@@ -226,11 +226,10 @@ def main():
 
     def report(epoch):
         mods.eval()
-        live = [q.detach().clone() for q in params]
         with torch.no_grad():
-            if a.ema > 0:
-                for q, e in zip(params, ema):
-                    q.copy_(e)
+            live = [q.clone() for q in params] if a.ema > 0 else []
+            for q, e in zip(params if live else [], ema):
+                q.copy_(e)
             p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)])
             for q, l in zip(params, live):
                 q.copy_(l)
