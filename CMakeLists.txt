@@ -42,6 +42,7 @@ add_library(lcol_core
   src/collision/self_collision.cpp
   src/collision/clearance.cpp
   src/collision/contacts.cpp
+  src/collision/region_distances.cpp
 )
 target_include_directories(lcol_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::GMPXX)

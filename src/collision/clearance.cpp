@@ -15,28 +15,35 @@ void check_clearance_options(const ClearanceOptions& options, const std::string&
                           std::to_string(options.points) + ", " + std::to_string(options.exclusion) + ")");
 }
 
+std::vector<int> farthest_point_sample(const Vertices& reference, int n) {
+  const int nv = int(reference.rows());
+  const int P = std::min(n, nv);
+  std::vector<int> points;
+  if (P <= 0) return points;
+  std::vector<double> d(size_t(nv), std::numeric_limits<double>::infinity());
+  points.reserve(size_t(P));
+  int next = 0;
+  for (int k = 0; k < P; ++k) {
+    points.push_back(next);
+    const Eigen::RowVector3d p = reference.row(next);
+    int best = -1;
+    double bd = -1;
+    for (int v = 0; v < nv; ++v) {
+      d[size_t(v)] = std::min(d[size_t(v)], (reference.row(v) - p).squaredNorm());
+      if (d[size_t(v)] > bd) bd = d[size_t(v)], best = v;  // strict >: ties to the lower index
+    }
+    if (bd <= 0) break;  // every remaining vertex coincides with a chosen one
+    next = best;
+  }
+  return points;
+}
+
 ClearanceEvaluator::ClearanceEvaluator(const Vertices& reference, ClearanceOptions options)
     : options_(options), nv_(int(reference.rows())) {
   check_clearance_options(options, "clearance");
   if (nv_ < 2) throw InvalidArgument("clearance: the reference has " + std::to_string(nv_) + " vertices, need 2");
   if (!reference.allFinite()) throw InvalidArgument("clearance: the reference has non-finite coordinates");
-  const int P = std::min(options.points, nv_);
-  // Farthest-point sampling from vertex 0 (ties: the lower index, by the strict >).
-  std::vector<double> d(size_t(nv_), std::numeric_limits<double>::infinity());
-  points_.reserve(size_t(P));
-  int next = 0;
-  for (int k = 0; k < P; ++k) {
-    points_.push_back(next);
-    const Eigen::RowVector3d p = reference.row(next);
-    int best = -1;
-    double bd = -1;
-    for (int v = 0; v < nv_; ++v) {
-      d[size_t(v)] = std::min(d[size_t(v)], (reference.row(v) - p).squaredNorm());
-      if (d[size_t(v)] > bd) bd = d[size_t(v)], best = v;
-    }
-    if (bd <= 0) break;  // every remaining vertex coincides with a chosen one
-    next = best;
-  }
+  points_ = farthest_point_sample(reference, options.points);
   const double h = (reference.colwise().maxCoeff() - reference.colwise().minCoeff()).maxCoeff();
   const double r2 = (options.exclusion * h) * (options.exclusion * h);
   const int n = int(points_.size());

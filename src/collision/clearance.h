@@ -26,6 +26,12 @@ struct ClearanceOptions {
   double exclusion = 0.12;  // pairs nearer than exclusion x h in the reference are ignored (>= 0)
 };
 
+// Farthest-point sampling of a reference pose (#V x 3, finite): n vertex indices, starting
+// at vertex 0, each next the vertex farthest (Euclidean) from those chosen so far, ties to the
+// lower index; fewer than n when the remaining vertices all coincide with chosen ones (all
+// #V at most). Used by the clearance and by the region distances (region_distances.h).
+std::vector<int> farthest_point_sample(const Vertices& reference, int n);
+
 // Throws InvalidArgument("<context>: ...", with the values) unless points >= 2 and the
 // exclusion is finite and >= 0. Every entry point that takes clearance options calls it.
 void check_clearance_options(const ClearanceOptions& options, const std::string& context);
