@@ -1,4 +1,5 @@
 // `augment` (label latent samples with the exact detector) and `decode` (samples to meshes).
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -15,6 +16,7 @@
 
 #include "collision/clearance.h"
 #include "collision/contacts.h"
+#include "collision/region_distances.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "data/samples_file.h"
@@ -214,6 +216,32 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
   s.contact_regions = contacts ? extra.contact_regions : 0;
   s.contacts = std::move(rows.contacts);
   return s;
+}
+
+MatrixXfR region_distance_targets(const PoseSpace& space, const MatrixXfR& Z, int regions, int keys,
+                                  int threads, const std::function<void()>& on_row) {
+  const int L = space.latent_dim();
+  if (Z.cols() != L)
+    throw InvalidArgument("region distance targets: codes have " + std::to_string(Z.cols()) +
+                          " columns, the model's latent_dim is " + std::to_string(L));
+  if (!Z.allFinite()) throw InvalidArgument("region distance targets: codes contain NaN or infinite values");
+  check_contact_regions(regions, int(space.reference().rows()), "region distance targets");
+  const ContactRegions reg(space.reference(), space.faces(), regions);
+  RegionDistanceOptions ro;
+  ro.keys = keys;
+  const RegionDistances rd(space.reference(), reg, ro);
+  MatrixXfR out(Z.rows(), rd.types());
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  one_blas_thread();
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, Z.rows(), 64), [&](const auto& r) {
+      for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+        rd.targets(space.decode_one(Z.row(i).data()), out.row(i).data());
+        if (on_row) on_row();
+      }
+    });
+  });
+  return out;
 }
 
 void create_codes_file(const std::string& path, const std::string& model_dir,

@@ -150,6 +150,16 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
                             const std::function<void()>& on_sample = {},
                             const ExtraLabels& extra = {});
 
+// Pretraining targets of a detector (nn/detector.h, DetectorNetOptions::pretrain_targets):
+// the region distances (collision/region_distances.h, `regions` geodesic regions of the
+// reference, `keys` key vertices) of each row of Z decoded as label_codes decodes it, no
+// collision test: float32 [#Z, R (R + 1) / 2], RegionDistances::targets per row. A row depends
+// on that row only. threads: TBB workers (0: all cores); on_row is called from the workers
+// after each row. InvalidArgument for codes of another width or non-finite codes, for bad R or
+// keys.
+MatrixXfR region_distance_targets(const PoseSpace& space, const MatrixXfR& Z, int regions, int keys,
+                                  int threads = 0, const std::function<void()>& on_row = {});
+
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
 // room for `capacity` rows (attributes from the model, seed recorded as given; with
 // /clearance when extra.clearance_points > 0, with /contacts when extra.contact_regions > 0) ...

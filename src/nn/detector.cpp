@@ -224,11 +224,17 @@ struct CollisionDetectorNet::Impl : torch::nn::Module {
     torch::Tensor types; // [B, T] contact-type logits (undefined without the contact head)
   };
 
+  // The trunk (CSE layers): standardised codes [B, L] -> S0 [B, cse_hidden.back()].
+  torch::Tensor trunk(const torch::Tensor& zs) const {
+    torch::Tensor h = zs;
+    for (size_t i = 0; i < cse_w.size(); ++i) h = act(torch::addmm(cse_b[i], h, cse_w[i]));
+    return h;
+  }
+
   // zs: standardised codes [B, L].
   Out forward(const torch::Tensor& zs) const {
     const int64_t B = zs.size(0);
-    torch::Tensor h = zs;
-    for (size_t i = 0; i < cse_w.size(); ++i) h = act(torch::addmm(cse_b[i], h, cse_w[i]));
+    const torch::Tensor h = trunk(zs);
     Out o;
     if (has_clear()) o.clear = torch::addmm(cl_b, h, cl_w).squeeze(1);
     torch::Tensor cls;
@@ -384,6 +390,33 @@ void check_options(const DetectorNetOptions& o) {
   if (!(o.w_contact >= 0) || !std::isfinite(o.w_contact))
     throw InvalidArgument("train-detector: the contact weight must be finite and >= 0, not " +
                           std::to_string(o.w_contact));
+  const int64_t np = o.pretrain_codes ? o.pretrain_codes->rows() : 0;
+  const int64_t nt = o.pretrain_targets ? o.pretrain_targets->rows() : 0;
+  if (np != nt)
+    throw InvalidArgument("train-detector: " + std::to_string(np) + " pretraining codes but " +
+                          std::to_string(nt) + " rows of pretraining targets");
+  if (np > 0) {
+    if (o.pretrain_targets->cols() < 1)
+      throw InvalidArgument("train-detector: pretraining targets need at least one column");
+    if (!o.pretrain_codes->allFinite() || !o.pretrain_targets->allFinite())
+      throw InvalidArgument("train-detector: pretraining codes or targets are not all finite");
+    if (o.pretrain_epochs < 1 || o.pretrain_batch < 1)
+      throw InvalidArgument("train-detector: need pretrain_epochs >= 1 and pretrain_batch >= 1 (got " +
+                            std::to_string(o.pretrain_epochs) + ", " + std::to_string(o.pretrain_batch) + ")");
+    if (!o.init.empty())
+      throw InvalidArgument("train-detector: pretraining and a warm start (--init) exclude each other: "
+                            "the init's trunk is trained already");
+  }
+}
+
+// Checksum of the pretraining set (guards resumes against other codes or targets).
+double pretrain_signature(const DetectorNetOptions& o) {
+  const MatrixXfR& C = *o.pretrain_codes;
+  const MatrixXfR& A = *o.pretrain_targets;
+  double a = double(o.pretrain_epochs) + 1e-3 * double(o.pretrain_batch);
+  for (Eigen::Index i = 0; i < C.rows(); ++i)
+    a += double(i % 7 + 1) * double(C.row(i).sum()) + double(i % 5 + 1) * double(A.row(i).sum());
+  return a;
 }
 
 // Energies (squared mesh units) -> depth-norm targets in place: each domain energy e_k ->
@@ -441,6 +474,71 @@ double weights_signature(const torch::nn::Module& m) {
   for (const auto& b : m.named_buffers())
     a += (++i) * b.value().to(torch::kFloat64).sum().item<double>();
   return a;
+}
+
+
+// The pretraining phase (DetectorNetOptions::pretrain_codes): fits m's trunk and a linear head
+// to the standardised targets; m's code standardisation is set already.
+void pretrain_trunk(CollisionDetectorNet::Impl& m, const DetectorNetOptions& o,
+                    const std::function<void(const DetectorProgress&)>& progress) {
+  const MatrixXfR& Araw = *o.pretrain_targets;
+  const int64_t N = Araw.rows();
+  std::vector<int64_t> keep;
+  Eigen::VectorXd mean(Araw.cols()), sd(Araw.cols());
+  for (Eigen::Index c = 0; c < Araw.cols(); ++c) {
+    const Eigen::VectorXd col = Araw.col(c).cast<double>();
+    mean[c] = col.mean();
+    sd[c] = N > 1 ? std::sqrt((col.array() - mean[c]).square().sum() / double(N - 1)) : 0.0;
+    if (sd[c] > 1e-6) keep.push_back(c);
+  }
+  if (keep.empty()) return;  // nothing varies: nothing to learn
+  const int64_t A = int64_t(keep.size());
+  torch::Tensor targets = torch::empty({N, A}, torch::kFloat32);
+  {
+    float* t = targets.data_ptr<float>();
+    for (int64_t i = 0; i < N; ++i)
+      for (int64_t k = 0; k < A; ++k)
+        t[i * A + k] = float((double(Araw(i, keep[size_t(k)])) - mean[keep[size_t(k)]]) / sd[keep[size_t(k)]]);
+  }
+  const torch::Tensor Z = m.standardise(to_tensor(*o.pretrain_codes)).detach();
+  const int64_t s0 = o.cse_hidden.back();
+  auto gen = make_gen(o.seed * 0x9E3779B97F4A7C15ull + 17);
+  const double bound = 1.0 / std::sqrt(double(s0));
+  torch::Tensor w = ((torch::rand({s0, A}, gen) * 2 - 1) * bound).requires_grad_(true);
+  torch::Tensor b = ((torch::rand({A}, gen) * 2 - 1) * bound).requires_grad_(true);
+  std::vector<torch::Tensor> params;
+  for (size_t i = 0; i < m.cse_w.size(); ++i) params.push_back(m.cse_w[i]), params.push_back(m.cse_b[i]);
+  params.push_back(w);
+  params.push_back(b);
+  std::unique_ptr<torch::optim::Optimizer> opt;
+  if (o.weight_decay > 0)
+    opt = std::make_unique<torch::optim::AdamW>(params, torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  else
+    opt = std::make_unique<torch::optim::Adam>(params, torch::optim::AdamOptions(o.lr));
+  const int64_t bs = o.pretrain_batch, steps_per_epoch = (N + bs - 1) / bs;
+  const int64_t total = steps_per_epoch * int64_t(o.pretrain_epochs);
+  for (int epoch = 0; epoch < o.pretrain_epochs; ++epoch) {
+    auto egen = make_gen(o.seed * 1000003ull + 15485863ull * (epoch + 1));
+    const torch::Tensor order = torch::randperm(N, egen);
+    double tot = 0;
+    for (int64_t s = 0; s < N; s += bs) {
+      const int64_t nb = std::min<int64_t>(bs, N - s);
+      if (o.lr_final < 1)
+        for (auto& g : opt->param_groups())
+          g.options().set_lr(scheduled_lr(o, int64_t(epoch) * steps_per_epoch + s / bs, total));
+      const torch::Tensor idx = order.narrow(0, s, nb);
+      const torch::Tensor pred = torch::addmm(b, m.trunk(Z.index_select(0, idx)), w);
+      const torch::Tensor loss = (pred - targets.index_select(0, idx)).pow(2).mean();
+      opt->zero_grad();
+      loss.backward();
+      opt->step();
+      tot += loss.item<double>() * double(nb);
+    }
+    DetectorProgress p;
+    p.pretraining = true;
+    p.epoch = epoch + 1, p.epochs = o.pretrain_epochs, p.loss = tot / double(N);
+    if (progress) progress(p);
+  }
 }
 
 }  // namespace
@@ -533,6 +631,12 @@ CollisionDetectorNet CollisionDetectorNet::train(
   Impl& m = *net.impl_;
   m.init(L, K, o, samples.contact_regions);
   m.options.transfer.reset();  // not stored with the detector
+  m.options.pretrain_codes.reset();
+  m.options.pretrain_targets.reset();
+  const bool pretraining = o.pretrain_codes && o.pretrain_codes->rows() > 0;
+  if (pretraining && o.pretrain_codes->cols() != L)
+    throw InvalidArgument("train-detector: pretraining codes have " + std::to_string(o.pretrain_codes->cols()) +
+                          " columns, the samples " + std::to_string(L));
   m.n_samples = M;
   if (init) {
     torch::NoGradGuard ng;
@@ -652,6 +756,7 @@ CollisionDetectorNet CollisionDetectorNet::train(
     real_bits.push_back(double_bits(o.distill));
   }
   if (NT > 0) real_bits.push_back(double_bits(transfer_sum));
+  if (pretraining) real_bits.push_back(double_bits(pretrain_signature(o)));
   if (o.pd_target == PdTarget::Depth) real_bits.push_back(double_bits(2.0));
   torch::Tensor C;  // normalised clearance targets
   if (m.has_clear()) {
@@ -729,6 +834,8 @@ CollisionDetectorNet CollisionDetectorNet::train(
                       o.variant == DetectorVariant::ND;
   const bool use_rank = o.variant == DetectorVariant::Ours ||
                         o.variant == DetectorVariant::EntropyRank || o.variant == DetectorVariant::ND;
+  // Pretraining: only before the first labelled epoch (a checkpoint has the pretrained weights).
+  if (pretraining && start_epoch == 0) pretrain_trunk(m, o, progress);
   const float alpha = float(m.alpha);
   const int64_t steps_per_epoch = (ntr + o.batch - 1) / o.batch;
   const int64_t total_steps = steps_per_epoch * int64_t(o.epochs);

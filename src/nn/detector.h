@@ -145,9 +145,24 @@ struct DetectorNetOptions {
   // both decompose, the PD terms only for variants with L_PD; no clearance term: the
   // teacher's clearance is not used). Null or 0 rows: none.
   std::shared_ptr<const MatrixXfR> transfer;
-  // init, teacher, distill and transfer are not stored with the detector (nor are threads and
-  // checkpoint_every); a checkpoint records the weights of init and teacher it was made with
-  // and a checksum of the transfer codes.
+  // Pretraining on unlabelled codes (session 17): codes (N x L, e.g. LatentBox::sample with a
+  // seed the labels never used) and per-code geometric targets (N x A, finite; e.g.
+  // RegionDistances::targets of the decoded meshes, collision/region_distances.h). Before the
+  // labelled epochs the trunk (the CSE layers) and a linear head [S0 -> A] are fitted to the
+  // column-standardised targets for pretrain_epochs (mean squared error; columns constant
+  // over the codes are left out; Adam/AdamW with lr and weight_decay, lr_final's cosine over
+  // the pretraining steps, batch pretrain_batch, an order that depends on (seed, epoch) only);
+  // then the head is dropped and the labelled training starts from that trunk. The targets are
+  // not exact labels. progress() is called after every pretraining epoch too (pretraining =
+  // true). A resumed run whose checkpoint has a labelled epoch skips the pretraining (its
+  // weights are in the checkpoint); an interrupted pretraining is redone from the start.
+  // Null or 0 rows: none. Not with init (a warm start has a trunk already).
+  std::shared_ptr<const MatrixXfR> pretrain_codes, pretrain_targets;
+  int pretrain_epochs = 10;        // >= 1
+  int pretrain_batch = 256;        // >= 1
+  // init, teacher, distill, transfer and the pretraining are not stored with the detector (nor
+  // are threads and checkpoint_every); a checkpoint records the weights of init and teacher it
+  // was made with and checksums of the transfer codes and of the pretraining set.
 };
 
 // Layer widths of the paper's network ("full": CSE 512-256-256, CP 512-256-256-128,
@@ -159,6 +174,9 @@ void apply_detector_size(const std::string& name, DetectorNetOptions& o);
 std::vector<int> parse_widths(const std::string& list, bool allow_empty = false);
 
 struct DetectorProgress {
+  // true for the pretraining epochs (DetectorNetOptions::pretrain_codes): epoch of
+  // pretrain_epochs, loss = the epoch's mean squared error of the standardised targets.
+  bool pretraining = false;
   int epoch = 0, epochs = 0;
   double loss = 0;                     // mean training loss of the epoch
   double pd = 0, rank = 0, entropy = 0;  // its unweighted terms

@@ -623,6 +623,31 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
                                 "/t2.pt --epochs 1 --transfer 64");
   }
   {
+    // Pretraining on the region distances of unlabelled box codes: another detector than
+    // without it (the same seed otherwise), reported in the JSON; bad options are one-line errors.
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/p.pt --epochs 1 --size compact --json --pretrain 96 --pretrain-seed 5 "
+                      "--pretrain-epochs 2 --pretrain-regions 4 --pretrain-keys 24");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const nlohmann::json pj = nlohmann::json::parse(r.out);
+    EXPECT_EQ(pj["pretrain"], 96);
+    EXPECT_EQ(pj["pretrain_epochs"], 2);
+    EXPECT_EQ(pj["pretrain_regions"], 4);
+    EXPECT_EQ(pj["pretrain_keys"], 24);
+    EXPECT_TRUE(pj["pretrain_final_mse"].is_number());
+    EXPECT_GT(pj["pretrain_final_mse"].get<double>(), 0);
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/np.pt --epochs 1 --size compact --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const MatrixXfR codes = LatentBox::load(m).sample(6, 0, 64);
+    EXPECT_NE(CollisionDetectorNet::load(dir + "/p.pt").probabilities(codes),
+              CollisionDetectorNet::load(dir + "/np.pt").probabilities(codes));
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/p2.pt --epochs 1 --pretrain 16 --pretrain-keys 1");
+    test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                                "/p2.pt --epochs 1 --pretrain 16 --init " + dir + "/np.pt --size compact");
+  }
+  {
     // Clearance labels and the clearance head end to end; the active run's codes carry none.
     r = test::run_cli("augment --model " + m + " --samples 48 --seed 9 --threads 1 --clearance "
                       "--clearance-points 40 --out " + dir + "/clr.h5 --json");

@@ -2,6 +2,8 @@
 // independent recomputation, determinism (bytes), shards + merge, resumption, invariance to
 // block size and threads, decode, typed errors, and the three commands through the CLI.
 #include <gtest/gtest.h>
+
+#include <atomic>
 #include <hdf5.h>
 #include <signal.h>
 #include <spawn.h>
@@ -20,6 +22,7 @@
 #include "../common/tube_model.h"
 #include "collision/clearance.h"
 #include "collision/contacts.h"
+#include "collision/region_distances.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -477,6 +480,40 @@ TEST(Codes, ContactsRoundTripAndRefusals) {
   EXPECT_EQ(read_samples_info(plain).contact_regions, 0);
   EXPECT_THROW(create_codes_file(dir + "/x.h5", model_dir(), space, 4, 4, ExtraLabels{0, 0.12, -1}),
                InvalidArgument);
+}
+
+// Pretraining targets: per row the region distances of the decoded mesh (no collision test),
+// equal to RegionDistances on PoseSpace::decode of the same codes, whatever the thread count,
+// with typed errors for bad codes or options.
+TEST(PretrainTargets, AreTheRegionDistancesOfTheDecodedMeshes) {
+  const PoseSpace space = PoseSpace::load(model_dir());
+  const MatrixXfR Z = space.box().sample(13, 0, 40);
+  const MatrixXfR A = region_distance_targets(space, Z, 5, 30, 2);
+  ASSERT_EQ(A.rows(), 40);
+  ASSERT_EQ(A.cols(), contact_types(5));
+  const ContactRegions cr(space.reference(), space.faces(), 5);
+  RegionDistanceOptions ro;
+  ro.keys = 30;
+  const RegionDistances rd(space.reference(), cr, ro);
+  const std::vector<Vertices> meshes = space.decode(Z);
+  std::vector<float> row(static_cast<size_t>(rd.types()));
+  bool varies = false;
+  for (int i = 0; i < 40; ++i) {
+    rd.targets(meshes[size_t(i)], row.data());
+    for (int t = 0; t < rd.types(); ++t) EXPECT_EQ(A(i, t), row[size_t(t)]) << "row " << i << " type " << t;
+    varies = varies || A.row(i) != A.row(0);
+  }
+  EXPECT_TRUE(varies);  // different poses, different distances
+  EXPECT_EQ(region_distance_targets(space, Z, 5, 30, 1), A);
+  std::atomic<int> calls{0};
+  region_distance_targets(space, Z.topRows(7), 5, 30, 2, [&] { ++calls; });
+  EXPECT_EQ(calls.load(), 7);
+  EXPECT_THROW(region_distance_targets(space, MatrixXfR::Zero(3, Z.cols() + 1), 5, 30), InvalidArgument);
+  MatrixXfR nan = Z.topRows(3);
+  nan(1, 0) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(region_distance_targets(space, nan, 5, 30), InvalidArgument);
+  EXPECT_THROW(region_distance_targets(space, Z.topRows(3), 0, 30), InvalidArgument);
+  EXPECT_THROW(region_distance_targets(space, Z.topRows(3), 5, 1), InvalidArgument);
 }
 
 TEST(Decode, WritesTheStoredSamplesAndTheirLabels) {

@@ -546,3 +546,111 @@ TEST(Ensemble, MeanOfMembersRoundTripsAndRefusesMismatches) {
     EXPECT_THROW(CollisionDetectorNet::ensemble(std::move(mix)), InvalidArgument);
   }
 }
+
+// Pretraining on unlabelled codes: the trunk is first fitted to targets of which the labels
+// are a threshold (here the synthetic domains' linear forms a_k, as region distances are of
+// the collision bit). A detector with 60 labels and 4000 pretraining codes beats one with the
+// labels alone on fresh codes; pretraining reports its epochs, is reproducible and resumes
+// exactly (from a labelled epoch's checkpoint, or redone when interrupted), a checkpoint
+// belongs to its pretraining set, and bad sets are typed errors.
+TEST(Pretrain, UnlabelledTargetsTeachTheTrunkAndResumeExactly) {
+  const int K = 2;
+  const LabelledSamples few = synthetic(60, 31), fresh = synthetic(3000, 33);
+  auto forms = [&](const MatrixXfR& Z) {  // a_k of synthetic_samples (b = -0.6)
+    MatrixXfR A(Z.rows(), K);
+    for (Eigen::Index i = 0; i < Z.rows(); ++i)
+      for (int k = 0; k < K; ++k)
+        A(i, k) = float((k % 2 ? -0.6 : 1.0) * Z(i, k) + 0.8 * Z(i, K + 2 * k) - 0.5 * Z(i, K + 2 * k + 1) - 0.6);
+    return A;
+  };
+  const MatrixXfR codes = synthetic(4000, 32).zall;
+  auto accuracy = [&](const CollisionDetectorNet& n) {
+    const Eigen::VectorXf p = n.probabilities(fresh.zall);
+    int right = 0;
+    for (int i = 0; i < p.size(); ++i) right += (p[i] >= 0.5f) == (fresh.colliding[i] != 0);
+    return double(right) / double(p.size());
+  };
+  DetectorNetOptions o = tiny();
+  o.activation = Activation::SiLU;
+  o.epochs = 30;
+  o.batch = 8;
+  o.lr = 3e-3;
+  o.lr_final = 0.05;
+  o.train_fraction = 1;
+  const double without = accuracy(CollisionDetectorNet::train(few, K, o));
+  o.pretrain_codes = std::make_shared<const MatrixXfR>(codes);
+  o.pretrain_targets = std::make_shared<const MatrixXfR>(forms(codes));
+  o.pretrain_epochs = 4;
+  o.pretrain_batch = 32;
+  std::vector<DetectorProgress> seen;
+  const CollisionDetectorNet with =
+      CollisionDetectorNet::train(few, K, o, "", [&](const DetectorProgress& p) { seen.push_back(p); });
+  const double with_pretrain = accuracy(with);
+  // here 78.6% -> 88.7% on the fresh codes
+  EXPECT_GT(with_pretrain, without + 0.03) << "without " << without << ", with " << with_pretrain;
+  // 4 pretraining epochs first (their MSE falls), then the 30 labelled ones.
+  ASSERT_EQ(seen.size(), 34u);
+  for (int e = 0; e < 4; ++e) {
+    EXPECT_TRUE(seen[size_t(e)].pretraining);
+    EXPECT_EQ(seen[size_t(e)].epoch, e + 1);
+    EXPECT_EQ(seen[size_t(e)].epochs, 4);
+  }
+  EXPECT_LT(seen[3].loss, 0.5 * seen[0].loss);
+  EXPECT_FALSE(seen[4].pretraining);
+  EXPECT_EQ(seen[4].epoch, 1);
+  EXPECT_FALSE(with.options().pretrain_codes);  // not stored with the detector
+  EXPECT_FALSE(with.options().pretrain_targets);
+
+  // Reproducible; resumed from a labelled epoch or after an interrupted pretraining: the same.
+  EXPECT_TRUE(same(CollisionDetectorNet::train(few, K, o).predict(fresh.zall), with.predict(fresh.zall)));
+  TempDir d;
+  const std::string ck = d.file("pretrain.ckpt");
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (p.pretraining && p.epoch == 2) throw Stop{};
+                                           }),
+               Stop);
+  EXPECT_FALSE(fs::exists(ck));
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, o, ck,
+                                           [](const DetectorProgress& p) {
+                                             if (!p.pretraining && p.epoch == 3) throw Stop{};
+                                           }),
+               Stop);
+  ASSERT_TRUE(fs::exists(ck));
+  int pre_epochs = 0;
+  const CollisionDetectorNet resumed = CollisionDetectorNet::train(
+      few, K, o, ck, [&](const DetectorProgress& p) { pre_epochs += p.pretraining; });
+  EXPECT_EQ(pre_epochs, 0);  // the checkpoint has the pretrained weights
+  EXPECT_TRUE(same(resumed.predict(fresh.zall), with.predict(fresh.zall)));
+  // The checkpoint belongs to this pretraining set.
+  DetectorNetOptions other = o;
+  MatrixXfR shifted = forms(codes);
+  shifted.array() += 0.25f;
+  other.pretrain_targets = std::make_shared<const MatrixXfR>(shifted);
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, other, ck), Error);
+
+  // Typed errors: rows that differ, non-finite values, no columns, bad epochs or batch, a
+  // warm start, codes of another width.
+  DetectorNetOptions bad = o;
+  bad.pretrain_targets = std::make_shared<const MatrixXfR>(forms(codes).topRows(100));
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  MatrixXfR nan = forms(codes);
+  nan(7, 1) = std::numeric_limits<float>::quiet_NaN();
+  bad.pretrain_targets = std::make_shared<const MatrixXfR>(nan);
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  bad.pretrain_targets = std::make_shared<const MatrixXfR>(MatrixXfR(codes.rows(), 0));
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  bad = o;
+  bad.pretrain_epochs = 0;
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  bad = o;
+  bad.pretrain_batch = 0;
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  bad = o;
+  with.save(d.file("init.pt"));
+  bad.init = d.file("init.pt");
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+  bad = o;
+  bad.pretrain_codes = std::make_shared<const MatrixXfR>(MatrixXfR::Zero(codes.rows(), 5));
+  EXPECT_THROW(CollisionDetectorNet::train(few, K, bad), InvalidArgument);
+}
