@@ -52,8 +52,10 @@ void run_active(ActiveCli& c) {
   o.on_stage = [&](int round, const std::string& stage, std::int64_t total) {
     end_stage();
     const std::string what = "active round " + std::to_string(round) + "/" + std::to_string(c.rounds) + " " + stage;
-    const bool labels = stage == "label" || stage == "calibration";
-    progress = std::make_unique<Progress>(what, (long long)total, labels ? "labels" : stage == "train" ? "epochs" : "members");
+    const bool labels = stage == "label" || stage == "calibration", codes = stage == "pretraining targets";
+    progress = std::make_unique<Progress>(what, (long long)total,
+                                          labels ? "labels" : codes ? "codes" : stage == "train" ? "epochs" : "members");
+    if (codes) ticker = std::make_unique<ProgressTicker>(*progress);
     if (labels) ticker = std::make_unique<ProgressTicker>(*progress);
   };
   o.on_label = [&] {
@@ -171,6 +173,7 @@ void register_active(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   add_pd_target_option(cmd, c->o.det);
+  add_pretrain_options(cmd, c->o.pretrain, c->o.det);
   cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
   cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();
   cmd->add_option("--train-fraction", c->o.det.train_fraction,

@@ -125,9 +125,7 @@ struct TrainCli {
   ArchitectureCli arch;
   std::int64_t transfer = 0;
   std::uint64_t transfer_seed = 987654321;
-  std::int64_t pretrain = 0;                 // unlabelled box codes for pretraining the trunk
-  std::uint64_t pretrain_seed = 246813579;
-  int pretrain_keys = 256, pretrain_regions = 0;  // 0: the samples' contact regions, else 32
+  PretrainingSet pretrain;  // regions 0: the samples' contact regions, else 32
   bool json = false;
 };
 
@@ -148,32 +146,28 @@ void run_train(TrainCli c) {
     c.det.transfer = std::make_shared<const MatrixXfR>(box.sample(c.transfer_seed, 0, c.transfer));
   }
   double target_seconds = 0;
-  if (c.pretrain > 0) {
+  int pretrain_regions = 0;
+  if (c.pretrain.codes > 0) {
     // Unlabelled box codes and the region distances of their decoded meshes (no exact label).
     const auto tp = std::chrono::steady_clock::now();
-    const LatentBox box = LatentBox::load(c.model);
-    if (box.lo.size() != dims.latent_dim)
-      throw ParseError(c.model + "/model.json", 0, "box has " + std::to_string(box.lo.size()) +
-                                                       " coordinates, latent_dim is " + std::to_string(dims.latent_dim));
-    if (c.pretrain_regions == 0) c.pretrain_regions = s.contact_regions > 0 ? s.contact_regions : 32;
     const PoseSpace space = PoseSpace::load(c.model);
-    auto codes = std::make_shared<const MatrixXfR>(box.sample(c.pretrain_seed, 0, c.pretrain));
-    Progress tprog("pretraining targets", c.pretrain, "codes");
-    MatrixXfR targets;
+    Progress tprog("pretraining targets", c.pretrain.codes, "codes");
+    PretrainingData pd;
     {
       ProgressTicker ticker(tprog);
-      targets = region_distance_targets(space, *codes, c.pretrain_regions, c.pretrain_keys, c.det.threads,
-                                        [&] { tprog.add(); });
+      pd = pretraining_data(space, c.pretrain, s.contact_regions > 0 ? s.contact_regions : 32, c.det.threads,
+                            [&] { tprog.add(); });
     }
     tprog.finish();
-    c.det.pretrain_codes = std::move(codes);
-    c.det.pretrain_targets = std::make_shared<const MatrixXfR>(std::move(targets));
+    pretrain_regions = pd.regions;
+    c.det.pretrain_codes = std::make_shared<const MatrixXfR>(std::move(pd.codes));
+    c.det.pretrain_targets = std::make_shared<const MatrixXfR>(std::move(pd.targets));
     target_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count();
   }
   const fs::path outp(c.out);
   if (outp.has_parent_path()) fs::create_directories(outp.parent_path());
   const std::string checkpoint = c.out + ".checkpoint";
-  Progress progress("train-detector", c.det.epochs + (c.pretrain > 0 ? c.det.pretrain_epochs : 0), "epochs");
+  Progress progress("train-detector", c.det.epochs + (c.pretrain.codes > 0 ? c.det.pretrain_epochs : 0), "epochs");
   DetectorProgress last, last_pre;
   CollisionDetectorNet net =
       CollisionDetectorNet::train(s, dims.z0, c.det, checkpoint, [&](const DetectorProgress& p) {
@@ -209,11 +203,11 @@ void run_train(TrainCli c) {
                                  {"contact_regions", net.contact_regions()},
                                  {"pd_target", to_string(c.det.pd_target)},
                                  {"transfer_seed", c.transfer_seed},
-                                 {"pretrain", c.pretrain},
-                                 {"pretrain_seed", c.pretrain_seed},
-                                 {"pretrain_epochs", c.pretrain > 0 ? c.det.pretrain_epochs : 0},
-                                 {"pretrain_regions", c.pretrain > 0 ? c.pretrain_regions : 0},
-                                 {"pretrain_keys", c.pretrain > 0 ? c.pretrain_keys : 0},
+                                 {"pretrain", c.pretrain.codes},
+                                 {"pretrain_seed", c.pretrain.seed},
+                                 {"pretrain_epochs", c.pretrain.codes > 0 ? c.det.pretrain_epochs : 0},
+                                 {"pretrain_regions", pretrain_regions},
+                                 {"pretrain_keys", c.pretrain.codes > 0 ? c.pretrain.keys : 0},
                                  {"pretrain_final_mse", last_pre.epoch > 0 ? nlohmann::ordered_json(last_pre.loss)
                                                                            : nlohmann::ordered_json(nullptr)},
                                  {"pretrain_target_seconds", target_seconds},
@@ -232,11 +226,11 @@ void run_train(TrainCli c) {
                 c.det.init.empty() ? "" : ("; warm start from " + c.det.init).c_str(),
                 c.det.teacher.empty() ? "" : ("; distilled from " + c.det.teacher).c_str(),
                 c.transfer > 0 ? (" with " + std::to_string(c.transfer) + " transfer codes").c_str() : "");
-    if (c.pretrain > 0)
+    if (c.pretrain.codes > 0)
       std::printf("  pretrained on %lld unlabelled codes (seed %llu; region distances of %d regions, %d keys, "
                   "%.1f s): %d epochs%s\n",
-                  (long long)c.pretrain, (unsigned long long)c.pretrain_seed, c.pretrain_regions, c.pretrain_keys,
-                  target_seconds, c.det.pretrain_epochs,
+                  (long long)c.pretrain.codes, (unsigned long long)c.pretrain.seed, pretrain_regions,
+                  c.pretrain.keys, target_seconds, c.det.pretrain_epochs,
                   last_pre.epoch > 0 ? (", final MSE " + std::to_string(last_pre.loss) + " (standardised)").c_str()
                                      : " (resumed: done before)");
     if (net.contact_regions() > 0)
@@ -426,23 +420,7 @@ void register_detector(CLI::App& app) {
   train->add_option("--transfer-seed", t->transfer_seed,
                     "seed of the transfer codes (use one the labels never used)")
       ->capture_default_str();
-  train->add_option("--pretrain", t->pretrain,
-                    "N unlabelled codes of the model's box (seed --pretrain-seed), decoded: the trunk is first "
-                    "fitted to their region distances (no collision test; not exact labels)")
-      ->check(CLI::NonNegativeNumber);
-  train->add_option("--pretrain-seed", t->pretrain_seed,
-                    "seed of the pretraining codes (use one the labels never used)")
-      ->capture_default_str();
-  train->add_option("--pretrain-epochs", t->det.pretrain_epochs, "pretraining epochs over the N codes")
-      ->capture_default_str()->check(CLI::PositiveNumber);
-  train->add_option("--pretrain-batch", t->det.pretrain_batch, "pretraining batch size")
-      ->capture_default_str()->check(CLI::PositiveNumber);
-  train->add_option("--pretrain-keys", t->pretrain_keys,
-                    "key vertices of the region distances (farthest-point sample of the reference)")
-      ->capture_default_str()->check(CLI::Range(2, 1 << 20));
-  train->add_option("--pretrain-regions", t->pretrain_regions,
-                    "regions of the region distances (0: the samples' contact regions, else 32)")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  add_pretrain_options(train, t->pretrain, t->det);
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });
 

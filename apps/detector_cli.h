@@ -76,6 +76,30 @@ inline void add_pd_target_option(CLI::App* cmd, DetectorNetOptions& o) {
       ->default_str("energy");
 }
 
+// Pretraining of the trunk on unlabelled codes (train-detector, active).
+inline void add_pretrain_options(CLI::App* cmd, PretrainingSet& p, DetectorNetOptions& o) {
+  cmd->add_option("--pretrain", p.codes,
+                  "N unlabelled codes of the model's box (seed --pretrain-seed), decoded: the trunk is first "
+                  "fitted to their region distances (no collision test; not exact labels)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--pretrain-seed", p.seed, "seed of the pretraining codes (use one the labels never used)")
+      ->capture_default_str();
+  cmd->add_option("--pretrain-epochs", o.pretrain_epochs, "pretraining epochs over the N codes")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--pretrain-batch", o.pretrain_batch, "pretraining batch size")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--pretrain-keys", p.keys,
+                  "key vertices of the region distances (farthest-point sample of the reference)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 1 << 20));
+  cmd->add_option("--pretrain-regions", p.regions,
+                  "regions of the region distances (0: the contact regions, else 32)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+}
+
 inline std::string widths_string(const std::vector<int>& v) {
   std::string s;
   for (int x : v) s += (s.empty() ? "" : ",") + std::to_string(x);

@@ -108,6 +108,9 @@ json arguments_json(const ActiveOptions& o, const std::string& fingerprint,
   }
   if (d.pd_target != PdTarget::Energy) js["pd_target"] = to_string(d.pd_target);
   if (o.calibration != 0) js["calibration"] = o.calibration;
+  if (o.pretrain.codes > 0)
+    js["pretrain"] = {{"codes", o.pretrain.codes}, {"seed", o.pretrain.seed}, {"regions", o.pretrain.regions},
+                      {"keys", o.pretrain.keys}, {"epochs", d.pretrain_epochs}, {"batch", d.pretrain_batch}};
   return js;
 }
 
@@ -669,8 +672,14 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     if (r > 0) {
       d.init = round_file(r - 1);
       d.epochs = o.round_epochs >= 0 ? o.round_epochs : o.det.epochs;
+    } else if (o.pretrain.codes > 0) {
+      if (o.on_stage) o.on_stage(r, "pretraining targets", o.pretrain.codes);
+      PretrainingData pd = pretraining_data(space, o.pretrain, o.det.w_contact > 0 ? o.contact_regions : 32,
+                                            o.threads, o.on_label);
+      d.pretrain_codes = std::make_shared<const MatrixXfR>(std::move(pd.codes));
+      d.pretrain_targets = std::make_shared<const MatrixXfR>(std::move(pd.targets));
     }
-    if (o.on_stage) o.on_stage(r, "train", d.epochs);
+    if (o.on_stage) o.on_stage(r, "train", d.epochs + (d.pretrain_codes ? d.pretrain_epochs : 0));
     net = CollisionDetectorNet::train(data, K, d, checkpoint, o.on_epoch);
     rr.train_seconds = since(t_train);
     rr.validation_classify = evaluate(net, data, net.validation_indices()).classify;

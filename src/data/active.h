@@ -77,11 +77,16 @@ struct ActiveOptions {
   // has the contact head (det.w_contact > 0; a start set must have the same); unused otherwise.
   int contact_regions = 32;
   int round_epochs = -1;             // epochs of rounds >= 1 (-1: det.epochs)
+  // Pretraining of round 0's trunk on unlabelled codes (data/samples.h; regions 0: the
+  // contact regions with the contact head, else 32; det.pretrain_epochs / pretrain_batch).
+  // Not exact labels: they do not count in the budget. The later rounds warm-start from it.
+  PretrainingSet pretrain;
   std::string test_data;             // optional uniform test file, evaluated after each round
   std::string samples_out;           // default OUT.samples.h5
   int threads = 1;                   // labelling workers (training: det.threads)
   std::int64_t block = 256;          // labels per committed block
-  // Called from labelling workers after each label (thread-safe use only).
+  // Called from labelling workers after each label, and after each pretraining code's targets
+  // (thread-safe use only).
   std::function<void()> on_label;
   // Called on the calling thread: the round and stage starting ("label", "train") with its
   // total (labels, epochs), and after each epoch.

@@ -244,6 +244,16 @@ MatrixXfR region_distance_targets(const PoseSpace& space, const MatrixXfR& Z, in
   return out;
 }
 
+PretrainingData pretraining_data(const PoseSpace& space, const PretrainingSet& p, int default_regions,
+                                 int threads, const std::function<void()>& on_row) {
+  if (p.codes < 0) throw InvalidArgument("pretraining: the number of codes must be >= 0, not " + std::to_string(p.codes));
+  PretrainingData d;
+  d.regions = p.regions > 0 ? p.regions : default_regions;
+  d.codes = space.box().sample(p.seed, 0, p.codes);
+  d.targets = region_distance_targets(space, d.codes, d.regions, p.keys, threads, on_row);
+  return d;
+}
+
 void create_codes_file(const std::string& path, const std::string& model_dir,
                        const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
                        const ExtraLabels& extra) {

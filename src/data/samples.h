@@ -160,6 +160,23 @@ LabelledSamples label_codes(const PoseSpace& space, const MatrixXfR& Z, int thre
 MatrixXfR region_distance_targets(const PoseSpace& space, const MatrixXfR& Z, int regions, int keys,
                                   int threads = 0, const std::function<void()>& on_row = {});
 
+// The unlabelled set a detector's trunk is pretrained on (train-detector --pretrain, active
+// --pretrain): N box codes of their own seed and their region distance targets.
+struct PretrainingSet {
+  std::int64_t codes = 0;            // N (0: no pretraining)
+  std::uint64_t seed = 246813579;    // box seed of the codes (use one the labels never used)
+  int regions = 0;                   // R of the region distances (0: the caller's default)
+  int keys = 256;                    // key vertices of the region distances
+};
+// Codes 0..N-1 of the model's box for p.seed (float32 [N, L]) and their
+// region_distance_targets with R = p.regions, or default_regions when p.regions is 0.
+struct PretrainingData {
+  MatrixXfR codes, targets;
+  int regions = 0;                   // the R used
+};
+PretrainingData pretraining_data(const PoseSpace& space, const PretrainingSet& p, int default_regions,
+                                 int threads = 0, const std::function<void()>& on_row = {});
+
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
 // room for `capacity` rows (attributes from the model, seed recorded as given; with
 // /clearance when extra.clearance_points > 0, with /contacts when extra.contact_regions > 0) ...

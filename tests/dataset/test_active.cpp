@@ -501,6 +501,47 @@ TEST(Active, ContactHeadLabelsEveryRow) {
   EXPECT_EQ(read_samples(dir + "/e.pt.samples.h5").contacts.topRows(30), read_samples(dir + "/start4.h5").contacts);
 }
 
+// Pretraining round 0's trunk on unlabelled codes: no exact label more than the budget, another
+// detector than without it, the same one again (determinism), and a resume with other
+// pretraining settings is a run with other arguments.
+TEST(Active, PretrainingRoundZeroSpendsNoLabels) {
+  const std::string dir = temp("pretrain");
+  ActiveOptions o = small_active();
+  o.budget = 60;
+  o.rounds = 1;
+  o.initial = 30;
+  o.det.epochs = 6;
+  o.round_epochs = 3;
+  const std::string plain = dir + "/plain.pt";
+  active_learning(model_dir(), plain, o);
+  o.pretrain.codes = 200;
+  o.pretrain.seed = 17;
+  o.pretrain.regions = 4;
+  o.pretrain.keys = 24;
+  o.det.pretrain_epochs = 2;
+  std::vector<std::string> stages;
+  ActiveOptions seen = o;
+  seen.on_stage = [&](int round, const std::string& stage, std::int64_t total) {
+    stages.push_back(std::to_string(round) + " " + stage + " " + std::to_string(total));
+  };
+  const std::string out = dir + "/p.pt";
+  EXPECT_EQ(active_learning(model_dir(), out, seen).labels_used, 60);
+  EXPECT_EQ(read_samples(out + ".samples.h5").size(), 60);
+  // Round 0: its labels, the pretraining targets, then 2 + 6 epochs; round 1 warm-starts.
+  EXPECT_NE(std::find(stages.begin(), stages.end(), "0 pretraining targets 200"), stages.end());
+  EXPECT_NE(std::find(stages.begin(), stages.end(), "0 train 8"), stages.end());
+  EXPECT_NE(std::find(stages.begin(), stages.end(), "1 train 3"), stages.end());
+  const MatrixXfR codes = space().box().sample(99, 0, 200);
+  const Eigen::VectorXf p = CollisionDetectorNet::load(out).probabilities(codes);
+  EXPECT_NE(p, CollisionDetectorNet::load(plain).probabilities(codes));
+  const std::string again = dir + "/again.pt";
+  active_learning(model_dir(), again, o);
+  EXPECT_EQ(CollisionDetectorNet::load(again).probabilities(codes), p);
+  ActiveOptions other = o;
+  other.pretrain.keys = 20;
+  EXPECT_THROW(active_learning(model_dir(), out, other), InvalidArgument);
+}
+
 TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   const std::string dir = temp("cli");
   const std::string m = model_dir();
