@@ -1,4 +1,5 @@
 // lcollision active: active learning of the collision boundary (src/data/active.h).
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -97,7 +98,10 @@ void run_active(ActiveCli& c) {
       std::printf(", chosen |p-0.5| %.3f vs %.3f over %lld candidates, previous detector right on %.1f%%",
                   r.chosen_uncertainty, r.candidate_uncertainty, (long long)r.candidates,
                   100 * r.chosen_accuracy);
-    std::printf(", %.1f%% colliding, validation %.2f%%", 100 * r.colliding_share, 100 * r.validation_classify);
+    if (std::isnan(r.validation_classify))
+      std::printf(", %.1f%% colliding, no validation split", 100 * r.colliding_share);
+    else
+      std::printf(", %.1f%% colliding, validation %.2f%%", 100 * r.colliding_share, 100 * r.validation_classify);
     if (r.tested)
       std::printf(", test %.2f%% (fp %.2f%%, fn %.2f%%)", 100 * r.test.classify, 100 * r.test.fp_rate,
                   100 * r.test.fn_rate);

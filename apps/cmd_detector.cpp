@@ -180,7 +180,10 @@ void run_train(TrainCli c) {
   net.save(c.out);
   std::error_code ec;
   fs::remove(checkpoint, ec);
-  const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  // --train-fraction 1 leaves no validation split (evaluate() would read an empty list as
+  // every sample, i.e. the training set): then there are no validation figures.
+  const bool has_validation = !net.validation_indices().empty();
+  const DetectorEvaluation ev = has_validation ? evaluate(net, s, net.validation_indices()) : DetectorEvaluation{};
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (c.json) {
     nlohmann::ordered_json js = {{"detector", c.out},
@@ -212,7 +215,8 @@ void run_train(TrainCli c) {
                                                                            : nlohmann::ordered_json(nullptr)},
                                  {"pretrain_target_seconds", target_seconds},
                                  {"seconds", seconds},
-                                 {"validation", evaluation_json(net, ev, "validation")}};
+                                 {"validation", has_validation ? evaluation_json(net, ev, "validation")
+                                                               : nlohmann::ordered_json(nullptr)}};
     std::printf("%s\n", js.dump().c_str());
   } else {
     std::printf("trained %s (%s, %s): %zu training / %zu validation samples, %d epochs, %.1f s\n",
@@ -237,10 +241,13 @@ void run_train(TrainCli c) {
       std::printf("  contact head: %d regions, %d types (their noisy OR is the classifier), weight %g\n",
                   net.contact_regions(), net.contact_regions() * (net.contact_regions() + 1) / 2,
                   net.options().w_contact);
-    std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
-                "mse %.4g (normalised %.4g)\n",
-                100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
-                100 * ev.rank_accuracy, ev.mse, ev.mse_norm);
+    if (has_validation)
+      std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
+                  "mse %.4g (normalised %.4g)\n",
+                  100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
+                  100 * ev.rank_accuracy, ev.mse, ev.mse_norm);
+    else
+      std::printf("  validation: none (every sample trained on; evaluate --all on an independent test set)\n");
   }
 }
 
@@ -267,6 +274,9 @@ void run_evaluate(const EvalCli& c) {
     throw InvalidArgument(c.data + ": " + std::to_string(s.size()) + " samples, the detector was "
                           "trained on " + std::to_string(net.trained_samples()) +
                           " (its validation split does not apply; use --all)");
+  if (!c.all && net.validation_indices().empty())
+    throw InvalidArgument(c.detector + ": trained on every sample (--train-fraction 1), it has no validation "
+                          "split; use --all on an independent test set");
   EvaluateOptions opt = c.eval;
   if (!c.defer_band.empty()) opt.defer_band = std::array<double, 2>{c.defer_band[0], c.defer_band[1]};
   std::optional<CalibratedBand> cal;

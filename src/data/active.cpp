@@ -236,7 +236,8 @@ ActiveRound round_from_json(const json& js) {
   r.candidate_uncertainty = js.at("candidate_uncertainty").get<double>();
   r.chosen_accuracy = js.at("chosen_accuracy").get<double>();
   r.colliding_share = js.at("colliding_share").get<double>();
-  r.validation_classify = js.at("validation_classify").get<double>();
+  r.validation_classify = js.at("validation_classify").is_null() ? std::numeric_limits<double>::quiet_NaN()
+                                                                  : js.at("validation_classify").get<double>();
   r.tested = !js.at("test").is_null();
   if (r.tested) r.test = evaluation_from_json(js.at("test"));
   // Recorded since session 9 (absent in older states).
@@ -682,7 +683,10 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     if (o.on_stage) o.on_stage(r, "train", d.epochs + (d.pretrain_codes ? d.pretrain_epochs : 0));
     net = CollisionDetectorNet::train(data, K, d, checkpoint, o.on_epoch);
     rr.train_seconds = since(t_train);
-    rr.validation_classify = evaluate(net, data, net.validation_indices()).classify;
+    // No validation split (train_fraction 1): no figure (evaluate would read all rows).
+    rr.validation_classify = net.validation_indices().empty()
+                                 ? std::numeric_limits<double>::quiet_NaN()
+                                 : evaluate(net, data, net.validation_indices()).classify;
     if (ncal > 0) {
       rr.calibrated = true;
       EvaluateOptions co;

@@ -109,7 +109,7 @@ struct ActiveRound {
   double candidate_uncertainty = 0; // mean |p - 0.5| over all candidates
   double chosen_accuracy = 0;       // previous detector's accuracy on the chosen codes
   double colliding_share = 0;       // of this round's labels
-  double validation_classify = 0;   // on the detector's own validation split
+  double validation_classify = 0;   // on the detector's own validation split (NaN: none, train_fraction 1)
   bool tested = false;              // test_data given:
   DetectorEvaluation test;          //   evaluation on every sample of it (with calibration:
                                     //   test.defer_applied is the calibration band's outcome)

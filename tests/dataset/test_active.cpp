@@ -687,6 +687,19 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
                                 "/p2.pt --epochs 1 --pretrain 16 --pretrain-keys 1");
     test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                                 "/p2.pt --epochs 1 --pretrain 16 --init " + dir + "/np.pt --size compact");
+    // Every sample trained on: no validation figures (not the training set's), and evaluate
+    // without --all refuses the missing split.
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/all.pt --epochs 1 --size compact --train-fraction 1 --json");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_TRUE(nlohmann::json::parse(r.out)["validation"].is_null()) << r.out;
+    r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
+                      "/all.pt --epochs 1 --size compact --train-fraction 1");
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_NE(r.out.find("validation: none"), std::string::npos) << r.out;
+    test::expect_one_line_error("evaluate --model " + m + " --detector " + dir + "/all.pt --data " + samples);
+    r = test::run_cli("evaluate --model " + m + " --detector " + dir + "/all.pt --data " + samples + " --all --json");
+    EXPECT_EQ(r.status, 0) << r.out;
   }
   {
     // Clearance labels and the clearance head end to end; the active run's codes carry none.
