@@ -38,6 +38,23 @@ std::vector<int> farthest_point_sample(const Vertices& reference, int n) {
   return points;
 }
 
+std::vector<double> sampled_coordinates(const Vertices& V, const std::vector<int>& points, int num_vertices,
+                                        const std::string& what) {
+  if (V.rows() != num_vertices)
+    throw TopologyError(what + ": pose has " + std::to_string(V.rows()) + " vertices, expected " +
+                        std::to_string(num_vertices));
+  const int n = int(points.size());
+  std::vector<double> x(size_t(3 * n));
+  for (int a = 0; a < n; ++a)
+    for (int c = 0; c < 3; ++c) {
+      const double v = V(points[size_t(a)], c);
+      if (!std::isfinite(v))
+        throw InvalidArgument(what + ": vertex " + std::to_string(points[size_t(a)]) + " is not finite");
+      x[size_t(3 * a + c)] = v;
+    }
+  return x;
+}
+
 ClearanceEvaluator::ClearanceEvaluator(const Vertices& reference, ClearanceOptions options)
     : options_(options), nv_(int(reference.rows())) {
   check_clearance_options(options, "clearance");
@@ -59,18 +76,7 @@ ClearanceEvaluator::ClearanceEvaluator(const Vertices& reference, ClearanceOptio
 }
 
 double ClearanceEvaluator::clearance(const Vertices& V) const {
-  if (V.rows() != nv_)
-    throw TopologyError("clearance: pose has " + std::to_string(V.rows()) + " vertices, expected " +
-                        std::to_string(nv_));
-  const int n = int(points_.size());
-  std::vector<double> x(size_t(3 * n));
-  for (int a = 0; a < n; ++a)
-    for (int c = 0; c < 3; ++c) {
-      const double v = V(points_[size_t(a)], c);
-      if (!std::isfinite(v))
-        throw InvalidArgument("clearance: vertex " + std::to_string(points_[size_t(a)]) + " is not finite");
-      x[size_t(3 * a + c)] = v;
-    }
+  const std::vector<double> x = sampled_coordinates(V, points_, nv_, "clearance");
   double best = std::numeric_limits<double>::infinity();
   const size_t m = pair_i_.size();
   for (size_t k = 0; k < m; ++k) {

@@ -32,6 +32,12 @@ struct ClearanceOptions {
 // #V at most). Used by the clearance and by the region distances (region_distances.h).
 std::vector<int> farthest_point_sample(const Vertices& reference, int n);
 
+// The coordinates of vertices `points` of pose V, packed as 3 doubles each (x0 y0 z0 x1 ...),
+// for the sampled-vertex quantities (clearance, region distances). TopologyError("<what>: ...")
+// unless V has num_vertices rows; InvalidArgument for a non-finite coordinate of a chosen vertex.
+std::vector<double> sampled_coordinates(const Vertices& V, const std::vector<int>& points, int num_vertices,
+                                        const std::string& what);
+
 // Throws InvalidArgument("<context>: ...", with the values) unless points >= 2 and the
 // exclusion is finite and >= 0. Every entry point that takes clearance options calls it.
 void check_clearance_options(const ClearanceOptions& options, const std::string& context);

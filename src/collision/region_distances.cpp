@@ -53,18 +53,7 @@ RegionDistances::RegionDistances(const Vertices& reference, const ContactRegions
 }
 
 void RegionDistances::distances(const Vertices& V, double* out) const {
-  if (V.rows() != nv_)
-    throw TopologyError("region distances: pose has " + std::to_string(V.rows()) + " vertices, expected " +
-                        std::to_string(nv_));
-  const int n = int(keys_.size());
-  std::vector<double> x(size_t(3 * n));
-  for (int a = 0; a < n; ++a)
-    for (int c = 0; c < 3; ++c) {
-      const double v = V(keys_[size_t(a)], c);
-      if (!std::isfinite(v))
-        throw InvalidArgument("region distances: vertex " + std::to_string(keys_[size_t(a)]) + " is not finite");
-      x[size_t(3 * a + c)] = v;
-    }
+  const std::vector<double> x = sampled_coordinates(V, keys_, nv_, "region distances");
   for (int t = 0; t < types_; ++t) {
     double best = std::numeric_limits<double>::infinity();
     for (int k = start_[size_t(t)]; k < start_[size_t(t) + 1]; ++k) {
