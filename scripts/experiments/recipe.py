@@ -1,8 +1,30 @@
 """The training recipe the Python prototypes share (sessions 11-15): AdamW lr 1e-3, weight
 decay 0.1, cosine decay to 1% over all steps, batch 64, one seeded shuffle per epoch of the
-training rows, a test report every 5 epochs and after the last."""
+training rows, a test report every 5 epochs and after the last; and the loading of a training
+file with contact types and a test file that type_masks.py and unlabelled_geometry.py share."""
+import h5py
 import numpy as np
 import torch
+
+
+def load_typed(train, test):
+    """(R, Ztr, ytr, bits [M, T] 0/1, Zte, yte) of a training file with contact types
+    (`augment --contacts R`) and a test file."""
+    h = h5py.File(train, "r")
+    R = int(h.attrs["contact_regions"])
+    Ztr, ytr = h["zall"][:], h["colliding"][:].astype(np.float32)
+    T = R * (R + 1) // 2
+    bits = np.unpackbits(h["contacts"][:], axis=1, bitorder="little")[:, :T]
+    h = h5py.File(test, "r")
+    return R, Ztr, ytr, bits, h["zall"][:], h["colliding"][:].astype(np.float32)
+
+
+def type_targets(bits, train_rows, min_count):
+    """(types seen >= min_count times in the training rows, Y [M, K + 1] float32: their bits and
+    one "other" bit for the rest)."""
+    types = np.flatnonzero(bits[train_rows].sum(0) >= min_count)
+    Y = np.concatenate([bits[:, types], (np.delete(bits, types, axis=1).sum(1) > 0)[:, None]], 1)
+    return types, Y.astype(np.float32)
 
 
 def fit(params, train_rows, epochs, batch_loss, report, batch=64, after_step=None):

@@ -33,14 +33,13 @@ python3-numpy and python3-h5py. Seeds are fixed.
 import argparse
 import time
 
-import h5py
 import numpy as np
 import torch
 
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, rates
+from recipe import fit, load_typed, rates, type_targets
 
 
 def sensitivities(space, Z, sd, vreg, R, eps=0.05):
@@ -143,24 +142,15 @@ def main():
     torch.set_num_threads(1)
     lcollision.set_threads(1)
     space = lcollision.PoseSpace(a.model)
-    h = h5py.File(a.train, "r")
-    R = int(h.attrs["contact_regions"])
-    Ztr, ytr = h["zall"][:], h["colliding"][:].astype(np.float32)
-    T = R * (R + 1) // 2
-    bits = np.unpackbits(h["contacts"][:], axis=1, bitorder="little")[:, :T]
+    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
     if a.train_samples:
         Ztr, ytr, bits = Ztr[:a.train_samples], ytr[:a.train_samples], bits[:a.train_samples]
-    h = h5py.File(a.test, "r")
-    Zte, yte = h["zall"][:], h["colliding"][:].astype(np.float32)
     assert np.all((bits.sum(1) > 0) == (ytr > 0.5)), "contact bits disagree with colliding"
 
     ntr = int(a.train_share * len(Ztr))
     tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
-    counts = bits[tri].sum(0)
-    types = np.flatnonzero(counts >= a.min_count)
+    types, Y = type_targets(bits, tri, a.min_count)
     K = len(types)
-    Y = np.concatenate([bits[:, types], (np.delete(bits, types, axis=1).sum(1) > 0)[:, None]], 1)
-    Y = Y.astype(np.float32)
     mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
     t0 = time.time()
     vreg = geodesic_regions(np.asarray(space.reference), np.asarray(space.faces), R)

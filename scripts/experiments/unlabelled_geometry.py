@@ -36,14 +36,13 @@ import hashlib
 import os
 import time
 
-import h5py
 import numpy as np
 import torch
 
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, rates
+from recipe import fit, load_typed, rates, type_targets
 from type_masks import region_distances
 
 
@@ -109,19 +108,12 @@ def main():
     torch.set_num_threads(1)
     lcollision.set_threads(1)
     space = lcollision.PoseSpace(a.model)
-    h = h5py.File(a.train, "r")
-    R = int(h.attrs["contact_regions"])
-    Ztr, ytr = h["zall"][:], h["colliding"][:].astype(np.float32)
-    T = R * (R + 1) // 2
-    bits = np.unpackbits(h["contacts"][:], axis=1, bitorder="little")[:, :T]
-    h = h5py.File(a.test, "r")
-    Zte, yte = h["zall"][:], h["colliding"][:].astype(np.float32)
+    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
 
     ntr = int(a.train_share * len(Ztr))
     tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
-    types = np.flatnonzero(bits[tri].sum(0) >= a.min_count)
+    types, Y = type_targets(bits, tri, a.min_count)
     K = len(types)
-    Y = np.concatenate([bits[:, types], (np.delete(bits, types, axis=1).sum(1) > 0)[:, None]], 1)
     mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
 
@@ -145,7 +137,7 @@ def main():
         Fp_t = torch.tensor(Fp)
     Xtr_t, Xte_t = torch.tensor(Xtr, dtype=torch.float32), torch.tensor(Xte, dtype=torch.float32)
     Xu_t = torch.tensor(Xu, dtype=torch.float32)
-    ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y.astype(np.float32))
+    ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y)
 
     torch.manual_seed(0)
     layers, width = [], Xtr.shape[1]
