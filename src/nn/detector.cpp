@@ -476,7 +476,6 @@ double weights_signature(const torch::nn::Module& m) {
   return a;
 }
 
-
 // The pretraining phase (DetectorNetOptions::pretrain_codes): fits m's trunk and a linear head
 // to the standardised targets; m's code standardisation is set already.
 void pretrain_trunk(CollisionDetectorNet::Impl& m, const DetectorNetOptions& o,
