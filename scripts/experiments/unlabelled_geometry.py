@@ -102,6 +102,7 @@ def main():
     ap.add_argument("--min-count", type=int, default=30)
     ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--train-share", type=float, default=0.7)
+    ap.add_argument("--train-samples", type=int, default=0, help="use only the first N samples")
     ap.add_argument("--cache", default="", help="a folder for the decoded distances")
     ap.add_argument("--chunks", default="", help="A:B: only compute unlabelled chunks A..B-1 into --cache, then exit")
     a = ap.parse_args()
@@ -109,6 +110,8 @@ def main():
     lcollision.set_threads(1)
     space = lcollision.PoseSpace(a.model)
     R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
+    if a.train_samples:
+        Ztr, ytr, bits = Ztr[:a.train_samples], ytr[:a.train_samples], bits[:a.train_samples]
 
     ntr = int(a.train_share * len(Ztr))
     tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
