@@ -2,19 +2,32 @@
 decay 0.1, cosine decay to 1% over all steps, batch 64, one seeded shuffle per epoch of the
 training rows, a test report every 5 epochs and after the last; and the loading of a training
 file with contact types and a test file that type_masks.py and unlabelled_geometry.py share."""
+import argparse
+
 import h5py
 import numpy as np
 import torch
 
 
-def load_typed(train, test):
+def prototype_parser(doc):
+    """The prototypes' command line: MODEL_DIR TRAIN.h5 TEST.h5, described by doc's first paragraph."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("model")
+    ap.add_argument("train")
+    ap.add_argument("test")
+    return ap
+
+
+def load_typed(train, test, first=0):
     """(R, Ztr, ytr, bits [M, T] 0/1, Zte, yte) of a training file with contact types
-    (`augment --contacts R`) and a test file."""
+    (`augment --contacts R`; only its first `first` samples when > 0) and a test file."""
     h = h5py.File(train, "r")
     R = int(h.attrs["contact_regions"])
     Ztr, ytr = h["zall"][:], h["colliding"][:].astype(np.float32)
     T = R * (R + 1) // 2
     bits = np.unpackbits(h["contacts"][:], axis=1, bitorder="little")[:, :T]
+    if first > 0:
+        Ztr, ytr, bits = Ztr[:first], ytr[:first], bits[:first]
     h = h5py.File(test, "r")
     return R, Ztr, ytr, bits, h["zall"][:], h["colliding"][:].astype(np.float32)
 

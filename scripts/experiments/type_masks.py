@@ -30,7 +30,6 @@ reports use an exponential moving average of the weights with decay D per step).
 TRAIN.h5 must carry contact types (`augment --contacts R`). Needs Debian's python3-torch,
 python3-numpy and python3-h5py. Seeds are fixed.
 """
-import argparse
 import time
 
 import numpy as np
@@ -39,7 +38,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, rates, type_targets
+from recipe import fit, load_typed, prototype_parser, rates, type_targets
 
 
 def sensitivities(space, Z, sd, vreg, R, eps=0.05):
@@ -119,10 +118,7 @@ class Grouped(torch.nn.Module):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("model")
-    ap.add_argument("train")
-    ap.add_argument("test")
+    ap = prototype_parser(__doc__)
     ap.add_argument("--arch", choices=["trunk", "masked", "both"], default="masked")
     ap.add_argument("--keep", type=float, default=0.2)
     ap.add_argument("--hidden", default="32,16")
@@ -142,9 +138,7 @@ def main():
     torch.set_num_threads(1)
     lcollision.set_threads(1)
     space = lcollision.PoseSpace(a.model)
-    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
-    if a.train_samples:
-        Ztr, ytr, bits = Ztr[:a.train_samples], ytr[:a.train_samples], bits[:a.train_samples]
+    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test, a.train_samples)
     assert np.all((bits.sum(1) > 0) == (ytr > 0.5)), "contact bits disagree with colliding"
 
     ntr = int(a.train_share * len(Ztr))

@@ -31,7 +31,6 @@ codes, keyed by keys, seed and first code; one for the training codes).
 TRAIN.h5 must carry contact types (`augment --contacts R`). Needs Debian's python3-torch,
 python3-numpy and python3-h5py. Seeds are fixed.
 """
-import argparse
 import hashlib
 import os
 import time
@@ -42,7 +41,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, rates, type_targets
+from recipe import fit, load_typed, prototype_parser, rates, type_targets
 from type_masks import region_distances
 
 
@@ -86,10 +85,7 @@ def distances_cached(a, space, Ztr, keys, vreg, R):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("model")
-    ap.add_argument("train")
-    ap.add_argument("test")
+    ap = prototype_parser(__doc__)
     ap.add_argument("--mode", choices=["joint", "pretrain", "none"], default="joint")
     ap.add_argument("--unlabelled", type=int, default=200000)
     ap.add_argument("--unlabelled-seed", type=int, default=4242)
@@ -109,9 +105,7 @@ def main():
     torch.set_num_threads(1)
     lcollision.set_threads(1)
     space = lcollision.PoseSpace(a.model)
-    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
-    if a.train_samples:
-        Ztr, ytr, bits = Ztr[:a.train_samples], ytr[:a.train_samples], bits[:a.train_samples]
+    R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test, a.train_samples)
 
     ntr = int(a.train_share * len(Ztr))
     tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
