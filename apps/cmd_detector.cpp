@@ -180,10 +180,8 @@ void run_train(TrainCli c) {
   net.save(c.out);
   std::error_code ec;
   fs::remove(checkpoint, ec);
-  // --train-fraction 1 leaves no validation split (evaluate() would read an empty list as
-  // every sample, i.e. the training set): then there are no validation figures.
-  const bool has_validation = !net.validation_indices().empty();
-  const DetectorEvaluation ev = has_validation ? evaluate(net, s, net.validation_indices()) : DetectorEvaluation{};
+  // --train-fraction 1 leaves no validation split: then there are no validation figures.
+  const std::optional<DetectorEvaluation> ev = evaluate_validation(net, s);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (c.json) {
     nlohmann::ordered_json js = {{"detector", c.out},
@@ -215,7 +213,7 @@ void run_train(TrainCli c) {
                                                                            : nlohmann::ordered_json(nullptr)},
                                  {"pretrain_target_seconds", target_seconds},
                                  {"seconds", seconds},
-                                 {"validation", has_validation ? evaluation_json(net, ev, "validation")
+                                 {"validation", ev ? evaluation_json(net, *ev, "validation")
                                                                : nlohmann::ordered_json(nullptr)}};
     std::printf("%s\n", js.dump().c_str());
   } else {
@@ -241,11 +239,11 @@ void run_train(TrainCli c) {
       std::printf("  contact head: %d regions, %d types (their noisy OR is the classifier), weight %g\n",
                   net.contact_regions(), net.contact_regions() * (net.contact_regions() + 1) / 2,
                   net.options().w_contact);
-    if (has_validation)
+    if (ev)
       std::printf("  validation: classify %.2f%%, fp %.2f%%, fn %.2f%%, rank %.4g (%.1f%% pairs ordered), "
                   "mse %.4g (normalised %.4g)\n",
-                  100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate, ev.rank,
-                  100 * ev.rank_accuracy, ev.mse, ev.mse_norm);
+                  100 * ev->classify, 100 * ev->fp_rate, 100 * ev->fn_rate, ev->rank,
+                  100 * ev->rank_accuracy, ev->mse, ev->mse_norm);
     else
       std::printf("  validation: none (every sample trained on; evaluate --all on an independent test set)\n");
   }
@@ -287,8 +285,7 @@ void run_evaluate(const EvalCli& c) {
     opt.defer_band = std::array<double, 2>{cal->lo, cal->hi};
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const DetectorEvaluation ev =
-      evaluate(net, s, c.all ? std::vector<std::int64_t>{} : net.validation_indices(), opt);
+  const DetectorEvaluation ev = c.all ? evaluate(net, s, opt) : evaluate(net, s, net.validation_indices(), opt);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::ordered_json js = evaluation_json(net, ev, c.all ? "all" : "validation");
   if (ev.defer_applied) {

@@ -176,7 +176,7 @@ inline CalibratedBand calibrated_band(const CollisionDetectorNet& net, const std
                                       const ModelDims& dims, const EvaluateOptions& targets) {
   EvaluateOptions o = targets;
   o.defer_band.reset();
-  const DetectorEvaluation e = evaluate(net, samples_for(path, dims), {}, o);
+  const DetectorEvaluation e = evaluate(net, samples_for(path, dims), o);
   return CalibratedBand{e.defer_lo, e.defer_hi, e.defer_share, e.samples};
 }
 

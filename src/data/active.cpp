@@ -683,21 +683,20 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     if (o.on_stage) o.on_stage(r, "train", d.epochs + (d.pretrain_codes ? d.pretrain_epochs : 0));
     net = CollisionDetectorNet::train(data, K, d, checkpoint, o.on_epoch);
     rr.train_seconds = since(t_train);
-    // No validation split (train_fraction 1): no figure (evaluate would read all rows).
-    rr.validation_classify = net.validation_indices().empty()
-                                 ? std::numeric_limits<double>::quiet_NaN()
-                                 : evaluate(net, data, net.validation_indices()).classify;
+    // No validation split (train_fraction 1): no figure.
+    const std::optional<DetectorEvaluation> val = evaluate_validation(net, data);
+    rr.validation_classify = val ? val->classify : std::numeric_limits<double>::quiet_NaN();
     if (ncal > 0) {
       rr.calibrated = true;
       EvaluateOptions co;
       co.defer_confidence = o.defer_confidence;
-      rr.calibration = evaluate(net, cal, {}, co);
+      rr.calibration = evaluate(net, cal, co);
     }
     if (test.size() > 0) {
       rr.tested = true;
       EvaluateOptions eo;
       if (rr.calibrated) eo.defer_band = std::array<double, 2>{rr.calibration.defer_lo, rr.calibration.defer_hi};
-      rr.test = evaluate(net, test, {}, eo);
+      rr.test = evaluate(net, test, eo);
     }
     rr.seconds = since(t_round);
     rr.total_seconds = seconds_before + since(t_call);

@@ -1531,17 +1531,13 @@ void classification_metrics(const Eigen::VectorXf& prob,
   ev.fn_target_classify = (tpt + (N - fpt)) / double(n);
 }
 
-DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& s,
-                            const std::vector<std::int64_t>& indices_in,
-                            const EvaluateOptions& options) {
+namespace {
+DetectorEvaluation evaluate_rows(const CollisionDetectorNet& net, const LabelledSamples& s,
+                                 const std::vector<std::int64_t>& idx,
+                                 const EvaluateOptions& options) {
   const int L = net.latent_dim(), K = net.z0();
   check_samples(s, L, K, "evaluate");
   const int64_t M = s.size();
-  std::vector<int64_t> idx = indices_in;
-  if (idx.empty()) {
-    idx.resize(size_t(M));
-    std::iota(idx.begin(), idx.end(), int64_t(0));
-  }
   for (int64_t i : idx)
     if (i < 0 || i >= M)
       throw InvalidArgument("evaluate: sample index " + std::to_string(i) + " out of range (" +
@@ -1617,6 +1613,30 @@ DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSampl
   ev.rank = pairs ? hinge / double(pairs) : 0.0;
   ev.rank_accuracy = pairs ? double(good) / double(pairs) : 0.0;
   return ev;
+}
+}  // namespace
+
+DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& s,
+                            const EvaluateOptions& options) {
+  std::vector<int64_t> idx(size_t(s.size()));
+  std::iota(idx.begin(), idx.end(), int64_t(0));
+  return evaluate_rows(net, s, idx, options);
+}
+
+DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& s,
+                            const std::vector<std::int64_t>& indices,
+                            const EvaluateOptions& options) {
+  if (indices.empty())
+    throw InvalidArgument("evaluate: an empty list of sample indices (" + std::to_string(s.size()) +
+                          " samples; a detector trained with train_fraction 1 has no validation split)");
+  return evaluate_rows(net, s, indices, options);
+}
+
+std::optional<DetectorEvaluation> evaluate_validation(const CollisionDetectorNet& net,
+                                                      const LabelledSamples& samples,
+                                                      const EvaluateOptions& options) {
+  if (net.validation_indices().empty()) return std::nullopt;
+  return evaluate(net, samples, net.validation_indices(), options);
 }
 
 namespace {

@@ -426,11 +426,22 @@ struct EvaluateOptions {
   std::optional<std::array<double, 2>> defer_band;
 };
 
-// Evaluates on the rows `indices` of `samples` (all rows when empty). Throws
-// InvalidArgument on wrong column counts or indices out of range.
+// Evaluates on every row of `samples` (none: samples = 0 and no figures). Throws
+// InvalidArgument on wrong column counts.
 DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& samples,
-                            const std::vector<std::int64_t>& indices = {},
                             const EvaluateOptions& options = {});
+// Evaluates on exactly the rows `indices` of `samples` (repeats count twice). An empty list
+// is refused (InvalidArgument), never read as "every row": a detector trained with
+// train_fraction 1 has no validation split, and its training rows must not pass for one
+// (evaluate_validation). Throws InvalidArgument on wrong column counts or indices out of range.
+DetectorEvaluation evaluate(const CollisionDetectorNet& net, const LabelledSamples& samples,
+                            const std::vector<std::int64_t>& indices,
+                            const EvaluateOptions& options = {});
+// On the detector's validation split of the samples it was trained on
+// (net.validation_indices()); nullopt when it has none (train_fraction 1).
+std::optional<DetectorEvaluation> evaluate_validation(const CollisionDetectorNet& net,
+                                                      const LabelledSamples& samples,
+                                                      const EvaluateOptions& options = {});
 
 // libtorch intra-op threads for inference, OpenBLAS at one thread (train() sets them from its
 // options; n > 1 wants OMP_WAIT_POLICY=PASSIVE, see EmbeddingOptions::threads).

@@ -88,6 +88,12 @@ TEST(Detector, LearnsSyntheticCollisionRule) {
   EXPECT_EQ(net.validation_indices().size(), 600u);
   EXPECT_EQ(net.train_indices().size(), 1400u);
   const DetectorEvaluation ev = evaluate(net, s, net.validation_indices());
+  // evaluate_validation is that split; evaluating every row counts all 2000.
+  const std::optional<DetectorEvaluation> val = evaluate_validation(net, s);
+  ASSERT_TRUE(val.has_value());
+  EXPECT_EQ(val->samples, 600);
+  EXPECT_EQ(val->confusion, ev.confusion);
+  EXPECT_EQ(evaluate(net, s).samples, 2000);
   // The miss profile accounts for every false negative of the confusion matrix.
   EXPECT_EQ(ev.misses.colliding, ev.confusion[1][0] + ev.confusion[1][1]);
   EXPECT_EQ(ev.misses.missed, ev.confusion[1][0]);
@@ -434,8 +440,17 @@ TEST(Detector, BadInputsAreTypedErrors) {
   LabelledSamples wide = synthetic(10, 9);
   wide.zall.conservativeResize(10, 8);
   EXPECT_THROW(evaluate(net, wide), InvalidArgument);
-  EXPECT_THROW(evaluate(net, s, {0, 100}), InvalidArgument);
-  EXPECT_THROW(evaluate(net, s, {-1}), InvalidArgument);
+  EXPECT_THROW(evaluate(net, s, std::vector<std::int64_t>{0, 100}), InvalidArgument);
+  EXPECT_THROW(evaluate(net, s, std::vector<std::int64_t>{-1}), InvalidArgument);
+  // An empty index list is refused, never read as every row (the training set of a detector
+  // without a validation split must not pass for one); evaluate_validation says there is none.
+  EXPECT_THROW(evaluate(net, s, std::vector<std::int64_t>{}), InvalidArgument);
+  DetectorNetOptions all = one;
+  all.train_fraction = 1;
+  const CollisionDetectorNet every = CollisionDetectorNet::train(s, 2, all);
+  EXPECT_TRUE(every.validation_indices().empty());
+  EXPECT_FALSE(evaluate_validation(every, s).has_value());
+  EXPECT_EQ(evaluate(every, s).samples, s.size());
 }
 
 // Inference cost at SCAPE sizes (L = 50, K = 10, the paper's layer widths), batch of 500.
