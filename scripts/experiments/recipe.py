@@ -18,6 +18,16 @@ def prototype_parser(doc):
     return ap
 
 
+def trunk_options(ap, weight, train_share):
+    """The trunk prototypes' shared options: --trunk widths, --weight W of the contact types'
+    mean BCE, --min-count, --epochs and --train-share (the seeded share of the file trained on)."""
+    ap.add_argument("--trunk", default="512,256,256", help="the shared trunk's widths")
+    ap.add_argument("--weight", type=float, default=weight, help="W of the contact types' mean BCE")
+    ap.add_argument("--min-count", type=int, default=30)
+    ap.add_argument("--epochs", type=int, default=30)
+    ap.add_argument("--train-share", type=float, default=train_share, help="share of the file trained on")
+
+
 def load_typed(train, test, first=0):
     """(R, Ztr, ytr, bits [M, T] 0/1, Zte, yte) of a training file with contact types
     (`augment --contacts R`; only its first `first` samples when > 0) and a test file."""

@@ -38,7 +38,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, prototype_parser, rates, type_targets
+from recipe import fit, load_typed, prototype_parser, rates, trunk_options, type_targets
 
 
 def sensitivities(space, Z, sd, vreg, R, eps=0.05):
@@ -122,15 +122,11 @@ def main():
     ap.add_argument("--arch", choices=["trunk", "masked", "both"], default="masked")
     ap.add_argument("--keep", type=float, default=0.2)
     ap.add_argument("--hidden", default="32,16")
-    ap.add_argument("--trunk", default="512,256,256", help="the shared trunk's widths")
-    ap.add_argument("--weight", type=float, default=0.65)
-    ap.add_argument("--min-count", type=int, default=30)
-    ap.add_argument("--epochs", type=int, default=30)
+    trunk_options(ap, weight=0.65, train_share=0.7)
     ap.add_argument("--sens-codes", type=int, default=200)
     ap.add_argument("--inputs", choices=["z", "zdist"], default="z")
     ap.add_argument("--keys", type=int, default=256)
     ap.add_argument("--train-samples", type=int, default=0, help="use only the first N samples")
-    ap.add_argument("--train-share", type=float, default=0.7, help="share of the file trained on")
     ap.add_argument("--dropout", type=float, default=0.0)
     ap.add_argument("--input-noise", type=float, default=0.0)
     ap.add_argument("--ema", type=float, default=0.0)

@@ -41,7 +41,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, prototype_parser, rates, type_targets
+from recipe import fit, load_typed, prototype_parser, rates, trunk_options, type_targets
 from type_masks import region_distances
 
 
@@ -93,11 +93,7 @@ def main():
     ap.add_argument("--aux-weight", type=float, default=1.0)
     ap.add_argument("--aux-batch", type=int, default=256)
     ap.add_argument("--pre-epochs", type=int, default=5)
-    ap.add_argument("--trunk", default="512,256,256")
-    ap.add_argument("--weight", type=float, default=200.0, help="W of the contact types' mean BCE")
-    ap.add_argument("--min-count", type=int, default=30)
-    ap.add_argument("--epochs", type=int, default=30)
-    ap.add_argument("--train-share", type=float, default=0.7)
+    trunk_options(ap, weight=200.0, train_share=0.7)
     ap.add_argument("--train-samples", type=int, default=0, help="use only the first N samples")
     ap.add_argument("--cache", default="", help="a folder for the decoded distances")
     ap.add_argument("--chunks", default="", help="A:B: only compute unlabelled chunks A..B-1 into --cache, then exit")
