@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Experiment (session 19): does each exact label say something about a whole ray of codes?
 
-Measured on SCAPE (1,500 box codes, exact labels of the scaled codes): with c the box centre
-(itself free), a code z free implies c + t (z - c) free for t in [0.5, 1) in 98-99.8% of the
-codes, and z colliding implies c + t (z - c) colliding for t in (1, 1.3] in 99.2-99.9%: the
-free set is close to star-shaped around c. So every labelled code gives, for no exact label,
+Measured on SCAPE (--check 1500: 1,500 box codes, exact labels of the scaled codes): with c
+the box centre (itself free), a code z free implies c + t (z - c) free for t = 0.5 / 0.8 / 0.95
+in 99.8 / 98.0 / 99.3% of the free codes, and z colliding implies c + t (z - c), clamped into
+the box, colliding for t = 1.05 / 1.1 / 1.3 in 99.8 / 99.7 / 99.6%: the free set is close to
+star-shaped around c. So every labelled code gives, for no exact label,
 pseudo-labels along its ray: inwards of a free code free (with every contact type absent),
 outwards of a colliding code colliding (its types unknown). Each training step adds, beside the
 batch of 64 labelled codes, one pseudo-labelled code per labelled one at a fresh random t
