@@ -2,8 +2,10 @@
 //   lcollision resolve --model MODEL_DIR --detector DETECTOR [--detector D2 ...]
 //                      (--input MESH | --latent FILE | --random N --seed S)
 //                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 5]
-//                      [--max-iterations 200] [--algorithm slsqp|auglag] [--threads 1]
-//                      [--no-fallback] [--fallback-steps 12] [--no-refine] [--refine-steps 10]
+//                      [--max-iterations 200] [--algorithm slsqp|auglag] [--metric latent|mesh]
+//                      [--threads 1]
+//                      [--no-fallback] [--fallback-steps 12] [--no-local-fallback]
+//                      [--no-refine] [--refine-steps 10]
 // Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
@@ -32,7 +34,7 @@ namespace lcol::cli {
 namespace {
 
 struct ResolveCli {
-  std::string model, input, latent, out, algorithm = "slsqp";
+  std::string model, input, latent, out, algorithm = "slsqp", metric = "latent";
   std::vector<std::string> detectors;
   long long random = 0, max_draws = 0;
   unsigned long long seed = 0;
@@ -142,6 +144,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     nlohmann::ordered_json p = {{"id", s.id},
                                 {"certified", r.certified},
                                 {"fallback", r.fallback},
+                                {"fallback_domains", r.fallback_domains},
                                 {"refine_t", r.refine_t},
                                 {"solver_success", r.solver_success},
                                 {"classifier_success", r.classifier_success},
@@ -201,8 +204,10 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"min_threshold", c.opt.min_threshold},
       {"max_rounds", c.opt.max_rounds},
       {"algorithm", to_string(c.opt.algorithm)},
+      {"metric", to_string(c.opt.metric)},
       {"keep_in_box", c.opt.keep_in_box},
       {"exact_fallback", c.opt.exact_fallback && resolver.has_anchor()},
+      {"local_fallback", c.opt.local_fallback},
       {"exact_refine", c.opt.exact_refine},
       {"activation", to_string(net.activation())},
       {"latent_dim", space.latent_dim()}};
@@ -250,6 +255,7 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: give exactly one of --input MESH, --latent FILE or --random N (N >= 1)");
   if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
+  c.opt.metric = parse_resolve_metric(c.metric);
   if (!(c.unit_mm > 0) || !std::isfinite(c.unit_mm))
     throw InvalidArgument("resolve: --unit-mm must be a positive number");
   set_detector_threads(c.threads);
@@ -372,6 +378,11 @@ void register_response(CLI::App& app) {
   r->add_option("--max-iterations", c->opt.max_iterations, "classifier evaluations per round")
       ->capture_default_str();
   r->add_option("--algorithm", c->algorithm, "slsqp | auglag (NLopt)")->capture_default_str();
+  r->add_option("--metric", c->metric,
+                "distance the rounds minimise: latent (||Z - Z*||^2, the paper's) | mesh (the "
+                "decoded mesh's squared displacement to first order; latent_dim extra decodes "
+                "per pose)")
+      ->capture_default_str();
   r->add_option("--threads", c->threads, "libtorch threads")->capture_default_str();
   r->add_option("--unit-mm", c->unit_mm,
                 "millimetres per mesh unit, for drift_mm (1000: metres, as SCAPE and samba; the "
@@ -386,6 +397,10 @@ void register_response(CLI::App& app) {
               "(default: bisect towards the collision-free anchor code with the exact detector)");
   r->add_option("--fallback-steps", c->opt.fallback_steps, "exact checks of the fallback bisection")
       ->capture_default_str();
+  r->add_flag("--no-local-fallback", [c](std::int64_t) { c->opt.local_fallback = false; },
+              "the fallback bisects the whole segment to the anchor (default: it first moves "
+              "only the latent blocks of the domains that still collide, one domain at a time, "
+              "and bisects towards the first such point that is exactly free)");
   r->add_flag("--no-refine", [c](std::int64_t) { c->opt.exact_refine = false; },
               "keep the certified point as found (default: bisect back towards the start with "
               "the exact detector, to the free point nearest it on that segment)");

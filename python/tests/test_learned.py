@@ -241,6 +241,20 @@ def test_resolve_is_certified(net, space, model):
         assert on.certified and not det.check(on.mesh_after).colliding
         assert on.fallback == (not off.certified)
         assert on.exact_checks >= off.exact_checks
+        # The fallback moves some of the domains (local) or all of them (whole segment).
+        whole = lcollision.resolve(space, net, zs, max_iterations=1, max_rounds=1,
+                                   local_fallback=False)
+        assert whole.certified and not det.check(whole.mesh_after).colliding
+        assert whole.fallback == on.fallback
+        if on.fallback:
+            assert 1 <= on.fallback_domains <= whole.fallback_domains
+        else:
+            assert on.fallback_domains == whole.fallback_domains == 0
+    # The mesh metric is accepted, certifies, and another name is a ValueError.
+    m = lcollision.resolve(space, net, starts[0], metric="mesh")
+    assert m.certified == (not det.check(m.mesh_after).colliding)
+    with pytest.raises(ValueError, match="unknown response metric"):
+        lcollision.resolve(space, net, starts[0], metric="euclid")
 
 
 def test_resolve_agrees_with_cli(cli, net, space, model, tmp_path):

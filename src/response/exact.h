@@ -1,8 +1,9 @@
 // The exact self-collision check as the response stage uses it: a summary (colliding, pair
-// count, energy) of SelfCollisionDetector::detect, behind a forward declaration so that the
-// response headers stay small.
+// count, energy, the faces involved) of SelfCollisionDetector::detect, and the cheaper yes/no
+// and faces-only queries, behind a forward declaration so that the response headers stay small.
 #pragma once
 #include <memory>
+#include <vector>
 
 #include "mesh/mesh.h"
 
@@ -14,6 +15,7 @@ struct ExactCheck {
   bool colliding = false;
   int pairs = 0;        // colliding triangle pairs sharing no vertex
   double energy = 0;    // PDe-sum = sum of PD^2 over the pairs (mesh units^2)
+  std::vector<int> faces;  // the faces of those pairs, distinct, ascending (0-based rows of F)
 };
 
 // SelfCollisionDetector(F, reference) with the default options.
@@ -21,6 +23,10 @@ std::shared_ptr<const SelfCollisionDetector> make_exact_detector(const Faces& F,
                                                                  const Vertices& reference);
 // detect(V) summarised (depths and energy included).
 ExactCheck exact_check(const SelfCollisionDetector& det, const Vertices& V);
+// The faces of the colliding pairs (distinct, ascending; empty: V is free), without depths.
+std::vector<int> exact_colliding_faces(const SelfCollisionDetector& det, const Vertices& V);
+// det.collides(V): yes / no, stopping at the first colliding pair.
+bool exact_collides(const SelfCollisionDetector& det, const Vertices& V);
 int exact_num_vertices(const SelfCollisionDetector& det);
 
 }  // namespace lcol

@@ -1,5 +1,6 @@
 #include "response/resolve.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -24,6 +25,14 @@ std::string to_string(ResolveAlgorithm a) {
   return a == ResolveAlgorithm::Slsqp ? "slsqp" : "auglag";
 }
 
+ResolveMetric parse_resolve_metric(const std::string& name) {
+  if (name == "latent") return ResolveMetric::Latent;
+  if (name == "mesh") return ResolveMetric::Mesh;
+  throw InvalidArgument("unknown response metric '" + name + "' (expected latent or mesh)");
+}
+
+std::string to_string(ResolveMetric m) { return m == ResolveMetric::Latent ? "latent" : "mesh"; }
+
 namespace {
 
 constexpr double kPClamp = 1e-12;  // thresholds are in (0, 1) already
@@ -39,39 +48,65 @@ double logit(double p) {
 struct RoundState {
   const CollisionDetectorNet* net = nullptr;
   const float* z_star = nullptr;
+  // The mesh metric's change of variables: the solver's variables are y, x = z* + T y
+  // (nullptr: the solver's variables are x itself, the latent metric).
+  const Eigen::MatrixXd* T = nullptr;
+  const std::vector<double>* lo = nullptr;  // the box in x (with T only)
+  const std::vector<double>* hi = nullptr;
   int L = 0;
   double bound = 0;      // logit bound used by the solver (limit - margin)
   double limit = 0;      // logit of the round's probability bound
   int evals = 0, max_evals = 0;
   nlopt::opt* opt = nullptr;
   std::vector<float> zf, gf;
-  // Best point seen with p <= threshold (by distance to z*).
+  Eigen::VectorXd xv;  // x of the latest y (with T)
+  // Best point seen with p <= threshold (by the objective), in x.
   bool have_feasible = false;
   double best_f = std::numeric_limits<double>::infinity();
   std::vector<double> best_x;
 };
 
-double objective(unsigned n, const double* x, double* grad, void* data) {
-  const auto* s = static_cast<const RoundState*>(data);
+// The objective of the solver's variables u and its gradient: ||u - z*||^2 (latent metric,
+// summed in order) or ||y||^2 (mesh metric, u = y).
+double squared_distance(const RoundState& s, const double* u, double* grad) {
   double f = 0;
-  for (unsigned i = 0; i < n; ++i) {
-    const double d = x[i] - double(s->z_star[i]);
+  for (int i = 0; i < s.L; ++i) {
+    const double d = s.T ? u[i] : u[i] - double(s.z_star[i]);
     f += d * d;
     if (grad) grad[i] = 2 * d;
   }
   return f;
 }
 
-double constraint(unsigned n, const double* x, double* grad, void* data) {
+// x of the solver's variables u (with T: z* + T u, kept in s.xv).
+const double* point(RoundState& s, const double* u) {
+  if (!s.T) return u;
+  const Eigen::Map<const Eigen::VectorXd> y(u, s.L);
+  s.xv = *s.T * y;
+  for (int i = 0; i < s.L; ++i) s.xv[i] += double(s.z_star[i]);
+  return s.xv.data();
+}
+
+double objective(unsigned, const double* u, double* grad, void* data) {
+  return squared_distance(*static_cast<const RoundState*>(data), u, grad);
+}
+
+double constraint(unsigned n, const double* u, double* grad, void* data) {
   auto* s = static_cast<RoundState*>(data);
+  const double* x = point(*s, u);
   for (unsigned i = 0; i < n; ++i) s->zf[i] = float(x[i]);
   const double l = s->net->logit_and_gradient(s->zf.data(), s->gf.data());
   ++s->evals;
-  if (grad)
-    for (unsigned i = 0; i < n; ++i) grad[i] = double(s->gf[i]);
+  if (grad) {
+    if (s->T) {  // d/dy = T^T d/dx
+      const Eigen::VectorXd gx = Eigen::Map<const Eigen::VectorXf>(s->gf.data(), n).cast<double>();
+      Eigen::Map<Eigen::VectorXd>(grad, n) = s->T->transpose() * gx;
+    } else {
+      for (unsigned i = 0; i < n; ++i) grad[i] = double(s->gf[i]);
+    }
+  }
   if (l <= s->limit) {
-    double f = 0;
-    for (unsigned i = 0; i < n; ++i) f += (x[i] - s->z_star[i]) * (x[i] - s->z_star[i]);
+    const double f = squared_distance(*s, u, nullptr);
     if (f < s->best_f) {
       s->have_feasible = true;
       s->best_f = f;
@@ -80,6 +115,23 @@ double constraint(unsigned n, const double* x, double* grad, void* data) {
   }
   if (s->evals >= s->max_evals && s->opt) s->opt->force_stop();
   return l - s->bound;
+}
+
+// With T, the box lo <= z* + T y <= hi as 2n linear constraints (x - hi, lo - x).
+void box_constraints(unsigned /*m = 2n*/, double* result, unsigned n, const double* u,
+                     double* grad, void* data) {
+  auto* s = static_cast<RoundState*>(data);
+  const double* x = point(*s, u);
+  for (unsigned i = 0; i < n; ++i) {
+    result[i] = x[i] - (*s->hi)[i];
+    result[n + i] = (*s->lo)[i] - x[i];
+  }
+  if (grad)
+    for (unsigned i = 0; i < n; ++i)
+      for (unsigned j = 0; j < n; ++j) {
+        grad[i * n + j] = (*s->T)(i, j);
+        grad[(n + i) * n + j] = -(*s->T)(i, j);
+      }
 }
 
 // AUGLAG wants the objective and the constraint through the same interface; same functions.
@@ -108,13 +160,29 @@ const char* result_name(nlopt::result r) {
 }
 
 // One constrained solve from x (in place); returns the evaluations used.
-int solve_round(std::string& status, const CollisionDetectorNet& net, const float* z_star, std::vector<double>& x,
-                double threshold, const ResolveOptions& o, const std::vector<double>& lo,
-                const std::vector<double>& hi) {
+int solve_round(std::string& status, const CollisionDetectorNet& net, const float* z_star,
+                const Eigen::MatrixXd* G, std::vector<double>& x, double threshold,
+                const ResolveOptions& o, const std::vector<double>& lo, const std::vector<double>& hi) {
   const unsigned n = unsigned(x.size());
   RoundState s;
   s.net = &net;
   s.z_star = z_star;
+  // The mesh metric: G = C C^T (Cholesky); in y = C^T (x - z*) the objective is ||y||^2, which
+  // SLSQP's quasi-Newton model fits at once (in x, G's spread of eigenvalues cost it twice the
+  // evaluations: SCAPE median 88 against 44), and x = z* + C^-T y.
+  Eigen::MatrixXd T;
+  if (G) {
+    const Eigen::LLT<Eigen::MatrixXd> llt(*G);
+    T = llt.matrixU().solve(Eigen::MatrixXd::Identity(n, n));  // C^-T (upper triangular)
+    s.T = &T;
+    s.lo = &lo;
+    s.hi = &hi;
+    const Eigen::Map<const Eigen::VectorXd> xm(x.data(), n);
+    Eigen::VectorXd d = xm;
+    for (unsigned i = 0; i < n; ++i) d[i] -= double(z_star[i]);
+    const Eigen::VectorXd y = llt.matrixU() * d;  // C^T d
+    x.assign(y.data(), y.data() + n);
+  }
   s.L = int(n);
   s.limit = logit(threshold);
   s.bound = s.limit - kLogitMargin;
@@ -140,8 +208,13 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
   opt.set_ftol_rel(o.ftol ? o.tolerance : 0);
   opt.set_maxeval(o.max_iterations);
   if (!lo.empty()) {
-    opt.set_lower_bounds(lo);
-    opt.set_upper_bounds(hi);
+    if (s.T) {
+      opt.add_inequality_mconstraint(box_constraints, &s,
+                                     std::vector<double>(2 * n, o.constraint_tolerance));
+    } else {
+      opt.set_lower_bounds(lo);
+      opt.set_upper_bounds(hi);
+    }
   }
   double f = 0;
   try {
@@ -152,6 +225,13 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
     status = "roundoff";
   } catch (const std::runtime_error&) {  // generic NLopt failure: keep the best point seen
     status = "failure";
+  }
+  if (s.T) {
+    const double* xp = point(s, x.data());
+    x.assign(xp, xp + n);
+    // The box, exactly (the linear constraints hold to their tolerance).
+    if (!lo.empty())
+      for (unsigned i = 0; i < n; ++i) x[i] = std::clamp(x[i], lo[i], hi[i]);
   }
   // Prefer the returned point when it is feasible, else the nearest feasible point seen.
   std::vector<float> zf(n);
@@ -176,6 +256,22 @@ Resolver::Resolver(const PoseSpace& space, const CollisionDetectorNet& classifie
     throw TopologyError("resolve: the exact detector is for " +
                         std::to_string(exact_num_vertices(exact_)) + " vertices, the pose space has " +
                         std::to_string(space_.reference().rows()));
+  const BilevelEmbedding& emb = space_.embedding();
+  z0_ = emb.z0();
+  z2_ = emb.z2();
+  if (z0_ < 1 || z0_ + z0_ * z2_ != L)
+    throw TopologyError("resolve: the embedding's " + std::to_string(z0_) + " domains of " +
+                        std::to_string(z2_) + " do not make its " + std::to_string(L) +
+                        " latent numbers");
+  {
+    const MatrixXfR M = emb.attention();  // z0 x #V
+    const Faces& F = space_.faces();
+    face_attention_.resize(z0_, F.rows());
+    for (Eigen::Index f = 0; f < F.rows(); ++f)
+      for (int k = 0; k < z0_; ++k)
+        face_attention_(k, f) =
+            (double(M(k, F(f, 0))) + double(M(k, F(f, 1))) + double(M(k, F(f, 2)))) / 3.0;
+  }
   if (!options_.exact_fallback) return;
   // Anchor candidates: the reference pose's code (a training pose, inside the box), then the
   // box centre; the first whose decoded mesh is exactly collision-free.
@@ -206,6 +302,70 @@ void Resolver::set_anchor(const float* z) {
   anchor_mesh_ = std::move(m);
 }
 
+Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const {
+  // Forward differences of decode at z, steps of 1e-3 of the box's width per coordinate.
+  const int L = space_.latent_dim();
+  const Eigen::Index n = V.size();
+  Eigen::MatrixXd J(n, L);
+  for (int j = 0; j < L; ++j) {
+    Eigen::VectorXf zj = z;
+    const float h = 1e-3f * std::max(space_.box().hi[j] - space_.box().lo[j], 1e-6f);
+    zj[j] += h;
+    const double hd = double(zj[j]) - double(z[j]);  // the step the floats took
+    const Vertices Vj = space_.decode_one(zj.data());
+    J.col(j) = (Eigen::Map<const Eigen::VectorXd>(Vj.data(), n) -
+                Eigen::Map<const Eigen::VectorXd>(V.data(), n)) / hd;
+  }
+  Eigen::MatrixXd G = J.transpose() * J;
+  // J^T J scaled to a mean eigenvalue of 1, plus the identity (the latent metric, of the same
+  // size): the linearisation holds near Z* only, and without the second term the solve runs
+  // far along the directions that barely move the mesh at first order (SCAPE: ||Z - Z*|| 9x
+  // the latent metric's, 64% of the poses then left to the exact fallback).
+  const double tr = G.trace();
+  if (!(tr > 0) || !std::isfinite(tr)) return Eigen::MatrixXd::Identity(L, L);
+  G *= double(L) / tr;
+  G.diagonal().array() += 1.0;
+  return G;
+}
+
+Eigen::VectorXd Resolver::involvement(const std::vector<int>& faces) const {
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(z0_);
+  for (const int f : faces) w += face_attention_.col(f);
+  return w;
+}
+
+void Resolver::copy_block(int k, const Eigen::VectorXf& from, Eigen::VectorXf& to) const {
+  to[k] = from[k];
+  to.segment(z0_ + k * z2_, z2_) = from.segment(z0_ + k * z2_, z2_);
+}
+
+void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, ResolveResult& r) const {
+  r.fallback = true;
+  if (options_.local_fallback) {
+    std::vector<char> moved(static_cast<size_t>(z0_), 0);
+    Eigen::VectorXf zs = zr;
+    for (int n = 1; n < z0_; ++n) {
+      const Eigen::VectorXd w = involvement(faces);
+      int best = -1;
+      for (int k = 0; k < z0_; ++k)
+        if (!moved[size_t(k)] && (best < 0 || w[k] > w[best])) best = k;
+      moved[size_t(best)] = 1;
+      copy_block(best, anchor_, zs);
+      Vertices m = space_.decode_one(zs.data());
+      ++r.exact_checks;
+      faces = exact_colliding_faces(exact_, m);
+      if (faces.empty()) {
+        r.fallback_domains = n;
+        exact_bisect(zr, zs, std::move(m), options_.fallback_steps, r);
+        return;
+      }
+    }
+  }
+  // Every domain (or the local search off): the whole segment to the anchor.
+  r.fallback_domains = z0_;
+  exact_bisect(zr, anchor_, anchor_mesh_, options_.fallback_steps, r);
+}
+
 double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
                               Vertices free_mesh, int steps, ResolveResult& r) const {
   // Invariant: colliding + a (free - colliding) collides, + b is free (exactly checked).
@@ -217,7 +377,7 @@ double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::Vec
     const Eigen::VectorXf zm = colliding + float(m) * (free - colliding);
     Vertices mm = space_.decode_one(zm.data());
     ++r.exact_checks;
-    if (exact_check(exact_, mm).colliding) {
+    if (exact_collides(exact_, mm)) {
       a = m;
     } else {
       b = m;
@@ -262,21 +422,26 @@ ResolveResult Resolver::solve(const float* z_star) const {
       hi[i] = std::max(double(space.box().hi[i]), x[i]);
     }
   }
+  Eigen::MatrixXd G;  // the mesh metric at Z* (options.metric == Mesh)
+  if (options.metric == ResolveMetric::Mesh) G = mesh_metric(zs, r.mesh_before);
+  std::vector<int> faces_after;  // the colliding faces of the last round's point
   double t = options.threshold;
   for (int round = 1; round <= options.max_rounds; ++round) {
     r.rounds = round;
     r.threshold = t;
-    r.iterations += solve_round(r.solver_status, classifier, z_star, x, t, options, lo, hi);
+    r.iterations += solve_round(r.solver_status, classifier, z_star, G.size() ? &G : nullptr, x, t,
+                                options, lo, hi);
     r.Z.resize(L);
     for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
     r.constraint = classifier.probability(r.Z.data());
     r.solver_success = r.constraint <= t;
     r.mesh_after = space.decode_one(r.Z.data());
-    const ExactCheck after = exact_check(exact_, r.mesh_after);
+    ExactCheck after = exact_check(exact_, r.mesh_after);
     ++r.exact_checks;
     r.energy_after = after.energy;
     r.pairs_after = after.pairs;
     r.certified = !after.colliding;
+    faces_after = std::move(after.faces);
     if (r.certified) break;
     // The floats of Z are what was decoded and checked: continue from exactly them.
     for (int i = 0; i < L; ++i) x[i] = double(r.Z[i]);
@@ -286,10 +451,9 @@ ResolveResult Resolver::solve(const float* z_star) const {
   r.round_constraint = r.constraint;
   r.classifier_success = r.constraint <= options.threshold;
   if (!r.certified && options.exact_fallback && has_anchor()) {
-    // Bisection on [Z_R, anchor]: Z_R collides, the anchor is free (exactly).
+    // Bisection towards the anchor (exactly free) from Z_R (colliding).
     const Eigen::VectorXf zr = r.Z;
-    exact_bisect(zr, anchor_, anchor_mesh_, options.fallback_steps, r);
-    r.fallback = true;
+    fallback(zr, std::move(faces_after), r);
   }
   if (r.certified && options.exact_refine) {
     // Pull back towards Z* (which collides) along [Z*, Z]: the free point nearest Z* there.

@@ -3,7 +3,8 @@
 //
 //   round r = 1..max_rounds, threshold t_1 = options.threshold,
 //            t_{r+1} = min_threshold + (t_r - min_threshold) / 2:
-//     Z_r = argmin ||Z - Z*||^2  subject to  classifier(Z) <= t_r,
+//     Z_r = argmin ||Z - Z*||^2  subject to  classifier(Z) <= t_r   (options.metric: Latent;
+//           Mesh minimises the decoded mesh's squared displacement to first order instead),
 //           solved by NLopt from Z_{r-1} (Z_0 = Z*); the constraint is taken in logit units,
 //           logit(Z) - logit(t_r) + 1e-3 <= 0 (the same set, a hair inside), with value and
 //           gradient from CollisionDetectorNet::logit_and_gradient: the float32 probability
@@ -13,10 +14,20 @@
 //   Exact fallback (options.exact_fallback, default on): when no round certifies, the segment
 //   from the last round's point Z_R towards an anchor code Z_a whose decoded mesh is exactly
 //   collision-free (the reference pose's code, checked once by the Resolver) is bisected with
-//   the exact detector, always keeping the free end: after fallback_steps checks Z is the free
+//   the exact detector (each check of a bisection is the yes / no query, which stops at the
+//   first colliding pair), always keeping the free end: after fallback_steps checks Z is the free
 //   end nearest Z_R found, Z = Z_R + t (Z_a - Z_R) with t in (0, 1] (fallback = true). The
 //   classifier is not consulted there: the learned detector's false negatives (the codes it
 //   calls free that collide) are what this repairs. Both ends lie in the box, so Z does too.
+//   Local fallback (options.local_fallback, default on): before that whole segment, only the
+//   latent blocks of the domains the remaining collisions involve move to the anchor's. A
+//   domain k owns the coordinates Z0[k] and Zk (nn/embedding.h); the involvement of domain k
+//   is sum over the colliding faces f of the mean attention M[k, i] of f's corners. One
+//   domain at a time, the most involved one not yet moved (by the collisions of the latest
+//   point checked), is set to the anchor's block and the point checked; the first free point
+//   Z_S ends the search and [Z_R, Z_S] is bisected as above (fallback_domains = |S|). With
+//   every domain moved Z_S is the anchor itself, so the local fallback always certifies, as
+//   the whole-segment one does; it moves the body parts that collide and leaves the others.
 //   Exact refinement (options.exact_refine, default on): a certified Z is pulled back towards
 //   Z* along the segment [Z*, Z] by the same bisection (Z* collides, Z is free): Z becomes
 //   Z* + t (Z - Z*), the free end nearest Z* found in refine_steps checks (refine_t = t; the
@@ -33,6 +44,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "mesh/mesh.h"
 #include "nn/embedding.h"  // MatrixXfR (no libtorch)
@@ -51,6 +63,20 @@ enum class ResolveAlgorithm {
 ResolveAlgorithm parse_resolve_algorithm(const std::string& name);
 std::string to_string(ResolveAlgorithm a);
 
+// The distance the rounds minimise.
+enum class ResolveMetric {
+  Latent,  // ||Z - Z*||^2 (the paper's)
+  // (Z - Z*)^T G (Z - Z*), G = L J^T J / trace(J^T J) + I with J (3#V x L) the Jacobian of
+  // decode at Z* (forward differences, L extra decodes per pose): the decoded mesh's squared
+  // vertex displacement to first order plus the latent distance, each scaled to a mean
+  // eigenvalue of 1 (the latent term keeps the solve where the linearisation holds). Prefers
+  // the directions that move the mesh least.
+  Mesh,
+};
+// "latent" | "mesh"; InvalidArgument otherwise.
+ResolveMetric parse_resolve_metric(const std::string& name);
+std::string to_string(ResolveMetric m);
+
 struct ResolveOptions {
   double threshold = 0.5;       // classifier bound of the first round (the paper's)
   double min_threshold = 0.05;  // the bound the rounds tighten towards
@@ -64,6 +90,7 @@ struct ResolveOptions {
   bool ftol = false;  // also stop on a relative objective change below `tolerance`
                       // (off: SLSQP then stops early at infeasible points of relu networks)
   ResolveAlgorithm algorithm = ResolveAlgorithm::Slsqp;
+  ResolveMetric metric = ResolveMetric::Latent;
   // Bound Z to the pose space's latent box (where the detector was trained; widened per
   // coordinate to contain Z* when Z* lies outside it), so the answer never leaves the region
   // the classifier knows.
@@ -74,6 +101,8 @@ struct ResolveOptions {
   // Exact refinement of a certified result towards Z* (see above).
   bool exact_refine = true;
   int refine_steps = 10;
+  // Local fallback (see above): move the colliding domains' blocks first.
+  bool local_fallback = true;
 };
 
 struct ResolveResult {
@@ -101,7 +130,8 @@ struct ResolveResult {
   int pairs_before = 0, pairs_after = 0;  // colliding triangle pairs (exact)
   bool fallback = false;        // certified by the exact fallback, not by a round
   double refine_t = 1;          // the refinement's t (1: not refined, or nothing nearer found)
-  int exact_checks = 0;         // exact detections of candidate results (rounds + fallback)
+  int fallback_domains = 0;     // domains whose blocks the fallback moved (z0: all; 0: none)
+  int exact_checks = 0;         // exact checks of candidate points (rounds, fallback, refinement)
   Eigen::VectorXf Z;            // the final code
   Vertices mesh_before, mesh_after;  // decode(Z*), decode(Z)
 };
@@ -130,6 +160,14 @@ class Resolver {
   // r.Z / mesh_after / certified to the free end found and returns its parameter in (0, 1].
   double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
                       Vertices free_mesh, int steps, ResolveResult& r) const;
+  // The fallback from the last round's point zr (colliding; faces: its colliding faces).
+  void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, ResolveResult& r) const;
+  // G of ResolveMetric::Mesh at z (V = decode(z)).
+  Eigen::MatrixXd mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const;
+  // Involvement of each domain in a set of faces (z0 numbers, see above).
+  Eigen::VectorXd involvement(const std::vector<int>& faces) const;
+  // The coordinates of domain k: Z0[k] and the k-th level-2 block.
+  void copy_block(int k, const Eigen::VectorXf& from, Eigen::VectorXf& to) const;
 
   const PoseSpace& space_;
   const CollisionDetectorNet& net_;
@@ -137,6 +175,8 @@ class Resolver {
   ResolveOptions options_;
   Eigen::VectorXf anchor_;
   Vertices anchor_mesh_;  // decode(anchor_), decoded once
+  int z0_ = 0, z2_ = 0;    // domains and the size of each level-2 block
+  Eigen::MatrixXd face_attention_;  // z0 x #F: mean attention of each face's corners
 };
 
 // One-shot: Resolver(space, classifier, exact, options).solve(z_star) (finds the anchor each

@@ -18,6 +18,7 @@
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
 #include "exact_reference.h"
+#include "collision/self_collision.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
@@ -256,7 +257,8 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
   ResolveOptions o;
   o.max_iterations = 1;
   o.max_rounds = 1;
-  o.exact_refine = false;  // the refinement has its own test
+  o.exact_refine = false;     // the refinement has its own test
+  o.local_fallback = false;   // so has the local fallback (the whole segment here)
   ResolveOptions off = o;
   off.exact_fallback = false;
   const Resolver with(*w.space, *w.net, *w.exact, o), without(*w.space, *w.net, *w.exact, off);
@@ -274,6 +276,8 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
       continue;
     }
     ++fell_back;
+    EXPECT_EQ(a.fallback_domains, w.space->embedding().z0()) << i;
+    EXPECT_EQ(b.fallback_domains, 0) << i;
     EXPECT_EQ(a.exact_checks, b.exact_checks + o.fallback_steps) << i;
     // Z = Z_R + t (anchor - Z_R), t in (0, 1], and t a multiple of 2^-steps.
     const Eigen::VectorXf d = resolver.anchor() - b.Z;
@@ -295,6 +299,183 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
   EXPECT_THROW(r2.set_anchor(nan.data()), InvalidArgument);
   r2.set_anchor(resolver.anchor().data());
   EXPECT_EQ(r2.anchor(), resolver.anchor());
+}
+
+// The response's exact queries: the faces of the colliding pairs (with and without depths)
+// and the yes / no answer agree with the brute-force reference on colliding and free meshes.
+TEST(Resolve, ExactQueriesAgreeWithBruteForce) {
+  const World& w = world();
+  const Resolver resolver(*w.space, *w.net, *w.exact);
+  std::vector<Vertices> meshes{decode(resolver.anchor())};
+  for (int i = 0; i < w.colliding.rows(); ++i) meshes.push_back(decode(w.colliding.row(i).transpose()));
+  int colliding = 0;
+  for (const Vertices& V : meshes) {
+    const CollisionResult c = brute_force_self_collisions(V, w.space->faces());
+    std::vector<int> faces;
+    for (const auto& p : c.pairs) faces.insert(faces.end(), {p[0], p[1]});
+    std::sort(faces.begin(), faces.end());
+    faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+    const ExactCheck e = exact_check(*w.exact, V);
+    EXPECT_EQ(e.faces, faces);
+    EXPECT_EQ(exact_colliding_faces(*w.exact, V), faces);
+    EXPECT_EQ(exact_collides(*w.exact, V), !faces.empty());
+    EXPECT_EQ(e.pairs, int(c.pairs.size()));
+    colliding += !faces.empty();
+  }
+  EXPECT_EQ(colliding, int(w.colliding.rows()));  // the anchor is free, every start collides
+}
+
+// The local fallback moves the latent blocks of the colliding domains only, most involved
+// first (involvement from the attention and an independent brute-force list of the colliding
+// faces), and bisects towards the first exactly free point: the blocks it does not move keep
+// Z_R's values, the ones it moves lie on their segment to the anchor's at one common t.
+TEST(Resolve, LocalFallbackMovesOnlyTheCollidingDomains) {
+  const World& w = world();
+  const int z0 = w.space->embedding().z0(), z2 = w.space->embedding().z2();
+  ASSERT_EQ(z0 + z0 * z2, w.space->latent_dim());
+  const MatrixXfR M = w.space->embedding().attention();
+  const Faces& F = w.space->faces();
+  auto block = [&](int k) {
+    std::vector<int> idx{k};
+    for (int j = 0; j < z2; ++j) idx.push_back(z0 + k * z2 + j);
+    return idx;
+  };
+  ResolveOptions o;
+  o.max_iterations = 1;
+  o.max_rounds = 1;
+  o.exact_refine = false;
+  ResolveOptions whole = o, none = o;
+  whole.local_fallback = false;
+  none.exact_fallback = false;
+  const Resolver local(*w.space, *w.net, *w.exact, o), seg(*w.space, *w.net, *w.exact, whole),
+      rounds(*w.space, *w.net, *w.exact, none);
+  ASSERT_TRUE(local.has_anchor());
+  const Eigen::VectorXf& za = local.anchor();
+  int fell_back = 0, partial = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const ResolveResult a = local.solve(w.colliding.row(i).data());
+    const ResolveResult b = seg.solve(w.colliding.row(i).data());
+    const ResolveResult r = rounds.solve(w.colliding.row(i).data());  // Z_R
+    ASSERT_TRUE(a.certified) << i;
+    EXPECT_EQ(test::brute_force_pairs(decode(a.Z), F), 0) << i;
+    EXPECT_EQ(a.fallback, b.fallback) << i;
+    if (!a.fallback) {
+      EXPECT_EQ(a.Z, b.Z) << i;
+      EXPECT_EQ(a.fallback_domains, 0) << i;
+      continue;
+    }
+    ++fell_back;
+    ASSERT_GE(a.fallback_domains, 1) << i;
+    ASSERT_LE(a.fallback_domains, z0) << i;
+    // Checks: one per domain tried (the last, all domains, is the anchor: no check), then the
+    // bisection.
+    EXPECT_EQ(a.exact_checks, r.exact_checks + std::min(a.fallback_domains, z0 - 1) + o.fallback_steps) << i;
+    // The domains that did not move keep Z_R's coordinates exactly; the moved ones share t.
+    int moved = 0;
+    double t = -1;
+    for (int k = 0; k < z0; ++k) {
+      const std::vector<int> idx = block(k);
+      bool same = true;
+      for (const int j : idx) same = same && a.Z[j] == r.Z[j];
+      if (same) continue;
+      ++moved;
+      for (const int j : idx) {
+        const double d = double(za[j]) - double(r.Z[j]);
+        if (std::abs(d) < 1e-6) continue;
+        const double tj = (double(a.Z[j]) - double(r.Z[j])) / d;
+        if (t < 0) t = tj;
+        EXPECT_NEAR(tj, t, 1e-4) << i << " domain " << k;
+      }
+    }
+    EXPECT_LE(moved, a.fallback_domains) << i;
+    EXPECT_GT(t, 0) << i;
+    EXPECT_LE(t, 1 + 1e-6) << i;
+    if (a.fallback_domains == 1) {
+      ++partial;
+      // The one moved domain is the most involved in Z_R's collisions.
+      const CollisionResult c = brute_force_self_collisions(r.mesh_after, F);
+      ASSERT_FALSE(c.pairs.empty()) << i;
+      std::vector<int> faces;
+      for (const auto& p : c.pairs) faces.insert(faces.end(), {p[0], p[1]});
+      std::sort(faces.begin(), faces.end());
+      faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+      Eigen::VectorXd inv = Eigen::VectorXd::Zero(z0);
+      for (const int f : faces)
+        for (int k = 0; k < z0; ++k)
+          inv[k] += (double(M(k, F(f, 0))) + M(k, F(f, 1)) + M(k, F(f, 2))) / 3;
+      int best = 0;
+      inv.maxCoeff(&best);
+      for (const int j : block(best)) EXPECT_NE(a.Z[j], r.Z[j]) << i;
+      for (int k = 0; k < z0; ++k) {
+        if (k == best) continue;
+        for (const int j : block(k)) EXPECT_EQ(a.Z[j], r.Z[j]) << i;
+      }
+    }
+  }
+  EXPECT_GE(fell_back, 1);
+  std::printf("local fallback: %d of %d starts fell back, %d moved one domain\n", fell_back,
+              int(w.colliding.rows()), partial);
+}
+
+// ResolveMetric::Mesh: the rounds minimise (Z - Z*)^T G (Z - Z*) with G = L J^T J / tr + I,
+// J the Jacobian of decode at Z* (here by central differences, independently of the
+// resolver's forward ones). Each metric's solution is (nearly) the better one in its own
+// metric, and the mesh metric's moves the decoded mesh less on average.
+TEST(Resolve, MeshMetricMovesTheMeshLess) {
+  const World& w = world();
+  const int L = w.space->latent_dim();
+  ResolveOptions o;
+  o.max_rounds = 1;
+  o.exact_fallback = false;
+  o.exact_refine = false;
+  ResolveOptions m = o;
+  m.metric = ResolveMetric::Mesh;
+  const Resolver lat(*w.space, *w.net, *w.exact, o), mesh(*w.space, *w.net, *w.exact, m);
+  int both = 0, own_lat = 0, own_mesh = 0;
+  double drift_lat = 0, drift_mesh = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const Eigen::VectorXf zs = w.colliding.row(i).transpose();
+    const ResolveResult a = lat.solve(zs.data()), b = mesh.solve(zs.data());
+    // The box (widened to hold Z*) holds in the whitened variables too.
+    for (int k = 0; k < L; ++k) {
+      EXPECT_GE(b.Z[k], std::min(w.space->box().lo[k], zs[k]) - 1e-6f) << i;
+      EXPECT_LE(b.Z[k], std::max(w.space->box().hi[k], zs[k]) + 1e-6f) << i;
+    }
+    EXPECT_EQ(b.constraint, w.net->probability(b.Z.data())) << i;
+    if (!a.solver_success || !b.solver_success) continue;
+    ++both;
+    const Vertices V0 = decode(zs);
+    Eigen::MatrixXd J(V0.size(), L);
+    for (int j = 0; j < L; ++j) {
+      const double h = 1e-3 * double(w.space->box().hi[j] - w.space->box().lo[j]);
+      Eigen::VectorXf p = zs, q = zs;
+      p[j] += float(h);
+      q[j] -= float(h);
+      const Vertices Vp = decode(p), Vq = decode(q);
+      J.col(j) = (Eigen::Map<const Eigen::VectorXd>(Vp.data(), Vp.size()) -
+                  Eigen::Map<const Eigen::VectorXd>(Vq.data(), Vq.size())) /
+                 (double(p[j]) - double(q[j]));
+    }
+    Eigen::MatrixXd G = J.transpose() * J;
+    G *= L / G.trace();
+    G.diagonal().array() += 1;
+    const Eigen::VectorXd da = (a.Z - zs).cast<double>(), db = (b.Z - zs).cast<double>();
+    own_lat += da.squaredNorm() <= db.squaredNorm() * (1 + 1e-3);
+    own_mesh += db.dot(G * db) <= da.dot(G * da) * (1 + 1e-3);
+    drift_lat += (a.mesh_after - V0).rowwise().norm().mean();
+    drift_mesh += (b.mesh_after - V0).rowwise().norm().mean();
+  }
+  std::printf("mesh metric: %d starts solved by both; own metric better %d (latent) / %d (mesh); "
+              "mean drift %.4g (latent) / %.4g (mesh)\n", both, own_lat, own_mesh,
+              drift_lat / std::max(both, 1), drift_mesh / std::max(both, 1));
+  ASSERT_GE(both, 4);
+  EXPECT_GE(own_lat, both - 1);
+  EXPECT_GE(own_mesh, both - 1);
+  EXPECT_LT(drift_mesh, drift_lat);
+  EXPECT_EQ(to_string(ResolveMetric::Mesh), "mesh");
+  EXPECT_EQ(parse_resolve_metric("latent"), ResolveMetric::Latent);
+  EXPECT_EQ(parse_resolve_metric("mesh"), ResolveMetric::Mesh);
+  EXPECT_THROW(parse_resolve_metric("euclid"), InvalidArgument);
 }
 
 TEST(Resolve, ExactRefinementPullsBackToTheTrueBoundary) {
@@ -524,6 +705,18 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   const std::string first = poses[0]["id"];
   const MatrixXfR Z = w.space->box().sample(12, std::stoll(first), 1);
   EXPECT_EQ(Z, w.colliding.topRows(1));
+  EXPECT_EQ(sum["local_fallback"], true);
+  for (const auto& p : poses)
+    EXPECT_EQ(p["fallback_domains"].get<int>() > 0, p["fallback"].get<bool>()) << p["id"];
+  // --no-local-fallback: a fallback moves every domain (the whole segment to the anchor).
+  const std::string out2 = temp("cli_random_whole");
+  const CmdResult r2 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                           " --random 3 --seed 12 --out " + out2 + " --json --no-local-fallback");
+  ASSERT_EQ(r2.status, 0) << r2.out;
+  EXPECT_EQ(nlohmann::json::parse(r2.out)["local_fallback"], false);
+  for (const auto& p : read_json(out2 + "/poses.json"))
+    EXPECT_EQ(p["fallback_domains"].get<int>(),
+              p["fallback"].get<bool>() ? w.space->embedding().z0() : 0) << p["id"];
 }
 
 TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
@@ -727,6 +920,7 @@ TEST(Cli, ResolveErrorsAreOneLine) {
   expect_one_line_error("resolve --model " + dir + "/nomodel --detector " + w.detector_path +
                         " --random 1 --out " + dir + "/a");
   expect_one_line_error(base + " --random 1 --algorithm newton --out " + dir + "/a");
+  expect_one_line_error(base + " --random 1 --metric euclid --out " + dir + "/m");
   expect_one_line_error(base + " --random 1 --threshold 2 --out " + dir + "/a");
   // A mesh of another topology.
   Vertices V(3, 3);
