@@ -303,17 +303,21 @@ void Resolver::set_anchor(const float* z) {
 }
 
 Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const {
-  // Forward differences of decode at z, steps of 1e-3 of the box's width per coordinate.
+  // Forward differences of decode at z, steps of 1e-3 of the box's width per coordinate, the
+  // L stepped codes decoded as one batch (in parallel; each row's mesh is the one decode_one
+  // gives).
   const int L = space_.latent_dim();
   const Eigen::Index n = V.size();
+  MatrixXfR Zs(L, L);
+  for (int j = 0; j < L; ++j) {
+    Zs.row(j) = z.transpose();
+    Zs(j, j) += 1e-3f * std::max(space_.box().hi[j] - space_.box().lo[j], 1e-6f);
+  }
+  const std::vector<Vertices> Vs = space_.decode(Zs);
   Eigen::MatrixXd J(n, L);
   for (int j = 0; j < L; ++j) {
-    Eigen::VectorXf zj = z;
-    const float h = 1e-3f * std::max(space_.box().hi[j] - space_.box().lo[j], 1e-6f);
-    zj[j] += h;
-    const double hd = double(zj[j]) - double(z[j]);  // the step the floats took
-    const Vertices Vj = space_.decode_one(zj.data());
-    J.col(j) = (Eigen::Map<const Eigen::VectorXd>(Vj.data(), n) -
+    const double hd = double(Zs(j, j)) - double(z[j]);  // the step the floats took
+    J.col(j) = (Eigen::Map<const Eigen::VectorXd>(Vs[size_t(j)].data(), n) -
                 Eigen::Map<const Eigen::VectorXd>(V.data(), n)) / hd;
   }
   Eigen::MatrixXd G = J.transpose() * J;
