@@ -171,8 +171,8 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
   // SLSQP's quasi-Newton model fits at once (in x, G's spread of eigenvalues cost it twice the
   // evaluations: SCAPE median 88 against 44), and x = z* + C^-T y.
   Eigen::MatrixXd T;
-  if (G) {
-    const Eigen::LLT<Eigen::MatrixXd> llt(*G);
+  const Eigen::LLT<Eigen::MatrixXd> llt(G ? *G : Eigen::MatrixXd());
+  if (G && llt.info() == Eigen::Success) {  // (G is positive definite by construction)
     T = llt.matrixU().solve(Eigen::MatrixXd::Identity(n, n));  // C^-T (upper triangular)
     s.T = &T;
     s.lo = &lo;

@@ -70,7 +70,8 @@ enum class ResolveMetric {
   // decode at Z* (forward differences, L extra decodes per pose): the decoded mesh's squared
   // vertex displacement to first order plus the latent distance, each scaled to a mean
   // eigenvalue of 1 (the latent term keeps the solve where the linearisation holds). Prefers
-  // the directions that move the mesh least.
+  // the directions that move the mesh least. (Should J not be finite, which a finite code's
+  // decode never gives, the rounds fall back to the latent metric.)
   Mesh,
 };
 // "latent" | "mesh"; InvalidArgument otherwise.
