@@ -71,8 +71,9 @@ def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
     certified z back towards z* along [z*, z] to the exactly free point nearest z*
     (``refine_t``).
     ``metric``: "latent" (the rounds minimise ||z - z*||^2, the paper's) or "mesh" (the decoded
-    mesh's squared displacement to first order plus the latent distance; about a quarter less
-    drift for 2-5x the time). ``algorithm``: "slsqp" or "auglag". ``keep_in_box``: bound z to the latent box the
+    mesh's squared displacement to first order plus the latent distance; 25-34% less mean
+    drift for 1.5-2.1x the time on SCAPE, vlasic-samba and the built-in body).
+    ``algorithm``: "slsqp" or "auglag". ``keep_in_box``: bound z to the latent box the
     detector was trained on (widened to contain z*; the CLI's default, ``--no-box`` lifts it).
     Releases the GIL while it runs.
     """
