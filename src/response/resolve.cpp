@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <nlopt.hpp>
 #include <vector>
 
@@ -159,28 +160,39 @@ const char* result_name(nlopt::result r) {
   }
 }
 
-// One constrained solve from x (in place); returns the evaluations used.
+// The mesh metric's change of variables, factored once per pose: G = C C^T (Cholesky), the
+// solver's variables y = U (x - z*) with U = C^T, and x = z* + T y with T = U^-1. In y the
+// objective is ||y||^2, which SLSQP's quasi-Newton model fits at once (in x, G's spread of
+// eigenvalues cost it twice the evaluations: SCAPE median 88 against 44).
+struct Whitening {
+  Eigen::LLT<Eigen::MatrixXd> llt;  // U = llt.matrixU()
+  Eigen::MatrixXd T;
+};
+
+// Empty when the factorisation fails (G is positive definite by construction).
+std::optional<Whitening> whitening(const Eigen::MatrixXd& G) {
+  Whitening w{Eigen::LLT<Eigen::MatrixXd>(G), {}};
+  if (w.llt.info() != Eigen::Success) return std::nullopt;
+  w.T = w.llt.matrixU().solve(Eigen::MatrixXd::Identity(G.rows(), G.cols()));
+  return w;
+}
+
+// One constrained solve from x (in place); returns the evaluations used. w: the mesh
+// metric's whitening (nullptr: the latent metric).
 int solve_round(std::string& status, const CollisionDetectorNet& net, const float* z_star,
-                const Eigen::MatrixXd* G, std::vector<double>& x, double threshold,
+                const Whitening* w, std::vector<double>& x, double threshold,
                 const ResolveOptions& o, const std::vector<double>& lo, const std::vector<double>& hi) {
   const unsigned n = unsigned(x.size());
   RoundState s;
   s.net = &net;
   s.z_star = z_star;
-  // The mesh metric: G = C C^T (Cholesky); in y = C^T (x - z*) the objective is ||y||^2, which
-  // SLSQP's quasi-Newton model fits at once (in x, G's spread of eigenvalues cost it twice the
-  // evaluations: SCAPE median 88 against 44), and x = z* + C^-T y.
-  Eigen::MatrixXd T;
-  const Eigen::LLT<Eigen::MatrixXd> llt(G ? *G : Eigen::MatrixXd());
-  if (G && llt.info() == Eigen::Success) {  // (G is positive definite by construction)
-    T = llt.matrixU().solve(Eigen::MatrixXd::Identity(n, n));  // C^-T (upper triangular)
-    s.T = &T;
+  if (w) {
+    s.T = &w->T;
     s.lo = &lo;
     s.hi = &hi;
-    const Eigen::Map<const Eigen::VectorXd> xm(x.data(), n);
-    Eigen::VectorXd d = xm;
+    Eigen::VectorXd d = Eigen::Map<const Eigen::VectorXd>(x.data(), n);
     for (unsigned i = 0; i < n; ++i) d[i] -= double(z_star[i]);
-    const Eigen::VectorXd y = llt.matrixU() * d;  // C^T d
+    const Eigen::VectorXd y = w->llt.matrixU() * d;
     x.assign(y.data(), y.data() + n);
   }
   s.L = int(n);
@@ -426,15 +438,15 @@ ResolveResult Resolver::solve(const float* z_star) const {
       hi[i] = std::max(double(space.box().hi[i]), x[i]);
     }
   }
-  Eigen::MatrixXd G;  // the mesh metric at Z* (options.metric == Mesh)
-  if (options.metric == ResolveMetric::Mesh) G = mesh_metric(zs, r.mesh_before);
+  std::optional<Whitening> white;  // the mesh metric at Z*, factored (options.metric == Mesh)
+  if (options.metric == ResolveMetric::Mesh) white = whitening(mesh_metric(zs, r.mesh_before));
   std::vector<int> faces_after;  // the colliding faces of the last round's point
   double t = options.threshold;
   for (int round = 1; round <= options.max_rounds; ++round) {
     r.rounds = round;
     r.threshold = t;
-    r.iterations += solve_round(r.solver_status, classifier, z_star, G.size() ? &G : nullptr, x, t,
-                                options, lo, hi);
+    r.iterations += solve_round(r.solver_status, classifier, z_star, white ? &*white : nullptr, x,
+                                t, options, lo, hi);
     r.Z.resize(L);
     for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
     r.constraint = classifier.probability(r.Z.data());

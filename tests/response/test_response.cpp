@@ -18,7 +18,6 @@
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
 #include "exact_reference.h"
-#include "collision/self_collision.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
@@ -310,16 +309,12 @@ TEST(Resolve, ExactQueriesAgreeWithBruteForce) {
   for (int i = 0; i < w.colliding.rows(); ++i) meshes.push_back(decode(w.colliding.row(i).transpose()));
   int colliding = 0;
   for (const Vertices& V : meshes) {
-    const CollisionResult c = brute_force_self_collisions(V, w.space->faces());
-    std::vector<int> faces;
-    for (const auto& p : c.pairs) faces.insert(faces.end(), {p[0], p[1]});
-    std::sort(faces.begin(), faces.end());
-    faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+    const std::vector<int> faces = test::brute_force_faces(V, w.space->faces());
     const ExactCheck e = exact_check(*w.exact, V);
     EXPECT_EQ(e.faces, faces);
     EXPECT_EQ(exact_colliding_faces(*w.exact, V), faces);
     EXPECT_EQ(exact_collides(*w.exact, V), !faces.empty());
-    EXPECT_EQ(e.pairs, int(c.pairs.size()));
+    EXPECT_EQ(e.pairs, test::brute_force_pairs(V, w.space->faces()));
     colliding += !faces.empty();
   }
   EXPECT_EQ(colliding, int(w.colliding.rows()));  // the anchor is free, every start collides
@@ -393,12 +388,8 @@ TEST(Resolve, LocalFallbackMovesOnlyTheCollidingDomains) {
     if (a.fallback_domains == 1) {
       ++partial;
       // The one moved domain is the most involved in Z_R's collisions.
-      const CollisionResult c = brute_force_self_collisions(r.mesh_after, F);
-      ASSERT_FALSE(c.pairs.empty()) << i;
-      std::vector<int> faces;
-      for (const auto& p : c.pairs) faces.insert(faces.end(), {p[0], p[1]});
-      std::sort(faces.begin(), faces.end());
-      faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+      const std::vector<int> faces = test::brute_force_faces(r.mesh_after, F);
+      ASSERT_FALSE(faces.empty()) << i;
       Eigen::VectorXd inv = Eigen::VectorXd::Zero(z0);
       for (const int f : faces)
         for (int k = 0; k < z0; ++k)
