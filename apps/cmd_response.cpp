@@ -5,6 +5,7 @@
 //                      [--max-iterations 200] [--algorithm slsqp|auglag] [--metric latent|mesh]
 //                      [--threads 1]
 //                      [--no-fallback] [--fallback-steps 12] [--no-local-fallback]
+//                      [--no-push-fallback]
 //                      [--no-refine] [--refine-steps 10]
 // Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
@@ -134,7 +135,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   fs::create_directories(dir);
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
   std::vector<double> iters, ms, drift, decrease, change;
-  long long solved = 0, certified = 0, classified = 0, fallback = 0;
+  long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0;
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
     const ResolveResult r = resolver.solve(s.z.data());
@@ -145,6 +146,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"certified", r.certified},
                                 {"fallback", r.fallback},
                                 {"fallback_domains", r.fallback_domains},
+                                {"pushed", r.pushed},
                                 {"refine_t", r.refine_t},
                                 {"solver_success", r.solver_success},
                                 {"classifier_success", r.classifier_success},
@@ -168,6 +170,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     certified += r.certified;
     classified += r.classifier_success;
     fallback += r.fallback;
+    pushed += r.pushed;
     iters.push_back(r.iterations);
     ms.push_back(r.milliseconds);
     drift.push_back(drift_mm);
@@ -188,6 +191,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       // Certified by a round (the learned constraint alone) and by the exact fallback.
       {"certified_by_rounds_rate", (certified - fallback) / n},
       {"fallback_rate", fallback / n},
+      // Of those, the poses whose answer is the push fallback's (nearer than the anchor's).
+      {"pushed_rate", pushed / n},
       {"classifier_success_rate", classified / n},
       {"energy_decrease", mean(decrease)},
       // The mean is dominated by the few uncertified poses whose energy grew; the median is
@@ -208,6 +213,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"keep_in_box", c.opt.keep_in_box},
       {"exact_fallback", c.opt.exact_fallback && resolver.has_anchor()},
       {"local_fallback", c.opt.local_fallback},
+      {"push_fallback", c.opt.push_fallback},
       {"exact_refine", c.opt.exact_refine},
       {"activation", to_string(net.activation())},
       {"latent_dim", space.latent_dim()}};
@@ -401,6 +407,10 @@ void register_response(CLI::App& app) {
               "the fallback bisects the whole segment to the anchor (default: it first moves "
               "only the latent blocks of the domains that still collide, one domain at a time, "
               "and bisects towards the first such point that is exactly free)");
+  r->add_flag("--no-push-fallback", [c](std::int64_t) { c->opt.push_fallback = false; },
+              "only the anchor's fallback (default: also follow the exact collisions' separating "
+              "displacement from the rounds' point, through the decoder's Jacobian, and keep "
+              "whichever answer moves the mesh less)");
   r->add_flag("--no-refine", [c](std::int64_t) { c->opt.exact_refine = false; },
               "keep the certified point as found (default: bisect back towards the start with "
               "the exact detector, to the free point nearest it on that segment)");

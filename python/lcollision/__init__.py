@@ -55,19 +55,22 @@ __all__ = [
 
 def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
             max_iterations=200, algorithm="slsqp", keep_in_box=True, exact_fallback=True,
-            exact_refine=True, local_fallback=True, metric="latent"):
+            exact_refine=True, local_fallback=True, metric="latent", push_fallback=True):
     """Collision response: the nearest code to ``z`` (float [L]; a torch tensor is detached)
     that the classifier calls collision-free (probability <= threshold, tightened over up to
     ``max_rounds`` rounds towards ``min_threshold``), certified by the exact detector.
 
     Returns a ResolveResult: certified, solver_success, classifier_success, solver_status,
     iterations, ms, probability, threshold, distance, rounds, energy_before/_after,
-    pairs_before/_after, fallback, fallback_domains, refine_t, exact_checks, z
+    pairs_before/_after, fallback, fallback_domains, pushed, refine_t, exact_checks, z
     (float32 [L]), mesh_before/mesh_after (float64 [#V, 3]). ``exact_fallback``: when no round
     certifies, bisect the segment towards a collision-free anchor code with the exact detector
     (``fallback`` = True on the result); off, such a pose is returned with certified = False.
     ``local_fallback``: first move only the latent blocks of the domains that still collide to
-    the anchor's, one domain at a time (``fallback_domains``). ``exact_refine``: pull a
+    the anchor's, one domain at a time (``fallback_domains``). ``push_fallback``: also follow
+    the exact collisions' separating displacement from the rounds' point (through the
+    decoder's Jacobian) and keep that answer when it moves the mesh less (``pushed``).
+    ``exact_refine``: pull a
     certified z back towards z* along [z*, z] to the exactly free point nearest z*
     (``refine_t``).
     ``metric``: "latent" (the rounds minimise ||z - z*||^2, the paper's) or "mesh" (the decoded
@@ -79,7 +82,8 @@ def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
     """
     return _lcollision._resolve(space, detector, _as_numpy_code(z, "z"), threshold,
                                 min_threshold, max_rounds, max_iterations, algorithm, keep_in_box,
-                                exact_fallback, exact_refine, local_fallback, metric)
+                                exact_fallback, exact_refine, local_fallback, metric,
+                                push_fallback)
 
 
 def _as_numpy_code(z, arg):

@@ -642,6 +642,8 @@ PYBIND11_MODULE(_lcollision, m) {
       .def_readonly("refine_t", &ResolveResult::refine_t, "z = z* + refine_t (z_found - z*) (1: not refined)")
       .def_readonly("fallback_domains", &ResolveResult::fallback_domains,
                     "domains whose latent blocks the fallback moved (0: no fallback)")
+      .def_readonly("pushed", &ResolveResult::pushed,
+                    "the fallback's answer is the push fallback's (nearer than the anchor's)")
       .def_property_readonly("z", [](const ResolveResult& r) {
         return floats_to_numpy(r.Z.data(), 1, r.Z.size(), false);
       })
@@ -657,7 +659,7 @@ PYBIND11_MODULE(_lcollision, m) {
   m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
                        double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm,
                        bool keep_in_box, bool exact_fallback, bool exact_refine, bool local_fallback,
-                       const std::string& metric) {
+                       const std::string& metric, bool push_fallback) {
         ResolveOptions o;
         o.threshold = threshold;
         o.min_threshold = min_threshold;
@@ -668,10 +670,12 @@ PYBIND11_MODULE(_lcollision, m) {
         o.exact_fallback = exact_fallback;
         o.exact_refine = exact_refine;
         o.local_fallback = local_fallback;
+        o.push_fallback = push_fallback;
         o.metric = parse_resolve_metric(metric);
         return run_resolve(s, n, z, o);
       }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
       py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 2, py::arg("max_iterations") = 200,
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
-      py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent");
+      py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
+      py::arg("push_fallback") = true);
 }

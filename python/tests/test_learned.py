@@ -250,6 +250,14 @@ def test_resolve_is_certified(net, space, model):
             assert 1 <= on.fallback_domains <= whole.fallback_domains
         else:
             assert on.fallback_domains == whole.fallback_domains == 0
+        # The push fallback's answer is kept only when it moves the mesh less.
+        nopush = lcollision.resolve(space, net, zs, max_iterations=1, max_rounds=1,
+                                    push_fallback=False)
+        assert not nopush.pushed and (on.fallback or not on.pushed)
+        moved = lambda r: np.linalg.norm(r.mesh_after - r.mesh_before, axis=1).mean()
+        assert moved(on) <= moved(nopush) + 1e-12
+        if not on.pushed:
+            assert np.array_equal(on.z, nopush.z)
     # The mesh metric is accepted, certifies, and another name is a ValueError.
     m = lcollision.resolve(space, net, starts[0], metric="mesh")
     assert m.certified == (not det.check(m.mesh_after).colliding)

@@ -18,4 +18,11 @@ namespace lcol {
 double triangle_penetration_depth(const Vec3& p1, const Vec3& q1, const Vec3& r1,
                                   const Vec3& p2, const Vec3& q2, const Vec3& r2);
 
+// The same depth, and in `direction` the unit axis it is taken along, signed so that moving
+// the first triangle (p1, q1, r1) by depth * direction (or the second by -depth * direction)
+// brings the two to touching: the translational separation of least length. direction is
+// zero when the depth is 0.
+double triangle_penetration_depth(const Vec3& p1, const Vec3& q1, const Vec3& r1,
+                                  const Vec3& p2, const Vec3& q2, const Vec3& r2, Vec3* direction);
+
 }  // namespace lcol

@@ -29,4 +29,16 @@ std::vector<int> exact_colliding_faces(const SelfCollisionDetector& det, const V
 bool exact_collides(const SelfCollisionDetector& det, const Vertices& V);
 int exact_num_vertices(const SelfCollisionDetector& det);
 
+// The separating displacement of V's self-collisions (what the response's push fallback
+// follows): for each colliding pair (a, b), with penetration depth d along its unit axis u
+// (triangle_penetration_depth with a direction: moving a by d u, or b by -d u, separates
+// them), a's corners get +d u / 2 and b's -d u / 2; D holds, per vertex, the mean of these
+// over the pairs it is a corner of (zero at every other vertex). Units: those of V.
+struct PushField {
+  bool colliding = false;
+  double energy = 0;  // sum of d^2 over the pairs (the PDe-sum of exact_check)
+  Vertices D;         // #V x 3
+};
+PushField exact_push_field(const SelfCollisionDetector& det, const Vertices& V);
+
 }  // namespace lcol

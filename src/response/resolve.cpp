@@ -146,6 +146,14 @@ void check_options(const ResolveOptions& o) {
   if (!(o.tolerance > 0) || !(o.constraint_tolerance > 0)) bad("tolerances must be > 0");
   if (o.fallback_steps < 1 || o.fallback_steps > 60) bad("fallback_steps must be in 1..60");
   if (o.refine_steps < 1 || o.refine_steps > 60) bad("refine_steps must be in 1..60");
+  if (o.push_iterations < 1 || o.push_iterations > 100) bad("push_iterations must be in 1..100");
+  if (o.push_bisect_steps < 0 || o.push_bisect_steps > 60) bad("push_bisect_steps must be in 0..60");
+}
+
+// Mean vertex displacement between two meshes of one topology (mesh units).
+double mean_displacement(const Vertices& a, const Vertices& b) {
+  if (a.rows() == 0) return 0;
+  return (a - b).rowwise().norm().mean();
 }
 
 const char* result_name(nlopt::result r) {
@@ -314,7 +322,7 @@ void Resolver::set_anchor(const float* z) {
   anchor_mesh_ = std::move(m);
 }
 
-Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const {
+Eigen::MatrixXd Resolver::decode_jacobian(const Eigen::VectorXf& z, const Vertices& V) const {
   // Forward differences of decode at z, steps of 1e-3 of the box's width per coordinate, the
   // L stepped codes decoded as one batch (in parallel; each row's mesh is the one decode_one
   // gives).
@@ -332,6 +340,12 @@ Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& 
     J.col(j) = (Eigen::Map<const Eigen::VectorXd>(Vs[size_t(j)].data(), n) -
                 Eigen::Map<const Eigen::VectorXd>(V.data(), n)) / hd;
   }
+  return J;
+}
+
+Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const {
+  const int L = space_.latent_dim();
+  const Eigen::MatrixXd J = decode_jacobian(z, V);
   Eigen::MatrixXd G = J.transpose() * J;
   // J^T J scaled to a mean eigenvalue of 1, plus the identity (the latent metric, of the same
   // size): the linearisation holds near Z* only, and without the second term the solve runs
@@ -342,6 +356,81 @@ Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& 
   G *= double(L) / tr;
   G.diagonal().array() += 1.0;
   return G;
+}
+
+bool Resolver::push(const Eigen::VectorXf& zr, Vertices V, const std::vector<double>& lo,
+                    const std::vector<double>& hi, Eigen::VectorXf& z_out, Vertices& mesh_out,
+                    ResolveResult& r) const {
+  const int L = space_.latent_dim();
+  const Eigen::MatrixXd J = decode_jacobian(zr, V);
+  Eigen::MatrixXd A = J.transpose() * J;
+  const double tr = A.trace();
+  if (!(tr > 0) || !std::isfinite(tr)) return false;  // decode does not move: nothing to follow
+  A.diagonal().array() += 1e-6 * tr / L;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+  if (ldlt.info() != Eigen::Success) return false;
+  auto clamp = [&](Eigen::VectorXf x) {
+    if (!lo.empty())
+      for (int i = 0; i < L; ++i) x[i] = float(std::clamp(double(x[i]), lo[i], hi[i]));
+    return x;
+  };
+  Eigen::VectorXf z = zr;
+  PushField field = exact_push_field(exact_, V);
+  ++r.exact_checks;
+  for (int it = 0; it < options_.push_iterations && field.colliding; ++it) {
+    const Eigen::VectorXd rhs =
+        J.transpose() * Eigen::Map<const Eigen::VectorXd>(field.D.data(), field.D.size());
+    const Eigen::VectorXf dz = ldlt.solve(rhs).cast<float>();
+    if (!dz.allFinite() || dz.squaredNorm() == 0) return false;
+    // Along the ray z + s dz (clamped): s = 1, 2, 4, ... until free, or until the exact
+    // energy has not fallen below the ray's best for two steps running.
+    double prev = 0, best_energy = field.energy;
+    Eigen::VectorXf best_z = z;
+    Vertices best_V;
+    PushField best_field;
+    int worse = 0;
+    for (double step = 1; step <= 65536; step *= 2) {
+      const Eigen::VectorXf zt = clamp(z + float(step) * dz);
+      Vertices Vt = space_.decode_one(zt.data());
+      PushField ft = exact_push_field(exact_, Vt);
+      ++r.exact_checks;
+      if (!ft.colliding) {
+        // Bisect [prev, step] (prev's point collides) with yes / no checks.
+        double a = prev, b = step;
+        Eigen::VectorXf zb = zt;
+        for (int k = 0; k < options_.push_bisect_steps; ++k) {
+          const double m = 0.5 * (a + b);
+          const Eigen::VectorXf zm = clamp(z + float(m) * dz);
+          Vertices Vm = space_.decode_one(zm.data());
+          ++r.exact_checks;
+          if (exact_collides(exact_, Vm)) {
+            a = m;
+          } else {
+            b = m;
+            zb = zm;
+            Vt = std::move(Vm);
+          }
+        }
+        z_out = zb;
+        mesh_out = std::move(Vt);
+        return true;
+      }
+      if (ft.energy < best_energy) {
+        best_energy = ft.energy;
+        best_z = zt;
+        best_V = std::move(Vt);
+        best_field = std::move(ft);
+        worse = 0;
+      } else if (++worse >= 2) {
+        break;
+      }
+      prev = step;
+    }
+    if (best_V.rows() == 0) return false;  // no point of the ray lowered the energy
+    z = best_z;
+    field = std::move(best_field);
+  }
+  return false;
 }
 
 Eigen::VectorXd Resolver::involvement(const std::vector<int>& faces) const {
@@ -466,15 +555,50 @@ ResolveResult Resolver::solve(const float* z_star) const {
   // The paper's success is the optimiser's result, before any fallback or refinement.
   r.round_constraint = r.constraint;
   r.classifier_success = r.constraint <= options.threshold;
-  if (!r.certified && options.exact_fallback && has_anchor()) {
-    // Bisection towards the anchor (exactly free) from Z_R (colliding).
-    const Eigen::VectorXf zr = r.Z;
-    fallback(zr, std::move(faces_after), r);
-  }
-  if (r.certified && options.exact_refine) {
-    // Pull back towards Z* (which collides) along [Z*, Z]: the free point nearest Z* there.
-    const Eigen::VectorXf zc = r.Z;
-    r.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, std::move(r.mesh_after), options.refine_steps, r);
+  // Pull back towards Z* (which collides) along [Z*, Z]: the free point nearest Z* there.
+  auto refine = [&](ResolveResult& c) {
+    if (!c.certified || !options.exact_refine) return;
+    const Eigen::VectorXf zc = c.Z;
+    c.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, std::move(c.mesh_after), options.refine_steps, c);
+  };
+  if (!r.certified && options.exact_fallback) {
+    const Eigen::VectorXf zr = r.Z;  // Z_R, colliding
+    std::optional<ResolveResult> pushed;
+    if (options.push_fallback) {
+      ResolveResult p = r;
+      p.exact_checks = 0;
+      Eigen::VectorXf zp;
+      Vertices mp;
+      if (push(zr, r.mesh_after, lo, hi, zp, mp, p)) {
+        p.Z = zp;
+        p.mesh_after = std::move(mp);
+        p.energy_after = 0;
+        p.pairs_after = 0;
+        p.certified = true;
+        p.fallback = true;
+        p.pushed = true;
+        refine(p);
+      }
+      pushed = std::move(p);
+    }
+    if (has_anchor()) {
+      // Bisection towards the anchor (exactly free) from Z_R (colliding).
+      fallback(zr, std::move(faces_after), r);
+      refine(r);
+    }
+    if (pushed) {
+      r.exact_checks += pushed->exact_checks;
+      if (pushed->certified &&
+          (!r.certified || mean_displacement(pushed->mesh_after, r.mesh_before) <
+                               mean_displacement(r.mesh_after, r.mesh_before))) {
+        const int checks = r.exact_checks, domains = r.fallback_domains;
+        r = std::move(*pushed);
+        r.exact_checks = checks;
+        r.fallback_domains = domains;
+      }
+    }
+  } else {
+    refine(r);
   }
   r.constraint = classifier.probability(r.Z.data());
   r.distance = double((r.Z - zs).norm());

@@ -28,6 +28,19 @@
 //   Z_S ends the search and [Z_R, Z_S] is bisected as above (fallback_domains = |S|). With
 //   every domain moved Z_S is the anchor itself, so the local fallback always certifies, as
 //   the whole-segment one does; it moves the body parts that collide and leaves the others.
+//   Push fallback (options.push_fallback, default on): beside the anchor's, a fallback that
+//   follows the exact collisions instead of the straight way to the reference pose. From Z_R,
+//   with J the Jacobian of decode at Z_R (forward differences, one parallel batch of L
+//   decodes) and D the separating displacement of the colliding pairs (exact_push_field:
+//   each pair pushed apart along its penetration axis by its depth), the latent step dz =
+//   argmin ||J dz - D||^2 (+ a 1e-6 ridge) is followed as far as needed: Z + s dz clamped to
+//   the box for s = 1, 2, 4, ... (an exact check each) until a point is free, then [the last
+//   colliding s, the free s] is bisected in push_bisect_steps yes / no checks; when the
+//   energy stops falling first (twice in a row), the lowest-energy point of the ray becomes
+//   the next iteration's start (at most push_iterations). Both fallbacks run (each followed
+//   by the refinement below) and the answer whose decoded mesh moved less (mean vertex
+//   displacement from decode(Z*)) is kept (pushed = true when it is the push's); when the
+//   push finds no free point, the anchor's answer stands.
 //   Exact refinement (options.exact_refine, default on): a certified Z is pulled back towards
 //   Z* along the segment [Z*, Z] by the same bisection (Z* collides, Z is free): Z becomes
 //   Z* + t (Z - Z*), the free end nearest Z* found in refine_steps checks (refine_t = t; the
@@ -104,6 +117,10 @@ struct ResolveOptions {
   int refine_steps = 10;
   // Local fallback (see above): move the colliding domains' blocks first.
   bool local_fallback = true;
+  // Push fallback (see above), tried beside the anchor's; kept when its mesh moved less.
+  bool push_fallback = true;
+  int push_iterations = 6;     // rays followed from Z_R (each from the last one's best point)
+  int push_bisect_steps = 6;   // yes / no checks of the bisection on the free ray's last step
 };
 
 struct ResolveResult {
@@ -131,7 +148,9 @@ struct ResolveResult {
   int pairs_before = 0, pairs_after = 0;  // colliding triangle pairs (exact)
   bool fallback = false;        // certified by the exact fallback, not by a round
   double refine_t = 1;          // the refinement's t (1: not refined, or nothing nearer found)
-  int fallback_domains = 0;     // domains whose blocks the fallback moved (z0: all; 0: none)
+  int fallback_domains = 0;     // domains whose blocks the fallback moved (z0: all; 0: none;
+                                // a pushed answer keeps the anchor fallback's count)
+  bool pushed = false;          // the fallback's answer is the push fallback's
   int exact_checks = 0;         // exact checks of candidate points (rounds, fallback, refinement)
   Eigen::VectorXf Z;            // the final code
   Vertices mesh_before, mesh_after;  // decode(Z*), decode(Z)
@@ -163,6 +182,13 @@ class Resolver {
                       Vertices free_mesh, int steps, ResolveResult& r) const;
   // The fallback from the last round's point zr (colliding; faces: its colliding faces).
   void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, ResolveResult& r) const;
+  // The push fallback from zr (colliding, V = decode(zr)) within [lo, hi] (empty: no box):
+  // true and z / mesh set to an exactly free point, or false; counts its checks in r.
+  bool push(const Eigen::VectorXf& zr, Vertices V, const std::vector<double>& lo,
+            const std::vector<double>& hi, Eigen::VectorXf& z, Vertices& mesh,
+            ResolveResult& r) const;
+  // J (3#V x L, row-major vertex order) of decode at z (V = decode(z)), forward differences.
+  Eigen::MatrixXd decode_jacobian(const Eigen::VectorXf& z, const Vertices& V) const;
   // G of ResolveMetric::Mesh at z (V = decode(z)).
   Eigen::MatrixXd mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const;
   // Involvement of each domain in a set of faces (z0 numbers, see above).

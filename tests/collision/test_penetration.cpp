@@ -88,3 +88,73 @@ TEST(PenetrationDepth, MatchesNumericSearchAndIsSymmetric) {
     ++checked;
   }
 }
+
+// The axis of the depth: moving the first triangle by depth * direction brings the two to
+// touching along it, so any farther move along it separates them (independent exact test)
+// and a slightly shorter one does not; the second triangle moved by -direction likewise;
+// the depth with the axis is the depth without it.
+TEST(PenetrationDepth, DirectionSeparatesAtTheDepth) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int checked = 0;
+  while (checked < 40) {
+    Vec3 a[3], b[3];
+    for (auto& v : a) v = Vec3(u(rng), u(rng), u(rng));
+    for (auto& v : b) v = Vec3(u(rng), u(rng), u(rng)) * 0.6;
+    if (!lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2])) continue;
+    Vec3 d;
+    const double depth = lcol::triangle_penetration_depth(a[0], a[1], a[2], b[0], b[1], b[2], &d);
+    ASSERT_EQ(depth, pd(a, b));
+    ASSERT_GT(depth, 0);
+    EXPECT_NEAR(d.norm(), 1, 1e-12);
+    auto moved_hits = [&](double t, int which) {
+      const Vec3 s = t * depth * d;
+      return which == 0 ? lcol::triangles_intersect(a[0] + s, a[1] + s, a[2] + s, b[0], b[1], b[2])
+                        : lcol::triangles_intersect(a[0], a[1], a[2], b[0] - s, b[1] - s, b[2] - s);
+    };
+    for (int which = 0; which < 2; ++which) {
+      EXPECT_FALSE(moved_hits(1 + 1e-6, which)) << checked;
+      EXPECT_FALSE(moved_hits(2, which)) << checked;
+      EXPECT_TRUE(moved_hits(0.5, which)) << checked;  // the overlap along d is still depth / 2 > 0
+    }
+    ++checked;
+  }
+  // No penetration: depth 0 and a zero direction.
+  const Vec3 p(0, 0, 0), q(1, 0, 0), r(0, 1, 0);
+  Vec3 d(1, 1, 1);
+  EXPECT_EQ(lcol::triangle_penetration_depth(p, q, r, p + Vec3(0, 0, 2), q + Vec3(0, 0, 2),
+                                             r + Vec3(0, 0, 2), &d), 0);
+  EXPECT_EQ(d, Vec3::Zero());
+}
+
+// Scale: the depth of a scaled pair is the scaled depth, from 1e-150 to 1e150 (the axes'
+// squared lengths are products of four coordinates: unscaled they overflow near 1e77 and go
+// subnormal near 1e-80, which once gave a depth of 0 for a pair that penetrates), and the
+// energy of the detector follows.
+TEST(PenetrationDepth, ScalesLinearlyOverTheWholeRange) {
+  // A triangle pierced by a vertical one: depth 0.3 * sqrt(2) (the audit's case).
+  const Vec3 a[3] = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0)};
+  const Vec3 b[3] = {Vec3(0.2, 0.2, -1), Vec3(0.2, 0.2, 1), Vec3(1, 1, 0)};
+  const double d1 = pd(a, b);
+  EXPECT_NEAR(d1, 0.3 * std::sqrt(2.0), 1e-12);
+  for (const double s : {1e-150, 1e-100, 1e-82, 1e-80, 1e-6, 1e6, 1e77, 1e80, 1e100, 1e150}) {
+    Vec3 as[3], bs[3];
+    for (int i = 0; i < 3; ++i) {
+      as[i] = s * a[i];
+      bs[i] = s * b[i];
+    }
+    Vec3 d;
+    const double ds = lcol::triangle_penetration_depth(as[0], as[1], as[2], bs[0], bs[1], bs[2], &d);
+    EXPECT_NEAR(ds / s, d1, 1e-12 * d1) << s;
+    EXPECT_NEAR(d.norm(), 1, 1e-12) << s;
+  }
+  // Powers of two are exact: bit for bit.
+  for (const int k : {-900, -300, -70, 70, 300, 900}) {
+    Vec3 as[3], bs[3];
+    for (int i = 0; i < 3; ++i) {
+      as[i] = std::ldexp(1.0, k) * a[i];
+      bs[i] = std::ldexp(1.0, k) * b[i];
+    }
+    EXPECT_EQ(pd(as, bs), std::ldexp(d1, k)) << k;
+  }
+}

@@ -258,6 +258,7 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
   o.max_rounds = 1;
   o.exact_refine = false;     // the refinement has its own test
   o.local_fallback = false;   // so has the local fallback (the whole segment here)
+  o.push_fallback = false;    // and the push fallback
   ResolveOptions off = o;
   off.exact_fallback = false;
   const Resolver with(*w.space, *w.net, *w.exact, o), without(*w.space, *w.net, *w.exact, off);
@@ -339,6 +340,7 @@ TEST(Resolve, LocalFallbackMovesOnlyTheCollidingDomains) {
   o.max_iterations = 1;
   o.max_rounds = 1;
   o.exact_refine = false;
+  o.push_fallback = false;  // the push fallback has its own test
   ResolveOptions whole = o, none = o;
   whole.local_fallback = false;
   none.exact_fallback = false;
@@ -408,6 +410,96 @@ TEST(Resolve, LocalFallbackMovesOnlyTheCollidingDomains) {
               int(w.colliding.rows()), partial);
 }
 
+// The push fallback's displacement field: on one pair of crossing triangles it moves each
+// by half the penetration depth along the axis, so the full field separates them (exactly,
+// to touching: 1 + 1e-6 of it is free) and half of it does not; on the tube's starts its
+// energy is the exact PDe-sum and it moves only the corners of the colliding faces
+// (independent brute-force list).
+TEST(Resolve, PushFieldSeparatesAlongThePenetrationAxes) {
+  Vertices V(6, 3);
+  V << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0.2, 0.2, -1, 0.2, 0.2, 1, 1, 1, 0;
+  Faces F(2, 3);
+  F << 0, 1, 2, 3, 4, 5;
+  const auto det = make_exact_detector(F, V);
+  const PushField p = exact_push_field(*det, V);
+  ASSERT_TRUE(p.colliding);
+  EXPECT_NEAR(p.energy, 0.18, 1e-12);  // depth 0.3 sqrt(2)
+  EXPECT_NEAR(p.energy, exact_check(*det, V).energy, 1e-15);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(p.D.row(i), p.D.row(0));          // a rigid move of each triangle
+    EXPECT_EQ(p.D.row(3 + i), -p.D.row(0));     // and the opposite one of the other
+  }
+  EXPECT_NEAR(p.D.row(0).norm(), 0.15 * std::sqrt(2.0), 1e-12);
+  EXPECT_EQ(test::brute_force_pairs(Vertices(V + (1 + 1e-6) * p.D), F), 0);
+  EXPECT_EQ(test::brute_force_pairs(Vertices(V + 0.5 * p.D), F), 1);
+  EXPECT_FALSE(exact_push_field(*det, Vertices(V + 2 * p.D)).colliding);
+
+  const World& w = world();
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const Vertices Vi = decode(w.colliding.row(i).transpose());
+    const PushField q = exact_push_field(*w.exact, Vi);
+    const ExactCheck e = exact_check(*w.exact, Vi);
+    EXPECT_TRUE(q.colliding) << i;
+    EXPECT_NEAR(q.energy, e.energy, 1e-9 * e.energy) << i;
+    std::vector<char> corner(size_t(Vi.rows()), 0);
+    for (const int f : test::brute_force_faces(Vi, w.space->faces()))
+      for (int k = 0; k < 3; ++k) corner[size_t(w.space->faces()(f, k))] = 1;
+    for (Eigen::Index v = 0; v < Vi.rows(); ++v)
+      if (!corner[size_t(v)]) EXPECT_EQ(q.D.row(v).norm(), 0) << i << " vertex " << v;
+  }
+}
+
+// The push fallback runs beside the anchor's and its answer is kept only when its mesh moved
+// less: against the same resolver without it, every answer is certified (brute force), never
+// moves the mesh more, is the anchor's answer bit for bit when not pushed, and lies in the
+// box when pushed.
+TEST(Resolve, PushFallbackKeepsTheNearerCertifiedAnswer) {
+  const World& w = world();
+  ResolveOptions o;
+  o.max_iterations = 1;  // rounds that cannot succeed: every start falls back
+  o.max_rounds = 1;
+  ResolveOptions off = o;
+  off.push_fallback = false;
+  const Resolver with(*w.space, *w.net, *w.exact, o), without(*w.space, *w.net, *w.exact, off);
+  auto moved = [](const ResolveResult& r) {
+    return (r.mesh_after - r.mesh_before).rowwise().norm().mean();
+  };
+  int pushed = 0;
+  double sum_with = 0, sum_without = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const ResolveResult a = with.solve(w.colliding.row(i).data());
+    const ResolveResult b = without.solve(w.colliding.row(i).data());
+    ASSERT_TRUE(a.certified && b.certified) << i;
+    EXPECT_TRUE(a.fallback) << i;
+    EXPECT_FALSE(b.pushed) << i;
+    EXPECT_EQ(test::brute_force_pairs(decode(a.Z), w.space->faces()), 0) << i;
+    EXPECT_EQ(a.iterations, b.iterations) << i;
+    EXPECT_GT(a.exact_checks, b.exact_checks) << i;  // the push's checks are counted
+    EXPECT_EQ(a.fallback_domains, b.fallback_domains) << i;
+    EXPECT_LE(moved(a), moved(b)) << i;
+    sum_with += moved(a);
+    sum_without += moved(b);
+    if (!a.pushed) {
+      EXPECT_EQ(a.Z, b.Z) << i;
+      continue;
+    }
+    ++pushed;
+    EXPECT_LT(moved(a), moved(b)) << i;
+    for (int j = 0; j < w.space->latent_dim(); ++j) {
+      const float z = w.colliding(i, j);
+      EXPECT_GE(a.Z[j], std::min(w.space->box().lo[j], z)) << i;
+      EXPECT_LE(a.Z[j], std::max(w.space->box().hi[j], z)) << i;
+    }
+  }
+  std::printf("push fallback: %d of %d answers pushed, mean displacement %.4f (anchor only %.4f)\n",
+              pushed, int(w.colliding.rows()), sum_with / w.colliding.rows(),
+              sum_without / w.colliding.rows());
+  EXPECT_GE(pushed, 1);
+  ResolveOptions bad;
+  bad.push_iterations = 0;
+  EXPECT_THROW(Resolver(*w.space, *w.net, *w.exact, bad), InvalidArgument);
+}
+
 // ResolveMetric::Mesh: the rounds minimise (Z - Z*)^T G (Z - Z*) with G = L J^T J / tr + I,
 // J the Jacobian of decode at Z* (here by central differences, independently of the
 // resolver's forward ones). Each metric's solution is (nearly) the better one in its own
@@ -471,9 +563,11 @@ TEST(Resolve, MeshMetricMovesTheMeshLess) {
 
 TEST(Resolve, ExactRefinementPullsBackToTheTrueBoundary) {
   const World& w = world();
-  ResolveOptions off;
+  ResolveOptions on;
+  on.push_fallback = false;  // one fallback, so that refined and unrefined answers pair up
+  ResolveOptions off = on;
   off.exact_refine = false;
-  const Resolver with(*w.space, *w.net, *w.exact), without(*w.space, *w.net, *w.exact, off);
+  const Resolver with(*w.space, *w.net, *w.exact, on), without(*w.space, *w.net, *w.exact, off);
   const int steps = with.options().refine_steps;
   int nearer = 0;
   for (int i = 0; i < w.colliding.rows(); ++i) {
@@ -697,17 +791,29 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   const MatrixXfR Z = w.space->box().sample(12, std::stoll(first), 1);
   EXPECT_EQ(Z, w.colliding.topRows(1));
   EXPECT_EQ(sum["local_fallback"], true);
-  for (const auto& p : poses)
+  EXPECT_EQ(sum["push_fallback"], true);
+  double pushed = 0;
+  for (const auto& p : poses) {
     EXPECT_EQ(p["fallback_domains"].get<int>() > 0, p["fallback"].get<bool>()) << p["id"];
-  // --no-local-fallback: a fallback moves every domain (the whole segment to the anchor).
+    if (p["pushed"].get<bool>()) EXPECT_TRUE(p["fallback"].get<bool>()) << p["id"];
+    pushed += p["pushed"].get<bool>();
+  }
+  EXPECT_DOUBLE_EQ(sum["pushed_rate"].get<double>(), pushed / 3);
+  // --no-local-fallback --no-push-fallback: a fallback moves every domain (the whole segment
+  // to the anchor) and nothing is pushed.
   const std::string out2 = temp("cli_random_whole");
   const CmdResult r2 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
-                           " --random 3 --seed 12 --out " + out2 + " --json --no-local-fallback");
+                           " --random 3 --seed 12 --out " + out2 +
+                           " --json --no-local-fallback --no-push-fallback");
   ASSERT_EQ(r2.status, 0) << r2.out;
   EXPECT_EQ(nlohmann::json::parse(r2.out)["local_fallback"], false);
-  for (const auto& p : read_json(out2 + "/poses.json"))
+  EXPECT_EQ(nlohmann::json::parse(r2.out)["push_fallback"], false);
+  EXPECT_EQ(nlohmann::json::parse(r2.out)["pushed_rate"], 0.0);
+  for (const auto& p : read_json(out2 + "/poses.json")) {
     EXPECT_EQ(p["fallback_domains"].get<int>(),
               p["fallback"].get<bool>() ? w.space->embedding().z0() : 0) << p["id"];
+    EXPECT_FALSE(p["pushed"].get<bool>()) << p["id"];
+  }
 }
 
 TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
