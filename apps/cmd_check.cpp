@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "collision/self_collision.h"
@@ -90,6 +91,40 @@ void write_colour(const std::string& path, const Vertices& V, const Faces& F,
   write_ply(path, V, F, colours);
 }
 
+// The --colour file name of each input file when several meshes are checked: "STEM.ply" when
+// no other input has that stem; otherwise "NAME.ply" (x.obj.ply beside x.ply.ply); if names
+// still clash (a/x.obj and b/x.obj), "PARENT_NAME.ply" (a_x.obj.ply). Decided before anything
+// is written; names that still clash (one file given twice) are refused with InvalidArgument.
+std::vector<std::string> colour_names(const std::vector<std::string>& files) {
+  const size_t n = files.size();
+  std::vector<std::string> names(n);
+  auto clashes = [&](auto&& name_of) {
+    std::map<std::string, int> count;
+    for (size_t i = 0; i < n; ++i) ++count[name_of(i)];
+    std::vector<bool> c(n);
+    for (size_t i = 0; i < n; ++i) c[i] = count[name_of(i)] > 1;
+    return c;
+  };
+  auto stem = [&](size_t i) { return fs::path(files[i]).stem().string(); };
+  auto name = [&](size_t i) { return fs::path(files[i]).filename().string(); };
+  auto parent = [&](size_t i) {
+    const fs::path p = fs::path(files[i]).parent_path().filename();
+    return (p.empty() || p == "." || p == ".." ? "" : p.string() + "_") + name(i);
+  };
+  const std::vector<bool> by_stem = clashes(stem), by_name = clashes(name);
+  for (size_t i = 0; i < n; ++i)
+    names[i] = (!by_stem[i] ? stem(i) : !by_name[i] ? name(i) : parent(i)) + ".ply";
+  std::map<std::string, size_t> first;
+  for (size_t i = 0; i < n; ++i) {
+    auto [it, fresh] = first.emplace(names[i], i);
+    if (!fresh)
+      throw InvalidArgument("--colour: '" + files[it->second] + "' and '" + files[i] +
+                            "' would both be written to " + names[i] +
+                            "; check them in separate runs");
+  }
+  return names;
+}
+
 void run_check(const CheckOptions& o) {
   std::unique_ptr<tbb::global_control> limit;
   if (o.threads > 0)
@@ -98,13 +133,19 @@ void run_check(const CheckOptions& o) {
   const std::vector<Group> groups = load_inputs(o.inputs);
   size_t total = 0;
   for (const auto& g : groups) total += g.poses.size();
+  std::vector<std::string> colour_files;  // per pose, in the order of the groups
   if (!o.colour.empty() && total > 1) {
+    std::vector<std::string> files;
+    for (const auto& g : groups) files.insert(files.end(), g.files.begin(), g.files.end());
+    for (const std::string& n : colour_names(files))
+      colour_files.push_back((fs::path(o.colour) / n).string());
     std::error_code ec;
     fs::create_directories(o.colour, ec);
     if (ec) throw IoError(o.colour, "cannot create folder for --colour: " + ec.message());
   }
   CollisionRequest req;
   req.adjacent = o.adjacent;
+  size_t pose = 0;
   for (const auto& g : groups) {
     const std::vector<Checked> results = check_group(g, req);
     for (size_t i = 0; i < results.size(); ++i) {
@@ -128,12 +169,9 @@ void run_check(const CheckOptions& o) {
         if (o.adjacent) std::printf(", %zu adjacent fold-over pairs", r.adjacent_pairs.size());
         std::printf("\n");
       }
-      if (!o.colour.empty()) {
-        const std::string path =
-            total == 1 ? o.colour
-                       : (fs::path(o.colour) / (fs::path(c.file).stem().string() + ".ply")).string();
-        write_colour(path, g.poses[i], g.F, r);
-      }
+      if (!o.colour.empty())
+        write_colour(total == 1 ? o.colour : colour_files[pose], g.poses[i], g.F, r);
+      ++pose;
     }
   }
 }
@@ -154,7 +192,9 @@ void register_check(CLI::App& app) {
                 "(per-pose detection cost, parsing excluded), build_ms");
   cmd->add_option("--colour,--color", opt->colour,
                   "write the mesh as PLY with colliding triangles red (a folder when checking "
-                  "several meshes)");
+                  "several meshes: one STEM.ply per input; inputs sharing a stem get NAME.ply "
+                  "(x.obj.ply, x.off.ply), then PARENT_NAME.ply (a_x.obj.ply) if names still "
+                  "clash; never overwrites one output with another)");
   cmd->add_flag("--adjacent", opt->adjacent,
                 "also count pairs sharing a vertex or an edge that intersect elsewhere "
                 "(fold-overs), reported apart and without depth");

@@ -6,10 +6,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "../common/cli.h"
+#include "../common/temp_dir.h"
 
 namespace fs = std::filesystem;
 
@@ -155,3 +157,66 @@ TEST(CliCheck, OneThreadFamilyCheckFinishes) {
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_EQ(json_lines(r.out).size(), 71u);
 }
+
+// ---- robustness of check's outputs and of usage errors ----
+
+namespace {
+
+const std::string kTriangle = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+const std::string kQuad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n";
+
+void write_text(const std::string& path, const std::string& text) {
+  fs::create_directories(fs::path(path).parent_path());
+  std::ofstream(path, std::ios::binary) << text;
+}
+
+// The PLY files of a folder, by name, with their "element vertex N" line.
+std::map<std::string, std::string> ply_vertex_lines(const std::string& dir) {
+  std::map<std::string, std::string> m;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::ifstream f(e.path(), std::ios::binary);
+    std::string line;
+    while (std::getline(f, line) && line != "end_header")
+      if (line.rfind("element vertex", 0) == 0) m[e.path().filename().string()] = line;
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST(CliCheck, ColourNamesOfInputsWithOneStemNeverClash) {
+  const std::string d = lcol::test::fresh_temp_dir("colour_names");
+  write_text(d + "/a/x.obj", kTriangle);
+  write_text(d + "/b/x.obj", kQuad);
+  write_text(d + "/a/y.obj", kQuad);
+  write_text(d + "/c/x.obj", kTriangle);
+  write_text(d + "/c/x.off", "OFF\n3 1 0\n0 0 0\n2 0 0\n0 2 0\n3 0 1 2\n");  // a folder: one topology
+  // Same name in two folders: the parent folder tells them apart, each output is its input.
+  CmdResult r = run("check --colour " + d + "/out1 " + d + "/a/x.obj " + d + "/b/x.obj");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(ply_vertex_lines(d + "/out1"),
+            (std::map<std::string, std::string>{{"a_x.obj.ply", "element vertex 3"},
+                                                {"b_x.obj.ply", "element vertex 4"}}));
+  // x.obj and x.off in one folder: the full input name, and two different files.
+  r = run("check --colour " + d + "/out2 " + d + "/c");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(ply_vertex_lines(d + "/out2"),
+            (std::map<std::string, std::string>{{"x.obj.ply", "element vertex 3"},
+                                                {"x.off.ply", "element vertex 3"}}));
+  auto bytes = [](const std::string& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  EXPECT_NE(bytes(d + "/out2/x.obj.ply"), bytes(d + "/out2/x.off.ply"));
+  // Distinct stems keep STEM.ply.
+  r = run("check --colour " + d + "/out3 " + d + "/a/y.obj " + d + "/b/x.obj");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(ply_vertex_lines(d + "/out3"),
+            (std::map<std::string, std::string>{{"y.ply", "element vertex 4"},
+                                                {"x.ply", "element vertex 4"}}));
+  // One file twice cannot get two names: refused before anything is written.
+  expect_one_line_error("check --colour " + d + "/out4 " + d + "/a/x.obj " + d + "/a/x.obj",
+                        "one file twice");
+  EXPECT_FALSE(fs::exists(d + "/out4"));
+}
+
