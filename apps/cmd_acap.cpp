@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "acap/features.h"
+#include "cli_io.h"
 #include "commands.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
@@ -64,7 +65,7 @@ void run_roundtrip(const AcapRoundtripOptions& o) {
                                 {"reference", fam.files[ref]},
                                 {"factor_ms", 1e3 * model.factor_seconds()},
                                 {"decode_median_ms", median}};
-    std::printf("%s\n", j.dump().c_str());
+    std::printf("%s\n", json_text(j).c_str());
   } else {
     std::printf("%zu meshes, %d vertices: round-trip error max %.3g, mean %.3g of the bounding-box "
                 "diagonal (factor %.1f ms, decode median %.3f ms)\n",

@@ -10,6 +10,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "cli_io.h"
 #include "collision/self_collision.h"
 #include "commands.h"
 #include "mesh/errors.h"
@@ -161,7 +162,7 @@ void run_check(const CheckOptions& o) {
                             {"ms", c.ms},
                             {"build_ms", c.build_ms}};
         if (o.adjacent) j["adjacent_pairs"] = r.adjacent_pairs.size();
-        std::printf("%s\n", j.dump().c_str());
+        std::printf("%s\n", json_text(j).c_str());
       } else {
         std::printf("%s: %s, %zu pairs, energy %.6g, %.3f ms", c.file.c_str(),
                     r.colliding() ? "self-colliding" : "collision-free", r.pairs.size(), r.energy,

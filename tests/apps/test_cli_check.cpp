@@ -220,3 +220,17 @@ TEST(CliCheck, ColourNamesOfInputsWithOneStemNeverClash) {
   EXPECT_FALSE(fs::exists(d + "/out4"));
 }
 
+TEST(CliCheck, JsonOfAFileNameThatIsNotUtf8) {
+  const std::string d = lcol::test::fresh_temp_dir("bad_utf8");
+  write_text(d + "/bad\xff.obj", kTriangle);
+  write_text(d + "/good.obj", kTriangle);
+  const CmdResult r = run("check --json " + d);
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto rows = json_lines(r.out);
+  ASSERT_EQ(rows.size(), 2u) << r.out;
+  // The invalid byte is replaced by U+FFFD; the rest of the name and the results are kept.
+  EXPECT_EQ(rows[0]["file"].get<std::string>(), d + "/bad\xef\xbf\xbd.obj");
+  EXPECT_EQ(rows[0]["faces"], 1);
+  EXPECT_EQ(rows[1]["file"].get<std::string>(), d + "/good.obj");
+}
+
