@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "body/body.h"
+#include "cli_io.h"
 #include "collision/self_collision.h"
 #include "commands.h"
 #include "mesh/errors.h"
@@ -85,9 +86,7 @@ void run_sample(const SampleOptions& o) {
                                                   o.threads);
   const int want_vertices = parse_vertices(o.vertices);
   const fs::path dir(o.out);
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) throw IoError(o.out, "cannot create the output folder");
+  make_output_folder(o.out, "--out");
 
   const Body body = load_body(o.vertices);
   // The folder's manifest: one seed and resolution per folder.

@@ -140,9 +140,7 @@ void run_check(const CheckOptions& o) {
     for (const auto& g : groups) files.insert(files.end(), g.files.begin(), g.files.end());
     for (const std::string& n : colour_names(files))
       colour_files.push_back((fs::path(o.colour) / n).string());
-    std::error_code ec;
-    fs::create_directories(o.colour, ec);
-    if (ec) throw IoError(o.colour, "cannot create folder for --colour: " + ec.message());
+    make_output_folder(o.colour, "--colour");
   }
   CollisionRequest req;
   req.adjacent = o.adjacent;

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_io.h"
 #include "cli_main.h"
 #include "commands.h"
 #include "mesh/errors.h"
@@ -132,8 +133,7 @@ void run_demo(const DemoCli& c) {
   const std::string seed = std::to_string(c.seed);
   const fs::path dir(c.out);
   std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (!fs::is_directory(dir, ec)) throw IoError(c.out, "cannot create folder");
+  make_output_folder(c.out, "--out");
   auto path = [&](const char* name) { return (dir / name).string(); };
   // The settings are part of the run: a rerun with other ones in the same folder is refused
   // (the stages would resume with mixed settings otherwise).

@@ -234,3 +234,23 @@ TEST(CliCheck, JsonOfAFileNameThatIsNotUtf8) {
   EXPECT_EQ(rows[1]["file"].get<std::string>(), d + "/good.obj");
 }
 
+TEST(CliCheck, OutputFolderThatIsAFileIsOneLineError) {
+  const std::string d = lcol::test::fresh_temp_dir("out_is_file");
+  write_text(d + "/a.obj", kTriangle);
+  write_text(d + "/b.obj", kQuad);
+  write_text(d + "/afile", "x");
+  for (const std::string& args :
+       {"check --colour " + d + "/afile " + d + "/a.obj " + d + "/b.obj",
+        "body sample --count 1 --seed 1 --out " + d + "/afile"}) {
+    expect_one_line_error(args);
+    const CmdResult r = run(args);
+    EXPECT_NE(r.out.find("cannot create the output folder"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("a file of that name exists"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("filesystem error"), std::string::npos) << r.out;
+  }
+  // A file on the way to the folder.
+  const CmdResult r = run("check --colour " + d + "/afile/sub " + d + "/a.obj " + d + "/b.obj");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.out.find("is a file, not a folder"), std::string::npos) << r.out;
+}
+
