@@ -1,6 +1,8 @@
 // The shared main() body of the lcollision executables: parse, run, and turn every error
 // into one line "lcollision: error: ..." with exit status 1 (CLI11 usage errors: the same one
-// line, with CLI11's exit code; --help prints the help and exits 0).
+// line, with CLI11's exit code; --help prints the help and exits 0). A first argument that is
+// neither an option nor a subcommand is reported as "unknown command 'WORD'" (CLI11's
+// ExtrasError exit code).
 #pragma once
 #include <CLI/CLI.hpp>
 
@@ -48,7 +50,23 @@ inline bool asks_for_threads(int argc, char** argv) {
   return false;
 }
 
+// The first argument when it names no subcommand of `app` (nor is an option): "" otherwise.
+inline std::string unknown_command(CLI::App& app, int argc, char** argv) {
+  if (argc < 2 || argv[1][0] == '-') return "";
+  const std::string word = argv[1];
+  const auto named = app.get_subcommands([](CLI::App* s) { return !s->get_name().empty(); });
+  for (const CLI::App* s : named)
+    if (s->check_name(word)) return "";
+  return named.empty() ? "" : word;
+}
+
 inline int run_app(CLI::App& app, int argc, char** argv) {
+  // CLI11 would say "A subcommand is required" about `lcollision nosuch`.
+  if (const std::string w = unknown_command(app, argc, argv); !w.empty()) {
+    std::fprintf(stderr, "lcollision: error: unknown command '%s' (see lcollision --help)\n",
+                 w.c_str());
+    return static_cast<int>(CLI::ExitCodes::ExtrasError);
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {  // --help, --help-all, --version

@@ -254,3 +254,13 @@ TEST(CliCheck, OutputFolderThatIsAFileIsOneLineError) {
   EXPECT_NE(r.out.find("is a file, not a folder"), std::string::npos) << r.out;
 }
 
+TEST(CliCheck, UnknownCommandIsNamed) {
+  expect_one_line_error("nosuch");
+  const CmdResult r = run("nosuch --json x.obj");
+  EXPECT_NE(r.status, 0);
+  EXPECT_EQ(r.out, "lcollision: error: unknown command 'nosuch' (see lcollision --help)\n");
+  // Known commands and the top-level options still work.
+  EXPECT_EQ(run("--version").status, 0);
+  EXPECT_EQ(run("check --help").status, 0);
+}
+
