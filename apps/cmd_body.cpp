@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "body/body.h"
+#include "cli_checks.h"
 #include "cli_io.h"
 #include "collision/self_collision.h"
 #include "commands.h"
@@ -226,7 +227,9 @@ void register_body(CLI::App& app) {
       "file is complete and identical to what this run would write); DIR/body_sample.json "
       "records seed and resolution, and a rerun with another seed or resolution in the same "
       "DIR is refused. A rerun with a larger --count adds the missing poses.");
-  sample->add_option("--count", so->count, "number of poses")->required()->check(CLI::NonNegativeNumber);
+  sample->add_option("--count", so->count, "number of poses")
+      ->required()
+      ->check(non_negative_integer(LLONG_MAX));
   sample->add_option("--seed", so->seed, "random seed (any unsigned 64-bit integer)")->required();
   sample->add_option("--vertices", so->vertices,
                      "'full' (13380 vertices) or a decimation target (default 2500)");
@@ -235,7 +238,7 @@ void register_body(CLI::App& app) {
                    "also run the exact self-collision detector on every pose and print the "
                    "share that self-collides");
   sample->add_option("--threads", so->threads, "worker threads (default: all cores)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative_integer());
   sample->callback([so] { run_sample(*so); });
 
   auto ro = std::make_shared<RestOptions>();

@@ -10,6 +10,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "cli_checks.h"
 #include "cli_io.h"
 #include "collision/self_collision.h"
 #include "commands.h"
@@ -198,7 +199,7 @@ void register_check(CLI::App& app) {
                 "also count pairs sharing a vertex or an edge that intersect elsewhere "
                 "(fold-overs), reported apart and without depth");
   cmd->add_option("--threads", opt->threads, "worker threads (default: all cores)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative_integer());
   cmd->callback([opt] { run_check(*opt); });
 }
 

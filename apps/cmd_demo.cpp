@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_checks.h"
 #include "cli_io.h"
 #include "cli_main.h"
 #include "commands.h"
@@ -307,16 +308,19 @@ void register_demo(CLI::App& app) {
   d->add_option("--out", c->out, "run folder")->capture_default_str();
   d->add_flag("--quick", c->quick, "a small run (a few minutes; for CI)");
   d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str();
-  d->add_option("--poses", c->poses, "training poses (default 150, quick 48)");
-  d->add_option("--samples", c->samples, "labelled latent samples (default 20000, quick 3000)");
-  d->add_option("--resolve", c->resolve, "colliding poses to resolve (default 100, quick 10)");
+  d->add_option("--poses", c->poses, "training poses (default 150, quick 48)")
+      ->check(non_negative_integer());
+  d->add_option("--samples", c->samples, "labelled latent samples (default 20000, quick 3000)")
+      ->check(non_negative_integer(LLONG_MAX));
+  d->add_option("--resolve", c->resolve, "colliding poses to resolve (default 100, quick 10)")
+      ->check(non_negative_integer());
   d->add_option("--activation", c->activation, "detector activation: relu | silu | softplus")
       ->capture_default_str();
   d->add_option("--contact-regions", c->contact_regions,
                 "R: label the samples' contact types with R body regions and train the detector's "
                 "contact head on them (0: the paper's classifier)")
       ->capture_default_str()
-      ->check(CLI::Range(0, 256));
+      ->check(integer_from_to(0, 256));
   d->callback([c] { run_demo(*c); });
 }
 

@@ -264,3 +264,22 @@ TEST(CliCheck, UnknownCommandIsNamed) {
   EXPECT_EQ(run("check --help").status, 0);
 }
 
+TEST(CliCheck, NumericOptionsSayWhatTheyExpect) {
+  const struct {
+    std::string args, message;
+  } cases[] = {
+      {"check --threads abc x.obj", "--threads: expected a non-negative integer, got 'abc'"},
+      {"check --threads -1 x.obj", "--threads: expected a non-negative integer, got '-1'"},
+      {"check --threads 1.5 x.obj", "--threads: expected a non-negative integer, got '1.5'"},
+      {"check --threads 99999999999 x.obj",
+       "--threads: expected a non-negative integer of at most 2147483647, got '99999999999'"},
+      {"body sample --count -1 --seed 1 --out o", "--count: expected a non-negative integer"},
+      {"demo --contact-regions 300", "--contact-regions: expected an integer from 0 to 256"},
+  };
+  for (const auto& c : cases) {
+    expect_one_line_error(c.args);
+    const CmdResult r = run(c.args);
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
+    EXPECT_EQ(r.out.find("not in range"), std::string::npos) << c.args << ": " << r.out;
+  }
+}

@@ -1,0 +1,61 @@
+// Validators of numeric command-line options, with messages a user can act on (CLI11's own
+// CLI::NonNegativeNumber / CLI::Range print "Value 0 not in range 0.000000 to 1797693...(309
+// digits)" and call a word "not in range" where it is not a number).
+//
+// Conventions: each validator checks the option's text before CLI11 converts it. An integer
+// validator accepts exactly a decimal integer (optional sign, nothing else) within [lo, hi];
+// on failure CLI11 throws CLI::ValidationError and the CLI prints one line
+// "lcollision: error: --threads: expected a non-negative integer, got 'abc' (see --help)".
+// hi defaults to INT_MAX (options stored in an int); pass LLONG_MAX for long long options.
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <charconv>
+#include <climits>
+#include <string>
+#include <system_error>
+
+namespace lcol::cli {
+
+// Integers in [lo, hi]. `what` describes them for the message ("a non-negative integer"),
+// `desc` for --help ("NONNEGATIVE", as CLI11 writes it); `say_max`: name hi in the message
+// about a value that is too big.
+inline CLI::Validator integer_in(long long lo, long long hi, const std::string& what,
+                                 const std::string& desc, bool say_max = true) {
+  return CLI::Validator(
+      [lo, hi, what, say_max](std::string& s) -> std::string {
+        const char* b = s.data();
+        const char* e = b + s.size();
+        if (b != e && *b == '+') ++b;
+        long long v = 0;
+        const auto [p, ec] = std::from_chars(b, e, v);
+        const std::string got = "got '" + s + "'";
+        if (b == e || p != e || (ec != std::errc() && ec != std::errc::result_out_of_range))
+          return "expected " + what + ", " + got;
+        if (ec == std::errc::result_out_of_range || v > hi)
+          return "expected " + what + (say_max ? " of at most " + std::to_string(hi) : "") + ", " +
+                 got;
+        if (v < lo) return "expected " + what + ", " + got;
+        return "";
+      },
+      desc);
+}
+
+// >= 0, stored in an int (or, with hi = LLONG_MAX, a long long).
+inline CLI::Validator non_negative_integer(long long hi = INT_MAX) {
+  return integer_in(0, hi, "a non-negative integer", "NONNEGATIVE");
+}
+
+// >= 1, stored in an int (or, with hi = LLONG_MAX, a long long).
+inline CLI::Validator positive_integer(long long hi = INT_MAX) {
+  return integer_in(1, hi, "a positive integer", "POSITIVE");
+}
+
+// An integer from lo to hi (both included).
+inline CLI::Validator integer_from_to(long long lo, long long hi) {
+  const std::string range = std::to_string(lo) + " to " + std::to_string(hi);
+  return integer_in(lo, hi, "an integer from " + range,
+                    "[" + std::to_string(lo) + " - " + std::to_string(hi) + "]", false);
+}
+
+}  // namespace lcol::cli
