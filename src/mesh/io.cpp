@@ -13,6 +13,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -510,6 +511,34 @@ std::size_t type_size(PlyType t) {
 
 bool is_integer(PlyType t) { return t != PlyType::kFloat32 && t != PlyType::kFloat64; }
 
+// The canonical PLY name of a type, for messages.
+const char* type_name(PlyType t) {
+  switch (t) {
+    case PlyType::kInt8: return "char";
+    case PlyType::kUint8: return "uchar";
+    case PlyType::kInt16: return "short";
+    case PlyType::kUint16: return "ushort";
+    case PlyType::kInt32: return "int";
+    case PlyType::kUint32: return "uint";
+    case PlyType::kFloat32: return "float";
+    case PlyType::kFloat64: return "double";
+  }
+  return "?";
+}
+
+// The values an integer type holds: [lo, hi].
+void integer_range(PlyType t, std::int64_t& lo, std::int64_t& hi) {
+  switch (t) {
+    case PlyType::kInt8: lo = INT8_MIN, hi = INT8_MAX; return;
+    case PlyType::kUint8: lo = 0, hi = UINT8_MAX; return;
+    case PlyType::kInt16: lo = INT16_MIN, hi = INT16_MAX; return;
+    case PlyType::kUint16: lo = 0, hi = UINT16_MAX; return;
+    case PlyType::kInt32: lo = INT32_MIN, hi = INT32_MAX; return;
+    case PlyType::kUint32: lo = 0, hi = UINT32_MAX; return;
+    default: lo = INT64_MIN, hi = INT64_MAX; return;
+  }
+}
+
 // Little-endian decoding, independent of the host's byte order.
 std::uint64_t load_le(const unsigned char* p, std::size_t n) {
   std::uint64_t v = 0;
@@ -842,20 +871,44 @@ class PlyBodyReader {
       if (!detail::parse_int(next(p), v)) in_.fail("expected an integer, found " + quote(tok));
       return v;
     };
+    // A value of integer type `type` must be a decimal integer within the type's range (as
+    // in binary, where the type fixes what a value can be): "1.5" or "300" for a uchar are
+    // errors, not 1.5 and 300. `what` is "", " list count" or " list item".
+    auto check_integer = [&](const PlyProperty& p, PlyType type, std::string_view v,
+                             const char* what) {
+      std::int64_t lo, hi, x;
+      integer_range(type, lo, hi);
+      if (!detail::parse_int(v, x) || x < lo || x > hi)
+        in_.fail("property " + quote(p.name) + what + " of " + e.name + " has type " +
+                 type_name(type) + ": expected an integer in [" + std::to_string(lo) + ", " +
+                 std::to_string(hi) + "], found " + quote(v));
+      return x;
+    };
     double xyz[3] = {0, 0, 0};
     for (const PlyProperty& p : e.props) {
       if (!p.is_list) {
         const std::string_view v = next(p);
-        if (p.role == Role::kSkip)
+        if (is_integer(p.type)) {
+          const std::int64_t x = check_integer(p, p.type, v, "");
+          if (p.role != Role::kSkip) xyz[int(p.role) - int(Role::kX)] = double(x);
+        } else if (p.role == Role::kSkip) {
           require_number(v, in_);
-        else
+        } else {
           xyz[int(p.role) - int(Role::kX)] = detail::parse_coordinate(v, in_);
+        }
         continue;
       }
       const std::int64_t n = next_int(p);
       if (n < 0) in_.fail("negative list count " + std::to_string(n));
+      check_integer(p, p.count_type, tok, " (list count)");
       if (p.role != Role::kFaceIndices) {
-        for (std::int64_t k = 0; k < n; ++k) require_number(next(p), in_);
+        for (std::int64_t k = 0; k < n; ++k) {
+          const std::string_view v = next(p);
+          if (is_integer(p.type))
+            check_integer(p, p.type, v, " (list item)");
+          else
+            require_number(v, in_);
+        }
         continue;
       }
       if (n < 3) in_.fail(too_few_corners(std::size_t(n)));
@@ -863,6 +916,7 @@ class PlyBodyReader {
       for (std::int64_t k = 0; k < n; ++k) {
         const std::int64_t v = next_int(p);
         if (!index_in_range(v, num_vertices_)) in_.fail(index_out_of_range(v, num_vertices_));
+        check_integer(p, p.type, tok, " (list item)");
         corners_.push_back(int(v));
       }
       if (const std::int64_t rep = repeated_corner(corners_); rep >= 0)

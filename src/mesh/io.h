@@ -7,7 +7,9 @@
 // `usemtl`, `mtllib`, other statements without triangles and comments are ignored.
 // PLY (ascii or binary_little_endian; big-endian is rejected): element `vertex` with scalar
 // properties x, y, z of any PLY type and element `face` with an integer list property
-// `vertex_indices` or `vertex_index`; other properties and elements are skipped.
+// `vertex_indices` or `vertex_index`; other properties and elements are skipped. In ASCII,
+// a value of an integer type (also list counts and items) must be a decimal integer within
+// the type's range ('1.5' or '300' for a uchar is a ParseError), as binary data is by its type.
 // OFF: `OFF` (also `COFF`, `NOFF`, `STOFF`... whose extra per-vertex values are ignored),
 // optional `#` comments, one vertex or face per line, optional face colours ignored.
 //

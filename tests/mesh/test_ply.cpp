@@ -262,5 +262,71 @@ TEST(Ply, AsciiDataErrors) {
   }
 }
 
+// ASCII values are checked against their declared type, as binary values are by theirs.
+TEST(Ply, AsciiIntegerPropertiesRespectTheirType) {
+  const std::string dir = temp_dir();
+  // Vertex x: char, y: uchar, z: int, flag: ushort (skipped); face: a uchar-counted list of
+  // int indices and a char-counted list of short values (skipped).
+  const std::string header =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty char x\nproperty uchar y\n"
+      "property int z\nproperty ushort flag\nelement face 1\n"
+      "property list uchar int vertex_indices\nproperty list char short extra\nend_header\n";
+  const std::string v12 = "1 0 0 0\n0 1 0 0\n";  // vertices 1 and 2 (lines 13, 14)
+  // In range: read as the integers they are (negative char, the uchar maximum, a '+' sign).
+  {
+    const std::string path =
+        write_file(dir + "/ok.ply", header + "-128 255 +7 65535\n" + v12 + "3 0 1 2 2 -32768 7\n");
+    const TriMesh m = read_ply(path);
+    ASSERT_EQ(m.V.rows(), 3);
+    EXPECT_EQ(m.V.row(0), Eigen::RowVector3d(-128, 255, 7));
+    EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(0, 1, 2));
+  }
+  struct Case {
+    std::string body, part;
+    int line;
+  } cases[] = {
+      {"1.5 0 0 0\n" + v12 + "3 0 1 2 0\n",
+       "property 'x' of vertex has type char: expected an integer in [-128, 127], found '1.5'", 12},
+      {"0 300 0 0\n" + v12 + "3 0 1 2 0\n",
+       "property 'y' of vertex has type uchar: expected an integer in [0, 255], found '300'", 12},
+      {"0 -1 0 0\n" + v12 + "3 0 1 2 0\n", "property 'y' of vertex has type uchar", 12},
+      {"128 0 0 0\n" + v12 + "3 0 1 2 0\n", "property 'x' of vertex has type char", 12},
+      {"0 0 1e3 0\n" + v12 + "3 0 1 2 0\n",
+       "property 'z' of vertex has type int: expected an integer in [-2147483648, 2147483647], "
+       "found '1e3'",
+       12},
+      // A skipped property is typed too.
+      {"0 0 0 nan\n" + v12 + "3 0 1 2 0\n", "property 'flag' of vertex has type ushort", 12},
+      {"0 0 0 65536\n" + v12 + "3 0 1 2 0\n", "property 'flag' of vertex has type ushort", 12},
+      {"0 0 0 0\n" + v12 + "3 0 1 2 1 40000\n",
+       "property 'extra' (list item) of face has type short: expected an integer in [-32768, "
+       "32767], found '40000'",
+       15},
+      {"0 0 0 0\n" + v12 + "3 0 1 2 1 0.5\n", "property 'extra' (list item) of face has type short",
+       15},
+      {"0 0 0 0\n" + v12 + "3 0 1 2 200 1\n",
+       "property 'extra' (list count) of face has type char: expected an integer in [-128, 127], "
+       "found '200'",
+       15},
+  };
+  for (const auto& c : cases) {
+    const std::string path = write_file(dir + "/t.ply", header + c.body);
+    expect_parse_error([&] { read_ply(path); }, {"t.ply:" + std::to_string(c.line) + ": ", c.part},
+                       c.line);
+  }
+  // The face index list's own count type bounds the corners: 300 does not fit a uchar.
+  std::string many = "ply\nformat ascii 1.0\nelement vertex 300\nproperty float x\n"
+                     "property float y\nproperty float z\nelement face 1\n"
+                     "property list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i < 300; ++i) many += std::to_string(i) + " " + std::to_string(i % 7) + " 0\n";
+  many += "300";
+  for (int i = 0; i < 300; ++i) many += " " + std::to_string(i);
+  const std::string path = write_file(dir + "/many.ply", many + "\n");
+  expect_parse_error([&] { read_ply(path); },
+                     {"many.ply:310: ", "property 'vertex_indices' (list count) of face has type "
+                                        "uchar: expected an integer in [0, 255], found '300'"},
+                     310);
+}
+
 }  // namespace
 }  // namespace lcol::test
