@@ -401,7 +401,9 @@ TriMesh read_off(const std::string& path) {
   Tokenizer header(line);
   header.next(tok);
   // [ST][C][N]OFF: texture coordinates, colours and normals follow each vertex's x y z and
-  // are ignored. 4OFF/nOFF (other dimensions) and the binary variant are not supported.
+  // are ignored. Plain OFF has exactly x y z per vertex. 4OFF/nOFF (other dimensions) and
+  // the binary variant are not supported.
+  const bool plain = tok == "OFF";
   std::string_view kw = tok;
   for (std::string_view prefix : {"ST", "C", "N"})
     if (kw.substr(0, prefix.size()) == prefix) kw.remove_prefix(prefix.size());
@@ -439,6 +441,9 @@ TriMesh read_off(const std::string& path) {
       ++n;
     }
     if (n < 3) in.fail("expected 3 coordinates, found " + std::to_string(n));
+    if (plain && n > 3)
+      in.fail("expected 3 numbers (x y z) on a vertex line of plain OFF, found " +
+              std::to_string(n) + " (extra values need COFF, NOFF, STOFF...)");
   }
   // Only reached if the file really holds that many vertices.
   if (nv > std::uint64_t(kMaxIndex)) in.fail("too many vertices (" + std::to_string(nv) + ")");

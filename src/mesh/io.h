@@ -11,7 +11,8 @@
 // a value of an integer type (also list counts and items) must be a decimal integer within
 // the type's range ('1.5' or '300' for a uchar is a ParseError), as binary data is by its type.
 // OFF: `OFF` (also `COFF`, `NOFF`, `STOFF`... whose extra per-vertex values are ignored),
-// optional `#` comments, one vertex or face per line, optional face colours ignored.
+// optional `#` comments, one vertex or face per line, optional face colours ignored. A vertex
+// line of plain `OFF` holds exactly 3 numbers (x y z); more is a ParseError.
 //
 // Every malformed input throws ParseError naming the file, the line (ASCII formats) and what
 // was expected against what was found: empty files, garbage, indices 0 or out of range,

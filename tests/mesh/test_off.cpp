@@ -49,6 +49,10 @@ TEST(Off, ColouredAndNormalVariantsIgnoreExtraValues) {
                                        "0 1 0 0 0 1 1 1 1 1\n3 2 1 0\n");
   EXPECT_EQ(read_off(coff).V.row(1), Eigen::RowVector3d(1, 0, 0));
   EXPECT_EQ(read_off(cnoff).F.row(0), Eigen::RowVector3i(2, 1, 0));
+  const std::string noff = write_file(dir + "/n.off",
+                                      "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n"
+                                      "3 0 1 2\n");
+  EXPECT_EQ(read_off(noff).V.row(2), Eigen::RowVector3d(0, 1, 0));
   const std::string four = write_file(dir + "/4.off", "4OFF\n1 1 0\n0 0 0 0\n3 0 0 0\n");
   expect_parse_error([&] { read_off(four); }, {"4.off:1: ", "unsupported OFF variant '4OFF'"}, 1);
 }
@@ -73,6 +77,10 @@ TEST(Off, DataErrors) {
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n",
        "unexpected content after the last face", 7},
       {"OFF\n0 0 0\n", "no vertices", 0},
+      // Plain OFF: exactly x y z (the variants below carry the extra values).
+      {"OFF\n3 1 0\n0 0 0\n1 0 0 5\n0 1 0\n3 0 1 2\n",
+       "expected 3 numbers (x y z) on a vertex line of plain OFF, found 4", 4},
+      {"OFF\n3 1 0\n0 0 0 255 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "plain OFF, found 6", 3},
   };
   for (const auto& c : cases) {
     const std::string path = write_file(dir + "/d.off", c.text);
