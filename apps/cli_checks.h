@@ -12,6 +12,9 @@
 
 #include <charconv>
 #include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <system_error>
 
@@ -56,6 +59,65 @@ inline CLI::Validator integer_from_to(long long lo, long long hi) {
   const std::string range = std::to_string(lo) + " to " + std::to_string(hi);
   return integer_in(lo, hi, "an integer from " + range,
                     "[" + std::to_string(lo) + " - " + std::to_string(hi) + "]", false);
+}
+
+// Real numbers in [lo, hi] (options stored in a double, or integers where the range is all
+// that matters: CLI11 then rejects a fraction in its conversion). Accepts what strtod reads
+// in full ("1e-3", "0.5", "2"); "abc", "nan" and out-of-range values get
+// "expected WHAT, got 'X'".
+inline CLI::Validator number_in(double lo, double hi, const std::string& what, const std::string& desc) {
+  return CLI::Validator(
+      [lo, hi, what](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size() || !(v >= lo && v <= hi))
+          return "expected " + what + ", got '" + s + "'";
+        return "";
+      },
+      desc);
+}
+
+// >= 0 (a drop-in for CLI::NonNegativeNumber).
+inline CLI::Validator non_negative_number() {
+  return number_in(0, HUGE_VAL, "a non-negative number", "NONNEGATIVE");
+}
+
+// > 0 (a drop-in for CLI::PositiveNumber).
+inline CLI::Validator positive_number() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size() || !(v > 0) || v == HUGE_VAL)
+          return "expected a positive number, got '" + s + "'";
+        return "";
+      },
+      "POSITIVE");
+}
+
+// [lo, hi] (a drop-in for CLI::Range(lo, hi)).
+inline CLI::Validator number_range(double lo, double hi) {
+  char b[96];
+  std::snprintf(b, sizeof b, "a number from %g to %g", lo, hi);
+  char d[96];
+  std::snprintf(d, sizeof d, "[%g - %g]", lo, hi);
+  return number_in(lo, hi, b, d);
+}
+
+// A seed: a decimal integer from 0 to 2^64 - 1, nothing else (CLI11 itself turns "-1" and
+// "18446744073709551616" into 2^64 - 1 without a word, so two different seeds gave one file).
+inline CLI::Validator seed_value() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        unsigned long long v = 0;
+        const char* b = s.data();
+        const char* e = b + s.size();
+        const auto [p, ec] = std::from_chars(b, e, v);
+        if (b == e || p != e || ec != std::errc())
+          return "expected a seed, an integer from 0 to 18446744073709551615, got '" + s + "'";
+        return "";
+      },
+      "UINT64");
 }
 
 }  // namespace lcol::cli

@@ -4,6 +4,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "data/active.h"
 #include "detector_cli.h"
@@ -134,16 +135,16 @@ void register_active(CLI::App& app) {
       "(warm start). Every exact label counts against --budget. Resumable: rerun the same "
       "command to continue after the last finished round (state in DETECTOR.active.json).");
   cmd->add_option("--model", c->model, "model folder from train-embedding")->required();
-  cmd->add_option("--budget", c->budget, "B: exact labels in all")->required()->check(CLI::PositiveNumber);
+  cmd->add_option("--budget", c->budget, "B: exact labels in all")->required()->check(cli::positive_number());
   cmd->add_option("--rounds", c->rounds, "R: rounds after the initial set")->required()
-      ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seed", c->seed, "seed of the initial set (= augment --seed) and the candidates")->required();
+      ->check(cli::non_negative_number());
+  cmd->add_option("--seed", c->seed, "seed of the initial set (= augment --seed) and the candidates")->required()->check(cli::seed_value());
   cmd->add_option("--out", c->out, "detector file to write (the latest round's)")->required();
   cmd->add_option("--data", c->o.start_data, "initial labelled set (.h5) instead of a uniform one; its rows count");
   cmd->add_option("--initial", c->initial, "N0: uniform labels of round 0 (default B / (R + 1))")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
   cmd->add_option("--candidates", c->candidates, "codes scored per round (default 20 x the round's labels)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
   cmd->add_option("--strategy", c->o.strategy,
                   "uncertainty (|p - 0.5|) | ensemble (and disagreement of --ensemble members) | "
                   "boundary (endpoints of response rays of candidates called colliding)")
@@ -154,7 +155,7 @@ void register_active(CLI::App& app) {
   cmd->add_option("--calibration", c->calibration,
                   "N uniform labels held out (counted in --budget) to choose each round's deferral band "
                   "(DETECTOR.calibration.h5); the band is applied to --test")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
   cmd->add_option("--defer-confidence", c->o.defer_confidence,
                   "C, 0 or in [0.5, 1): choose the calibration band so that the Wilson upper bounds at level C of "
                   "its error and fn rates meet 97% / 2% (evaluate --defer-confidence; 0: on the codes)")
@@ -174,7 +175,7 @@ void register_active(CLI::App& app) {
                   "R: geodesic regions of the model's reference for the contact types every label "
                   "carries (augment --contacts R; a --data start set must have the same); only used "
                   "with --contact-weight")
-      ->check(CLI::PositiveNumber)
+      ->check(cli::positive_number())
       ->capture_default_str();
   add_pd_target_option(cmd, c->o.det);
   add_pretrain_options(cmd, c->o.pretrain, c->o.det);
@@ -183,10 +184,10 @@ void register_active(CLI::App& app) {
   cmd->add_option("--train-fraction", c->o.det.train_fraction,
                   "share of the labels trained on (the rest: the detector's validation split)")
       ->capture_default_str();
-  cmd->add_option("--detector-seed", c->o.det.seed, "seed of the weights, split and batches")->capture_default_str();
+  cmd->add_option("--detector-seed", c->o.det.seed, "seed of the weights, split and batches")->capture_default_str()->check(cli::seed_value());
   cmd->add_option("--teacher", c->o.det.teacher, "distil every round from this detector's probabilities");
-  cmd->add_option("--threads", c->o.threads, "labelling and training threads")->capture_default_str();
-  cmd->add_option("--block", c->block, "labels per committed block")->check(CLI::PositiveNumber);
+  cmd->add_option("--threads", c->o.threads, "labelling and training threads")->capture_default_str()->check(cli::positive_integer(1024));
+  cmd->add_option("--block", c->block, "labels per committed block")->check(cli::positive_number());
   cmd->add_flag("--json", c->json, "one JSON line per round, then a summary line");
   cmd->callback([c] {
     c->o.det.threads = std::max(1, c->o.threads);

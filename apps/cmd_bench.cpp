@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "cli_checks.h"
 #include "collision/fcl_baseline.h"
 #include "collision/self_collision.h"
 #include "commands.h"
@@ -323,7 +324,7 @@ void register_bench(CLI::App& app) {
                 "another detector (repeatable; e.g. a compact one) timed in turn with --detector "
                 "on the same samples and scored against the same exact labels");
   b->add_option("--samples", c->samples, "latent samples (uniform in the 1.2x box)")->capture_default_str();
-  b->add_option("--seed", c->seed, "seed of the samples")->capture_default_str();
+  b->add_option("--seed", c->seed, "seed of the samples")->capture_default_str()->check(cli::seed_value());
   b->add_option("--batch", c->batch, "learned detector batch size")->capture_default_str();
   b->add_option("--fcl-samples", c->fcl_samples,
                 "poses timed with the FCL baselines (the first ones; 0: none)")->capture_default_str();

@@ -230,7 +230,7 @@ void register_body(CLI::App& app) {
   sample->add_option("--count", so->count, "number of poses")
       ->required()
       ->check(non_negative_integer(LLONG_MAX));
-  sample->add_option("--seed", so->seed, "random seed (any unsigned 64-bit integer)")->required();
+  sample->add_option("--seed", so->seed, "random seed (any unsigned 64-bit integer)")->required()->check(cli::seed_value());
   sample->add_option("--vertices", so->vertices,
                      "'full' (13380 vertices) or a decimation target (default 2500)");
   sample->add_option("--out", so->out, "output folder")->required();

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -134,34 +135,34 @@ void register_data(CLI::App& app) {
         "arguments; --shard splits one run across processes (see merge).");
     cmd->add_option("--model", c->model, "model folder from train-embedding")->required();
     cmd->add_option("--samples", c->samples, "M, samples of the whole run")->required()
-        ->check(CLI::PositiveNumber);
-    cmd->add_option("--seed", c->seed, "sample i depends only on (seed, i)")->required();
+        ->check(cli::positive_number());
+    cmd->add_option("--seed", c->seed, "sample i depends only on (seed, i)")->required()->check(cli::seed_value());
     cmd->add_option("--out", c->out, "output .h5 file (resumed when it exists)")->required();
     cmd->add_option("--threads", c->threads, "worker threads (default: all cores)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(cli::non_negative_number());
     cmd->add_option("--shard", c->shard,
                     "i/n: this process writes samples [floor(i M/n), floor((i+1) M/n)) (default 0/1)");
     cmd->add_option("--block", c->block,
                     "samples per block: memory use and what an interruption loses (default 256)")
-        ->check(CLI::PositiveNumber);
+        ->check(cli::positive_number());
     cmd->add_option("--vertex-energy", c->vertex_energy,
                     "also store the per-vertex energy of samples 0..S-1 (default 0)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(cli::non_negative_number());
     cmd->add_flag("--clearance", c->clearance,
                   "also label each sample's clearance (the smallest distance between sampled vertices "
                   "that are apart in the reference pose; the target of train-detector --clearance-weight)");
     cmd->add_option("--clearance-points", c->clearance_points, "vertices sampled for --clearance")
-        ->check(CLI::Range(2, 1 << 20))
+        ->check(cli::number_range(2, 1 << 20))
         ->capture_default_str();
     cmd->add_option("--clearance-exclusion", c->clearance_exclusion,
                     "pairs nearer than this x the reference's extent at rest are ignored")
-        ->check(CLI::Range(0.0, 10.0))
+        ->check(cli::number_range(0.0, 10.0))
         ->capture_default_str();
     cmd->add_option("--contacts", c->contacts,
                     "R >= 1: also label each sample's contact types with R geodesic regions of the "
                     "model's reference (which region pairs its intersecting triangle pairs join; "
                     "/contacts bit rows, the target of train-detector --contact-weight)")
-        ->check(CLI::PositiveNumber);
+        ->check(cli::positive_number());
     cmd->add_flag("--json", c->json,
                   "print one JSON object: file, first, rows, computed, resumed_at, colliding, "
                   "seconds, samples_per_s, threads, complete");

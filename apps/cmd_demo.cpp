@@ -307,7 +307,7 @@ void register_demo(CLI::App& app) {
       "(resumable: rerun to continue)");
   d->add_option("--out", c->out, "run folder")->capture_default_str();
   d->add_flag("--quick", c->quick, "a small run (a few minutes; for CI)");
-  d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str();
+  d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str()->check(cli::seed_value());
   d->add_option("--poses", c->poses, "training poses (default 150, quick 48)")
       ->check(non_negative_integer());
   d->add_option("--samples", c->samples, "labelled latent samples (default 20000, quick 3000)")

@@ -1,6 +1,7 @@
 // Stage 2 commands:
 //   lcollision train-detector --model MODEL_DIR --data FILE.h5 --variant V --out DETECTOR ...
 //   lcollision evaluate --model MODEL_DIR --detector DETECTOR --data FILE.h5 [--all] [--json]
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "cli_checks.h"
+#include "cli_io.h"
 #include "collision/contacts.h"
 #include "commands.h"
 #include "data/samples.h"
@@ -165,7 +168,7 @@ void run_train(TrainCli c) {
     target_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count();
   }
   const fs::path outp(c.out);
-  if (outp.has_parent_path()) fs::create_directories(outp.parent_path());
+  if (outp.has_parent_path()) make_output_folder(outp.parent_path().string(), "--out");
   const std::string checkpoint = c.out + ".checkpoint";
   Progress progress("train-detector", c.det.epochs + (c.pretrain.codes > 0 ? c.det.pretrain_epochs : 0), "epochs");
   DetectorProgress last, last_pre;
@@ -308,32 +311,50 @@ void run_evaluate(const EvalCli& c) {
   if (c.json) {
     std::printf("%s\n", js.dump().c_str());
   } else {
-    std::printf("%s on %s (%s, %lld samples): classify %.2f%%, fp %.2f%%, fn %.2f%%, colliding %.1f%%\n",
+    // Rates of an empty class (no free or no colliding code), an AUC of one class, a
+    // median of no misses are not numbers: printed as n/a (the JSON has null).
+    auto pct = [](double v, int digits = 2) {
+      if (!std::isfinite(v)) return std::string("n/a");
+      char b[32];
+      std::snprintf(b, sizeof b, "%.*f%%", digits, 100 * v);
+      return std::string(b);
+    };
+    auto num = [](double v, int digits = 4) {
+      if (std::isnan(v)) return std::string("n/a");
+      if (std::isinf(v)) return std::string(v > 0 ? "inf" : "-inf");
+      char b[32];
+      std::snprintf(b, sizeof b, "%.*g", digits, v);
+      return std::string(b);
+    };
+    std::printf("%s on %s (%s, %lld samples): classify %s, fp %s, fn %s, colliding %s\n",
                 c.detector.c_str(), c.data.c_str(), c.all ? "all" : "validation",
-                (long long)ev.samples, 100 * ev.classify, 100 * ev.fp_rate, 100 * ev.fn_rate,
-                100 * ev.collision_share);
+                (long long)ev.samples, pct(ev.classify).c_str(), pct(ev.fp_rate).c_str(),
+                pct(ev.fn_rate).c_str(), pct(ev.collision_share, 1).c_str());
     std::printf("  confusion [[tn, fp], [fn, tp]] = [[%lld, %lld], [%lld, %lld]]\n",
                 (long long)ev.confusion[0][0], (long long)ev.confusion[0][1],
                 (long long)ev.confusion[1][0], (long long)ev.confusion[1][1]);
-    std::printf("  rank %.4g (%.1f%% of %lld pairs ordered), mse %.4g (normalised %.4g)\n", ev.rank,
-                100 * ev.rank_accuracy, (long long)ev.rank_pairs, ev.mse, ev.mse_norm);
-    std::printf("  threshold %.3g; AUC %.4f; fn <= %.1f%% at threshold %.4g: fp %.2f%%, classify %.2f%%\n",
-                ev.threshold, ev.auc, 100 * ev.fn_target, ev.fn_target_threshold,
-                100 * ev.fn_target_fp_rate, 100 * ev.fn_target_classify);
+    std::printf("  rank %s (%s of %lld pairs ordered), mse %s (normalised %s)\n", num(ev.rank).c_str(),
+                pct(ev.rank_accuracy, 1).c_str(), (long long)ev.rank_pairs, num(ev.mse).c_str(),
+                num(ev.mse_norm).c_str());
+    std::printf("  threshold %s; AUC %s; fn <= %.1f%% at threshold %s: fp %s, classify %s\n",
+                num(ev.threshold, 3).c_str(), num(ev.auc).c_str(), 100 * ev.fn_target,
+                num(ev.fn_target_threshold).c_str(), pct(ev.fn_target_fp_rate).c_str(),
+                pct(ev.fn_target_classify).c_str());
     const std::string bound = ev.defer_confidence > 0
                                   ? " (Wilson upper bounds at " + std::to_string(int(std::lround(100 * ev.defer_confidence))) + "%)"
                                   : "";
-    std::printf("  deferral for classify >= %.1f%% and fn <= %.1f%%%s: %.2f%% of the codes to the exact "
-                "detector (band [%.4g, %.4g)), then classify %.2f%%, fp %.2f%%, fn %.2f%%\n",
-                100 * ev.defer_accuracy, 100 * ev.fn_target, bound.c_str(), 100 * ev.defer_share, ev.defer_lo,
-                ev.defer_hi, 100 * ev.defer_classify, 100 * ev.defer_fp_rate, 100 * ev.defer_fn_rate);
+    std::printf("  deferral for classify >= %.1f%% and fn <= %.1f%%%s: %s of the codes to the exact "
+                "detector (band [%s, %s)), then classify %s, fp %s, fn %s\n",
+                100 * ev.defer_accuracy, 100 * ev.fn_target, bound.c_str(), pct(ev.defer_share).c_str(),
+                num(ev.defer_lo).c_str(), num(ev.defer_hi).c_str(), pct(ev.defer_classify).c_str(),
+                pct(ev.defer_fp_rate).c_str(), pct(ev.defer_fn_rate).c_str());
     if (!ev.misses.bins.empty()) {
       std::printf("  fn rate by energy quartile of the colliding codes (low to high):");
-      for (const EnergyBin& b : ev.misses.bins) std::printf(" %.2f%%", 100 * b.fn_rate);
-      std::printf("; depth norm sqrt(energy) median %.4g, of the misses median %.4g / max %.4g mesh units; "
-                  "%.1f%% of the misses have one colliding pair\n",
-                  ev.misses.depth_median, ev.misses.missed_depth_median, ev.misses.missed_depth_max,
-                  100 * ev.misses.missed_single_pair);
+      for (const EnergyBin& b : ev.misses.bins) std::printf(" %s", pct(b.fn_rate).c_str());
+      std::printf("; depth norm sqrt(energy) median %s, of the misses median %s / max %s mesh units; "
+                  "%s of the misses have one colliding pair\n",
+                  num(ev.misses.depth_median).c_str(), num(ev.misses.missed_depth_median).c_str(),
+                  num(ev.misses.missed_depth_max).c_str(), pct(ev.misses.missed_single_pair, 1).c_str());
     }
     if (ev.contact_types) {
       const ContactTypeStats& ct = *ev.contact_types;
@@ -401,12 +422,13 @@ void register_detector(CLI::App& app) {
   train->add_option("--lr", t->det.lr, "Adam learning rate")->capture_default_str();
   train->add_option("--train-fraction", t->det.train_fraction,
                     "share of the samples trained on (the rest: validation)")->capture_default_str();
-  train->add_option("--seed", t->det.seed, "random seed (weights, split, batches)")->capture_default_str();
+  train->add_option("--seed", t->det.seed, "random seed (weights, split, batches)")->capture_default_str()->check(cli::seed_value());
   train->add_option("--activation", t->activation, "relu | silu | softplus")->capture_default_str();
   train->add_flag("--total-abs", t->det.total_abs,
                   "|Ssum - PDe_sum| in L_PD as the paper writes it (default: squared)");
   train->add_option("--threads", t->det.threads, "libtorch threads (results reproducible per count)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::positive_integer(1024));
   add_architecture_options(train, t->arch);
   add_schedule_options(train, t->det);
   train->add_option("--init", t->det.init,
@@ -423,10 +445,11 @@ void register_detector(CLI::App& app) {
   train->add_option("--transfer", t->transfer,
                     "N unlabelled codes of the model's box (seed --transfer-seed) fitted to the teacher's "
                     "outputs beside the labels (needs --teacher; not exact labels)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
   train->add_option("--transfer-seed", t->transfer_seed,
                     "seed of the transfer codes (use one the labels never used)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::seed_value());
   add_pretrain_options(train, t->pretrain, t->det);
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });
@@ -438,19 +461,19 @@ void register_detector(CLI::App& app) {
   ev->add_option("--detector", e->detector, "detector file from train-detector")->required();
   ev->add_option("--data", e->data, "labelled samples (.h5)")->required();
   ev->add_flag("--all", e->all, "every sample instead of the validation split");
-  ev->add_option("--threads", e->threads, "libtorch threads")->capture_default_str();
+  ev->add_option("--threads", e->threads, "libtorch threads")->capture_default_str()->check(cli::positive_integer(1024));
   ev->add_option("--threshold", e->eval.threshold, "call a code colliding when P >= this (0..1)")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(cli::number_range(0.0, 1.0));
   ev->add_option("--fn-target", e->eval.fn_target,
                  "also report the operating point missing at most this share of collisions")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(cli::number_range(0.0, 1.0));
   ev->add_option("--defer-accuracy", e->eval.defer_accuracy,
                  "also report the smallest share of codes to hand to the exact detector (a "
                  "probability band) for this combined accuracy and the --fn-target fn rate")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(cli::number_range(0.0, 1.0));
   ev->add_option("--defer-confidence", e->eval.defer_confidence,
                  "C, 0 or in [0.5, 1): choose that band so that the Wilson upper bounds at level C of its "
                  "error and fn rates meet the targets (a margin for a band chosen on a calibration "

@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "cli_checks.h"
+#include "cli_io.h"
 #include "commands.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
@@ -60,7 +62,7 @@ void run_train(const TrainOptions& o) {
   MatrixXfR S(Eigen::Index(X.size()), 9 * model.num_vertices());
   for (size_t i = 0; i < X.size(); ++i) S.row(Eigen::Index(i)) = scaling.scale(X[i]).transpose();
 
-  fs::create_directories(o.out);
+  make_output_folder(o.out, "--out");
   Progress progress("train-embedding", (long long)(o.emb.epochs1 + o.emb.epochs2), "epochs");
   double last_loss[3] = {0, 0, 0};
   BilevelEmbedding emb = BilevelEmbedding::train(
@@ -132,7 +134,7 @@ struct SampleOptions {
 
 void run_sample(const SampleOptions& o) {
   const PoseSpace space = PoseSpace::load(o.model);
-  fs::create_directories(o.out);
+  make_output_folder(o.out, "--out");
   const MatrixXfR Z = space.box().sample(o.seed, 0, o.count);
   const std::vector<Vertices> meshes = space.decode(Z);
   for (size_t i = 0; i < meshes.size(); ++i) {
@@ -185,8 +187,8 @@ void register_embedding(CLI::App& app) {
   train->add_option("--batch", t->emb.batch, "batch size")->capture_default_str();
   train->add_option("--lr", t->emb.lr, "Adam learning rate")->capture_default_str();
   train->add_option("--sparsity", t->emb.sparsity, "weight of the group sparsity on C")->capture_default_str();
-  train->add_option("--seed", t->emb.seed, "random seed")->capture_default_str();
-  train->add_option("--threads", t->emb.threads, "libtorch threads (results reproducible per count)")->capture_default_str();
+  train->add_option("--seed", t->emb.seed, "random seed")->capture_default_str()->check(cli::seed_value());
+  train->add_option("--threads", t->emb.threads, "libtorch threads (results reproducible per count)")->capture_default_str()->check(cli::positive_integer(1024));
   train->add_option("--holdout-every", t->holdout_every,
                     "leave every K-th pose out of training and report its reconstruction (0: none)")
       ->capture_default_str();
@@ -197,8 +199,8 @@ void register_embedding(CLI::App& app) {
   CLI::App* sample = app.add_subcommand(
       "sample-poses", "decode random codes of the 1.2x latent box to OBJ files (DIR/000000.obj ...)");
   sample->add_option("--model", s->model, "model folder from train-embedding")->required();
-  sample->add_option("--count", s->count, "number of samples")->capture_default_str()->check(CLI::PositiveNumber);
-  sample->add_option("--seed", s->seed, "random seed")->capture_default_str();
+  sample->add_option("--count", s->count, "number of samples")->capture_default_str()->check(cli::positive_number());
+  sample->add_option("--seed", s->seed, "random seed")->capture_default_str()->check(cli::seed_value());
   sample->add_option("--out", s->out, "output folder")->required();
   sample->callback([s] { run_sample(*s); });
 

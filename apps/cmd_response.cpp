@@ -12,12 +12,15 @@
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <nlohmann/json.hpp>
 
+#include "cli_checks.h"
+#include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
 #include "mesh/errors.h"
@@ -81,7 +84,8 @@ struct Start {
 };
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
-// blank lines and lines starting with '#' are skipped. Ids: the row number, from 0.
+// '#' starts a comment (to the end of the line), so blank and comment lines are skipped.
+// Numbers are parsed as double and must be finite float32 values. Ids: the row number, from 0.
 std::vector<Start> read_latent_file(const std::string& path, int L) {
   std::ifstream in(path);
   if (!in) throw IoError(path, "cannot open");
@@ -91,21 +95,25 @@ std::vector<Start> read_latent_file(const std::string& path, int L) {
   while (std::getline(in, line)) {
     ++lineno;
     if (line.size() > (1u << 20)) throw ParseError(path, lineno, "line longer than 1 MiB");
+    if (const size_t hash = line.find('#'); hash != std::string::npos) line.resize(hash);
     for (char& ch : line)
       if (ch == ',' || ch == '\t' || ch == '\r') ch = ' ';
     const size_t first = line.find_first_not_of(' ');
-    if (first == std::string::npos || line[first] == '#') continue;
+    if (first == std::string::npos) continue;
     std::istringstream ls(line);
     std::vector<float> v;
     std::string tok;
     while (ls >> tok) {
       char* endp = nullptr;
-      const float x = std::strtof(tok.c_str(), &endp);
+      const double x = std::strtod(tok.c_str(), &endp);
       if (endp == tok.c_str() || *endp != '\0')
         throw ParseError(path, lineno, "'" + tok.substr(0, 40) + "' is not a number");
       if (!std::isfinite(x))
         throw ParseError(path, lineno, "coordinate " + std::to_string(v.size()) + " is not finite (" + tok.substr(0, 40) + ")");
-      v.push_back(x);
+      if (std::abs(x) > double(std::numeric_limits<float>::max()))
+        throw ParseError(path, lineno, "coordinate " + std::to_string(v.size()) + " (" + tok.substr(0, 40) +
+                                           ") is out of the float32 range of codes");
+      v.push_back(float(x));
       if (int(v.size()) > L) break;
     }
     if (int(v.size()) != L)
@@ -132,7 +140,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                    long long draws) {
   const CollisionDetectorNet& net = d.net;
   const Resolver resolver(space, net, exact, c.opt);
-  fs::create_directories(dir);
+  make_output_folder(dir, "--out");
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
   std::vector<double> iters, ms, drift, decrease, change;
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0;
@@ -371,9 +379,11 @@ void register_response(CLI::App& app) {
                 "a text file of codes, one per line (latent_dim numbers, spaces or commas; '#' "
                 "comments)");
   r->add_option("--random", c->random,
-                "resolve N random box codes that the classifier calls colliding and that collide");
-  r->add_option("--seed", c->seed, "seed of the random codes")->capture_default_str();
-  r->add_option("--max-draws", c->max_draws, "box samples to try for --random (default 1000 N)");
+                "resolve N random box codes that the classifier calls colliding and that collide")
+      ->check(cli::positive_integer(LLONG_MAX));
+  r->add_option("--seed", c->seed, "seed of the random codes")->capture_default_str()->check(cli::seed_value());
+  r->add_option("--max-draws", c->max_draws, "box samples to try for --random (default 1000 N)")
+      ->check(cli::positive_integer(LLONG_MAX));
   r->add_option("--out", c->out, "output folder")->required();
   r->add_option("--threshold", c->opt.threshold, "classifier bound of the first round")
       ->capture_default_str();
@@ -389,7 +399,7 @@ void register_response(CLI::App& app) {
                 "decoded mesh's squared displacement to first order; latent_dim extra decodes "
                 "per pose)")
       ->capture_default_str();
-  r->add_option("--threads", c->threads, "libtorch threads")->capture_default_str();
+  r->add_option("--threads", c->threads, "libtorch threads")->capture_default_str()->check(cli::positive_integer(1024));
   r->add_option("--unit-mm", c->unit_mm,
                 "millimetres per mesh unit, for drift_mm (1000: metres, as SCAPE and samba; the "
                 "built-in body is in decimetres: 100)")

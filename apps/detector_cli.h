@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "cli_checks.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
@@ -52,7 +53,7 @@ inline void add_clearance_option(CLI::App* cmd, DetectorNetOptions& o) {
   cmd->add_option("--clearance-weight", o.w_clear,
                   "clearance head: regress the samples' clearance (augment --clearance) beside the "
                   "energies with this loss weight, and let the classifier read it (0: the paper's network)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(cli::non_negative_number())
       ->capture_default_str();
 }
 
@@ -62,7 +63,7 @@ inline void add_contact_option(CLI::App* cmd, DetectorNetOptions& o) {
                   "contact head: predict each contact type (which pair of body regions touches; "
                   "samples from augment --contacts R) with this loss weight, the collision probability "
                   "being their noisy OR (0: the paper's classifier)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(cli::non_negative_number())
       ->capture_default_str();
 }
 
@@ -81,23 +82,24 @@ inline void add_pretrain_options(CLI::App* cmd, PretrainingSet& p, DetectorNetOp
   cmd->add_option("--pretrain", p.codes,
                   "N unlabelled codes of the model's box (seed --pretrain-seed), decoded: the trunk is first "
                   "fitted to their region distances (no collision test; not exact labels)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
   cmd->add_option("--pretrain-seed", p.seed, "seed of the pretraining codes (use one the labels never used)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::seed_value());
   cmd->add_option("--pretrain-epochs", o.pretrain_epochs, "pretraining epochs over the N codes")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(cli::positive_number());
   cmd->add_option("--pretrain-batch", o.pretrain_batch, "pretraining batch size")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(cli::positive_number());
   cmd->add_option("--pretrain-keys", p.keys,
                   "key vertices of the region distances (farthest-point sample of the reference)")
       ->capture_default_str()
-      ->check(CLI::Range(2, 1 << 20));
+      ->check(cli::number_range(2, 1 << 20));
   cmd->add_option("--pretrain-regions", p.regions,
                   "regions of the region distances (0: the contact regions, else 32)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(cli::non_negative_number());
 }
 
 inline std::string widths_string(const std::vector<int>& v) {

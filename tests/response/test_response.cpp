@@ -445,7 +445,9 @@ TEST(Resolve, PushFieldSeparatesAlongThePenetrationAxes) {
     for (const int f : test::brute_force_faces(Vi, w.space->faces()))
       for (int k = 0; k < 3; ++k) corner[size_t(w.space->faces()(f, k))] = 1;
     for (Eigen::Index v = 0; v < Vi.rows(); ++v)
-      if (!corner[size_t(v)]) EXPECT_EQ(q.D.row(v).norm(), 0) << i << " vertex " << v;
+      if (!corner[size_t(v)]) {
+        EXPECT_EQ(q.D.row(v).norm(), 0) << i << " vertex " << v;
+      }
   }
 }
 
@@ -795,7 +797,9 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   double pushed = 0;
   for (const auto& p : poses) {
     EXPECT_EQ(p["fallback_domains"].get<int>() > 0, p["fallback"].get<bool>()) << p["id"];
-    if (p["pushed"].get<bool>()) EXPECT_TRUE(p["fallback"].get<bool>()) << p["id"];
+    if (p["pushed"].get<bool>()) {
+      EXPECT_TRUE(p["fallback"].get<bool>()) << p["id"];
+    }
     pushed += p["pushed"].get<bool>();
   }
   EXPECT_DOUBLE_EQ(sum["pushed_rate"].get<double>(), pushed / 3);
@@ -826,7 +830,7 @@ TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
     for (int i = 0; i < 3; ++i) {
       for (int k = 0; k < w.colliding.cols(); ++k)
         f << (k ? (k % 2 ? ", " : " ") : "") << std::setprecision(9) << w.colliding(i, k);
-      f << "\n";
+      f << (i == 1 ? "  # a comment after a code\n" : "\n");
     }
   }
   CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
@@ -967,6 +971,20 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
     EXPECT_EQ(k["calibration"]["samples"], 40);
     expect_one_line_error("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
                           " --samples 10 --fcl-samples 0 --defer-band 0.3 0.7 --calibration " + dir + "/cal.h5");
+    // One sample: the rates of the absent class, the AUC and the misses' medians are not
+    // numbers; the text says n/a (never nan), the JSON null.
+    a = cli("augment --model " + w.model_dir + " --samples 1 --seed 8 --threads 1 --out " + dir +
+            "/one.h5 --json");
+    ASSERT_EQ(a.status, 0) << a.out;
+    a = cli("evaluate --model " + w.model_dir + " --detector " + w.detector_path + " --data " + dir +
+            "/one.h5 --all");
+    ASSERT_EQ(a.status, 0) << a.out;
+    EXPECT_EQ(a.out.find("nan"), std::string::npos) << a.out;
+    EXPECT_NE(a.out.find("AUC n/a"), std::string::npos) << a.out;
+    a = cli("evaluate --model " + w.model_dir + " --detector " + w.detector_path + " --data " + dir +
+            "/one.h5 --all --json");
+    ASSERT_EQ(a.status, 0) << a.out;
+    EXPECT_TRUE(nlohmann::json::parse(a.out)["auc"].is_null()) << a.out;
   }
   EXPECT_NEAR(js["accuracy"]["collision_share"].get<double>(), colliding / 60.0, 1e-12);
   EXPECT_NEAR(js["accuracy"]["classify"].get<double>(), agree / 60.0, 1e-12);
@@ -1047,4 +1065,27 @@ TEST(Cli, ResolveErrorsAreOneLine) {
                         "/other.pt --random 1 --out " + dir + "/a");
   // Too few colliding codes in the allowed draws.
   expect_one_line_error(base + " --random 5 --max-draws 2 --out " + dir + "/a");
+  // Seeds are integers from 0 to 2^64 - 1 (CLI11 alone read -1 and 2^64 as 2^64 - 1), counts
+  // are positive.
+  for (const std::string bad : {"--seed -1", "--seed 18446744073709551616", "--seed 1.5",
+                                "--threads 0", "--max-draws 0"}) {
+    const CmdResult e = cli(base + " --random 1 " + bad + " --out " + dir + "/s");
+    expect_one_line_error(base + " --random 1 " + bad + " --out " + dir + "/s");
+    EXPECT_NE(e.out.find("expected a"), std::string::npos) << bad << ": " << e.out;
+  }
+  // --out naming an existing file: said so, in one line (was std::filesystem's raw text).
+  std::ofstream(dir + "/afile") << "x";
+  const CmdResult f = cli(base + " --random 1 --out " + dir + "/afile");
+  expect_one_line_error(base + " --random 1 --out " + dir + "/afile");
+  EXPECT_NE(f.out.find("a file of that name exists"), std::string::npos) << f.out;
+  // A --latent number beyond float32 is named as such (it is finite as a double).
+  {
+    std::ofstream f(dir + "/huge.txt");
+    for (int k = 0; k < w.space->latent_dim(); ++k) f << (k ? " " : "") << (k == 2 ? "1e300" : "0.1");
+    f << "\n";
+  }
+  const CmdResult h = cli(base + " --latent " + dir + "/huge.txt --out " + dir + "/h");
+  expect_one_line_error(base + " --latent " + dir + "/huge.txt --out " + dir + "/h");
+  EXPECT_NE(h.out.find("huge.txt:1: coordinate 2 (1e300) is out of the float32 range"), std::string::npos)
+      << h.out;
 }
