@@ -1,7 +1,12 @@
 // Samples files: layout, attributes, reading, merging (see samples.h).
 #include "data/samples.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -178,6 +183,21 @@ std::int64_t SamplesFile::vertex_energy_rows() const {
   return std::clamp<std::int64_t>(info_.vertex_energy_samples - info_.first, 0, info_.rows);
 }
 
+namespace {
+
+// Does another process hold a lock on PATH? HDF5 flocks every file it opens (unless
+// HDF5_USE_FILE_LOCKING=FALSE), exclusively for writing: a file another run is writing
+// cannot be opened for writing, and is busy, not damaged.
+bool locked_elsewhere(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool busy = ::flock(fd, LOCK_SH | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);  // releases our lock, if we got one
+  return busy;
+}
+
+}  // namespace
+
 SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info) {
   h5::quiet();
   SamplesFile f;
@@ -191,7 +211,11 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
   if (!parent.empty() && !fs::is_directory(parent, ec))
     throw IoError(path, "folder " + parent.string() + " does not exist");
   f.file_ = h5::Id(H5Fcreate(f.tmp_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
-  if (!f.file_) throw IoError(f.tmp_, "cannot create HDF5 file");
+  if (!f.file_) {
+    if (locked_elsewhere(f.tmp_))  // another run is creating the same file
+      throw IoError(f.tmp_, "in use by another process (another run writing it?); wait for it to end");
+    throw IoError(f.tmp_, "cannot create HDF5 file");
+  }
   const hid_t root = f.file_.get();
   write_string_attr(path, root, "format", kFormat);
   write_attr(path, root, "seed", H5T_STD_U64LE, H5T_NATIVE_UINT64, &info.seed);
@@ -241,10 +265,14 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   f.path_ = path;
   f.file_ = h5::Id(H5Fopen(path.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (!f.file_) {
+    // A file another process is writing (its writer holds the lock) is busy, not damaged.
+    if (locked_elsewhere(path))
+      throw IoError(path, "in use by another process (another run writing it?); wait for it to end");
     // A file HDF5 cannot even read is damaged (typically truncated), not busy.
     const h5::Id probe(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!probe)
-      throw ParseError(path, 0, "damaged HDF5 file (truncated or overwritten?); remove it to start over");
+      throw ParseError(path, 0, write ? "damaged HDF5 file (truncated or overwritten?); remove it to start over"
+                                      : "damaged HDF5 file (truncated or overwritten?)");
     throw IoError(path, "cannot open HDF5 file for writing (in use by another process?)");
   }
   const hid_t root = f.file_.get();

@@ -1,6 +1,10 @@
 // Stage-2 training data on a tiny tube pose space trained in memory: labels against an
 // independent recomputation, determinism (bytes), shards + merge, resumption, invariance to
 // block size and threads, decode, typed errors, and the three commands through the CLI.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -748,10 +752,39 @@ TEST(Cli, ForeignModelAndTruncatedFilesAreOneLineErrors) {
       f.write(all.data(), std::streamsize(keep));
     }
     EXPECT_THROW(read_samples(t), Error) << keep;
+    // Only the writer is told to remove a damaged file; a reader's input is not its to remove.
+    const CmdResult rd = cli("decode --model " + m + " --data " + t + " --indices 0:2 --out " + dir + "/d3");
+    EXPECT_EQ(rd.out.find("remove it"), std::string::npos) << rd.out;
     expect_one_line_error("train-detector --model " + m + " --data " + t + " --epochs 1 --out " + dir + "/y.pt");
     expect_one_line_error("decode --model " + m + " --data " + t + " --indices 0:2 --out " + dir + "/d2");
     expect_one_line_error("augment --model " + m + " --samples 40 --seed 3 --out " + t);
     expect_one_line_error("merge --out " + dir + "/m.h5 " + t);
   }
   EXPECT_FALSE(fs::exists(dir + "/y.pt"));
+  // A file another process is writing (its HDF5 writer holds an exclusive flock on it; here
+  // the test holds one): in use, not damaged, and never "remove it" (a second augment on a
+  // live run's output). The child runs with HDF5's file locks on (this process turned them
+  // off for its own reasons, above).
+  {
+    const int fd = ::open((dir + "/a.h5").c_str(), O_RDONLY);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+    CmdResult busy;
+    {
+      const std::string cmd = "HDF5_USE_FILE_LOCKING=TRUE " + std::string(LCOL_CLI) + " augment --model " + m +
+                              " --samples 40 --seed 3 --out " + dir + "/a.h5 2>&1";
+      FILE* p = popen(cmd.c_str(), "r");
+      ASSERT_NE(p, nullptr);
+      char buf[4096];
+      size_t n;
+      while ((n = fread(buf, 1, sizeof buf, p)) > 0) busy.out.append(buf, n);
+      const int st = pclose(p);
+      busy.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+    }
+    EXPECT_NE(busy.status, 0) << busy.out;
+    EXPECT_NE(busy.out.find("in use by another process"), std::string::npos) << busy.out;
+    EXPECT_EQ(busy.out.find("remove it"), std::string::npos) << busy.out;
+    ::close(fd);
+  }
+  EXPECT_NO_THROW(read_samples(dir + "/a.h5"));  // untouched
 }
