@@ -396,21 +396,9 @@ bool Resolver::push(const Eigen::VectorXf& zr, Vertices V, const std::vector<dou
       ++r.exact_checks;
       if (!ft.colliding) {
         // Bisect [prev, step] (prev's point collides) with yes / no checks.
-        double a = prev, b = step;
         Eigen::VectorXf zb = zt;
-        for (int k = 0; k < options_.push_bisect_steps; ++k) {
-          const double m = 0.5 * (a + b);
-          const Eigen::VectorXf zm = clamp(z + float(m) * dz);
-          Vertices Vm = space_.decode_one(zm.data());
-          ++r.exact_checks;
-          if (exact_collides(exact_, Vm)) {
-            a = m;
-          } else {
-            b = m;
-            zb = zm;
-            Vt = std::move(Vm);
-          }
-        }
+        bisect_path([&](double t) { return clamp(z + float(t) * dz); }, prev, step,
+                    options_.push_bisect_steps, zb, Vt, r);
         z_out = zb;
         mesh_out = std::move(Vt);
         return true;
@@ -471,15 +459,13 @@ void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, Resol
   exact_bisect(zr, anchor_, anchor_mesh_, options_.fallback_steps, r);
 }
 
-double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
-                              Vertices free_mesh, int steps, ResolveResult& r) const {
-  // Invariant: colliding + a (free - colliding) collides, + b is free (exactly checked).
-  double a = 0, b = 1;
-  Eigen::VectorXf zb = free;
-  Vertices mb = std::move(free_mesh);
+double Resolver::bisect_path(const std::function<Eigen::VectorXf(double)>& path, double a,
+                             double b, int steps, Eigen::VectorXf& zb, Vertices& mb,
+                             ResolveResult& r) const {
+  // Invariant: path(a) collides, path(b) = zb is free (exactly checked; mb its mesh).
   for (int k = 0; k < steps; ++k) {
     const double m = 0.5 * (a + b);
-    const Eigen::VectorXf zm = colliding + float(m) * (free - colliding);
+    const Eigen::VectorXf zm = path(m);
     Vertices mm = space_.decode_one(zm.data());
     ++r.exact_checks;
     if (exact_collides(exact_, mm)) {
@@ -490,6 +476,16 @@ double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::Vec
       mb = std::move(mm);
     }
   }
+  return b;
+}
+
+double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
+                              Vertices free_mesh, int steps, ResolveResult& r) const {
+  Eigen::VectorXf zb = free;
+  Vertices mb = std::move(free_mesh);
+  const double b = bisect_path(
+      [&](double t) { return Eigen::VectorXf(colliding + float(t) * (free - colliding)); }, 0, 1,
+      steps, zb, mb, r);
   r.Z = zb;
   r.mesh_after = std::move(mb);
   r.energy_after = 0;

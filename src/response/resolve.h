@@ -56,6 +56,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -176,6 +177,11 @@ class Resolver {
   const ResolveOptions& options() const { return options_; }
 
  private:
+  // Bisection on t in [a, b] along path(t), path(a) colliding and path(b) = zb free (mb its
+  // mesh): steps yes / no checks, always keeping the free end; zb / mb become the free end
+  // found, whose t is returned.
+  double bisect_path(const std::function<Eigen::VectorXf(double)>& path, double a, double b,
+                     int steps, Eigen::VectorXf& zb, Vertices& mb, ResolveResult& r) const;
   // Bisection with the exact detector on [colliding, free] (free_mesh: decode(free)); sets
   // r.Z / mesh_after / certified to the free end found and returns its parameter in (0, 1].
   double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,

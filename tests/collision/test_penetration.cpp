@@ -35,6 +35,13 @@ double numeric_pd(const Vec3* a, const Vec3* b, int directions) {
   }
   return best;
 }
+// A random pair of triangles (a in [-1, 1]^3, b in [-0.6, 0.6]^3); true when they intersect.
+bool random_pair(std::mt19937& rng, Vec3* a, Vec3* b) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 3; ++i) a[i] = Vec3(u(rng), u(rng), u(rng));
+  for (int i = 0; i < 3; ++i) b[i] = Vec3(u(rng), u(rng), u(rng)) * 0.6;
+  return lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2]);
+}
 double pd(const Vec3* a, const Vec3* b) {
   return lcol::triangle_penetration_depth(a[0], a[1], a[2], b[0], b[1], b[2]);
 }
@@ -72,13 +79,10 @@ TEST(PenetrationDepth, CoplanarAndTouchingAreZero) {
 
 TEST(PenetrationDepth, MatchesNumericSearchAndIsSymmetric) {
   std::mt19937 rng(5);
-  std::uniform_real_distribution<double> u(-1, 1);
   int checked = 0;
   while (checked < 25) {
     Vec3 a[3], b[3];
-    for (auto& v : a) v = Vec3(u(rng), u(rng), u(rng));
-    for (auto& v : b) v = Vec3(u(rng), u(rng), u(rng)) * 0.6;
-    if (!lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2])) continue;
+    if (!random_pair(rng, a, b)) continue;
     const double exact = pd(a, b);
     EXPECT_EQ(exact, pd(b, a));
     const double numeric = numeric_pd(a, b, 3000);
@@ -95,13 +99,10 @@ TEST(PenetrationDepth, MatchesNumericSearchAndIsSymmetric) {
 // the depth with the axis is the depth without it.
 TEST(PenetrationDepth, DirectionSeparatesAtTheDepth) {
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> u(-1, 1);
   int checked = 0;
   while (checked < 40) {
     Vec3 a[3], b[3];
-    for (auto& v : a) v = Vec3(u(rng), u(rng), u(rng));
-    for (auto& v : b) v = Vec3(u(rng), u(rng), u(rng)) * 0.6;
-    if (!lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2])) continue;
+    if (!random_pair(rng, a, b)) continue;
     Vec3 d;
     const double depth = lcol::triangle_penetration_depth(a[0], a[1], a[2], b[0], b[1], b[2], &d);
     ASSERT_EQ(depth, pd(a, b));

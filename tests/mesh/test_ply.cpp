@@ -200,14 +200,26 @@ TEST(Ply, BinaryIndexOutOfRangeAndBadCounts) {
   expect_parse_error([&] { read_ply(big); }, {"big.ply: ", "truncated", "list of 200 items"}, 0);
 }
 
+// A table of malformed files: each text (after `prefix`) written to DIR/NAME and read, the
+// ParseError naming NAME:LINE and containing `part`.
+struct PlyErrorCase {
+  std::string text, part;
+  int line;
+};
+void expect_ply_errors(const std::string& dir, const std::string& name, const std::string& prefix,
+                       const std::vector<PlyErrorCase>& cases) {
+  for (const auto& c : cases) {
+    const std::string path = write_file(dir + "/" + name, prefix + c.text);
+    expect_parse_error([&] { read_ply(path); }, {name + ":" + std::to_string(c.line) + ": ", c.part},
+                       c.line);
+  }
+}
+
 TEST(Ply, HeaderErrors) {
   const std::string dir = temp_dir();
   const std::string good_tail =
       "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
-  struct Case {
-    std::string text, part;
-    int line;
-  } cases[] = {
+  const std::vector<PlyErrorCase> cases = {
       {"plyx\n", "not a PLY file", 1},
       {"ply\nformat ascii 2.0\n", "unsupported PLY version '2.0'", 2},
       {"ply\nformat ascii 1.0\nelement vertex -3\n", "negative element count -3", 3},
@@ -231,11 +243,7 @@ TEST(Ply, HeaderErrors) {
       {"ply\nformat ascii 1.0\nelement nothing 2\n" + good_tail,
        "element 'nothing' has no properties", 6},
   };
-  for (const auto& c : cases) {
-    const std::string path = write_file(dir + "/h.ply", c.text);
-    expect_parse_error([&] { read_ply(path); }, {"h.ply:" + std::to_string(c.line) + ": ", c.part},
-                       c.line);
-  }
+  expect_ply_errors(dir, "h.ply", "", cases);
 }
 
 TEST(Ply, AsciiDataErrors) {
@@ -244,10 +252,7 @@ TEST(Ply, AsciiDataErrors) {
       "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float "
       "z\n"
       "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
-  struct Case {
-    std::string body, part;
-    int line;
-  } cases[] = {
+  const std::vector<PlyErrorCase> cases = {
       {"0 0 0\n1 0\n", "expected a value for property 'z' of vertex", 11},
       {"0 0 0\n1 0 0 5\n", "unexpected value '5'", 11},
       {"0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n", "negative list count -1", 13},
@@ -255,11 +260,7 @@ TEST(Ply, AsciiDataErrors) {
       {"0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n", "unexpected content after the last element", 14},
       {"0 0 0\n1 0 NaN\n", "coordinate is not finite (NaN)", 11},
   };
-  for (const auto& c : cases) {
-    const std::string path = write_file(dir + "/d.ply", header + c.body);
-    expect_parse_error([&] { read_ply(path); }, {"d.ply:" + std::to_string(c.line) + ": ", c.part},
-                       c.line);
-  }
+  expect_ply_errors(dir, "d.ply", header, cases);
 }
 
 // ASCII values are checked against their declared type, as binary values are by theirs.
@@ -281,10 +282,7 @@ TEST(Ply, AsciiIntegerPropertiesRespectTheirType) {
     EXPECT_EQ(m.V.row(0), Eigen::RowVector3d(-128, 255, 7));
     EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(0, 1, 2));
   }
-  struct Case {
-    std::string body, part;
-    int line;
-  } cases[] = {
+  const std::vector<PlyErrorCase> cases = {
       {"1.5 0 0 0\n" + v12 + "3 0 1 2 0\n",
        "property 'x' of vertex has type char: expected an integer in [-128, 127], found '1.5'", 12},
       {"0 300 0 0\n" + v12 + "3 0 1 2 0\n",
@@ -309,11 +307,7 @@ TEST(Ply, AsciiIntegerPropertiesRespectTheirType) {
        "found '200'",
        15},
   };
-  for (const auto& c : cases) {
-    const std::string path = write_file(dir + "/t.ply", header + c.body);
-    expect_parse_error([&] { read_ply(path); }, {"t.ply:" + std::to_string(c.line) + ": ", c.part},
-                       c.line);
-  }
+  expect_ply_errors(dir, "t.ply", header, cases);
   // The face index list's own count type bounds the corners: 300 does not fit a uchar.
   std::string many = "ply\nformat ascii 1.0\nelement vertex 300\nproperty float x\n"
                      "property float y\nproperty float z\nelement face 1\n"
