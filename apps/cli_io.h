@@ -7,6 +7,7 @@
 // throws IoError naming the folder and the reason ("a file of that name exists", or the
 // system's message), never the raw std::filesystem text.
 #pragma once
+#include <cctype>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -49,6 +50,16 @@ inline void make_output_folder(const std::string& dir, const std::string& what =
   fs::create_directories(dir, ec);
   if (ec) throw IoError(dir, label + ": " + ec.message());
   if (!fs::is_directory(dir, ec)) throw IoError(dir, label + ": it is not a folder");
+}
+
+// A file the command writes as PLY must be named so: throws InvalidArgument "OPTION writes
+// PLY: give a .ply file name (got 'PATH')" otherwise (the extension case-insensitive), so
+// that out.obj never silently holds PLY bytes.
+inline void require_ply_name(const std::string& path, const std::string& option) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext != ".ply")
+    throw InvalidArgument(option + " writes PLY: give a .ply file name (got '" + path + "')");
 }
 
 }  // namespace lcol::cli

@@ -142,6 +142,8 @@ void run_check(const CheckOptions& o) {
     for (const std::string& n : colour_names(files))
       colour_files.push_back((fs::path(o.colour) / n).string());
     make_output_folder(o.colour, "--colour");
+  } else if (!o.colour.empty()) {
+    require_ply_name(o.colour, "--colour");  // one mesh: a file
   }
   CollisionRequest req;
   req.adjacent = o.adjacent;
@@ -191,7 +193,7 @@ void register_check(CLI::App& app) {
                 "one JSON object per mesh: file, vertices, faces, colliding, pairs, energy, ms "
                 "(per-pose detection cost, parsing excluded), build_ms");
   cmd->add_option("--colour,--color", opt->colour,
-                  "write the mesh as PLY with colliding triangles red (a folder when checking "
+                  "write the mesh as PLY with colliding triangles red (one mesh: a .ply file; a folder when checking "
                   "several meshes: one STEM.ply per input; inputs sharing a stem get NAME.ply "
                   "(x.obj.ply, x.off.ply), then PARENT_NAME.ply (a_x.obj.ply) if names still "
                   "clash; never overwrites one output with another)");

@@ -150,6 +150,7 @@ struct DomainOptions {
 };
 
 void run_domains(const DomainOptions& o) {
+  require_ply_name(o.out, "--out");
   const PoseSpace space = PoseSpace::load(o.model);
   const MatrixXfR M = space.embedding().attention();  // z0 x V
   // A colour per domain (golden-angle hues); a vertex mixes them by its soft assignment.

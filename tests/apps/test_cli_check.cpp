@@ -101,6 +101,16 @@ TEST(CliCheck, ColourWritesAPlyWithRedTriangles) {
   while (std::getline(f, line) && line != "end_header") header += line + "\n";
   EXPECT_NE(header.find("property uchar red"), std::string::npos) << header;
   EXPECT_NE(header.find("element face 19938"), std::string::npos) << header;
+  // The file is PLY: another extension is refused before anything is written (it would
+  // have held PLY bytes under an .obj name); so is domains --out.
+  const std::string obj = ::testing::TempDir() + "/lcol_colour_refused.obj";
+  std::filesystem::remove(obj);
+  const CmdResult bad = run("check " + kData + "/vlasic-samba/mesh_0101.obj --colour " + obj);
+  expect_one_line_error("check " + kData + "/vlasic-samba/mesh_0101.obj --colour " + obj);
+  EXPECT_NE(bad.out.find("--colour writes PLY"), std::string::npos) << bad.out;
+  EXPECT_FALSE(std::filesystem::exists(obj));
+  const CmdResult dom = run("domains --model " + ::testing::TempDir() + "/no_model --out d.obj");
+  EXPECT_NE(dom.out.find("--out writes PLY"), std::string::npos) << dom.out;
 }
 
 TEST(CliCheck, MalformedInputsGiveOneLineErrors) {
