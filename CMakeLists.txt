@@ -33,6 +33,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # --- geometry core: meshes and exact collision (no libtorch, no FCL) ---
 add_library(lcol_core
   src/mesh/errors.cpp
+  src/mesh/json_file.cpp
   src/mesh/io.cpp
   src/mesh/family.cpp
   src/mesh/adjacency.cpp

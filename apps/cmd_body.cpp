@@ -19,6 +19,7 @@
 
 #include "body/body.h"
 #include "cli_checks.h"
+#include "mesh/json_file.h"
 #include "cli_io.h"
 #include "collision/self_collision.h"
 #include "commands.h"
@@ -101,13 +102,7 @@ void run_sample(const SampleOptions& o) {
                                      {"files", "pose_%05d.obj"}};
   const fs::path mpath = dir / "body_sample.json";
   if (fs::exists(mpath)) {
-    nlohmann::json old;
-    try {
-      std::ifstream f(mpath);
-      old = nlohmann::json::parse(f);
-    } catch (const nlohmann::json::exception& e) {
-      throw ParseError(mpath.string(), 0, std::string("unreadable manifest: ") + e.what());
-    }
+    const nlohmann::json old = read_json_file(mpath.string());
     for (const char* key : {"seed", "vertices", "mesh_vertices", "mesh_faces"})
       if (!old.contains(key) || old[key].dump() != manifest[key].dump())
         throw InvalidArgument(o.out + " holds poses of another run (" + key + " " +

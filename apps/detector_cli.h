@@ -10,6 +10,7 @@
 #include <string>
 
 #include "cli_checks.h"
+#include "mesh/json_file.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
@@ -128,14 +129,8 @@ struct ModelDims {
 // latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
 inline ModelDims model_dims(const std::string& model_dir) {
   const std::string path = model_dir + "/model.json";
-  std::ifstream in(path);
-  if (!in) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
-  nlohmann::json js;
-  try {
-    in >> js;
-  } catch (const nlohmann::json::exception& e) {
-    throw ParseError(path, 0, std::string("not JSON: ") + e.what());
-  }
+  if (!std::ifstream(path)) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
+  const nlohmann::json js = read_json_file(path);
   ModelDims d;
   try {
     d.latent_dim = js.at("latent_dim").get<int>();

@@ -9,6 +9,7 @@
 
 #include "body/util.h"
 #include "mesh/errors.h"
+#include "mesh/json_file.h"
 
 namespace lcol {
 
@@ -17,18 +18,7 @@ using json = nlohmann::json;
 namespace {
 
 json parse_json_file(const std::string& path) {
-  const std::string text = detail::read_text_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    const size_t byte = std::min<size_t>(e.byte, text.size());
-    const std::int64_t line = 1 + std::count(text.begin(), text.begin() + std::ptrdiff_t(byte), '\n');
-    std::string what = e.what();
-    // nlohmann's message starts with "[json.exception.parse_error.101] parse error at ...".
-    const size_t p = what.find("] ");
-    if (p != std::string::npos) what = what.substr(p + 2);
-    throw ParseError(path, line, "malformed JSON: " + what);
-  }
+  return parse_json_text(detail::read_text_file(path), path);
 }
 
 [[noreturn]] void bad(const std::string& path, const std::string& detail) {

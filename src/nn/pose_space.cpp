@@ -9,6 +9,7 @@
 #include <random>
 
 #include "mesh/errors.h"
+#include "mesh/json_file.h"
 #include "mesh/io.h"
 
 namespace lcol {
@@ -122,25 +123,14 @@ LatentBox box_from_json(const nlohmann::json& meta, const std::string& path) {
 
 LatentBox LatentBox::load(const std::string& model_dir) {
   const std::string js = model_dir + "/model.json";
-  std::ifstream f(js);
-  if (!f) throw IoError(js, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
-  try {
-    return box_from_json(nlohmann::json::parse(f), js);
-  } catch (const nlohmann::json::exception& e) {
-    throw ParseError(js, 0, e.what());
-  }
+  if (!std::ifstream(js)) throw IoError(js, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
+  return box_from_json(read_json_file(js), js);
 }
 
 PoseSpace PoseSpace::load(const std::string& dir) {
   const std::string js = dir + "/model.json";
-  std::ifstream f(js);
-  if (!f) throw IoError(js, "cannot open (is " + dir + " a model folder from train-embedding?)");
-  nlohmann::json meta;
-  try {
-    meta = nlohmann::json::parse(f);
-  } catch (const nlohmann::json::exception& e) {
-    throw ParseError(js, 0, e.what());
-  }
+  if (!std::ifstream(js)) throw IoError(js, "cannot open (is " + dir + " a model folder from train-embedding?)");
+  const nlohmann::json meta = read_json_file(js);
   TriMesh ref = read_obj(dir + "/reference.obj");
   FeatureScaling scaling = load_scaling(dir + "/scaling.bin");
   BilevelEmbedding emb = BilevelEmbedding::load(dir + "/embedding.pt", int(ref.V.rows()));

@@ -19,6 +19,7 @@
 #include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
+#include "mesh/json_file.h"
 #include "mesh/io.h"
 #include "report/plots.h"
 #include "report/report_assets.h"
@@ -245,18 +246,7 @@ namespace {
 
 // ---- JSON input ------------------------------------------------------------------------
 
-json load_json(const std::string& path) {
-  const std::string text = read_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    const size_t at = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    const long long line = 1 + std::count(text.begin(), text.begin() + std::ptrdiff_t(at), '\n');
-    std::string what = e.what();
-    const size_t colon = what.rfind(": ");
-    throw ParseError(path, line, "invalid JSON: " + (colon == std::string::npos ? what : what.substr(colon + 2)));
-  }
-}
+json load_json(const std::string& path) { return parse_json_text(read_file(path), path); }
 
 // A number at key (NaN when absent or null); a non-number is a ParseError.
 double num(const json& j, const char* key, const std::string& file) {

@@ -441,7 +441,7 @@ TEST(Report, BadInputIsATypedErrorNamingTheFile) {
   } catch (const ParseError& e) {
     EXPECT_EQ(e.file(), fx.dir + "/evaluate.json");
     EXPECT_EQ(e.line(), 3);
-    EXPECT_TRUE(has(e.what(), "invalid JSON")) << e.what();
+    EXPECT_TRUE(has(e.what(), "malformed JSON")) << e.what();
   }
   put(fx.dir + "/evaluate.json", "{\"classify\": \"high\"}");
   EXPECT_THROW(write_report(o), ParseError);

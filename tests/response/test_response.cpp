@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <iterator>
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
@@ -1072,6 +1073,23 @@ TEST(Cli, ResolveErrorsAreOneLine) {
     const CmdResult e = cli(base + " --random 1 " + bad + " --out " + dir + "/s");
     expect_one_line_error(base + " --random 1 " + bad + " --out " + dir + "/s");
     EXPECT_NE(e.out.find("expected a"), std::string::npos) << bad << ": " << e.out;
+  }
+  // A truncated model.json: file, line and "malformed JSON" (was nlohmann's raw text).
+  {
+    const std::string bad = dir + "/badmodel";
+    fs::copy(w.model_dir, bad, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+    std::string text;
+    {
+      std::ifstream f(bad + "/model.json");
+      text.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+    }
+    std::ofstream(bad + "/model.json", std::ios::trunc) << text.substr(0, text.size() / 2);
+    const std::string args = "resolve --model " + bad + " --detector " + w.detector_path + " --random 1 --out " + dir + "/b";
+    const CmdResult e = cli(args);
+    expect_one_line_error(args);
+    EXPECT_NE(e.out.find("model.json:"), std::string::npos) << e.out;
+    EXPECT_NE(e.out.find("malformed JSON"), std::string::npos) << e.out;
+    EXPECT_EQ(e.out.find("[json.exception"), std::string::npos) << e.out;
   }
   // --out naming an existing file: said so, in one line (was std::filesystem's raw text).
   std::ofstream(dir + "/afile") << "x";

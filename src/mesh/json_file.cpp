@@ -1,0 +1,34 @@
+#include "mesh/json_file.h"
+
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+
+#include "mesh/errors.h"
+
+namespace lcol {
+
+nlohmann::json parse_json_text(const std::string& text, const std::string& path) {
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    // e.byte: 1-based position of the byte where parsing stopped (past the end at EOF).
+    const size_t at = std::min<size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    const long long line = 1 + std::count(text.begin(), text.begin() + std::ptrdiff_t(at), '\n');
+    std::string what = e.what();
+    // "[json.exception.parse_error.101] parse error at line 3, column 1: syntax error ..."
+    const size_t colon = what.rfind(": ");
+    if (colon != std::string::npos) what = what.substr(colon + 2);
+    throw ParseError(path, line, "malformed JSON: " + what);
+  }
+}
+
+nlohmann::json read_json_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw IoError(path, "cannot open");
+  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (f.bad()) throw IoError(path, "read failed");
+  return parse_json_text(text, path);
+}
+
+}  // namespace lcol
