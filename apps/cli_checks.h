@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include <charconv>
+#include <cfloat>
 #include <climits>
 #include <cmath>
 #include <cstdio>
@@ -62,15 +63,15 @@ inline CLI::Validator integer_from_to(long long lo, long long hi) {
 }
 
 // Real numbers in [lo, hi] (options stored in a double, or integers where the range is all
-// that matters: CLI11 then rejects a fraction in its conversion). Accepts what strtod reads
-// in full ("1e-3", "0.5", "2"); "abc", "nan" and out-of-range values get
+// that matters: CLI11 then rejects a fraction in its conversion). Accepts finite numbers that
+// strtod reads in full ("1e-3", "0.5", "2"); "abc", "nan", "inf" and out-of-range values get
 // "expected WHAT, got 'X'".
 inline CLI::Validator number_in(double lo, double hi, const std::string& what, const std::string& desc) {
   return CLI::Validator(
       [lo, hi, what](std::string& s) -> std::string {
         char* end = nullptr;
         const double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size() || !(v >= lo && v <= hi))
+        if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v) || !(v >= lo && v <= hi))
           return "expected " + what + ", got '" + s + "'";
         return "";
       },
@@ -79,20 +80,12 @@ inline CLI::Validator number_in(double lo, double hi, const std::string& what, c
 
 // >= 0 (a drop-in for CLI::NonNegativeNumber).
 inline CLI::Validator non_negative_number() {
-  return number_in(0, HUGE_VAL, "a non-negative number", "NONNEGATIVE");
+  return number_in(0, DBL_MAX, "a non-negative number", "NONNEGATIVE");
 }
 
 // > 0 (a drop-in for CLI::PositiveNumber).
 inline CLI::Validator positive_number() {
-  return CLI::Validator(
-      [](std::string& s) -> std::string {
-        char* end = nullptr;
-        const double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size() || !(v > 0) || v == HUGE_VAL)
-          return "expected a positive number, got '" + s + "'";
-        return "";
-      },
-      "POSITIVE");
+  return number_in(DBL_TRUE_MIN, DBL_MAX, "a positive number", "POSITIVE");
 }
 
 // [lo, hi] (a drop-in for CLI::Range(lo, hi)).

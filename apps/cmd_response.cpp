@@ -61,11 +61,6 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0.0 : s / double(v.size());
 }
 
-// Mean vertex displacement (mesh units).
-double mean_displacement(const Vertices& a, const Vertices& b) {
-  return (a - b).rowwise().norm().mean();
-}
-
 void write_json(const std::string& path, const nlohmann::ordered_json& js) {
   const std::string tmp = path + ".tmp";
   {

@@ -879,14 +879,21 @@ class PlyBodyReader {
     // A value of integer type `type` must be a decimal integer within the type's range (as
     // in binary, where the type fixes what a value can be): "1.5" or "300" for a uchar are
     // errors, not 1.5 and 300. `what` is "", " list count" or " list item".
-    auto check_integer = [&](const PlyProperty& p, PlyType type, std::string_view v,
-                             const char* what) {
-      std::int64_t lo, hi, x;
+    // check_range: the same for a value already parsed as an integer (x, from the text v).
+    auto check_range = [&](const PlyProperty& p, PlyType type, bool parsed, std::int64_t x,
+                           std::string_view v, const char* what) {
+      std::int64_t lo, hi;
       integer_range(type, lo, hi);
-      if (!detail::parse_int(v, x) || x < lo || x > hi)
+      if (!parsed || x < lo || x > hi)
         in_.fail("property " + quote(p.name) + what + " of " + e.name + " has type " +
                  type_name(type) + ": expected an integer in [" + std::to_string(lo) + ", " +
                  std::to_string(hi) + "], found " + quote(v));
+    };
+    auto check_integer = [&](const PlyProperty& p, PlyType type, std::string_view v,
+                             const char* what) {
+      std::int64_t x = 0;
+      const bool parsed = detail::parse_int(v, x);  // before x is read below
+      check_range(p, type, parsed, x, v, what);
       return x;
     };
     double xyz[3] = {0, 0, 0};
@@ -905,7 +912,7 @@ class PlyBodyReader {
       }
       const std::int64_t n = next_int(p);
       if (n < 0) in_.fail("negative list count " + std::to_string(n));
-      check_integer(p, p.count_type, tok, " (list count)");
+      check_range(p, p.count_type, true, n, tok, " (list count)");
       if (p.role != Role::kFaceIndices) {
         for (std::int64_t k = 0; k < n; ++k) {
           const std::string_view v = next(p);
@@ -921,7 +928,7 @@ class PlyBodyReader {
       for (std::int64_t k = 0; k < n; ++k) {
         const std::int64_t v = next_int(p);
         if (!index_in_range(v, num_vertices_)) in_.fail(index_out_of_range(v, num_vertices_));
-        check_integer(p, p.type, tok, " (list item)");
+        check_range(p, p.type, true, v, tok, " (list item)");
         corners_.push_back(int(v));
       }
       if (const std::int64_t rep = repeated_corner(corners_); rep >= 0)

@@ -150,11 +150,7 @@ void check_options(const ResolveOptions& o) {
   if (o.push_bisect_steps < 0 || o.push_bisect_steps > 60) bad("push_bisect_steps must be in 0..60");
 }
 
-// Mean vertex displacement between two meshes of one topology (mesh units).
-double mean_displacement(const Vertices& a, const Vertices& b) {
-  if (a.rows() == 0) return 0;
-  return (a - b).rowwise().norm().mean();
-}
+
 
 const char* result_name(nlopt::result r) {
   switch (r) {
@@ -262,6 +258,11 @@ int solve_round(std::string& status, const CollisionDetectorNet& net, const floa
 }
 
 }  // namespace
+
+double mean_displacement(const Vertices& a, const Vertices& b) {
+  if (a.rows() == 0) return 0;
+  return (a - b).rowwise().norm().mean();
+}
 
 Resolver::Resolver(const PoseSpace& space, const CollisionDetectorNet& classifier,
                    const SelfCollisionDetector& exact, const ResolveOptions& options)

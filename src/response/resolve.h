@@ -212,6 +212,11 @@ class Resolver {
   Eigen::MatrixXd face_attention_;  // z0 x #F: mean attention of each face's corners
 };
 
+// Mean vertex displacement between two meshes of one topology (mesh units): the drift of a
+// response, mean over i of ||a_i - b_i|| (0 for empty meshes). The push fallback keeps the
+// answer with the smaller one; `resolve` reports it as drift_mm.
+double mean_displacement(const Vertices& a, const Vertices& b);
+
 // One-shot: Resolver(space, classifier, exact, options).solve(z_star) (finds the anchor each
 // call; use a Resolver for many poses).
 ResolveResult resolve(const PoseSpace& space, const CollisionDetectorNet& classifier,

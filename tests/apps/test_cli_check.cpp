@@ -285,6 +285,14 @@ TEST(CliCheck, NumericOptionsSayWhatTheyExpect) {
        "--threads: expected a non-negative integer of at most 2147483647, got '99999999999'"},
       {"body sample --count -1 --seed 1 --out o", "--count: expected a non-negative integer"},
       {"demo --contact-regions 300", "--contact-regions: expected an integer from 0 to 256"},
+      // The learning commands' number validators (checked before any file is read).
+      {"augment --model m --samples 0 --seed 1 --out o.h5", "--samples: expected a positive number, got '0'"},
+      {"train-detector --model m --data d.h5 --out o.pt --clearance-weight inf",
+       "--clearance-weight: expected a non-negative number, got 'inf'"},
+      {"evaluate --model m --detector d.pt --data d.h5 --threshold 1.5",
+       "--threshold: expected a number from 0 to 1, got '1.5'"},
+      {"augment --model m --samples 5 --seed -1 --out o.h5",
+       "--seed: expected a seed, an integer from 0 to 18446744073709551615, got '-1'"},
   };
   for (const auto& c : cases) {
     expect_one_line_error(c.args);
