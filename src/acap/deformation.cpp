@@ -2,8 +2,10 @@
 
 #include <Eigen/Dense>
 #include <Eigen/SparseCholesky>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include "mesh/adjacency.h"
 #include "mesh/errors.h"
@@ -33,6 +35,7 @@ struct DeformationModel::Impl {
   using Block = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
   void solve3(Block& x) const;
   double factor_s = 0;
+  int links = 0;  // links added between components (component_links)
 };
 
 namespace {
@@ -58,6 +61,94 @@ std::vector<double> cotangent_weights(const Faces& F, const Vertices& q, const s
   return w;
 }
 
+// A mesh of several connected components (eyes, teeth, garments) leaves the translation of
+// every component but vertex 0's undetermined by the gradients. Each other component is
+// joined to the largest one by links: its vertex a closest to the largest component, to that
+// component's closest vertex b and to b's 1-ring (so a link exists even where a and b
+// coincide, as along a seam split into two components). Returns the undirected links (a, x).
+std::vector<std::pair<int, int>> component_links(const Vertices& q, const std::vector<int>& off,
+                                                 const std::vector<int>& nb) {
+  const int nv = int(q.rows());
+  std::vector<int> comp(nv, -1), size;
+  std::vector<int> stack;
+  for (int s = 0; s < nv; ++s) {
+    if (comp[s] >= 0) continue;
+    const int c = int(size.size());
+    size.push_back(0);
+    comp[s] = c;
+    stack.assign(1, s);
+    while (!stack.empty()) {
+      const int i = stack.back();
+      stack.pop_back();
+      ++size[c];
+      for (int t = off[i]; t < off[i + 1]; ++t)
+        if (comp[nb[t]] < 0) comp[nb[t]] = c, stack.push_back(nb[t]);
+    }
+  }
+  std::vector<std::pair<int, int>> links;
+  if (size.size() < 2) return links;
+  const int big = int(std::max_element(size.begin(), size.end()) - size.begin());
+  std::vector<int> in_big;
+  for (int i = 0; i < nv; ++i)
+    if (comp[i] == big) in_big.push_back(i);
+  std::vector<std::vector<int>> members(size.size());
+  for (int i = 0; i < nv; ++i)
+    if (comp[i] != big) members[comp[i]].push_back(i);
+  auto closest = [&](int v, const std::vector<int>& set) {
+    int best = set[0];
+    double bd = (q.row(v) - q.row(best)).squaredNorm();
+    for (int x : set) {
+      const double d = (q.row(v) - q.row(x)).squaredNorm();
+      if (d < bd) bd = d, best = x;
+    }
+    return best;
+  };
+  for (const std::vector<int>& m : members) {
+    if (m.empty()) continue;
+    // Candidates a of the component, thinned so that the search costs at most ~4e7 distances
+    // (the closest pair of the thinned set is then refined by one pass each way).
+    const size_t stride =
+        std::max<size_t>(1, size_t(double(m.size()) * double(in_big.size()) / 4e7) + 1);
+    int a = m[0], b = closest(m[0], in_big);
+    double bd = (q.row(a) - q.row(b)).squaredNorm();
+    for (size_t k = stride; k < m.size(); k += stride) {
+      const int x = closest(m[k], in_big);
+      const double d = (q.row(m[k]) - q.row(x)).squaredNorm();
+      if (d < bd) bd = d, a = m[k], b = x;
+    }
+    a = closest(b, m);
+    b = closest(a, in_big);
+    links.emplace_back(a, b);
+    for (int t = off[b]; t < off[b + 1]; ++t) links.emplace_back(a, nb[t]);
+  }
+  return links;
+}
+
+// The ring CSR with the links added both ways (lists stay sorted, no duplicates); `is_link`
+// marks the added slots.
+void add_links(std::vector<int>& off, std::vector<int>& nb, std::vector<char>& is_link,
+               const std::vector<std::pair<int, int>>& links) {
+  const int nv = int(off.size()) - 1;
+  std::vector<std::vector<int>> extra(nv);
+  for (const auto& [a, x] : links) extra[a].push_back(x), extra[x].push_back(a);
+  std::vector<int> noff(1, 0), nnb;
+  is_link.clear();
+  for (int i = 0; i < nv; ++i) {
+    std::vector<int> ring(nb.begin() + off[i], nb.begin() + off[i + 1]);
+    std::vector<char> link(ring.size(), 0);
+    std::sort(extra[i].begin(), extra[i].end());
+    extra[i].erase(std::unique(extra[i].begin(), extra[i].end()), extra[i].end());
+    for (int x : extra[i]) ring.push_back(x), link.push_back(1);
+    std::vector<int> order(ring.size());
+    for (size_t k = 0; k < order.size(); ++k) order[k] = int(k);
+    std::sort(order.begin(), order.end(), [&](int u, int v) { return ring[u] < ring[v]; });
+    for (int k : order) nnb.push_back(ring[k]), is_link.push_back(link[k]);
+    noff.push_back(int(nnb.size()));
+  }
+  off.swap(noff);
+  nb.swap(nnb);
+}
+
 }  // namespace
 
 DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
@@ -81,20 +172,39 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
   const VertexAdjacency adj = vertex_vertex_adjacency(F, m.nv);
   m.offsets = adj.offsets;
   m.nbrs = adj.vertices;
+  for (int i = 0; i < m.nv; ++i)
+    if (m.offsets[i + 1] == m.offsets[i])
+      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) +
+                            " is in no triangle");
+  double mean_edge = 0;
+  for (int i = 0; i < m.nv; ++i)
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s)
+      mean_edge += (reference.row(i) - reference.row(m.nbrs[s])).norm();
+  mean_edge /= double(m.nbrs.size());
+  const std::vector<std::pair<int, int>> links = component_links(reference, m.offsets, m.nbrs);
+  std::vector<char> is_link(m.nbrs.size(), 0);
+  if (!links.empty()) add_links(m.offsets, m.nbrs, is_link, links);
+  m.links = int(links.size());
   std::vector<double> w = cotangent_weights(F, reference, m.offsets, m.nbrs);
   double mean = 0;
-  for (double x : w) mean += std::fabs(x);
-  mean /= std::max<size_t>(1, w.size());
+  for (size_t s = 0; s < w.size(); ++s)
+    if (!is_link[s]) mean += std::fabs(w[s]);
+  mean /= std::max<size_t>(1, w.size() - size_t(std::count(is_link.begin(), is_link.end(), 1)));
   for (double& x : w) x = std::max(x, options.min_weight_ratio * mean);
+  // A link weighs like a ring edge of the mean length: w = mean (h / d)^2 for a link of
+  // length d > h, so that a long link does not dominate its vertex's fit.
+  for (int i = 0; i < m.nv; ++i)
+    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s)
+      if (is_link[s]) {
+        const double d = (reference.row(i) - reference.row(m.nbrs[s])).norm();
+        w[s] = d > mean_edge ? mean * (mean_edge / d) * (mean_edge / d) : mean;
+      }
 
   m.coef.resize(m.nbrs.size());
   m.bias.resize(m.nv);
   std::vector<Eigen::Triplet<double>> trip;
   trip.reserve(m.nbrs.size() * 6);
   for (int i = 0; i < m.nv; ++i) {
-    if (m.offsets[i + 1] == m.offsets[i])
-      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) +
-                            " is in no triangle");
     Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
     for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s) {
       const Vec3 e = reference.row(i) - reference.row(m.nbrs[s]);
@@ -132,8 +242,24 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
         if (it.row() > j) m.l_row.push_back(int(it.row())), m.l_val.push_back(it.value());
       m.l_start.push_back(int(m.l_row.size()));
     }
+    // A pivot at rounding level means a singular system that LDLT did not flag (the
+    // pivots of a positive definite K are at least its smallest eigenvalue).
+    const double scale = m.K.diagonal().cwiseAbs().maxCoeff();
+    auto num = [](double x) {
+      std::ostringstream o;
+      o << x;
+      return o.str();
+    };
     m.d_inv.resize(n);
-    for (int j = 0; j < n; ++j) m.d_inv[j] = 1.0 / m.solver.vectorD()[j];
+    for (int j = 0; j < n; ++j) {
+      const double d = m.solver.vectorD()[j];
+      if (!(d > 1e-12 * scale))
+        throw InvalidArgument("DeformationModel: the reconstruction system is singular (pivot " +
+                              std::to_string(j) + " of " + std::to_string(n) + " is " +
+                              num(d) + ", the largest diagonal " +
+                              num(scale) + ")");
+      m.d_inv[j] = 1.0 / d;
+    }
     m.perm.resize(n);
     for (int i = 0; i < n; ++i) m.perm[i] = m.solver.permutationP().indices()[i];
   }
@@ -145,6 +271,7 @@ DeformationModel::DeformationModel(DeformationModel&&) noexcept = default;
 DeformationModel& DeformationModel::operator=(DeformationModel&&) noexcept = default;
 
 int DeformationModel::num_vertices() const { return impl_->nv; }
+int DeformationModel::num_links() const { return impl_->links; }
 const Faces& DeformationModel::faces() const { return impl_->F; }
 const Vertices& DeformationModel::reference() const { return impl_->ref; }
 const std::vector<int>& DeformationModel::ring_offsets() const { return impl_->offsets; }

@@ -15,6 +15,15 @@
 // is a sparse linear least-squares problem with the same normal matrix for the x, y and z
 // coordinates: it is factored once (sparse Cholesky) and each pose is a back-substitution.
 // On the image of the fit it is an exact inverse (round trip to rounding error).
+//
+// Several connected components (eyes, teeth, garments, a seam split in two): the gradients
+// alone would leave each component's translation free. Every component other than the
+// largest is joined to it by links, extra ring edges used by the fit and the solve only (no
+// triangle, no change to the mesh): from the component's vertex a closest to the largest
+// component, to that component's closest vertex b and to b's 1-ring, each weighted like a
+// ring edge of the mesh's mean edge length (w = mean cotangent weight x (h / d)^2 for a link
+// longer than h). So T_a also records where a sits relative to the body, and the round trip
+// stays exact. A connected mesh gets no links (bit-identical to a model without them).
 #pragma once
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
@@ -49,9 +58,12 @@ class DeformationModel {
   Vertices reconstruct(const Gradients& T, const Vec3& centroid) const;
 
   int num_vertices() const;
+  // Links added between connected components (0 for a connected mesh).
+  int num_links() const;
   const Faces& faces() const;
   const Vertices& reference() const;
-  // The 1-ring graph used by the fit (CSR offsets / neighbours), for consistent rotations.
+  // The 1-ring graph used by the fit (CSR offsets / neighbours, sorted; the links between
+  // components included), for consistent rotations.
   const std::vector<int>& ring_offsets() const;
   const std::vector<int>& ring_neighbours() const;
   // Seconds spent building and factoring (diagnostics, benchmarks).

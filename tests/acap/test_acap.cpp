@@ -175,3 +175,76 @@ TEST(Acap, BadInputIsRejected) {
   nan(3, 4) = std::nan("");
   EXPECT_THROW(acap_from_gradients_principal(nan), InvalidArgument);
 }
+
+namespace {
+
+// Rows [0, a.rows) of a, then b's rows with b's faces shifted.
+TriMesh join(const TriMesh& a, const TriMesh& b) {
+  TriMesh m;
+  m.V.resize(a.V.rows() + b.V.rows(), 3);
+  m.V << a.V, b.V;
+  m.F.resize(a.F.rows() + b.F.rows(), 3);
+  m.F << a.F, (b.F.array() + int(a.V.rows())).matrix();
+  return m;
+}
+
+}  // namespace
+
+TEST(Acap, SeveralComponentsAreLinkedAndRoundTripExactly) {
+  // Three components: a tube split across its middle ring into two halves whose seam
+  // vertices coincide in the reference, and a second tube beside it. Without the links the
+  // gradients leave two of the three translations free.
+  const int rings = 10, seg = 12;
+  TriMesh split = tube(rings, seg, 4.0);
+  const int mid = rings / 2, first_copy = int(split.V.rows());
+  split.V.conservativeResize(split.V.rows() + seg, 3);
+  for (int s = 0; s < seg; ++s) split.V.row(first_copy + s) = split.V.row(mid * seg + s);
+  for (int f = 0; f < split.F.rows(); ++f) {
+    bool upper = false;
+    for (int k = 0; k < 3; ++k) {
+      const int v = split.F(f, k);
+      upper = upper || (v < rings * seg && v / seg > mid) || v == rings * seg + 1;
+    }
+    if (!upper) continue;
+    for (int k = 0; k < 3; ++k)
+      if (split.F(f, k) < rings * seg && split.F(f, k) / seg == mid)
+        split.F(f, k) = first_copy + split.F(f, k) % seg;
+  }
+  TriMesh other = tube(6, 8, 2.0);
+  other.V.col(0).array() += 3.5;
+  const TriMesh m = join(split, other);
+  const DeformationModel connected(other.F, other.V);
+  EXPECT_EQ(connected.num_links(), 0);
+  const DeformationModel model(m.F, m.V);
+  EXPECT_GT(model.num_links(), 0);
+  // Every vertex is reached from vertex 0 through the fit's ring graph.
+  const auto& off = model.ring_offsets();
+  const auto& nb = model.ring_neighbours();
+  std::vector<char> seen(m.V.rows(), 0);
+  std::vector<int> queue = {0};
+  seen[0] = 1;
+  for (size_t h = 0; h < queue.size(); ++h)
+    for (int s = off[queue[h]]; s < off[queue[h] + 1]; ++s)
+      if (!seen[nb[s]]) seen[nb[s]] = 1, queue.push_back(nb[s]);
+  EXPECT_EQ(queue.size(), size_t(m.V.rows()));
+  // Poses: the halves pulled apart and turned, the second tube moved and turned.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  std::vector<Vertices> poses;
+  for (int k = 1; k <= 3; ++k) {
+    Vertices W = m.V;
+    const int nsplit = int(split.V.rows());
+    for (int i = 0; i < nsplit; ++i) {
+      const bool upper = i >= first_copy || (i < rings * seg && i / seg > mid) || i == rings * seg + 1;
+      if (upper) W.row(i) += Eigen::RowVector3d(0.1 * k, -0.2 * k, 0.6 * k);
+    }
+    const Eigen::Matrix3d Rk = Eigen::AngleAxisd(0.4 * k, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R;
+    for (int i = nsplit; i < W.rows(); ++i)
+      W.row(i) = (Rk * m.V.row(i).transpose()).transpose() + Eigen::RowVector3d(k, 2.0 * k, -k);
+    poses.push_back(W);
+  }
+  const auto X = acap_features(model, poses);
+  for (size_t p = 0; p < poses.size(); ++p) {
+    const Vec3 c = poses[p].colwise().mean().transpose();
+    EXPECT_LT(rel_rms(poses[p], model.reconstruct(gradients_from_acap(X[p]), c)), 1e-9) << p;
+  }
+}
