@@ -23,20 +23,10 @@ struct AcapRoundtripOptions {
   bool json = false;
 };
 
-int reference_index(const MeshFamily& fam, const std::string& reference) {
-  if (reference.empty()) return 0;
-  const auto want = std::filesystem::weakly_canonical(reference);
-  for (size_t i = 0; i < fam.files.size(); ++i)
-    if (std::filesystem::weakly_canonical(fam.files[i]) == want ||
-        std::filesystem::path(fam.files[i]).filename() == reference)
-      return int(i);
-  throw InvalidArgument("--reference " + reference + " is not a file of the family");
-}
-
 void run_roundtrip(const AcapRoundtripOptions& o) {
   const MeshFamily fam = load_family(o.family);
-  const int ref = reference_index(fam, o.reference);
-  const DeformationModel model(fam.F, fam.poses[ref]);
+  const int ref = reference_pose(fam, o.reference);
+  const DeformationModel model = reference_model(fam, ref);
   const std::vector<AcapFeatures> X = acap_features(model, fam.poses);
   Progress progress("roundtrip", (long long)X.size(), "poses");
   double worst = 0, sum = 0;

@@ -42,13 +42,7 @@ nlohmann::ordered_json errors_json(const ReconstructionErrors& e) {
 void run_train(const TrainOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const MeshFamily fam = load_family(o.family);
-  int ref = 0;
-  if (!o.reference.empty()) {
-    ref = -1;
-    for (size_t i = 0; i < fam.files.size(); ++i)
-      if (fs::path(fam.files[i]).filename() == fs::path(o.reference).filename()) ref = int(i);
-    if (ref < 0) throw InvalidArgument("--reference " + o.reference + " is not in the family");
-  }
+  const int ref = reference_pose(fam, o.reference);
   std::vector<Vertices> train, heldout;
   std::vector<std::string> train_files, heldout_files;
   for (size_t i = 0; i < fam.poses.size(); ++i) {
@@ -56,7 +50,7 @@ void run_train(const TrainOptions& o) {
     (hold ? heldout : train).push_back(fam.poses[i]);
     (hold ? heldout_files : train_files).push_back(fam.files[i]);
   }
-  const DeformationModel model(fam.F, fam.poses[ref]);
+  const DeformationModel model = reference_model(fam, ref);
   const std::vector<AcapFeatures> X = acap_features(model, train);
   const FeatureScaling scaling = FeatureScaling::fit(X);
   MatrixXfR S(Eigen::Index(X.size()), 9 * model.num_vertices());

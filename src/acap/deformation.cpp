@@ -354,3 +354,22 @@ Vertices DeformationModel::reconstruct(const Gradients& T, const Vec3& centroid)
 }
 
 }  // namespace lcol
+
+namespace lcol {
+
+DeformationModel reference_model(const MeshFamily& family, int ref, DeformationOptions options) {
+  if (ref < 0 || size_t(ref) >= family.poses.size())
+    throw InvalidArgument("reference pose " + std::to_string(ref) + " of a family of " +
+                          std::to_string(family.poses.size()));
+  try {
+    return DeformationModel(family.F, family.poses[size_t(ref)], options);
+  } catch (const InvalidArgument& e) {
+    const std::string file = size_t(ref) < family.files.size() ? family.files[size_t(ref)] : "";
+    std::string what = e.what();
+    if (what.find("zero area") != std::string::npos || what.find("in no triangle") != std::string::npos)
+      what += " (choose another pose with --reference, or repair the mesh)";
+    throw InvalidArgument(file + ": " + what);
+  }
+}
+
+}  // namespace lcol

@@ -29,6 +29,7 @@
 #include <Eigen/SparseCore>
 #include <memory>
 
+#include "mesh/family.h"
 #include "mesh/mesh.h"
 
 namespace lcol {
@@ -73,5 +74,10 @@ class DeformationModel {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The model of a family with pose `ref` as the reference; an InvalidArgument from the
+// constructor is rethrown naming the reference's file, with the remedy for a zero-area
+// triangle or an isolated vertex (another --reference pose, or a repaired mesh).
+DeformationModel reference_model(const MeshFamily& family, int ref, DeformationOptions options = {});
 
 }  // namespace lcol

@@ -138,3 +138,21 @@ MeshFamily load_family(const std::string& folder_or_file) {
 }
 
 }  // namespace lcol
+
+namespace lcol {
+
+int reference_pose(const MeshFamily& family, const std::string& file) {
+  if (file.empty()) return 0;
+  std::error_code ec;
+  const auto want = std::filesystem::weakly_canonical(file, ec);
+  for (size_t i = 0; i < family.files.size(); ++i) {
+    std::error_code ec2;
+    if ((!ec && std::filesystem::weakly_canonical(family.files[i], ec2) == want && !ec2) ||
+        std::filesystem::path(family.files[i]).filename() == std::filesystem::path(file).filename())
+      return int(i);
+  }
+  throw InvalidArgument("--reference " + file + " is not a file of the family (" +
+                        std::to_string(family.files.size()) + " files)");
+}
+
+}  // namespace lcol

@@ -26,4 +26,9 @@ MeshFamily load_family(const std::vector<std::string>& files);
 // A folder (all its mesh files, natural order) or a single mesh file.
 MeshFamily load_family(const std::string& folder_or_file);
 
+// Index of the pose read from `file` (the same path, or the same file name): the family's
+// reference pose chosen by a `--reference FILE` option; an empty `file` means pose 0.
+// Throws InvalidArgument naming the file when no pose matches.
+int reference_pose(const MeshFamily& family, const std::string& file);
+
 }  // namespace lcol

@@ -248,6 +248,28 @@ TEST_F(CliMalformed, TrainEmbeddingGivesOneLineOnBadFamilies) {
   EXPECT_FALSE(fs::exists(out + "/checkpoint.pt"));
 }
 
+// A reference pose the ACAP model cannot use (a zero-area triangle) is named with the remedy,
+// and choosing another pose as --reference works (the degenerate pose is then just a pose).
+TEST_F(CliMalformed, AcapReferenceWithAZeroAreaTriangleNamesTheFile) {
+  const std::string dir = fresh_temp_dir("cli_malformed_reference");
+  // An octahedron; in p0 vertex 0 sits on the segment between vertices 2 and 4, so face 0
+  // (0 2 4 in OBJ's 1-based indices 1 3 5) has zero area.
+  const std::string faces = "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
+  write(dir + "/p0.obj", "v 0 0.5 0.5\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + faces);
+  write(dir + "/p1.obj", "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + faces);
+  const BoundedResult r =
+      expect_bounded_one_line_error("acap roundtrip --family " + dir, "zero area", kTimeout, kGeometryMb);
+  EXPECT_NE(r.err.find("p0.obj: DeformationModel reference: triangle 0 has zero area (choose "
+                       "another pose with --reference"),
+            std::string::npos)
+      << r.err;
+  const BoundedResult ok = run_cli_bounded("acap roundtrip --json --family " + dir + " --reference p1.obj", kTimeout);
+  EXPECT_EQ(ok.status, 0) << ok.err;
+  EXPECT_NE(ok.out.find("\"meshes\":2"), std::string::npos) << ok.out;
+  expect_bounded_one_line_error("acap roundtrip --family " + dir + " --reference p7.obj",
+                                "not a file of the family", kTimeout, kGeometryMb);
+}
+
 // Readable but degenerate meshes: success or one line, never a crash, a hang or a flood.
 TEST_F(CliMalformed, DegenerateMeshesNeverCrash) {
   for (const auto& [name, bytes] : degenerate_meshes()) {

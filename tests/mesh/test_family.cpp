@@ -82,6 +82,19 @@ TEST(Family, SingleFileIsAFamilyOfOne) {
   EXPECT_TRUE(bitwise_equal(fam.poses[0], m.V));
 }
 
+TEST(Family, ReferencePoseByPathOrFileName) {
+  const TriMesh m = awkward_mesh(12, 20);
+  const std::string dir = temp_dir();
+  for (const char* name : {"p1.obj", "p2.obj", "p10.obj"}) write_obj(dir + "/" + name, m.V, m.F);
+  const MeshFamily fam = load_family(dir);
+  EXPECT_EQ(reference_pose(fam, ""), 0);
+  EXPECT_EQ(reference_pose(fam, "p10.obj"), 2);  // by name, in natural order
+  EXPECT_EQ(reference_pose(fam, dir + "/p2.obj"), 1);
+  EXPECT_EQ(reference_pose(fam, dir + "/./p2.obj"), 1);  // the same path spelt otherwise
+  const std::string e = error_of([&] { reference_pose(fam, "p3.obj"); });
+  EXPECT_NE(e.find("--reference p3.obj is not a file of the family (3 files)"), std::string::npos) << e;
+}
+
 TEST(Family, MixedFormatsWithOneTopologyLoad) {
   const TriMesh m = awkward_mesh(12, 20);
   const std::string dir = temp_dir();
