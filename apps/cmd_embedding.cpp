@@ -50,6 +50,10 @@ void run_train(const TrainOptions& o) {
     (hold ? heldout : train).push_back(fam.poses[i]);
     (hold ? heldout_files : train_files).push_back(fam.files[i]);
   }
+  if (train.size() < 2)
+    throw InvalidArgument("train-embedding: --holdout-every " + std::to_string(o.holdout_every) +
+                          " leaves " + std::to_string(train.size()) + " of the " +
+                          std::to_string(fam.poses.size()) + " poses to train on (need at least 2)");
   const DeformationModel model = reference_model(fam, ref);
   const std::vector<AcapFeatures> X = acap_features(model, train);
   const FeatureScaling scaling = FeatureScaling::fit(X);

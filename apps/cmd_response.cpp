@@ -7,7 +7,8 @@
 //                      [--no-fallback] [--fallback-steps 12] [--no-local-fallback]
 //                      [--no-push-fallback]
 //                      [--no-refine] [--refine-steps 10]
-// Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response),
+// Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response; with
+// --input both are moved to the input's centroid, poses.json "frame": "input"),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
 #include <algorithm>
@@ -24,6 +25,7 @@
 #include "commands.h"
 #include "detector_cli.h"
 #include "mesh/errors.h"
+#include "mesh/family.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
@@ -76,6 +78,10 @@ struct Start {
   std::string id;
   Eigen::VectorXf z;
   double embedding_rms = -1;  // --input only
+  // --input only: the output is moved by `offset` (the input's centroid minus the
+  // reference's, where decoding puts it), so it lies where the input mesh lay.
+  bool at_input = false;
+  Vec3 offset = Vec3::Zero();
 };
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
@@ -142,8 +148,18 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
     const ResolveResult r = resolver.solve(s.z.data());
-    write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), r.mesh_before, space.faces());
-    write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), r.mesh_after, space.faces());
+    Vertices before = r.mesh_before, after = r.mesh_after;
+    bool placed = false;
+    if (s.at_input) {
+      before.rowwise() += s.offset.transpose();
+      after.rowwise() += s.offset.transpose();
+      // The translation rounds the coordinates: the file written is the one certified. Should
+      // rounding make a certified mesh touch itself, it stays where it was decoded.
+      placed = !(r.certified && exact_check(exact, after).colliding);
+      if (!placed) before = r.mesh_before, after = r.mesh_after;
+    }
+    write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), before, space.faces());
+    write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), after, space.faces());
     const double drift_mm = c.unit_mm * mean_displacement(r.mesh_before, r.mesh_after);
     nlohmann::ordered_json p = {{"id", s.id},
                                 {"certified", r.certified},
@@ -168,6 +184,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"pairs_after", r.pairs_after},
                                 {"drift_mm", drift_mm}};
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
+    if (s.at_input) p["frame"] = placed ? "input" : "reference";
     poses.push_back(p);
     solved += r.solver_success;
     certified += r.certified;
@@ -285,12 +302,9 @@ void run_resolve(ResolveCli c) {
   long long draws = 0;
   if (!c.input.empty()) {
     const TriMesh m = read_mesh(c.input);
-    if (m.V.rows() != space.reference().rows() || m.F.rows() != space.faces().rows() ||
-        m.F != space.faces())
-      throw TopologyError(c.input + ": " + std::to_string(m.V.rows()) + " vertices / " +
-                          std::to_string(m.F.rows()) + " faces, not the model's topology (" +
-                          std::to_string(space.reference().rows()) + " / " +
-                          std::to_string(space.faces().rows()) + ")");
+    const std::string why = topology_mismatch(m, TriMesh{space.reference(), space.faces()}, c.input,
+                                              c.model + "/reference.obj");
+    if (!why.empty()) throw TopologyError(why);
     const MatrixXfR Z = space.encode({m.V});
     Start s;
     s.id = fs::path(c.input).stem().string();
@@ -299,6 +313,8 @@ void run_resolve(ResolveCli c) {
     Vertices back = space.decode_one(Z.row(0).data());
     back.rowwise() += (m.V.colwise().mean() - back.colwise().mean());
     s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
+    s.at_input = true;
+    s.offset = (m.V.colwise().mean() - space.reference().colwise().mean()).transpose();
     starts.push_back(std::move(s));
   } else if (!c.latent.empty()) {
     starts = read_latent_file(c.latent, L);

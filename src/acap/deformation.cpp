@@ -166,7 +166,7 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
     const Vec3 a = reference.row(F(f, 1)) - reference.row(F(f, 0));
     const Vec3 b = reference.row(F(f, 2)) - reference.row(F(f, 0));
     if (!(a.cross(b).norm() > 0))
-      throw InvalidArgument("DeformationModel reference: triangle " + std::to_string(f) +
+      throw InvalidArgument("DeformationModel reference: triangle " + std::to_string(f) + " (from 0)" +
                             " has zero area");
   }
   const VertexAdjacency adj = vertex_vertex_adjacency(F, m.nv);
@@ -174,7 +174,7 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
   m.nbrs = adj.vertices;
   for (int i = 0; i < m.nv; ++i)
     if (m.offsets[i + 1] == m.offsets[i])
-      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) +
+      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) + " (from 0)" +
                             " is in no triangle");
   double mean_edge = 0;
   for (int i = 0; i < m.nv; ++i)

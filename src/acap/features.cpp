@@ -164,6 +164,64 @@ std::vector<AcapFeatures> acap_features(const DeformationModel& model,
   return X;
 }
 
+AcapFeatures acap_features_like(const DeformationModel& model, const Vertices& V,
+                                const FeatureScaling& training, const AcapDatasetOptions& options) {
+  const int nv = model.num_vertices();
+  if (training.lo.size() != 9 * Eigen::Index(nv) || training.hi.size() != training.lo.size())
+    throw InvalidArgument("ACAP: the training ranges have " + std::to_string(training.lo.size()) +
+                          " values, expected 9 x " + std::to_string(nv));
+  int seed = options.seed_vertex;
+  if (seed < 0) {
+    const Eigen::RowVector3d c = model.reference().colwise().mean();
+    (model.reference().rowwise() - c).rowwise().squaredNorm().minCoeff(&seed);
+  }
+  if (seed >= nv) throw InvalidArgument("ACAP: seed vertex " + std::to_string(seed) + " >= #V");
+  const AcapFeatures principal = acap_from_gradients_principal(model.gradients(V));
+  // The seed's candidate representations: the one nearest the middle of its training range,
+  // then (theta + 2 pi k) n for |k| <= 2 along its principal axis.
+  const Eigen::Vector3d mid = 0.5 * (training.lo.segment<3>(9 * seed) + training.hi.segment<3>(9 * seed));
+  const Eigen::Vector3d r(principal(seed, 0), principal(seed, 1), principal(seed, 2));
+  Eigen::Vector3d axis = r;
+  if (!(axis.norm() > 1e-12)) axis = mid;
+  std::vector<Eigen::Vector3d> targets = {mid};
+  if (axis.norm() > 1e-12) {
+    const Eigen::Vector3d n = axis.normalized();
+    const double th = r.norm();
+    for (int k : {0, 1, -1, 2, -2}) targets.push_back((th + 2 * M_PI * k) * n);
+  } else {
+    targets.push_back(Eigen::Vector3d::Zero());
+  }
+  // Score: the squared scaled rotation coordinates summed over the vertices (0 at the middle
+  // of each training range, 0.95^2 at its ends); the lowest wins, the first on ties.
+  auto score = [&](const AcapFeatures& X) {
+    double sum = 0;
+    for (int i = 0; i < nv; ++i)
+      for (int d = 0; d < 3; ++d) {
+        const Eigen::Index k = 9 * Eigen::Index(i) + d;
+        const double w = training.hi[k] - training.lo[k];
+        if (!(w > 0)) continue;
+        const double y = 1.9 * (X(i, d) - training.lo[k]) / w - 0.95;
+        sum += y * y;
+      }
+    return sum;
+  };
+  AcapFeatures best;
+  double best_score = std::numeric_limits<double>::infinity();
+  std::vector<Eigen::Vector3d> tried;
+  for (const Eigen::Vector3d& t : targets) {
+    const Eigen::Vector3d seed_value = closest_representation(r, t);
+    bool seen = false;
+    for (const Eigen::Vector3d& u : tried) seen = seen || (u - seed_value).norm() < 1e-9;
+    if (seen) continue;
+    tried.push_back(seed_value);
+    AcapFeatures X = principal;
+    make_rotations_consistent(X, model.ring_offsets(), model.ring_neighbours(), seed, seed_value);
+    const double sc = score(X);
+    if (sc < best_score) best_score = sc, best = std::move(X);
+  }
+  return best;
+}
+
 FeatureScaling FeatureScaling::fit(const std::vector<AcapFeatures>& data) {
   if (data.empty()) throw InvalidArgument("FeatureScaling::fit: no data");
   const Eigen::Index d = data[0].size();

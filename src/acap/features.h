@@ -42,6 +42,16 @@ std::vector<AcapFeatures> acap_features(const DeformationModel& model,
                                         const std::vector<Vertices>& poses,
                                         const AcapDatasetOptions& options = {});
 
+struct FeatureScaling;
+// Features of one new pose (not of the training set) made consistent with that set: its
+// rotation logs take, among the seed's 2 pi branches, the one that puts them closest to the
+// middle of the training ranges (sum of squared scaled rotation coordinates; `training` is
+// the model's FeatureScaling). Unlike acap_features on a batch of new poses, the answer does
+// not depend on which other poses come with it, and a pose turned past pi from the reference
+// (a spinning body, a long twisted chain) gets the branch its training neighbours had.
+AcapFeatures acap_features_like(const DeformationModel& model, const Vertices& V,
+                                const FeatureScaling& training, const AcapDatasetOptions& options = {});
+
 // Per-dimension affine map of the 9 #V feature dimensions to [-0.95, 0.95], fitted on a
 // dataset (the scaling of Tan et al.). Constant dimensions map to 0.
 struct FeatureScaling {

@@ -62,7 +62,8 @@ std::string triple(const Faces& F, Eigen::Index f) {
          std::to_string(F(f, 2)) + ")";
 }
 
-// Empty if `m` has the reference topology, otherwise why not.
+}  // namespace
+
 std::string topology_mismatch(const TriMesh& m, const TriMesh& ref, const std::string& file,
                               const std::string& ref_file) {
   if (m.V.rows() != ref.V.rows())
@@ -72,14 +73,12 @@ std::string topology_mismatch(const TriMesh& m, const TriMesh& ref, const std::s
   for (Eigen::Index f = 0; f < common; ++f)
     if (m.F.row(f) != ref.F.row(f))
       return file + ": face " + std::to_string(f) + " is " + triple(m.F, f) + ", expected " +
-             triple(ref.F, f) + " as in " + ref_file;
+             triple(ref.F, f) + " as in " + ref_file + " (faces and vertices counted from 0)";
   if (m.F.rows() != ref.F.rows())
     return file + ": " + std::to_string(m.F.rows()) + " faces, expected " +
            std::to_string(ref.F.rows()) + " as in " + ref_file;
   return {};
 }
-
-}  // namespace
 
 std::vector<std::string> list_mesh_files(const std::string& folder) {
   std::error_code ec;

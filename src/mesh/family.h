@@ -26,6 +26,11 @@ MeshFamily load_family(const std::vector<std::string>& files);
 // A folder (all its mesh files, natural order) or a single mesh file.
 MeshFamily load_family(const std::string& folder_or_file);
 
+// Empty if `m` has the topology of `ref` (the same vertex count and face list), otherwise a
+// one-line reason naming `file`, the first differing face and `ref_file`.
+std::string topology_mismatch(const TriMesh& m, const TriMesh& ref, const std::string& file,
+                              const std::string& ref_file);
+
 // Index of the pose read from `file` (the same path, or the same file name): the family's
 // reference pose chosen by a `--reference FILE` option; an empty `file` means pose 0.
 // Throws InvalidArgument naming the file when no pose matches.

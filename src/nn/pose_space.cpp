@@ -165,14 +165,12 @@ void PoseSpace::save(const std::string& dir, const std::string& extra_json) cons
 }
 
 Eigen::VectorXf PoseSpace::features(const Vertices& V) const {
-  const std::vector<AcapFeatures> X = acap_features(*deformation_, {V});
-  return scaling_.scale(X[0]);
+  return scaling_.scale(acap_features_like(*deformation_, V, scaling_));
 }
 
 MatrixXfR PoseSpace::encode(const std::vector<Vertices>& meshes) const {
-  const std::vector<AcapFeatures> X = acap_features(*deformation_, meshes);
   MatrixXfR S(Eigen::Index(meshes.size()), 9 * reference_.V.rows());
-  for (size_t i = 0; i < X.size(); ++i) S.row(Eigen::Index(i)) = scaling_.scale(X[i]).transpose();
+  for (size_t i = 0; i < meshes.size(); ++i) S.row(Eigen::Index(i)) = features(meshes[i]).transpose();
   return embedding_.encode(S);
 }
 

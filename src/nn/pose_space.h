@@ -46,9 +46,10 @@ class PoseSpace {
   const LatentBox& box() const { return box_; }
   int latent_dim() const { return embedding_.latent_dim(); }
 
-  // Scaled features of a mesh (#V x 3), as one row of 9 #V floats.
+  // Scaled features of a mesh (#V x 3), as one row of 9 #V floats; its rotation branch is
+  // chosen against the training ranges (acap_features_like), so each mesh is encoded alone.
   Eigen::VectorXf features(const Vertices& V) const;
-  // Codes of meshes.
+  // Codes of meshes (each as features() gives it).
   MatrixXfR encode(const std::vector<Vertices>& meshes) const;
   // Meshes of codes (TBB-parallel over the rows), centroid at the reference's. Decoding goes
   // through the embedding's affine decoder (no libtorch; a row's mesh is bit-identical

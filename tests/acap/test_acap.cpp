@@ -248,3 +248,31 @@ TEST(Acap, SeveralComponentsAreLinkedAndRoundTripExactly) {
     EXPECT_LT(rel_rms(poses[p], model.reconstruct(gradients_from_acap(X[p]), c)), 1e-9) << p;
   }
 }
+
+TEST(Acap, ANewPoseTakesTheBranchOfItsTrainingNeighbours) {
+  // A bent tube turned about z in steps of 18 degrees, a full turn: along the training set's
+  // spanning tree the seed's rotation grows past pi on one side of the turn, while the
+  // principal log of such a pose alone flips by 2 pi. Each training pose, featurised alone
+  // against the training ranges, must get the training set's own features.
+  const double length = 4.0;
+  const TriMesh m = tube(12, 10, length);
+  Vertices bent = twist(m.V, 0.8, length);
+  for (int i = 0; i < bent.rows(); ++i) bent(i, 0) += 0.05 * bent(i, 2) * bent(i, 2);
+  const DeformationModel model(m.F, m.V);
+  std::vector<Vertices> poses;
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(2 * M_PI * k / 20, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    poses.push_back(bent * R.transpose());
+  }
+  const auto X = acap_features(model, poses);
+  const FeatureScaling s = FeatureScaling::fit(X);
+  int flipped_alone = 0;
+  for (size_t p = 0; p < poses.size(); ++p) {
+    const AcapFeatures alone = acap_features(model, {poses[p]})[0];
+    flipped_alone += (alone - X[p]).cwiseAbs().maxCoeff() > 1.0;
+    const AcapFeatures like = acap_features_like(model, poses[p], s);
+    EXPECT_LT((like - X[p]).cwiseAbs().maxCoeff(), 1e-9) << "pose " << p;
+  }
+  EXPECT_GE(flipped_alone, 3);  // the case is real: without the ranges, 3 of the 20 flip
+  EXPECT_THROW(acap_features_like(model, poses[0], FeatureScaling{}), InvalidArgument);
+}

@@ -259,7 +259,7 @@ TEST_F(CliMalformed, AcapReferenceWithAZeroAreaTriangleNamesTheFile) {
   write(dir + "/p1.obj", "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + faces);
   const BoundedResult r =
       expect_bounded_one_line_error("acap roundtrip --family " + dir, "zero area", kTimeout, kGeometryMb);
-  EXPECT_NE(r.err.find("p0.obj: DeformationModel reference: triangle 0 has zero area (choose "
+  EXPECT_NE(r.err.find("p0.obj: DeformationModel reference: triangle 0 (from 0) has zero area (choose "
                        "another pose with --reference"),
             std::string::npos)
       << r.err;

@@ -124,7 +124,7 @@ TEST(Family, ChangedFaceListNamesTheFileAndTheFace) {
         dir + "/2_changed.obj: face 100 is (" + std::to_string(original(0)) + ", " +
         std::to_string(original(2)) + ", " + std::to_string(original(1)) + "), expected (" +
         std::to_string(original(0)) + ", " + std::to_string(original(1)) + ", " +
-        std::to_string(original(2)) + ") as in " + kScape + "/1.obj";
+        std::to_string(original(2)) + ") as in " + kScape + "/1.obj (faces and vertices counted from 0)";
     EXPECT_EQ(what, expected);
   }
 }

@@ -1012,7 +1012,11 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
 TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const World& w = world();
   const std::string out = temp("cli_input");
-  write_obj(out + "/pose.obj", w.poses[3], w.space->faces());
+  // The pose moved far from the reference's centroid: the answer must come back where the
+  // input lay (it came back at the reference's centroid).
+  const Eigen::RowVector3d shift(40.25, -17.5, 9.0);
+  const Vertices input = (w.poses[3].rowwise() + shift).eval();
+  write_obj(out + "/pose.obj", input, w.space->faces());
   const CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
                           " --input " + out + "/pose.obj --out " + out + "/res --json");
   ASSERT_EQ(r.status, 0) << r.out;
@@ -1022,8 +1026,16 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const double rms = sum["embedding_rms"];
   EXPECT_GE(rms, 0);
   EXPECT_LT(rms, 0.5);  // tube radius 1
-  EXPECT_TRUE(fs::exists(out + "/res/pose_in.obj"));
-  EXPECT_TRUE(fs::exists(out + "/res/pose_out.obj"));
+  const TriMesh in = read_mesh(out + "/res/pose_in.obj"), res = read_mesh(out + "/res/pose_out.obj");
+  const Eigen::RowVector3d c = input.colwise().mean();
+  EXPECT_LT((in.V.colwise().mean() - c).norm(), 1e-6);
+  EXPECT_LT((res.V.colwise().mean() - c).norm(), 1e-6);
+  // The decoded start is the input up to the embedding's error, now without a translation.
+  EXPECT_NEAR(std::sqrt((in.V - input).rowwise().squaredNorm().mean()), rms, 1e-6);
+  const nlohmann::json poses = nlohmann::json::parse(std::ifstream(out + "/res/poses.json"));
+  EXPECT_EQ(poses[0]["frame"], "input");
+  // The file written is the one certified.
+  if (poses[0]["certified"].get<bool>()) EXPECT_FALSE(exact_check(*w.exact, res.V).colliding);
 }
 
 TEST(Cli, ResolveErrorsAreOneLine) {
@@ -1045,6 +1057,13 @@ TEST(Cli, ResolveErrorsAreOneLine) {
   F << 0, 1, 2;
   write_obj(dir + "/tri.obj", V, F);
   expect_one_line_error(base + " --input " + dir + "/tri.obj --out " + dir + "/a");
+  // The model's counts but another face list: the message names the first differing face.
+  Faces swapped = w.space->faces();
+  swapped.row(2).swap(swapped.row(5));
+  write_obj(dir + "/swapped.obj", w.poses[0], swapped);
+  const CmdResult sw = cli(base + " --input " + dir + "/swapped.obj --out " + dir + "/a");
+  EXPECT_NE(sw.out.find("swapped.obj: face 2 is"), std::string::npos) << sw.out;
+  expect_one_line_error(base + " --input " + dir + "/swapped.obj --out " + dir + "/a");
   // A detector for another latent size.
   LabelledSamples s;
   s.zall = MatrixXfR::Random(20, 6);
