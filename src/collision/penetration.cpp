@@ -1,5 +1,7 @@
 #include "collision/penetration.h"
 
+#include "collision/predicates.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -37,8 +39,18 @@ double depth_unscaled(const Vec3& p1, const Vec3& q1, const Vec3& r1, const Vec3
       if (direction) best_dir = (down ? -1.0 : 1.0) / len * u;
     }
   };
-  overlap(e1[0].cross(e1[1]), e1[0].norm() * e1[1].norm());
-  overlap(e2[0].cross(e2[1]), e2[0].norm() * e2[1].norm());
+  // Face normals from the two shortest edges (those meeting opposite the longest): the two
+  // long edges of a needle or of a triangle mixing scales (a corner at 1e150 beside two
+  // near 1) are nearly parallel and their cross product is mostly rounding.
+  auto face_axis = [&](const Vec3* e) {
+    const double l[3] = {e[0].squaredNorm(), e[1].squaredNorm(), e[2].squaredNorm()};
+    const int longest = l[0] >= l[1] ? (l[0] >= l[2] ? 0 : 2) : (l[1] >= l[2] ? 1 : 2);
+    const Vec3& a = e[(longest + 1) % 3];
+    const Vec3& b = e[(longest + 2) % 3];
+    overlap(a.cross(b), a.norm() * b.norm());
+  };
+  face_axis(e1);
+  face_axis(e2);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) overlap(e1[i].cross(e2[j]), e1[i].norm() * e2[j].norm());
   if (direction) direction->setZero();
@@ -50,8 +62,27 @@ double depth_unscaled(const Vec3& p1, const Vec3& q1, const Vec3& r1, const Vec3
 
 }  // namespace
 
+// True when the corners x, y, z lie in one closed half-space of the plane of the
+// non-degenerate triangle (p, q, r) (exact signs): the two triangles then touch at most, and
+// their depth along that plane's normal is exactly 0. False for a degenerate (p, q, r).
+bool on_one_side(const Vec3& p, const Vec3& q, const Vec3& r, const Vec3& x, const Vec3& y,
+                 const Vec3& z) {
+  const bool collinear = orient2d(p[0], p[1], q[0], q[1], r[0], r[1]) == 0 &&
+                         orient2d(p[1], p[2], q[1], q[2], r[1], r[2]) == 0 &&
+                         orient2d(p[2], p[0], q[2], q[0], r[2], r[0]) == 0;
+  if (collinear) return false;
+  const int a = orient3d(p, q, r, x), b = orient3d(p, q, r, y), c = orient3d(p, q, r, z);
+  return !((a > 0 || b > 0 || c > 0) && (a < 0 || b < 0 || c < 0));
+}
+
 double triangle_penetration_depth(const Vec3& p1, const Vec3& q1, const Vec3& r1,
                                   const Vec3& p2, const Vec3& q2, const Vec3& r2, Vec3* direction) {
+  // Touching or coplanar pairs (one triangle on one closed side of the other's plane): 0
+  // exactly, not the rounding that the floating-point overlaps would leave.
+  if (on_one_side(p1, q1, r1, p2, q2, r2) || on_one_side(p2, q2, r2, p1, q1, r1)) {
+    if (direction) direction->setZero();
+    return 0.0;
+  }
   // The axes are cross products of edges and their squared lengths products of four
   // coordinates: at extreme scales (|x| ~ 1e77, or 1e-80) those overflow or go subnormal.
   // Scaling by a power of two near 1 / max |x| is exact, so the depth is computed on

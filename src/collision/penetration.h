@@ -9,7 +9,12 @@
 // PD(t1, t2) == PD(t2, t1).
 // Degenerate cases: axes shorter than 1e-12 of the product of the edge lengths (parallel
 // edges, zero-area triangles) are skipped; coplanar triangles have PD 0 (a move off the
-// plane of any length separates them); touching triangles have PD 0.
+// plane of any length separates them); touching triangles have PD 0. Exactly 0 (decided by
+// exact orientation signs) when one triangle lies in a closed half-space of the other's
+// plane: coplanar pairs and a corner or an edge resting on the other triangle. A touch found
+// only along an edge-edge axis (two edges meeting while each triangle straddles the other's
+// plane) gets a depth at rounding level (~1e-16 of the coordinates). Face normals are taken
+// from each triangle's two shortest edges (accurate for needles and mixed scales).
 #pragma once
 #include "mesh/mesh.h"
 

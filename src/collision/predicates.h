@@ -3,8 +3,10 @@
 // Each predicate evaluates its determinant in floating point together with a static error
 // bound (Shewchuk, "Adaptive Precision Floating-Point Arithmetic and Fast Robust Geometric
 // Predicates", 1997, bounds errboundA); only when the sign is not certain is the determinant
-// recomputed exactly in rational arithmetic (GMP). The result is always the sign of the
-// exact determinant of the given doubles. Inputs must be finite.
+// recomputed exactly in rational arithmetic (GMP). The bounds also cover products that
+// underflow (an absolute term at the subnormal level), so mixed scales such as 1e-160 next
+// to 1 stay exact. The result is always the sign of the exact determinant of the given
+// doubles. Inputs must be finite.
 #pragma once
 #include <cmath>
 
@@ -32,7 +34,13 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
                            (std::fabs(cdxady) + std::fabs(adxcdy)) * std::fabs(bdz) +
                            (std::fabs(adxbdy) + std::fabs(bdxady)) * std::fabs(cdz);
   constexpr double kErrBoundA = 7.7715611723761027e-16;  // (7 + 56 eps) eps, eps = 2^-53
-  const double bound = kErrBoundA * permanent;
+  // Shewchuk's bound is relative and assumes no underflow. A product that falls below the
+  // normal range (mixed scales: coordinates 1e-160 next to 1) errs by up to 2^-1075 in
+  // absolute terms, then is multiplied by a z difference: the second term bounds that
+  // (2^-1072 = 8 x 2^-1075 per unit of |z|, a factor-4 slack over the 2^-1074 it needs).
+  constexpr double kUnderflow = 0x1p-1072;
+  const double bound = kErrBoundA * permanent +
+                       kUnderflow * (std::fabs(adz) + std::fabs(bdz) + std::fabs(cdz) + 1.0);
   if (det > bound) return -1;
   if (-det > bound) return 1;
   return detail::orient3d_exact(a, b, c, d);
@@ -48,7 +56,8 @@ inline int orient2d(double ax, double ay, double bx, double by, double cx, doubl
   const double det = detleft - detright;
   const double detsum = std::fabs(detleft) + std::fabs(detright);
   constexpr double kErrBoundA = 3.3306690738754706e-16;  // (3 + 16 eps) eps
-  const double bound = kErrBoundA * detsum;
+  // Plus the absolute error of two products that underflow (see orient3d).
+  const double bound = kErrBoundA * detsum + 0x1p-1072;
   if (det > bound) return 1;
   if (-det > bound) return -1;
   return detail::orient2d_exact(ax, ay, bx, by, cx, cy);

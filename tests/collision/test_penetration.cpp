@@ -75,6 +75,45 @@ TEST(PenetrationDepth, CoplanarAndTouchingAreZero) {
   EXPECT_EQ(pd(a, b), 0.0);
   const Vec3 c[3] = {Vec3(0.2, 0.2, 0), Vec3(0.2, 0.2, 1), Vec3(0.3, 0.2, 1)};  // touches
   EXPECT_EQ(pd(a, c), 0.0);
+  // Exactly 0 also where the floating-point overlaps leave rounding (the audit's case: two
+  // identical triangles on a tilted plane gave 1.4e-17), and for an edge resting on a face.
+  const Vec3 t[3] = {Vec3(0.1, 0.7, 0.3), Vec3(1.3, -0.2, 0.9), Vec3(-0.4, 0.6, 1.7)};
+  EXPECT_EQ(pd(t, t), 0.0);
+  // On the plane z = (x + y) / 2 (exact in doubles): an edge of m lies in the face of f.
+  const Vec3 f[3] = {Vec3(0, 0, 0), Vec3(4, 0, 2), Vec3(0, 4, 2)};
+  const Vec3 m[3] = {Vec3(2, 0, 1), Vec3(1, 1, 1), Vec3(3, 1, 6)};
+  ASSERT_TRUE(lcol::triangles_intersect(f[0], f[1], f[2], m[0], m[1], m[2]));
+  EXPECT_EQ(pd(f, m), 0.0);
+  EXPECT_EQ(pd(m, f), 0.0);
+}
+
+// The face normals come from each triangle's two shortest edges, so the depth is the same
+// bit for bit whichever corner a triangle lists first, and needles (one edge 1e-7 of the
+// others) still match the numeric search.
+TEST(PenetrationDepth, NeedlesAndCornerOrder) {
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int checked = 0;
+  for (int it = 0; it < 4000 && checked < 12; ++it) {
+    Vec3 a[3], b[3];
+    const Vec3 base(u(rng), u(rng), u(rng)), tip(u(rng), u(rng), u(rng));
+    const Vec3 side = Vec3(u(rng), u(rng), u(rng)).normalized() * 1e-7;
+    a[0] = base, a[1] = base + side, a[2] = tip;  // a needle
+    for (int i = 0; i < 3; ++i) b[i] = Vec3(u(rng), u(rng), u(rng)) * 0.6;
+    if (!lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2])) continue;
+    const double d = pd(a, b);
+    for (int r = 1; r < 3; ++r) {
+      const Vec3 ar[3] = {a[r], a[(r + 1) % 3], a[(r + 2) % 3]};
+      const Vec3 br[3] = {b[r], b[(r + 1) % 3], b[(r + 2) % 3]};
+      EXPECT_EQ(pd(ar, b), d) << it;
+      EXPECT_EQ(pd(a, br), d) << it;
+    }
+    const double numeric = numeric_pd(a, b, 3000);
+    EXPECT_LE(d, numeric + 1e-9);
+    EXPECT_NEAR(d, numeric, 5e-3 * std::max(numeric, 1e-3)) << it;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 12);
 }
 
 TEST(PenetrationDepth, MatchesNumericSearchAndIsSymmetric) {

@@ -184,3 +184,45 @@ TEST(Predicates, ExactFallbackDecidesNearlyCoplanarPoints) {
   EXPECT_EQ(lcol::orient2d(0, 0, 1, 0, 0, 1), 1);
   EXPECT_EQ(lcol::orient2d(0, 0, 0, 1, 1, 0), -1);
 }
+
+// Mixed scales: corners of order 1 beside corners of order 2^-540 (about 3.6e-163), where
+// products of two small differences fall below the normal range. The filter's bound once
+// assumed no underflow and answered with a wrong sign (the audit's pair, missed, and pairs
+// reported that do not touch). Every filtered sign must equal the exact one, and every
+// triangle test CGAL's.
+TEST(TriTri, MixedScalesWithUnderflowStayExact) {
+  std::mt19937 rng(777);
+  std::uniform_int_distribution<int> d(-2, 2), pick(0, 2);
+  const double tiny = std::ldexp(1.0, -540);
+  auto corner = [&] {
+    const double s = pick(rng) == 0 ? 1.0 : tiny;
+    const double f[3] = {1.0, 1.5, 3.0};
+    return Vec3(d(rng) * s * f[pick(rng)], d(rng) * s * f[pick(rng)], d(rng) * s * f[pick(rng)]);
+  };
+  int signs = 0, tested = 0, hits = 0;
+  for (int it = 0; it < 20000; ++it) {
+    Vec3 a[3], b[3];
+    for (int i = 0; i < 3; ++i) a[i] = corner(), b[i] = corner();
+    for (int k = 0; k < 3; ++k) {
+      const int fast = lcol::orient3d(a[0], a[1], a[2], b[k]);
+      const int exact = lcol::detail::orient3d_exact(a[0].data(), a[1].data(), a[2].data(), b[k].data());
+      ASSERT_EQ(fast, exact) << a[0].transpose() << " | " << a[1].transpose() << " | "
+                             << a[2].transpose() << " | " << b[k].transpose();
+      signs += fast != 0;
+    }
+    if (degenerate(a) || degenerate(b)) continue;
+    const bool got = lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2]);
+    ASSERT_EQ(got, cgal_tri_tri(a, b)) << it;
+    ++tested;
+    hits += got;
+  }
+  EXPECT_GT(signs, 10000);
+  EXPECT_GT(tested, 5000);
+  EXPECT_GT(hits, 100);
+  // The audit's pair: a crossing near the origin at the 1e-163 scale.
+  const double t = 5.556896873712694e-163, h = 2.778448436856347e-163, w = 8.33534531056904e-163;
+  const Vec3 a[3] = {Vec3(1, -2, 3), Vec3(-t, t, -t), Vec3(-3, 0, -6)};
+  const Vec3 b[3] = {Vec3(-h, -w, w), Vec3(0, t, h), Vec3(-2, 6, -1.5)};
+  EXPECT_TRUE(cgal_tri_tri(a, b));
+  EXPECT_TRUE(lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2]));
+}
