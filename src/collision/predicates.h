@@ -36,13 +36,16 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
   constexpr double kErrBoundA = 7.7715611723761027e-16;  // (7 + 56 eps) eps, eps = 2^-53
   // Shewchuk's bound is relative and assumes no underflow. A product that falls below the
   // normal range (mixed scales: coordinates 1e-160 next to 1) errs by up to 2^-1075 in
-  // absolute terms, then is multiplied by a z difference: the second term bounds that
+  // absolute terms, then is multiplied by a z difference: an absolute term bounds that
   // (2^-1072 = 8 x 2^-1075 per unit of |z|, a factor-4 slack over the 2^-1074 it needs).
+  // That term is at most 2^-1072 (3 x 2^1024 + 1) < 2^-46, so a |det| above bound + 2^-46
+  // (every ordinary configuration in ordinary units) is decided without computing it.
   constexpr double kUnderflow = 0x1p-1072;
-  const double bound = kErrBoundA * permanent +
-                       kUnderflow * (std::fabs(adz) + std::fabs(bdz) + std::fabs(cdz) + 1.0);
-  if (det > bound) return -1;
-  if (-det > bound) return 1;
+  const double bound = kErrBoundA * permanent;
+  const double mag = std::fabs(det);
+  if (mag > bound + 0x1p-46 ||
+      mag > bound + kUnderflow * (std::fabs(adz) + std::fabs(bdz) + std::fabs(cdz) + 1.0))
+    return det > 0 ? -1 : 1;
   return detail::orient3d_exact(a, b, c, d);
 }
 inline int orient3d(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
