@@ -391,6 +391,8 @@ void run_ensemble(const EnsembleCli& c) {
   for (const std::string& f : c.detectors) {
     nets.push_back(CollisionDetectorNet::load(f, dims.latent_dim, dims.z0));
     check_detector_model(nets.back(), f, c.model);
+    // Members recorded under the legacy fingerprint join under the current one.
+    if (!nets.back().model_fingerprint().empty()) nets.back().set_model_fingerprint(dims.fingerprint);
   }
   const CollisionDetectorNet e = CollisionDetectorNet::ensemble(std::move(nets));
   e.save(c.out);

@@ -115,7 +115,7 @@ inline std::string widths_string(const std::vector<int>& v) {
 inline void check_detector_model(const CollisionDetectorNet& net, const std::string& detector_path,
                                  const std::string& model_dir) {
   if (net.model_fingerprint().empty()) return;
-  const std::string f = model_fingerprint(model_dir);
+  const std::string f = fingerprint_to_match(model_dir, net.model_fingerprint());
   if (net.model_fingerprint() != f)
     throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
                           net.model_fingerprint() + ", " + model_dir + " has " + f + ")");
@@ -150,9 +150,10 @@ inline LabelledSamples samples_for(const std::string& data, const ModelDims& d) 
   // Samples of another model (same sizes, other embedding) would train or evaluate silently
   // on meaningless codes.
   const SamplesInfo info = read_samples_info(data);
-  if (info.model_fingerprint != d.fingerprint)
+  const std::string want = fingerprint_to_match(d.dir, info.model_fingerprint);
+  if (info.model_fingerprint != want)
     throw InvalidArgument(data + ": labelled with another model (fingerprint " +
-                          info.model_fingerprint + ", " + d.dir + " has " + d.fingerprint + ")");
+                          info.model_fingerprint + ", " + d.dir + " has " + want + ")");
   LabelledSamples s = read_samples(data);
   if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
     throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +

@@ -119,12 +119,14 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
                                const AugmentOptions& o) {
   const std::string fingerprint = model_fingerprint(model_dir);
   const PoseSpace space = PoseSpace::load(model_dir);
-  const SamplesInfo want = expected_info(o, space.latent_dim(), space.embedding().z0(),
-                                         int(space.reference().rows()), fingerprint);
+  SamplesInfo want = expected_info(o, space.latent_dim(), space.embedding().z0(),
+                                   int(space.reference().rows()), fingerprint);
   std::error_code ec;
   SamplesFile file = [&] {
     if (!fs::exists(out, ec)) return SamplesFile::create(out, want);
     SamplesFile f = SamplesFile::open(out, true);
+    // A file begun before the fingerprint covered the reference resumes under its own.
+    want.model_fingerprint = fingerprint_to_match(model_dir, f.info().model_fingerprint);
     const std::string diff = attribute_difference(f.info(), want, false);
     if (!diff.empty())
       throw InvalidArgument(out + ": exists from a run with other arguments (" + diff +
@@ -354,7 +356,7 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   for (std::int64_t i = a; i < b; ++i)
     if (!done[size_t(i - in.first)])
       throw InvalidArgument(data + ": sample " + std::to_string(i) + " is not done yet");
-  const std::string fingerprint = model_fingerprint(model_dir);
+  const std::string fingerprint = fingerprint_to_match(model_dir, in.model_fingerprint);
   const PoseSpace space = PoseSpace::load(model_dir);
   check_model_matches(data, in, space, fingerprint, model_dir);
   SampleRows rows;

@@ -502,22 +502,42 @@ void check_contact_regions(int regions, int vertices, const std::string& context
 
 SamplesInfo read_samples_info(const std::string& path) { return SamplesFile::open(path, false).info(); }
 
-std::string model_fingerprint(const std::string& model_dir) {
-  const std::string path = model_dir + "/embedding.pt";
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw IoError(path, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
+namespace {
+
+// FNV-1a 64 of the files in turn (one running hash), as 16 hex digits.
+std::string fnv_of_files(const std::string& model_dir, const std::vector<std::string>& names) {
   std::uint64_t h = 1469598103934665603ull;
   char buf[1 << 16];
-  while (f) {
-    f.read(buf, sizeof buf);
-    for (std::streamsize i = 0; i < f.gcount(); ++i) {
-      h ^= std::uint8_t(buf[i]);
-      h *= 1099511628211ull;
+  for (const std::string& name : names) {
+    const std::string path = model_dir + "/" + name;
+    std::ifstream f(path, std::ios::binary);
+    if (!f) throw IoError(path, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
+    while (f) {
+      f.read(buf, sizeof buf);
+      for (std::streamsize i = 0; i < f.gcount(); ++i) {
+        h ^= std::uint8_t(buf[i]);
+        h *= 1099511628211ull;
+      }
     }
   }
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)h);
   return hex;
+}
+
+}  // namespace
+
+std::string model_fingerprint(const std::string& model_dir) {
+  return fnv_of_files(model_dir, {"embedding.pt", "scaling.bin", "reference.obj"});
+}
+
+std::string legacy_model_fingerprint(const std::string& model_dir) {
+  return fnv_of_files(model_dir, {"embedding.pt"});
+}
+
+std::string fingerprint_to_match(const std::string& model_dir, const std::string& recorded) {
+  const std::string legacy = legacy_model_fingerprint(model_dir);
+  return recorded == legacy ? legacy : model_fingerprint(model_dir);
 }
 
 LabelledSamples read_samples(const std::string& path) {

@@ -86,8 +86,17 @@ struct SamplesInfo {
 // Throws IoError (missing, unreadable) or ParseError (not a samples file).
 SamplesInfo read_samples_info(const std::string& path);
 
-// FNV-1a 64 of MODEL_DIR/embedding.pt as 16 hex digits (the model_fingerprint attribute).
+// FNV-1a 64 of MODEL_DIR/embedding.pt, scaling.bin and reference.obj, in that order, as 16
+// hex digits (the model_fingerprint attribute). The reference carries the family's units:
+// models of one family trained in metres and in millimetres have byte-identical embeddings
+// and scalings (ACAP features do not see a uniform scale) but decode to different meshes.
 std::string model_fingerprint(const std::string& model_dir);
+// The fingerprint before session 22: FNV-1a 64 of embedding.pt alone.
+std::string legacy_model_fingerprint(const std::string& model_dir);
+// The fingerprint a file that records `recorded` must match to belong to MODEL_DIR: the
+// legacy one when that is what it records (files written before session 22 stay usable),
+// the current one otherwise.
+std::string fingerprint_to_match(const std::string& model_dir, const std::string& recorded);
 
 struct AugmentOptions {
   std::int64_t samples = 0;          // M of the whole run (> 0)

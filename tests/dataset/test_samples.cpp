@@ -733,6 +733,49 @@ TEST(Cli, BadInputsGiveOneLineErrors) {
   expect_one_line_error("decode --model " + m + " --data " + dir + "/none.h5 --indices 0:1 --out " + dir + "/d");
 }
 
+// The same family in other units: ACAP features do not see a uniform scale, so the embedding
+// and the scaling are byte-identical and only reference.obj differs. That is another model
+// (its meshes are 1024 times larger); a file written before the fingerprint covered the
+// reference (embedding.pt alone) is still accepted, and resumed, under the model it names.
+TEST(Cli, TheSameFamilyInOtherUnitsIsAnotherModel) {
+  const std::string dir = temp("cli_units"), m = model_dir(), mm = dir + "/model_x1024";
+  fs::copy(m, mm, fs::copy_options::recursive);
+  const TriMesh ref = read_mesh(m + "/reference.obj");
+  write_obj(mm + "/reference.obj", Vertices(1024.0 * ref.V), ref.F);
+  EXPECT_EQ(bytes(m + "/embedding.pt"), bytes(mm + "/embedding.pt"));
+  EXPECT_EQ(legacy_model_fingerprint(m), legacy_model_fingerprint(mm));
+  ASSERT_NE(model_fingerprint(m), model_fingerprint(mm));
+  ASSERT_EQ(cli("augment --model " + m + " --samples 30 --seed 3 --out " + dir + "/a.h5").status, 0);
+  expect_one_line_error("decode --model " + mm + " --data " + dir + "/a.h5 --indices 0:2 --out " + dir + "/d");
+  expect_one_line_error("train-detector --model " + mm + " --data " + dir + "/a.h5 --epochs 1 --out " + dir + "/x.pt");
+  // A legacy file: its fingerprint attribute rewritten to embedding.pt's hash alone.
+  ASSERT_EQ(cli("augment --model " + m + " --samples 30 --seed 4 --shard 0/1 --out " + dir + "/old.h5").status, 0);
+  const std::string legacy = legacy_model_fingerprint(m);
+  {
+    const hid_t f = H5Fopen((dir + "/old.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    const hid_t a = H5Aopen(f, "model_fingerprint", H5P_DEFAULT);
+    ASSERT_GE(a, 0);
+    const hid_t t = H5Aget_type(a);
+    ASSERT_EQ(H5Tget_size(t), legacy.size());
+    ASSERT_GE(H5Awrite(a, t, legacy.data()), 0);
+    H5Tclose(t);
+    H5Aclose(a);
+    H5Fclose(f);
+  }
+  EXPECT_EQ(read_samples_info(dir + "/old.h5").model_fingerprint, legacy);
+  EXPECT_EQ(fingerprint_to_match(m, legacy), legacy);
+  EXPECT_EQ(fingerprint_to_match(m, "0123456789abcdef"), model_fingerprint(m));
+  const CmdResult d = cli("decode --model " + m + " --data " + dir + "/old.h5 --indices 0:2 --out " + dir + "/d");
+  EXPECT_EQ(d.status, 0) << d.out;
+  const CmdResult t = cli("train-detector --model " + m + " --data " + dir + "/old.h5 --epochs 1 --out " + dir + "/y.pt");
+  EXPECT_EQ(t.status, 0) << t.out;
+  // Rerunning augment on it (a resume) keeps its fingerprint.
+  const CmdResult r = cli("augment --model " + m + " --samples 30 --seed 4 --shard 0/1 --out " + dir + "/old.h5");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(read_samples_info(dir + "/old.h5").model_fingerprint, legacy);
+}
+
 // A dataset labelled with another model (same sizes, other weights) and a truncated file are
 // refused by every command that reads them, with one line and a non-zero exit.
 TEST(Cli, ForeignModelAndTruncatedFilesAreOneLineErrors) {
