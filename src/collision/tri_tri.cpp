@@ -218,12 +218,46 @@ bool triangles_intersect(P p1, P q1, P r1, P p2, P q2, P r2) {
   return tri_tri_3d(r1, p1, q1, p2, r2, q2, dp2, dr2, dq2);
 }
 
+namespace {
+
+// x != v lies in the plane of the non-degenerate triangle (v, a, b) and in its closed angle at
+// v: the segment [v, x] then holds points of the triangle other than v (and only then).
+bool enters_angle(P v, P a, P b, P x) {
+  if (x == v || orient3d(v, a, b, x) != 0) return false;
+  const int axis = projection_axis(v, a, b);
+  const P2 V = drop(v, axis), A = drop(a, axis), B = drop(b, axis), X = drop(x, axis);
+  const int s = o2(V, A, B);
+  return o2(V, A, X) * s >= 0 && o2(V, B, X) * s <= 0;
+}
+
+// x, y != v, with v, x, y collinear and x - v, y - v pointing the same way (exact: collinear
+// in every coordinate projection, and every coordinate difference of the same sign).
+bool same_ray(P v, P x, P y) {
+  if (x == v || y == v) return false;
+  for (int axis = 0; axis < 3; ++axis)
+    if (o2(drop(v, axis), drop(x, axis), drop(y, axis)) != 0) return false;
+  for (int k = 0; k < 3; ++k)
+    if ((x[k] > v[k]) != (y[k] > v[k]) || (x[k] < v[k]) != (y[k] < v[k])) return false;
+  return true;
+}
+
+}  // namespace
+
 bool share_vertex_triangles_intersect_elsewhere(P v, P a1, P b1, P a2, P b2) {
-  // The intersection is convex and contains v; if it holds another point, its point farthest
-  // from v lies on an opposite edge of one triangle (see the derivation in the docs), so
-  // testing the two opposite edges against the other triangle is exact.
-  return segment_triangle_intersect(a1, b1, v, a2, b2) ||
-         segment_triangle_intersect(a2, b2, v, a1, b1);
+  const bool flat1 = projection_axis(v, a1, b1) < 0, flat2 = projection_axis(v, a2, b2) < 0;
+  if (!flat1 && !flat2) {
+    // The intersection is convex and contains v; if it holds another point, its point
+    // farthest from v lies on an opposite edge of one triangle (see the derivation in the
+    // docs), so testing the two opposite edges against the other triangle is exact.
+    return segment_triangle_intersect(a1, b1, v, a2, b2) ||
+           segment_triangle_intersect(a2, b2, v, a1, b1);
+  }
+  // A degenerate triangle through v is the union of the segments [v, a] and [v, b] (v may
+  // lie inside its long edge, which the opposite-edge test would take for a fold-over).
+  if (flat1 && flat2)
+    return same_ray(v, a1, a2) || same_ray(v, a1, b2) || same_ray(v, b1, a2) || same_ray(v, b1, b2);
+  if (flat1) return enters_angle(v, a2, b2, a1) || enters_angle(v, a2, b2, b1);
+  return enters_angle(v, a1, b1, a2) || enters_angle(v, a1, b1, b2);
 }
 
 bool share_edge_triangles_intersect_elsewhere(P u, P w, P c1, P c2) {

@@ -22,8 +22,9 @@ bool segment_triangle_intersect(const Vec3& a, const Vec3& b, const Vec3& p, con
                                 const Vec3& r);
 
 // Two triangles that share exactly the corner `v` (t1 = (v,a1,b1), t2 = (v,a2,b2)):
-// do they intersect anywhere other than v? (Non-degenerate triangles assumed; a degenerate
-// one is reported as intersecting when an opposite edge meets the other triangle.)
+// do they intersect anywhere other than v? Exact also for degenerate (zero-area) triangles,
+// taken as the segments [v, a] and [v, b]: a collinear t2 whose long edge passes through v
+// meets t1 elsewhere only if one of those segments runs into t1's angle at v.
 bool share_vertex_triangles_intersect_elsewhere(const Vec3& v, const Vec3& a1, const Vec3& b1,
                                                 const Vec3& a2, const Vec3& b2);
 

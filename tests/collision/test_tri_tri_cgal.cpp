@@ -226,3 +226,58 @@ TEST(TriTri, MixedScalesWithUnderflowStayExact) {
   EXPECT_TRUE(cgal_tri_tri(a, b));
   EXPECT_TRUE(lcol::triangles_intersect(a[0], a[1], a[2], b[0], b[1], b[2]));
 }
+
+// Zero-area triangles sharing one corner: CGAL takes them as the segment between their
+// extreme corners (or the point), and "elsewhere" means an intersection other than the
+// shared point. A collinear triangle whose long edge passes through v was counted as a
+// fold-over (the audit's case: 19 of 80 meshes of its shared-vertex family).
+TEST(AdjacentTriangles, DegenerateTrianglesSharingACornerAgreeWithCgal) {
+  std::mt19937 rng(4242);
+  std::uniform_int_distribution<int> pick(0, 4);
+  int flat_cases = 0, hits = 0, misses = 0;
+  auto as_segment = [](const Vec3* t) {
+    int bi = 0, bj = 1;
+    K::FT best = -1;
+    for (int i = 0; i < 3; ++i)
+      for (int j = i + 1; j < 3; ++j) {
+        const K::FT d = CGAL::squared_distance(cg(t[i]), cg(t[j]));
+        if (d > best) best = d, bi = i, bj = j;
+      }
+    return K::Segment_3(cg(t[bi]), cg(t[bj]));
+  };
+  for (int it = 0; it < 40000; ++it) {
+    Vec3 a[3], b[3];
+    grid_triangle(rng, 2, a);
+    grid_triangle(rng, 2, b);
+    b[0] = a[0];
+    // Make one or both collinear through a[0] often: a corner moved onto the line of the
+    // other two (midpoints of grid points are exact).
+    if (pick(rng) < 3) b[2] = 0.5 * (b[0] + b[1]) + (pick(rng) < 2 ? Vec3::Zero() : Vec3(b[1] - b[0]));
+    if (pick(rng) < 1) a[2] = 2.0 * a[1] - a[0];
+    const bool fa = degenerate(a), fb = degenerate(b);
+    if (!fa && !fb) continue;
+    int same = 0;
+    for (auto& x : a)
+      for (auto& y : b) same += x == y;
+    if (same != 1) continue;  // exactly the shared corner (no repeated positions)
+    bool more = false;
+    auto judge = [&](const auto& inter) {
+      if (!inter) return;  // cannot happen: both contain v
+      if (const K::Point_3* pt = boost::get<K::Point_3>(&*inter)) more = *pt != cg(a[0]);
+      else more = true;
+    };
+    const K::Segment_3 sa = as_segment(a), sb = as_segment(b);
+    if (fa && fb) judge(CGAL::intersection(sa, sb));
+    else if (fa) judge(CGAL::intersection(sa, K::Triangle_3(cg(b[0]), cg(b[1]), cg(b[2]))));
+    else judge(CGAL::intersection(K::Triangle_3(cg(a[0]), cg(a[1]), cg(a[2])), sb));
+    const bool got = lcol::share_vertex_triangles_intersect_elsewhere(a[0], a[1], a[2], b[1], b[2]);
+    ASSERT_EQ(got, more) << "case " << it << " a=" << a[0].transpose() << " | " << a[1].transpose()
+                         << " | " << a[2].transpose() << "  b=" << b[0].transpose() << " | "
+                         << b[1].transpose() << " | " << b[2].transpose();
+    ++flat_cases;
+    (got ? hits : misses) += 1;
+  }
+  EXPECT_GT(flat_cases, 3000);
+  EXPECT_GT(hits, 300);
+  EXPECT_GT(misses, 300);
+}
