@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "mesh/adjacency.h"
@@ -88,36 +89,66 @@ std::vector<std::pair<int, int>> component_links(const Vertices& q, const std::v
   std::vector<std::pair<int, int>> links;
   if (size.size() < 2) return links;
   const int big = int(std::max_element(size.begin(), size.end()) - size.begin());
+  // The largest component's vertices sorted along the axis of largest extent: a nearest
+  // query scans outwards from the query's position on that axis and stops once the axis gap
+  // alone exceeds the best distance (exact, and fast unless the body is one thin slab).
+  int ax = 0;
+  {
+    const Eigen::RowVector3d ext = q.colwise().maxCoeff() - q.colwise().minCoeff();
+    ext.maxCoeff(&ax);
+  }
   std::vector<int> in_big;
   for (int i = 0; i < nv; ++i)
     if (comp[i] == big) in_big.push_back(i);
-  std::vector<std::vector<int>> members(size.size());
-  for (int i = 0; i < nv; ++i)
-    if (comp[i] != big) members[comp[i]].push_back(i);
-  auto closest = [&](int v, const std::vector<int>& set) {
-    int best = set[0];
-    double bd = (q.row(v) - q.row(best)).squaredNorm();
-    for (int x : set) {
-      const double d = (q.row(v) - q.row(x)).squaredNorm();
-      if (d < bd) bd = d, best = x;
+  std::sort(in_big.begin(), in_big.end(), [&](int u, int v) {
+    return q(u, ax) < q(v, ax) || (q(u, ax) == q(v, ax) && u < v);
+  });
+  std::vector<double> key(in_big.size());
+  for (size_t k = 0; k < in_big.size(); ++k) key[k] = q(in_big[k], ax);
+  auto nearest_in_big = [&](int v, double& best_d2) {
+    const double x = q(v, ax);
+    const size_t mid = size_t(std::lower_bound(key.begin(), key.end(), x) - key.begin());
+    int best = -1;
+    best_d2 = std::numeric_limits<double>::infinity();
+    auto visit = [&](size_t k) {
+      const double d2 = (q.row(v) - q.row(in_big[k])).squaredNorm();
+      if (d2 < best_d2 || (d2 == best_d2 && in_big[k] < best)) best_d2 = d2, best = in_big[k];
+    };
+    size_t lo = mid, hi = mid;  // [lo, hi) visited
+    while (lo > 0 || hi < key.size()) {
+      const double gap_lo = lo > 0 ? x - key[lo - 1] : std::numeric_limits<double>::infinity();
+      const double gap_hi = hi < key.size() ? key[hi] - x : std::numeric_limits<double>::infinity();
+      const double gap = std::min(gap_lo, gap_hi);
+      if (gap * gap > best_d2) break;
+      if (gap_lo <= gap_hi) visit(--lo);
+      else visit(hi++);
     }
     return best;
   };
+  std::vector<std::vector<int>> members(size.size());
+  for (int i = 0; i < nv; ++i)
+    if (comp[i] != big) members[comp[i]].push_back(i);
   for (const std::vector<int>& m : members) {
     if (m.empty()) continue;
-    // Candidates a of the component, thinned so that the search costs at most ~4e7 distances
-    // (the closest pair of the thinned set is then refined by one pass each way).
-    const size_t stride =
-        std::max<size_t>(1, size_t(double(m.size()) * double(in_big.size()) / 4e7) + 1);
-    int a = m[0], b = closest(m[0], in_big);
-    double bd = (q.row(a) - q.row(b)).squaredNorm();
-    for (size_t k = stride; k < m.size(); k += stride) {
-      const int x = closest(m[k], in_big);
-      const double d = (q.row(m[k]) - q.row(x)).squaredNorm();
-      if (d < bd) bd = d, a = m[k], b = x;
+    // Up to 4096 candidates a of the component (evenly spaced), the nearest vertex b of the
+    // largest component to each; the closest pair found is refined by one pass each way.
+    const size_t stride = (m.size() + 4095) / 4096;
+    int a = m[0], b = -1;
+    double bd = std::numeric_limits<double>::infinity();
+    for (size_t k = 0; k < m.size(); k += stride) {
+      double d2;
+      const int x = nearest_in_big(m[k], d2);
+      if (d2 < bd) bd = d2, a = m[k], b = x;
     }
-    a = closest(b, m);
-    b = closest(a, in_big);
+    {
+      double best = std::numeric_limits<double>::infinity();
+      for (int x : m) {
+        const double d2 = (q.row(b) - q.row(x)).squaredNorm();
+        if (d2 < best) best = d2, a = x;
+      }
+    }
+    double d2;
+    b = nearest_in_big(a, d2);
     links.emplace_back(a, b);
     for (int t = off[b]; t < off[b + 1]; ++t) links.emplace_back(a, nb[t]);
   }
