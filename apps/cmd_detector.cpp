@@ -179,7 +179,7 @@ void run_train(TrainCli c) {
         progress.draw();
       });
   progress.finish();
-  net.set_model_fingerprint(dims.fingerprint);
+  net.set_model_fingerprint(dims.fingerprint.current);
   net.save(c.out);
   std::error_code ec;
   fs::remove(checkpoint, ec);
@@ -392,7 +392,7 @@ void run_ensemble(const EnsembleCli& c) {
     nets.push_back(CollisionDetectorNet::load(f, dims.latent_dim, dims.z0));
     check_detector_model(nets.back(), f, c.model);
     // Members recorded under the legacy fingerprint join under the current one.
-    if (!nets.back().model_fingerprint().empty()) nets.back().set_model_fingerprint(dims.fingerprint);
+    if (!nets.back().model_fingerprint().empty()) nets.back().set_model_fingerprint(dims.fingerprint.current);
   }
   const CollisionDetectorNet e = CollisionDetectorNet::ensemble(std::move(nets));
   e.save(c.out);

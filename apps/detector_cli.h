@@ -115,15 +115,16 @@ inline std::string widths_string(const std::vector<int>& v) {
 inline void check_detector_model(const CollisionDetectorNet& net, const std::string& detector_path,
                                  const std::string& model_dir) {
   if (net.model_fingerprint().empty()) return;
-  const std::string f = fingerprint_to_match(model_dir, net.model_fingerprint());
-  if (net.model_fingerprint() != f)
+  const ModelFingerprint f = model_fingerprints(model_dir);
+  if (!f.matches(net.model_fingerprint()))
     throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
-                          net.model_fingerprint() + ", " + model_dir + " has " + f + ")");
+                          net.model_fingerprint() + ", " + model_dir + " has " + f.current + ")");
 }
 
 struct ModelDims {
   int latent_dim = 0, z0 = 0;
-  std::string dir, fingerprint;  // the model folder and its fingerprint (samples.h)
+  std::string dir;  // the model folder
+  ModelFingerprint fingerprint;  // its fingerprints (samples.h)
 };
 
 // latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
@@ -142,7 +143,7 @@ inline ModelDims model_dims(const std::string& model_dir) {
     throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
                                   std::to_string(d.z0));
   d.dir = model_dir;
-  d.fingerprint = model_fingerprint(model_dir);
+  d.fingerprint = model_fingerprints(model_dir);
   return d;
 }
 
@@ -150,10 +151,9 @@ inline LabelledSamples samples_for(const std::string& data, const ModelDims& d) 
   // Samples of another model (same sizes, other embedding) would train or evaluate silently
   // on meaningless codes.
   const SamplesInfo info = read_samples_info(data);
-  const std::string want = fingerprint_to_match(d.dir, info.model_fingerprint);
-  if (info.model_fingerprint != want)
+  if (!d.fingerprint.matches(info.model_fingerprint))
     throw InvalidArgument(data + ": labelled with another model (fingerprint " +
-                          info.model_fingerprint + ", " + d.dir + " has " + want + ")");
+                          info.model_fingerprint + ", " + d.dir + " has " + d.fingerprint.current + ")");
   LabelledSamples s = read_samples(data);
   if (s.zall.cols() != d.latent_dim || s.domain_energy.cols() != d.z0)
     throw TopologyError(data + ": samples have latent_dim " + std::to_string(s.zall.cols()) +

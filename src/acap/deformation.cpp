@@ -207,14 +207,16 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
     if (m.offsets[i + 1] == m.offsets[i])
       throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) + " (from 0)" +
                             " is in no triangle");
-  double mean_edge = 0;
-  for (int i = 0; i < m.nv; ++i)
-    for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s)
-      mean_edge += (reference.row(i) - reference.row(m.nbrs[s])).norm();
-  mean_edge /= double(m.nbrs.size());
   const std::vector<std::pair<int, int>> links = component_links(reference, m.offsets, m.nbrs);
+  double mean_edge = 0;  // of the mesh's own ring edges (the links' weight scale)
   std::vector<char> is_link(m.nbrs.size(), 0);
-  if (!links.empty()) add_links(m.offsets, m.nbrs, is_link, links);
+  if (!links.empty()) {
+    for (int i = 0; i < m.nv; ++i)
+      for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s)
+        mean_edge += (reference.row(i) - reference.row(m.nbrs[s])).norm();
+    mean_edge /= double(m.nbrs.size());
+    add_links(m.offsets, m.nbrs, is_link, links);
+  }
   m.links = int(links.size());
   std::vector<double> w = cotangent_weights(F, reference, m.offsets, m.nbrs);
   double mean = 0;
@@ -224,7 +226,7 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
   for (double& x : w) x = std::max(x, options.min_weight_ratio * mean);
   // A link weighs like a ring edge of the mean length: w = mean (h / d)^2 for a link of
   // length d > h, so that a long link does not dominate its vertex's fit.
-  for (int i = 0; i < m.nv; ++i)
+  for (int i = 0; i < m.nv && !links.empty(); ++i)
     for (int s = m.offsets[i]; s < m.offsets[i + 1]; ++s)
       if (is_link[s]) {
         const double d = (reference.row(i) - reference.row(m.nbrs[s])).norm();
@@ -384,10 +386,6 @@ Vertices DeformationModel::reconstruct(const Gradients& T, const Vec3& centroid)
   return P;
 }
 
-}  // namespace lcol
-
-namespace lcol {
-
 DeformationModel reference_model(const MeshFamily& family, int ref, DeformationOptions options) {
   if (ref < 0 || size_t(ref) >= family.poses.size())
     throw InvalidArgument("reference pose " + std::to_string(ref) + " of a family of " +
@@ -396,10 +394,8 @@ DeformationModel reference_model(const MeshFamily& family, int ref, DeformationO
     return DeformationModel(family.F, family.poses[size_t(ref)], options);
   } catch (const InvalidArgument& e) {
     const std::string file = size_t(ref) < family.files.size() ? family.files[size_t(ref)] : "";
-    std::string what = e.what();
-    if (what.find("zero area") != std::string::npos || what.find("in no triangle") != std::string::npos)
-      what += " (choose another pose with --reference, or repair the mesh)";
-    throw InvalidArgument(file + ": " + what);
+    throw InvalidArgument(file + ": " + e.what() +
+                          " (choose another pose with --reference, or repair the mesh)");
   }
 }
 

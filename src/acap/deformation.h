@@ -76,8 +76,8 @@ class DeformationModel {
 };
 
 // The model of a family with pose `ref` as the reference; an InvalidArgument from the
-// constructor is rethrown naming the reference's file, with the remedy for a zero-area
-// triangle or an isolated vertex (another --reference pose, or a repaired mesh).
+// constructor (a zero-area triangle, an isolated vertex, a singular system) is rethrown
+// naming the reference's file and the remedy (another --reference pose, or a repaired mesh).
 DeformationModel reference_model(const MeshFamily& family, int ref, DeformationOptions options = {});
 
 }  // namespace lcol

@@ -52,6 +52,19 @@ Eigen::Vector3d closest_representation(const Eigen::Vector3d& r, const Eigen::Ve
   return (th + 2 * M_PI * k) * n;
 }
 
+// The vertex each pose's rotation walk starts from: options.seed_vertex, or the vertex
+// nearest to the reference's centroid.
+int seed_vertex(const DeformationModel& model, const AcapDatasetOptions& options) {
+  int seed = options.seed_vertex;
+  if (seed < 0) {
+    const Eigen::RowVector3d c = model.reference().colwise().mean();
+    (model.reference().rowwise() - c).rowwise().squaredNorm().minCoeff(&seed);
+  }
+  if (seed >= model.num_vertices())
+    throw InvalidArgument("ACAP: seed vertex " + std::to_string(seed) + " >= #V");
+  return seed;
+}
+
 }  // namespace
 
 AcapFeatures acap_from_gradients_principal(const Gradients& T) {
@@ -125,12 +138,7 @@ std::vector<AcapFeatures> acap_features(const DeformationModel& model,
                                         const AcapDatasetOptions& options) {
   const int n = int(poses.size());
   const int nv = model.num_vertices();
-  int seed = options.seed_vertex;
-  if (seed < 0) {
-    const Eigen::RowVector3d c = model.reference().colwise().mean();
-    (model.reference().rowwise() - c).rowwise().squaredNorm().minCoeff(&seed);
-  }
-  if (seed >= nv) throw InvalidArgument("ACAP: seed vertex " + std::to_string(seed) + " >= #V");
+  const int seed = seed_vertex(model, options);
   std::vector<Gradients> T(n);
   std::vector<AcapFeatures> X(n);
   for (int p = 0; p < n; ++p) {
@@ -170,12 +178,7 @@ AcapFeatures acap_features_like(const DeformationModel& model, const Vertices& V
   if (training.lo.size() != 9 * Eigen::Index(nv) || training.hi.size() != training.lo.size())
     throw InvalidArgument("ACAP: the training ranges have " + std::to_string(training.lo.size()) +
                           " values, expected 9 x " + std::to_string(nv));
-  int seed = options.seed_vertex;
-  if (seed < 0) {
-    const Eigen::RowVector3d c = model.reference().colwise().mean();
-    (model.reference().rowwise() - c).rowwise().squaredNorm().minCoeff(&seed);
-  }
-  if (seed >= nv) throw InvalidArgument("ACAP: seed vertex " + std::to_string(seed) + " >= #V");
+  const int seed = seed_vertex(model, options);
   const AcapFeatures principal = acap_from_gradients_principal(model.gradients(V));
   // The seed's candidate representations: the one nearest the middle of its training range,
   // then (theta + 2 pi k) n for |k| <= 2 along its principal axis.

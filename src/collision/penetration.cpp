@@ -67,10 +67,7 @@ double depth_unscaled(const Vec3& p1, const Vec3& q1, const Vec3& r1, const Vec3
 // their depth along that plane's normal is exactly 0. False for a degenerate (p, q, r).
 bool on_one_side(const Vec3& p, const Vec3& q, const Vec3& r, const Vec3& x, const Vec3& y,
                  const Vec3& z) {
-  const bool collinear = orient2d(p[0], p[1], q[0], q[1], r[0], r[1]) == 0 &&
-                         orient2d(p[1], p[2], q[1], q[2], r[1], r[2]) == 0 &&
-                         orient2d(p[2], p[0], q[2], q[0], r[2], r[0]) == 0;
-  if (collinear) return false;
+  if (collinear(p, q, r)) return false;
   const int a = orient3d(p, q, r, x), b = orient3d(p, q, r, y), c = orient3d(p, q, r, z);
   return !((a > 0 || b > 0 || c > 0) && (a < 0 || b < 0 || c < 0));
 }

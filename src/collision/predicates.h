@@ -66,6 +66,13 @@ inline int orient2d(double ax, double ay, double bx, double by, double cx, doubl
   return detail::orient2d_exact(ax, ay, bx, by, cx, cy);
 }
 
+// Are a, b, c collinear (or repeated)? Exact: collinear in all three coordinate projections.
+inline bool collinear(const Vec3& a, const Vec3& b, const Vec3& c) {
+  return orient2d(a[0], a[1], b[0], b[1], c[0], c[1]) == 0 &&
+         orient2d(a[1], a[2], b[1], b[2], c[1], c[2]) == 0 &&
+         orient2d(a[2], a[0], b[2], b[0], c[2], c[0]) == 0;
+}
+
 // Number of predicate calls that needed the exact fallback since program start.
 long long exact_fallback_count();
 

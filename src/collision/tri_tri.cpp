@@ -233,9 +233,7 @@ bool enters_angle(P v, P a, P b, P x) {
 // x, y != v, with v, x, y collinear and x - v, y - v pointing the same way (exact: collinear
 // in every coordinate projection, and every coordinate difference of the same sign).
 bool same_ray(P v, P x, P y) {
-  if (x == v || y == v) return false;
-  for (int axis = 0; axis < 3; ++axis)
-    if (o2(drop(v, axis), drop(x, axis), drop(y, axis)) != 0) return false;
+  if (x == v || y == v || !collinear(v, x, y)) return false;
   for (int k = 0; k < 3; ++k)
     if ((x[k] > v[k]) != (y[k] > v[k]) || (x[k] < v[k]) != (y[k] < v[k])) return false;
   return true;

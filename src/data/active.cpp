@@ -329,11 +329,12 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   const std::string samples_path = o.samples_out.empty() ? out + ".samples.h5" : o.samples_out;
   // A run resumed from before session 22 keeps the fingerprint its files record (the checks
   // below report a damaged or foreign file; this peek only picks the fingerprint).
-  std::string fingerprint = model_fingerprint(model_dir);
+  const ModelFingerprint model_fp = model_fingerprints(model_dir);
+  std::string fingerprint = model_fp.current;
   {
     std::error_code peek;
     if (fs::exists(samples_path, peek)) try {
-        fingerprint = fingerprint_to_match(model_dir, read_samples_info(samples_path).model_fingerprint);
+        fingerprint = model_fp.kept_by(read_samples_info(samples_path).model_fingerprint);
       } catch (const std::exception&) {
       }
   }
@@ -345,10 +346,9 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
 
   auto check_dims = [&](const std::string& path, const LabelledSamples& s) {
     const SamplesInfo in = read_samples_info(path);
-    const std::string want = fingerprint_to_match(model_dir, in.model_fingerprint);
-    if (in.model_fingerprint != want)
+    if (!model_fp.matches(in.model_fingerprint))
       throw InvalidArgument(path + ": written with another model (fingerprint " + in.model_fingerprint +
-                            ", " + model_dir + " has " + want + ")");
+                            ", " + model_dir + " has " + model_fp.current + ")");
     if (s.zall.cols() != L || s.domain_energy.cols() != K)
       throw TopologyError(path + ": samples do not match the model's latent_dim/z0");
   };
@@ -462,7 +462,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   // The samples file: created at the budget's size, or checked and reused.
   if (fs::exists(samples_path, ec)) {
     const SamplesInfo in = read_samples_info(samples_path);
-    if (in.source != kCodesSource || in.model_fingerprint != fingerprint_to_match(model_dir, in.model_fingerprint) || in.total != train_budget ||
+    if (in.source != kCodesSource || !model_fp.matches(in.model_fingerprint) || in.total != train_budget ||
         in.seed != o.seed)
       throw InvalidArgument(samples_path + ": exists but is not this run's samples file (source " +
                             in.source + ", seed " + std::to_string(in.seed) + ", capacity " +
@@ -482,8 +482,8 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     std::int64_t have = 0;
     if (fs::exists(cal_path, ec)) {
       const SamplesInfo in = read_samples_info(cal_path);
-      if (in.source != kCodesSource || in.model_fingerprint != fingerprint_to_match(model_dir, in.model_fingerprint) ||
-          in.total != ncal || in.seed != cseed)
+      if (in.source != kCodesSource || !model_fp.matches(in.model_fingerprint) || in.total != ncal ||
+          in.seed != cseed)
         throw InvalidArgument(cal_path + ": exists but is not this run's calibration file (source " + in.source +
                               ", seed " + std::to_string(in.seed) + ", capacity " + std::to_string(in.total) +
                               "); remove it to restart");

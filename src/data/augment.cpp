@@ -104,10 +104,10 @@ void label_rows(const PoseSpace& space, const SelfCollisionDetector& detector,
 }
 
 void check_model_matches(const std::string& data, const SamplesInfo& in, const PoseSpace& space,
-                         const std::string& fingerprint, const std::string& model_dir) {
-  if (in.model_fingerprint != fingerprint)
+                         const ModelFingerprint& fingerprint, const std::string& model_dir) {
+  if (!fingerprint.matches(in.model_fingerprint))
     throw InvalidArgument(data + ": written with another model (fingerprint " + in.model_fingerprint +
-                          ", " + model_dir + " has " + fingerprint + ")");
+                          ", " + model_dir + " has " + fingerprint.current + ")");
   if (in.latent_dim != space.latent_dim() || in.z0 != space.embedding().z0() ||
       in.vertices != int(space.reference().rows()))
     throw InvalidArgument(data + ": latent_dim/z0/vertices do not match " + model_dir);
@@ -117,16 +117,16 @@ void check_model_matches(const std::string& data, const SamplesInfo& in, const P
 
 AugmentSummary augment_samples(const std::string& model_dir, const std::string& out,
                                const AugmentOptions& o) {
-  const std::string fingerprint = model_fingerprint(model_dir);
+  const ModelFingerprint fingerprint = model_fingerprints(model_dir);
   const PoseSpace space = PoseSpace::load(model_dir);
   SamplesInfo want = expected_info(o, space.latent_dim(), space.embedding().z0(),
-                                   int(space.reference().rows()), fingerprint);
+                                   int(space.reference().rows()), fingerprint.current);
   std::error_code ec;
   SamplesFile file = [&] {
     if (!fs::exists(out, ec)) return SamplesFile::create(out, want);
     SamplesFile f = SamplesFile::open(out, true);
     // A file begun before the fingerprint covered the reference resumes under its own.
-    want.model_fingerprint = fingerprint_to_match(model_dir, f.info().model_fingerprint);
+    want.model_fingerprint = fingerprint.kept_by(f.info().model_fingerprint);
     const std::string diff = attribute_difference(f.info(), want, false);
     if (!diff.empty())
       throw InvalidArgument(out + ": exists from a run with other arguments (" + diff +
@@ -356,7 +356,7 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   for (std::int64_t i = a; i < b; ++i)
     if (!done[size_t(i - in.first)])
       throw InvalidArgument(data + ": sample " + std::to_string(i) + " is not done yet");
-  const std::string fingerprint = fingerprint_to_match(model_dir, in.model_fingerprint);
+  const ModelFingerprint fingerprint = model_fingerprints(model_dir);
   const PoseSpace space = PoseSpace::load(model_dir);
   check_model_matches(data, in, space, fingerprint, model_dir);
   SampleRows rows;

@@ -504,11 +504,21 @@ SamplesInfo read_samples_info(const std::string& path) { return SamplesFile::ope
 
 namespace {
 
-// FNV-1a 64 of the files in turn (one running hash), as 16 hex digits.
-std::string fnv_of_files(const std::string& model_dir, const std::vector<std::string>& names) {
+std::string hex64(std::uint64_t h) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)h);
+  return hex;
+}
+
+}  // namespace
+
+ModelFingerprint model_fingerprints(const std::string& model_dir) {
+  // FNV-1a 64 of the files in turn (one running hash); the legacy value is its state after
+  // embedding.pt.
+  ModelFingerprint out;
   std::uint64_t h = 1469598103934665603ull;
   char buf[1 << 16];
-  for (const std::string& name : names) {
+  for (const char* name : {"embedding.pt", "scaling.bin", "reference.obj"}) {
     const std::string path = model_dir + "/" + name;
     std::ifstream f(path, std::ios::binary);
     if (!f) throw IoError(path, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
@@ -519,26 +529,13 @@ std::string fnv_of_files(const std::string& model_dir, const std::vector<std::st
         h *= 1099511628211ull;
       }
     }
+    if (out.legacy.empty()) out.legacy = hex64(h);
   }
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)h);
-  return hex;
+  out.current = hex64(h);
+  return out;
 }
 
-}  // namespace
-
-std::string model_fingerprint(const std::string& model_dir) {
-  return fnv_of_files(model_dir, {"embedding.pt", "scaling.bin", "reference.obj"});
-}
-
-std::string legacy_model_fingerprint(const std::string& model_dir) {
-  return fnv_of_files(model_dir, {"embedding.pt"});
-}
-
-std::string fingerprint_to_match(const std::string& model_dir, const std::string& recorded) {
-  const std::string legacy = legacy_model_fingerprint(model_dir);
-  return recorded == legacy ? legacy : model_fingerprint(model_dir);
-}
+std::string model_fingerprint(const std::string& model_dir) { return model_fingerprints(model_dir).current; }
 
 LabelledSamples read_samples(const std::string& path) {
   const SamplesFile f = SamplesFile::open(path, false);

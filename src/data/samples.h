@@ -91,12 +91,18 @@ SamplesInfo read_samples_info(const std::string& path);
 // models of one family trained in metres and in millimetres have byte-identical embeddings
 // and scalings (ACAP features do not see a uniform scale) but decode to different meshes.
 std::string model_fingerprint(const std::string& model_dir);
-// The fingerprint before session 22: FNV-1a 64 of embedding.pt alone.
-std::string legacy_model_fingerprint(const std::string& model_dir);
-// The fingerprint a file that records `recorded` must match to belong to MODEL_DIR: the
-// legacy one when that is what it records (files written before session 22 stay usable),
-// the current one otherwise.
-std::string fingerprint_to_match(const std::string& model_dir, const std::string& recorded);
+// Both fingerprints of a model, read in one pass: `current` (model_fingerprint) and `legacy`
+// (embedding.pt alone, what files written before session 22 record; they stay usable).
+struct ModelFingerprint {
+  std::string current, legacy;
+  // Does a file recording `recorded` belong to this model?
+  bool matches(const std::string& recorded) const { return recorded == current || recorded == legacy; }
+  // The fingerprint such a file keeps when resumed: its own legacy one, or the current one.
+  const std::string& kept_by(const std::string& recorded) const {
+    return recorded == legacy ? legacy : current;
+  }
+};
+ModelFingerprint model_fingerprints(const std::string& model_dir);
 
 struct AugmentOptions {
   std::int64_t samples = 0;          // M of the whole run (> 0)

@@ -136,10 +136,6 @@ MeshFamily load_family(const std::string& folder_or_file) {
   throw IoError(folder_or_file, "no such file or folder");
 }
 
-}  // namespace lcol
-
-namespace lcol {
-
 int reference_pose(const MeshFamily& family, const std::string& file) {
   if (file.empty()) return 0;
   std::error_code ec;

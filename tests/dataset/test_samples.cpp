@@ -743,14 +743,14 @@ TEST(Cli, TheSameFamilyInOtherUnitsIsAnotherModel) {
   const TriMesh ref = read_mesh(m + "/reference.obj");
   write_obj(mm + "/reference.obj", Vertices(1024.0 * ref.V), ref.F);
   EXPECT_EQ(bytes(m + "/embedding.pt"), bytes(mm + "/embedding.pt"));
-  EXPECT_EQ(legacy_model_fingerprint(m), legacy_model_fingerprint(mm));
+  EXPECT_EQ(model_fingerprints(m).legacy, model_fingerprints(mm).legacy);
   ASSERT_NE(model_fingerprint(m), model_fingerprint(mm));
   ASSERT_EQ(cli("augment --model " + m + " --samples 30 --seed 3 --out " + dir + "/a.h5").status, 0);
   expect_one_line_error("decode --model " + mm + " --data " + dir + "/a.h5 --indices 0:2 --out " + dir + "/d");
   expect_one_line_error("train-detector --model " + mm + " --data " + dir + "/a.h5 --epochs 1 --out " + dir + "/x.pt");
   // A legacy file: its fingerprint attribute rewritten to embedding.pt's hash alone.
   ASSERT_EQ(cli("augment --model " + m + " --samples 30 --seed 4 --shard 0/1 --out " + dir + "/old.h5").status, 0);
-  const std::string legacy = legacy_model_fingerprint(m);
+  const std::string legacy = model_fingerprints(m).legacy;
   {
     const hid_t f = H5Fopen((dir + "/old.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
     ASSERT_GE(f, 0);
@@ -764,8 +764,9 @@ TEST(Cli, TheSameFamilyInOtherUnitsIsAnotherModel) {
     H5Fclose(f);
   }
   EXPECT_EQ(read_samples_info(dir + "/old.h5").model_fingerprint, legacy);
-  EXPECT_EQ(fingerprint_to_match(m, legacy), legacy);
-  EXPECT_EQ(fingerprint_to_match(m, "0123456789abcdef"), model_fingerprint(m));
+  EXPECT_EQ(model_fingerprints(m).kept_by(legacy), legacy);
+  EXPECT_EQ(model_fingerprints(m).kept_by("0123456789abcdef"), model_fingerprint(m));
+  EXPECT_FALSE(model_fingerprints(m).matches("0123456789abcdef"));
   const CmdResult d = cli("decode --model " + m + " --data " + dir + "/old.h5 --indices 0:2 --out " + dir + "/d");
   EXPECT_EQ(d.status, 0) << d.out;
   const CmdResult t = cli("train-detector --model " + m + " --data " + dir + "/old.h5 --epochs 1 --out " + dir + "/y.pt");
