@@ -193,13 +193,6 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
   m.nv = int(reference.rows());
   m.options = options;
   m.ref_centroid = reference.colwise().mean().transpose();
-  for (int f = 0; f < F.rows(); ++f) {
-    const Vec3 a = reference.row(F(f, 1)) - reference.row(F(f, 0));
-    const Vec3 b = reference.row(F(f, 2)) - reference.row(F(f, 0));
-    if (!(a.cross(b).norm() > 0))
-      throw InvalidArgument("DeformationModel reference: triangle " + std::to_string(f) + " (from 0)" +
-                            " has zero area");
-  }
   const VertexAdjacency adj = vertex_vertex_adjacency(F, m.nv);
   m.offsets = adj.offsets;
   m.nbrs = adj.vertices;
@@ -223,6 +216,8 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
   for (size_t s = 0; s < w.size(); ++s)
     if (!is_link[s]) mean += std::fabs(w[s]);
   mean /= std::max<size_t>(1, w.size() - size_t(std::count(is_link.begin(), is_link.end(), 1)));
+  if (!(mean > 0))
+    throw InvalidArgument("DeformationModel reference: every triangle has zero area");
   for (double& x : w) x = std::max(x, options.min_weight_ratio * mean);
   // A link weighs like a ring edge of the mean length: w = mean (h / d)^2 for a link of
   // length d > h, so that a long link does not dominate its vertex's fit.
@@ -243,6 +238,11 @@ DeformationModel::DeformationModel(const Faces& F, const Vertices& reference,
       const Vec3 e = reference.row(i) - reference.row(m.nbrs[s]);
       A += w[s] * e * e.transpose();
     }
+    // A zero-area triangle adds no cotangent weight (its edges keep the clamped minimum), so
+    // only a 1-ring with no extent at all leaves T_i undefined.
+    if (!(A.trace() > 0))
+      throw InvalidArgument("DeformationModel reference: vertex " + std::to_string(i) + " (from 0)" +
+                            " coincides with every vertex of its 1-ring");
     const double lambda = 1e-12 * A.trace();
     const Eigen::Matrix3d M = (A + lambda * Eigen::Matrix3d::Identity()).inverse();
     m.bias[i] = lambda * M;

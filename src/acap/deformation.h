@@ -44,8 +44,10 @@ struct DeformationOptions {
 class DeformationModel {
  public:
   // Builds the fit operator and factors the reconstruction once. Throws InvalidArgument for
-  // bad indices, non-finite or degenerate reference geometry (a zero-area triangle or an
-  // isolated vertex), naming the vertex.
+  // bad indices, non-finite reference geometry, an isolated vertex or a vertex that coincides
+  // with its whole 1-ring, naming the vertex. Zero-area triangles of the reference are
+  // accepted (a scan's collapsed triangle): they add no cotangent weight, their edges keep
+  // the clamped minimum, and the round trip stays exact.
   DeformationModel(const Faces& F, const Vertices& reference, DeformationOptions options = {});
   ~DeformationModel();
   DeformationModel(DeformationModel&&) noexcept;
@@ -76,7 +78,7 @@ class DeformationModel {
 };
 
 // The model of a family with pose `ref` as the reference; an InvalidArgument from the
-// constructor (a zero-area triangle, an isolated vertex, a singular system) is rethrown
+// constructor (an isolated vertex, a collapsed 1-ring, a singular system) is rethrown
 // naming the reference's file and the remedy (another --reference pose, or a repaired mesh).
 DeformationModel reference_model(const MeshFamily& family, int ref, DeformationOptions options = {});
 

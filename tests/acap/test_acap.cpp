@@ -168,12 +168,61 @@ TEST(Acap, BadInputIsRejected) {
   const DeformationModel model(m.F, m.V);
   EXPECT_THROW(model.gradients(Vertices::Zero(5, 3)), TopologyError);
   EXPECT_THROW(model.reconstruct(Gradients::Zero(5, 9)), InvalidArgument);
-  Vertices degenerate = m.V;
-  degenerate.row(m.F(0, 1)) = degenerate.row(m.F(0, 0));
-  EXPECT_THROW(DeformationModel(m.F, degenerate), InvalidArgument);
+  // A vertex on top of its whole 1-ring has no fit; a mesh of zero-area triangles no weights.
+  Vertices collapsed = m.V;
+  const int c = 2 * 8 + 3;  // an interior vertex of ring 2
+  for (int f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (m.F(f, k) == c)
+        for (int l = 0; l < 3; ++l) collapsed.row(m.F(f, l)) = m.V.row(c);
+  try {
+    DeformationModel bad(m.F, collapsed);
+    ADD_FAILURE() << "a collapsed 1-ring was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("vertex 19 (from 0) coincides with every vertex of its 1-ring"),
+              std::string::npos)
+        << e.what();
+  }
+  Vertices line = m.V;
+  for (int i = 0; i < line.rows(); ++i) line.row(i) << i, 2.0 * i, 0.5 * i;
+  EXPECT_THROW(DeformationModel(m.F, line), InvalidArgument);
   Gradients nan = model.gradients(m.V);
   nan(3, 4) = std::nan("");
   EXPECT_THROW(acap_from_gradients_principal(nan), InvalidArgument);
+}
+
+// A scan's collapsed triangles in the reference pose (a vertex on the opposite edge, two
+// vertices at one point) add no cotangent weight; the model still inverts its own fit, so
+// poses with and without the collapse round-trip exactly and the reference has zero features.
+TEST(Acap, ZeroAreaReferenceTrianglesRoundTripExactly) {
+  const double length = 3.0;
+  const TriMesh m = tube(10, 12, length);
+  Vertices ref = m.V;
+  const int on_edge = 3 * 12 + 5, b = 3 * 12 + 4, c = 4 * 12 + 5;  // faces (b, on_edge, c) exist
+  ref.row(on_edge) = 0.5 * (m.V.row(b) + m.V.row(c));
+  const int dup = 6 * 12 + 2;
+  ref.row(dup) = m.V.row(dup + 1);
+  int zero_area = 0, slivers = 0;  // exactly zero; below 1e-12 of the squared edge (rounding)
+  for (int f = 0; f < m.F.rows(); ++f) {
+    const Vec3 e1 = ref.row(m.F(f, 1)) - ref.row(m.F(f, 0)), e2 = ref.row(m.F(f, 2)) - ref.row(m.F(f, 0));
+    const double area2 = e1.cross(e2).norm();
+    zero_area += area2 == 0;
+    slivers += area2 > 0 && area2 < 1e-12 * e1.squaredNorm();
+  }
+  ASSERT_EQ(zero_area + slivers, 3);  // one at the edge vertex, two at the duplicate
+  ASSERT_GE(zero_area, 2);
+  const DeformationModel model(m.F, ref);
+  const std::vector<Vertices> poses = {ref, m.V, twist(m.V, 1.2, length), twist(ref, -0.8, length) * 1.3};
+  const auto X = acap_features(model, poses);
+  // The reference: identity everywhere (r = 0, S = I: s00 = s11 = s22 = 1).
+  Eigen::Matrix<double, 1, 9> identity;
+  identity << 0, 0, 0, 1, 0, 0, 1, 0, 1;
+  EXPECT_LT((X[0].rowwise() - identity).cwiseAbs().maxCoeff(), 1e-9);
+  for (size_t p = 0; p < poses.size(); ++p) {
+    ASSERT_TRUE(X[p].allFinite()) << p;
+    const Vec3 centroid = poses[p].colwise().mean().transpose();
+    EXPECT_LT(rel_rms(poses[p], model.reconstruct(gradients_from_acap(X[p]), centroid)), 1e-10) << p;
+  }
 }
 
 namespace {

@@ -5,12 +5,14 @@
 // are written at test time into a temp folder (the multi-megabyte ones are not committed).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -248,22 +250,61 @@ TEST_F(CliMalformed, TrainEmbeddingGivesOneLineOnBadFamilies) {
   EXPECT_FALSE(fs::exists(out + "/checkpoint.pt"));
 }
 
-// A reference pose the ACAP model cannot use (a zero-area triangle) is named with the remedy,
-// and choosing another pose as --reference works (the degenerate pose is then just a pose).
-TEST_F(CliMalformed, AcapReferenceWithAZeroAreaTriangleNamesTheFile) {
+// A reference pose with a zero-area triangle (a scan's collapsed triangle) is a valid
+// reference; one the ACAP model cannot use (a vertex on top of its whole 1-ring) is named
+// with the remedy, and choosing another pose as --reference works.
+TEST_F(CliMalformed, AcapReferenceWithACollapsedRingNamesTheFile) {
   const std::string dir = fresh_temp_dir("cli_malformed_reference");
   // An octahedron; in p0 vertex 0 sits on the segment between vertices 2 and 4, so face 0
   // (0 2 4 in OBJ's 1-based indices 1 3 5) has zero area.
   const std::string faces = "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
   write(dir + "/p0.obj", "v 0 0.5 0.5\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + faces);
   write(dir + "/p1.obj", "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + faces);
-  const BoundedResult r =
-      expect_bounded_one_line_error("acap roundtrip --family " + dir, "zero area", kTimeout, kGeometryMb);
-  EXPECT_NE(r.err.find("p0.obj: DeformationModel reference: triangle 0 (from 0) has zero area (choose "
-                       "another pose with --reference"),
+  const BoundedResult flat = run_cli_bounded("acap roundtrip --json --family " + dir, kTimeout);
+  EXPECT_EQ(flat.status, 0) << flat.err;
+  EXPECT_NE(flat.out.find("\"reference\":\"" + dir + "/p0.obj\""), std::string::npos) << flat.out;
+  // A closed tube of 4 rings of 6 with two cap centres (vertices 24, 25); in p2 vertex 7
+  // (ring 1) and its six neighbours sit at one point, while the far end keeps its area.
+  // p2 < p3 in name order, so p2 is the default reference.
+  std::string tube_faces;
+  auto face = [&](int a, int b, int c) {
+    tube_faces += "f " + std::to_string(a + 1) + " " + std::to_string(b + 1) + " " + std::to_string(c + 1) + "\n";
+  };
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 6; ++k) {
+      const int a0 = 6 * r + k, a1 = 6 * r + (k + 1) % 6;
+      face(a0, a1, a1 + 6);
+      face(a0, a1 + 6, a0 + 6);
+    }
+  for (int k = 0; k < 6; ++k) face(24, (k + 1) % 6, k), face(25, 18 + k, 18 + (k + 1) % 6);
+  std::set<int> ring = {7};
+  for (int r = 0; r < 3; ++r)  // the neighbours of 7 from the face list above
+    for (int k = 0; k < 6; ++k) {
+      const int a0 = 6 * r + k, a1 = 6 * r + (k + 1) % 6;
+      for (const std::array<int, 3> t : {std::array<int, 3>{a0, a1, a1 + 6}, std::array<int, 3>{a0, a1 + 6, a0 + 6}})
+        if (t[0] == 7 || t[1] == 7 || t[2] == 7) ring.insert(t.begin(), t.end());
+    }
+  auto tube_pose = [&](bool collapse) {
+    std::string v;
+    for (int i = 0; i < 26; ++i) {
+      double x = i < 24 ? std::cos(M_PI / 3 * (i % 6)) : 0, y = i < 24 ? std::sin(M_PI / 3 * (i % 6)) : 0;
+      double z = i < 24 ? i / 6 : (i == 24 ? -0.5 : 3.5);
+      if (collapse && ring.count(i)) x = std::cos(M_PI / 3), y = std::sin(M_PI / 3), z = 1;
+      v += "v " + std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(z) + "\n";
+    }
+    return v + tube_faces;
+  };
+  ASSERT_EQ(ring.size(), 7u);
+  const std::string bad_dir = fresh_temp_dir("cli_malformed_reference_ring");
+  write(bad_dir + "/p2.obj", tube_pose(true));
+  write(bad_dir + "/p3.obj", tube_pose(false));
+  const BoundedResult r = expect_bounded_one_line_error("acap roundtrip --family " + bad_dir,
+                                                        "coincides with every vertex", kTimeout, kGeometryMb);
+  EXPECT_NE(r.err.find("p2.obj: DeformationModel reference: vertex 7 (from 0) coincides with every vertex of "
+                       "its 1-ring (choose another pose with --reference"),
             std::string::npos)
       << r.err;
-  const BoundedResult ok = run_cli_bounded("acap roundtrip --json --family " + dir + " --reference p1.obj", kTimeout);
+  const BoundedResult ok = run_cli_bounded("acap roundtrip --json --family " + bad_dir + " --reference p3.obj", kTimeout);
   EXPECT_EQ(ok.status, 0) << ok.err;
   EXPECT_NE(ok.out.find("\"meshes\":2"), std::string::npos) << ok.out;
   expect_bounded_one_line_error("acap roundtrip --family " + dir + " --reference p7.obj",
