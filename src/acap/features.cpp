@@ -248,7 +248,9 @@ Eigen::VectorXf FeatureScaling::scale(const AcapFeatures& x) const {
   Eigen::VectorXf y(v.size());
   for (Eigen::Index k = 0; k < v.size(); ++k) {
     const double w = hi[k] - lo[k];
-    y[k] = w > 0 ? float(1.9 * (v[k] - lo[k]) / w - 0.95) : 0.0f;
+    y[k] = w > kConstantWidth
+               ? float(std::clamp(1.9 * (v[k] - lo[k]) / w - 0.95, -kScaledLimit, kScaledLimit))
+               : 0.0f;
   }
   return y;
 }
@@ -261,7 +263,7 @@ AcapFeatures FeatureScaling::unscale(const Eigen::Ref<const Eigen::VectorXf>& y)
   Eigen::Map<Eigen::VectorXd> v(x.data(), x.size());
   for (Eigen::Index k = 0; k < v.size(); ++k) {
     const double w = hi[k] - lo[k];
-    v[k] = w > 0 ? lo[k] + (double(y[k]) + 0.95) * w / 1.9 : lo[k];
+    v[k] = w > kConstantWidth ? lo[k] + (double(y[k]) + 0.95) * w / 1.9 : lo[k];
   }
   return x;
 }

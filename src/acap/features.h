@@ -53,11 +53,19 @@ AcapFeatures acap_features_like(const DeformationModel& model, const Vertices& V
                                 const FeatureScaling& training, const AcapDatasetOptions& options = {});
 
 // Per-dimension affine map of the 9 #V feature dimensions to [-0.95, 0.95], fitted on a
-// dataset (the scaling of Tan et al.). Constant dimensions map to 0.
+// dataset (the scaling of Tan et al.). Constant dimensions (a range of at most
+// kConstantWidth: the features are radians and stretch ratios, so this is rounding, e.g. the
+// stretch of a rigidly skinned vertex) map to 0 and back to their value; dividing by such a
+// range made a new pose's rounding-level deviation there (a pose saved with 4 decimals, or
+// scaled by 1.001) an input of 1e6-1e9 to the encoder. Values of a new pose far outside the
+// fitted range are clamped to +-kScaledLimit, where the encoder was never trained anyway.
 struct FeatureScaling {
+  static constexpr double kConstantWidth = 1e-9;
+  static constexpr double kScaledLimit = 3.0;
   Eigen::VectorXd lo, hi;  // 9 #V, dimension 9 i + j = feature j of vertex i
   static FeatureScaling fit(const std::vector<AcapFeatures>& data);
-  // x: #V x 9 -> float [9 #V] in [-0.95, 0.95] for data inside the fitted range.
+  // x: #V x 9 -> float [9 #V], in [-0.95, 0.95] for data inside the fitted range and within
+  // +-kScaledLimit always.
   Eigen::VectorXf scale(const AcapFeatures& x) const;
   AcapFeatures unscale(const Eigen::Ref<const Eigen::VectorXf>& y) const;
   int num_vertices() const { return int(lo.size() / 9); }

@@ -163,6 +163,28 @@ TEST(Acap, ScalingMapsDataIntoRangeAndBack) {
   EXPECT_THROW(s.unscale(Eigen::VectorXf::Zero(7)), InvalidArgument);
 }
 
+// A dimension constant up to rounding (the stretch of a rigidly skinned vertex) must not
+// turn a new pose's rounding there into a huge encoder input: it maps to 0 and back to its
+// value, and values far outside the fitted range are clamped.
+TEST(Acap, ScalingIgnoresRoundingLevelRangesAndClampsFarValues) {
+  AcapFeatures a = AcapFeatures::Zero(2, 9), b = a;
+  a.col(3).setConstant(1.0);
+  b.col(3).setConstant(1.0 + 2.5e-13);  // vertex stretch s00: constant but for rounding
+  a(1, 0) = -0.5, b(1, 0) = 0.5;         // a real range: r0 of vertex 1
+  const FeatureScaling s = FeatureScaling::fit({a, b});
+  AcapFeatures x = a;
+  x(0, 3) = 1.001;  // the same pose 0.1% larger: s00 moves by 1e-3
+  x(1, 0) = 40.0;   // far beyond the training range of r0
+  const Eigen::VectorXf y = s.scale(x);
+  EXPECT_EQ(y[3], 0.0f);
+  EXPECT_EQ(y[9 + 3], 0.0f);
+  EXPECT_FLOAT_EQ(y[9], float(FeatureScaling::kScaledLimit));
+  EXPECT_LE(y.cwiseAbs().maxCoeff(), float(FeatureScaling::kScaledLimit));
+  const AcapFeatures back = s.unscale(s.scale(a));
+  EXPECT_EQ(back(0, 3), 1.0);
+  EXPECT_NEAR(back(1, 0), -0.5, 1e-6);
+}
+
 TEST(Acap, BadInputIsRejected) {
   TriMesh m = tube(6, 8, 2.0);
   const DeformationModel model(m.F, m.V);
