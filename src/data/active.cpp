@@ -298,6 +298,11 @@ std::vector<std::int64_t> active_schedule(std::int64_t budget, int rounds, std::
   std::vector<std::int64_t> s = {n0};
   const std::int64_t rest = budget - n0;
   for (int r = 1; r <= rounds; ++r) s.push_back(rest / rounds + (r <= rest % rounds ? 1 : 0));
+  // A round of no labels would have nothing to choose (and no candidates to score).
+  if (rounds > 0 && s.back() == 0)
+    throw InvalidArgument("active: a training budget of " + std::to_string(budget) + " leaves " + std::to_string(rest) +
+                          " labels after the initial set of " + std::to_string(n0) + ", too few for " +
+                          std::to_string(rounds) + " rounds (lower --rounds or the initial set, or raise --budget)");
   return s;
 }
 
@@ -452,6 +457,10 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     if (o.on_round)
       for (const ActiveRound& r : sum.rounds) o.on_round(r);
   }
+  // The latest detector is the last recorded round's (a kill after the state was written
+  // may have left `out` missing or a round behind).
+  // Saved anew rather than copied: a libtorch archive names its records after its file.
+  if (rounds_done > 0) CollisionDetectorNet::load(round_file(rounds_done - 1), L, K).save(out);
   if (rounds_done >= int(schedule.size())) {
     sum.complete = true;
     return sum;
@@ -713,14 +722,17 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     rr.total_seconds = seconds_before + since(t_call);
 
     // 4. Commit: the round's detector, the state, the latest detector; then clean up.
+    // The checkpoint goes before the state records the round: a kill between the two then
+    // retrains the round from its warm start (the same bytes), where a checkpoint left
+    // beside a recorded round was refused by the next round's training as other data.
     net.set_model_fingerprint(fingerprint);
     net.save(round_file(r));
+    fs::remove(checkpoint, ec);
     sum.rounds.push_back(rr);
     sum.labels_used = rr.labels_used;
     trained += need;
     save_state();
     net.save(out);
-    fs::remove(checkpoint, ec);
     if (r > 0) fs::remove(round_file(r - 1), ec);
     ++sum.rounds_run;
     if (o.on_round) o.on_round(rr);

@@ -173,6 +173,10 @@ TEST(Active, ScheduleSpendsTheBudgetExactly) {
   EXPECT_EQ(active_schedule(7, 0, 0), (std::vector<std::int64_t>{7}));
   EXPECT_THROW(active_schedule(10, 2, 11), InvalidArgument);
   EXPECT_THROW(active_schedule(0, 2, 0), InvalidArgument);
+  // Every round must get labels (a round of none crashed on its zero candidates).
+  EXPECT_THROW(active_schedule(100, 1, 100), InvalidArgument);
+  EXPECT_THROW(active_schedule(100, 2, 99), InvalidArgument);
+  EXPECT_EQ(active_schedule(100, 2, 98), (std::vector<std::int64_t>{98, 1, 1}));
 }
 
 TEST(Active, BudgetBoundaryDeterminismAndResume) {
@@ -230,6 +234,18 @@ TEST(Active, BudgetBoundaryDeterminismAndResume) {
   EXPECT_EQ(labels.load(), 0);
   EXPECT_EQ(again.rounds.size(), 3u);
   EXPECT_DOUBLE_EQ(again.rounds.back().test.classify, s.rounds.back().test.classify);
+  // A kill after the state recorded the last round but before the latest detector was
+  // written: the rerun writes it from the round's file, byte for byte.
+  {
+    auto bytes = [](const std::string& f) {
+      std::ifstream in(f, std::ios::binary);
+      return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    const std::string before = bytes(dir + "/a/det.pt");
+    fs::remove(dir + "/a/det.pt");
+    active_learning(model_dir(), dir + "/a/det.pt", o);
+    EXPECT_EQ(bytes(dir + "/a/det.pt"), before);
+  }
   // The deferral share is recorded per round and read back from the state file.
   for (size_t k = 0; k < s.rounds.size(); ++k) {
     EXPECT_GE(s.rounds[k].test.defer_share, 0.0);
