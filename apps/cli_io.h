@@ -9,9 +9,11 @@
 #pragma once
 #include <cctype>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <system_error>
+#include <vector>
 
 #include "mesh/errors.h"
 
@@ -51,6 +53,35 @@ inline void make_output_folder(const std::string& dir, const std::string& what =
   if (ec) throw IoError(dir, label + ": " + ec.message());
   if (!fs::is_directory(dir, ec)) throw IoError(dir, label + ": it is not a folder");
 }
+
+// An output file that the command (re)writes when it finishes, checked before any work:
+// refuses a folder of that name, a path that is also one of `inputs` (the same file, however
+// named; empty entries are skipped), and an existing file that does not start with `magic`
+// (the first bytes of the kind written, e.g. "PK" for a libtorch archive; empty: any file),
+// so that `--out` never replaces the user's data or another kind of file.
+inline void check_output_file(const std::string& out, const std::string& option,
+                              const std::vector<std::string>& inputs, const std::string& magic,
+                              const std::string& kind) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(out, ec)) throw IoError(out, option + " names a folder; give " + kind + " path");
+  for (const std::string& in : inputs) {
+    std::error_code e2;
+    if (!in.empty() && fs::exists(in, e2) && fs::equivalent(out, in, e2))
+      throw InvalidArgument(out + ": " + option + " is also an input of this command; choose another " + option);
+  }
+  if (!magic.empty() && fs::is_regular_file(out, ec)) {
+    std::ifstream f(out, std::ios::binary);
+    std::string head(magic.size(), '\0');
+    f.read(head.data(), std::streamsize(head.size()));
+    if (!f || head != magic)
+      throw InvalidArgument(out + ": exists and is not " + kind + "; remove it or choose another " + option);
+  }
+}
+
+// The magic bytes of the files the commands write.
+constexpr const char* kTorchMagic = "PK";  // libtorch archives are zip files
+inline const std::string kHdf5Magic = std::string("\x89HDF\r\n\x1a\n", 8);
 
 // A file the command writes as PLY must be named so: throws InvalidArgument "OPTION writes
 // PLY: give a .ply file name (got 'PATH')" otherwise (the extension case-insensitive), so

@@ -60,7 +60,30 @@ inline std::string unknown_command(CLI::App& app, int argc, char** argv) {
   return named.empty() ? "" : word;
 }
 
+// The first line of an error message: libtorch's c10::Error appends its C++ backtrace
+// ("Exception raised from ... frame #0 ...") after the message.
+inline std::string first_line(const char* what) {
+  std::string s(what ? what : "");
+  const size_t nl = s.find('\n');
+  if (nl != std::string::npos) s.resize(nl);
+  const size_t raised = s.find(" Exception raised from ");
+  if (raised != std::string::npos) s.resize(raised);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\r')) s.pop_back();
+  return s;
+}
+
+// Every option of `app` and its subcommands that takes a value refuses an empty one
+// (`--epochs ""`, an unset shell variable): CLI11 converts "" to 0 without a word.
+inline void refuse_empty_values(CLI::App& app) {
+  for (CLI::Option* opt : app.get_options())
+    if (opt->get_type_size_max() > 0 && opt->get_name() != "--help" && opt->get_name() != "--help-all")
+      opt->check(CLI::Validator(
+          [](std::string& v) { return v.empty() ? std::string("expected a value, got ''") : std::string(); }, ""));
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) refuse_empty_values(*sub);
+}
+
 inline int run_app(CLI::App& app, int argc, char** argv) {
+  refuse_empty_values(app);
   // CLI11 would say "A subcommand is required" about `lcollision nosuch`.
   if (const std::string w = unknown_command(app, argc, argv); !w.empty()) {
     std::fprintf(stderr, "lcollision: error: unknown command '%s' (see lcollision --help)\n",
@@ -75,13 +98,13 @@ inline int run_app(CLI::App& app, int argc, char** argv) {
     std::fprintf(stderr, "lcollision: error: %s (see --help)\n", e.what());
     return e.get_exit_code();
   } catch (const lcol::Error& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
+    std::fprintf(stderr, "lcollision: error: %s\n", first_line(e.what()).c_str());
     return 1;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "lcollision: error: out of memory\n");
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", e.what());
+    std::fprintf(stderr, "lcollision: error: %s\n", first_line(e.what()).c_str());
     return 1;
   }
   return 0;

@@ -7,6 +7,7 @@
 #include "cli_checks.h"
 #include "commands.h"
 #include "data/active.h"
+#include "cli_io.h"
 #include "detector_cli.h"
 #include "mesh/errors.h"
 #include "progress.h"
@@ -76,6 +77,12 @@ void run_active(ActiveCli& c) {
       std::printf("%s\n", round_line(r, c.budget).dump().c_str());
       std::fflush(stdout);
     };
+  {
+    const ModelDims dims = model_dims(c.model);
+    check_output_file(c.out, "--out", {o.start_data, o.test_data}, kTorchMagic, "a detector file");
+    check_detector_file_model(o.det.teacher, c.model, dims.latent_dim, dims.z0);
+    check_detector_file_model(o.det.init, c.model, dims.latent_dim, dims.z0);
+  }
   const ActiveSummary s = active_learning(c.model, c.out, o);
   end_stage();
   if (c.json) {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_checks.h"
+#include "cli_io.h"
 #include "commands.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
@@ -178,6 +179,7 @@ void register_data(CLI::App& app) {
     cmd->add_option("--out", *out, "merged .h5 file")->required();
     cmd->add_option("shards", *shards, "shard files")->required();
     cmd->callback([out, shards] {
+      check_output_file(*out, "--out", *shards, kHdf5Magic, "an HDF5 samples file");
       merge_samples(*shards, *out);
       const SamplesInfo in = read_samples_info(*out);
       std::printf("%s: %lld samples from %zu shards\n", out->c_str(), (long long)in.total,

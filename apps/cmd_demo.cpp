@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -220,9 +221,21 @@ void run_demo(const DemoCli& c) {
   const auto t_all = std::chrono::steady_clock::now();
   for (size_t i = 0; i < stages.size(); ++i) {
     const Stage& s = stages[i];
-    const bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
+    // Done: its record exists, and so do the files later stages read (a deleted detector.pt
+    // beside its train_detector.json is made again, not reported as kept).
+    static const std::map<std::string, std::vector<std::string>> outputs = {
+        {"poses", {"poses/body_sample.json"}},
+        {"stage1", {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
+        {"augment", {"samples.h5"}},
+        {"stage2", {"detector.pt"}},
+        {"response", {"resolve/summary.json"}}};
+    bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
+    std::string missing;
+    if (done && outputs.count(s.name))
+      for (const std::string& f : outputs.at(s.name))
+        if (!fs::exists(dir / f, ec)) missing = f, done = false;
     std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(),
-                done ? " (done, kept)" : "");
+                done ? " (done, kept)" : !missing.empty() ? (" (" + missing + " is missing: again)").c_str() : "");
     std::fflush(stdout);
     if (done) {
       if (old_run.is_object() && old_run.contains("stages") && old_run["stages"].contains(s.name))

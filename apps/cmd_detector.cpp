@@ -138,6 +138,9 @@ void run_train(TrainCli c) {
   c.det.activation = parse_activation(c.activation);
   apply_architecture(c.arch, c.det);
   const ModelDims dims = model_dims(c.model);
+  check_output_file(c.out, "--out", {c.data}, kTorchMagic, "a detector file");
+  check_detector_file_model(c.det.init, c.model, dims.latent_dim, dims.z0);
+  check_detector_file_model(c.det.teacher, c.model, dims.latent_dim, dims.z0);
   const LabelledSamples s = samples_for(c.data, dims);
   if (c.transfer > 0) {
     if (c.det.teacher.empty())
@@ -387,6 +390,7 @@ struct EnsembleCli {
 
 void run_ensemble(const EnsembleCli& c) {
   const ModelDims dims = model_dims(c.model);
+  check_output_file(c.out, "--out", c.detectors, kTorchMagic, "a detector file");
   std::vector<CollisionDetectorNet> nets;
   for (const std::string& f : c.detectors) {
     nets.push_back(CollisionDetectorNet::load(f, dims.latent_dim, dims.z0));

@@ -149,6 +149,7 @@ struct DomainOptions {
 
 void run_domains(const DomainOptions& o) {
   require_ply_name(o.out, "--out");
+  check_output_file(o.out, "--out", {}, "ply", "a PLY file");
   const PoseSpace space = PoseSpace::load(o.model);
   const MatrixXfR M = space.embedding().attention();  // z0 x V
   // A colour per domain (golden-angle hues); a vertex mixes them by its soft assignment.
@@ -179,18 +180,19 @@ void register_embedding(CLI::App& app) {
   train->add_option("--family", t->family, "folder of meshes of one topology")->required();
   train->add_option("--out", t->out, "model folder to write")->required();
   train->add_option("--reference", t->reference, "reference pose file (default: the first)");
-  train->add_option("--z0", t->emb.z0, "number of domains |Z0|")->capture_default_str();
-  train->add_option("--z2", t->emb.z2, "latent size of each level-2 autoencoder")->capture_default_str();
-  train->add_option("--epochs1", t->emb.epochs1, "level-1 epochs")->capture_default_str();
-  train->add_option("--epochs2", t->emb.epochs2, "level-2 epochs")->capture_default_str();
-  train->add_option("--batch", t->emb.batch, "batch size")->capture_default_str();
-  train->add_option("--lr", t->emb.lr, "Adam learning rate")->capture_default_str();
-  train->add_option("--sparsity", t->emb.sparsity, "weight of the group sparsity on C")->capture_default_str();
+  train->add_option("--z0", t->emb.z0, "number of domains |Z0|")->capture_default_str()->check(cli::positive_integer(4096));
+  train->add_option("--z2", t->emb.z2, "latent size of each level-2 autoencoder")->capture_default_str()->check(cli::positive_integer(4096));
+  train->add_option("--epochs1", t->emb.epochs1, "level-1 epochs")->capture_default_str()->check(cli::non_negative_integer());
+  train->add_option("--epochs2", t->emb.epochs2, "level-2 epochs")->capture_default_str()->check(cli::non_negative_integer());
+  train->add_option("--batch", t->emb.batch, "batch size")->capture_default_str()->check(cli::positive_integer());
+  train->add_option("--lr", t->emb.lr, "Adam learning rate")->capture_default_str()->check(cli::positive_number());
+  train->add_option("--sparsity", t->emb.sparsity, "weight of the group sparsity on C")->capture_default_str()->check(cli::non_negative_number());
   train->add_option("--seed", t->emb.seed, "random seed")->capture_default_str()->check(cli::seed_value());
   train->add_option("--threads", t->emb.threads, "libtorch threads (results reproducible per count)")->capture_default_str()->check(cli::positive_integer(1024));
   train->add_option("--holdout-every", t->holdout_every,
                     "leave every K-th pose out of training and report its reconstruction (0: none)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::non_negative_integer());
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });
 

@@ -121,6 +121,12 @@ inline void check_detector_model(const CollisionDetectorNet& net, const std::str
                           net.model_fingerprint() + ", " + model_dir + " has " + f.current + ")");
 }
 
+// A detector given as a warm start or a teacher must be of the model too (the same check as
+// check_detector_model; an empty path is no detector).
+inline void check_detector_file_model(const std::string& path, const std::string& model_dir, int latent_dim, int z0) {
+  if (!path.empty()) check_detector_model(CollisionDetectorNet::load(path, latent_dim, z0), path, model_dir);
+}
+
 struct ModelDims {
   int latent_dim = 0, z0 = 0;
   std::string dir;  // the model folder

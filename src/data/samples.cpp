@@ -210,6 +210,21 @@ SamplesFile SamplesFile::create(const std::string& path, const SamplesInfo& info
   const fs::path parent = fs::path(path).parent_path();
   if (!parent.empty() && !fs::is_directory(parent, ec))
     throw IoError(path, "folder " + parent.string() + " does not exist");
+  {
+    // Every chunk is allocated at creation: refuse a file the disk cannot hold before
+    // writing gigabytes of zeros (augment --samples 1e8 wrote a 7.6 GB .tmp in seconds).
+    const double row = 4.0 * info.latent_dim + 4.0 * info.z0 + 8 + 4 + 1 + 1 +
+                       (info.clearance_points > 0 ? 4 : 0) +
+                       (info.contact_regions > 0 ? double(contact_row_bytes(info.contact_regions)) : 0);
+    const double need = row * double(info.rows) + 4.0 * double(info.vertices) * double(f.vertex_energy_rows());
+    const fs::space_info sp = fs::space(parent.empty() ? fs::path(".") : parent, ec);
+    if (!ec && need > double(sp.available)) {
+      char msg[160];
+      std::snprintf(msg, sizeof msg, "needs about %.3g GB for %lld rows, the disk has %.3g GB free", need / 1e9,
+                    (long long)info.rows, double(sp.available) / 1e9);
+      throw IoError(path, msg);
+    }
+  }
   f.file_ = h5::Id(H5Fcreate(f.tmp_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
   if (!f.file_) {
     if (locked_elsewhere(f.tmp_))  // another run is creating the same file

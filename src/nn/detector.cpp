@@ -536,6 +536,9 @@ void pretrain_trunk(CollisionDetectorNet::Impl& m, const DetectorNetOptions& o,
     DetectorProgress p;
     p.pretraining = true;
     p.epoch = epoch + 1, p.epochs = o.pretrain_epochs, p.loss = tot / double(N);
+    if (!std::isfinite(p.loss))
+      throw Error("train-detector: the pretraining loss is not finite at epoch " + std::to_string(epoch + 1) +
+                  " (diverged; try a smaller --lr)");
     if (progress) progress(p);
   }
 }
@@ -913,6 +916,10 @@ CollisionDetectorNet CollisionDetectorNet::train(
     p.epoch = epoch + 1, p.epochs = o.epochs;
     p.loss = tot / double(ntr), p.pd = tpd / double(ntr), p.rank = trank / double(ntr),
     p.entropy = tent / double(ntr);
+    // A diverged run stops here, before its weights reach a checkpoint or a detector file.
+    if (!std::isfinite(p.loss))
+      throw Error("train-detector: the loss is not finite at epoch " + std::to_string(epoch + 1) +
+                  " (diverged; try a smaller --lr or --weight-decay)");
     if (val_idx.numel() > 0) {
       torch::NoGradGuard ng;
       const torch::Tensor logit = m.forward(Z.index_select(0, val_idx)).logit;

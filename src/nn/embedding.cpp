@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <queue>
+#include <sstream>
 
 #include "mesh/adjacency.h"
 #include "mesh/errors.h"
@@ -277,6 +278,17 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   if (Xe.rows() < 2) throw InvalidArgument("train-embedding: need at least 2 poses");
   if (o.z0 < 1 || o.z2 < 1 || o.batch < 1)
     throw InvalidArgument("train-embedding: z0, z2 and batch must be positive");
+  auto bad = [](const std::string& name, double v, const std::string& want) {
+    std::ostringstream m;
+    m << "train-embedding: " << name << " must be " << want << ", got " << v;
+    return InvalidArgument(m.str());
+  };
+  if (!(std::isfinite(o.lr) && o.lr > 0)) throw bad("lr", o.lr, "finite and > 0");
+  if (!(std::isfinite(o.sparsity) && o.sparsity >= 0)) throw bad("sparsity", o.sparsity, "finite and >= 0");
+  if (!(std::isfinite(o.dmin) && std::isfinite(o.dmax) && 0 <= o.dmin && o.dmin <= o.dmax))
+    throw bad("dmin", o.dmin, "finite with 0 <= dmin <= dmax");
+  if (o.epochs1 < 0) throw bad("epochs1", o.epochs1, ">= 0");
+  if (o.epochs2 < 0) throw bad("epochs2", o.epochs2, ">= 0");
   set_torch_threads(o.threads);
   torch::manual_seed(o.seed);
   BilevelEmbedding emb;
@@ -296,7 +308,26 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
        int64_t(o.epochs2), int64_t(o.batch), int64_t(o.seed)},
       torch::kInt64);
 
+  // What the meta leaves out: the real-valued options and the data itself (FNV-1a over the
+  // features and the reference). Checkpoints written before this key have none and are
+  // resumed as before.
+  torch::Tensor key;
+  {
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&](const void* p, size_t n) {
+      const auto* b = static_cast<const unsigned char*>(p);
+      for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+    };
+    mix(Xe.data(), size_t(Xe.size()) * sizeof(float));
+    mix(reference.data(), size_t(reference.size()) * sizeof(double));
+    const double reals[4] = {o.lr, o.sparsity, o.dmin, o.dmax};
+    mix(reals, sizeof(reals));
+    key = torch::tensor({int64_t(h)}, torch::kInt64);
+  }
   int start_level = 1, start_epoch = 0;
+  // The last epoch's mean loss per level (index 1, 2), kept in checkpoints so that a resumed
+  // run reports a finished level's figure too.
+  double last_loss[3] = {0, 0, 0};
   torch::Tensor lambda;  // level-1 locality weights (part of the training state)
   torch::optim::Adam opt1(m.level_params(1), torch::optim::AdamOptions(o.lr));
   torch::optim::Adam opt2(m.level_params(2), torch::optim::AdamOptions(o.lr));
@@ -305,7 +336,8 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
     nn_detail::load_archive(ar, checkpoint, "a training checkpoint");
     torch::Tensor saved_meta, where;
     ar.read("train_meta", saved_meta);
-    if (!saved_meta.equal(meta))
+    torch::Tensor saved_key;
+    if (!saved_meta.equal(meta) || (ar.try_read("train_key", saved_key) && !saved_key.equal(key)))
       throw Error(checkpoint + ": checkpoint is for other data or options; remove it to restart");
     ar.read("where", where);
     start_level = int(where[0].item<int64_t>());
@@ -317,11 +349,20 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
     opt1.load(a1);
     opt2.load(a2);
     if (start_level == 1) ar.read("lambda", lambda);
+    torch::Tensor losses;
+    if (ar.try_read("last_loss", losses) && losses.numel() == 3) {
+      for (int l = 1; l <= 2; ++l) last_loss[l] = losses[l].item<double>();
+      // Levels finished before the interruption report their last epoch again.
+      if (progress)
+        for (int l = 1; l < start_level && l <= 2; ++l)
+          progress({l, l == 1 ? o.epochs1 : o.epochs2, l == 1 ? o.epochs1 : o.epochs2, last_loss[l]});
+    }
   }
   auto save_checkpoint = [&](int level, int epoch) {
     if (checkpoint.empty()) return;
     torch::serialize::OutputArchive ar, a1, a2;
     ar.write("train_meta", meta);
+    ar.write("train_key", key);
     ar.write("where", torch::tensor({int64_t(level), int64_t(epoch)}, torch::kInt64));
     m.write(ar);
     opt1.save(a1);
@@ -329,6 +370,7 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
     ar.write("opt1", a1);
     ar.write("opt2", a2);
     if (level == 1) ar.write("lambda", lambda);
+    ar.write("last_loss", torch::tensor({0.0, last_loss[1], last_loss[2]}, torch::kFloat64));
     atomic_save(ar, checkpoint);
   };
 
@@ -366,7 +408,11 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
         opt.step();
         total += loss.item<double>() * double(xb.size(0));
       }
-      if (progress) progress({level, epoch + 1, epochs, total / double(N)});
+      last_loss[level] = total / double(N);
+      if (!std::isfinite(last_loss[level]))
+        throw Error("train-embedding: the level-" + std::to_string(level) + " loss is not finite at epoch " +
+                    std::to_string(epoch + 1) + " (diverged; try a smaller --lr)");
+      if (progress) progress({level, epoch + 1, epochs, last_loss[level]});
       if ((epoch + 1) % std::max(1, o.checkpoint_every) == 0) save_checkpoint(level, epoch + 1);
     }
     save_checkpoint(level + 1, 0);

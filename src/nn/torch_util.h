@@ -5,8 +5,11 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "mesh/errors.h"
@@ -43,15 +46,34 @@ inline MatrixXfR to_eigen(const torch::Tensor& t) {
 
 // Writes an archive to PATH.tmp and renames it over PATH (a reader never sees half a file).
 inline void atomic_save(torch::serialize::OutputArchive& ar, const std::string& path) {
-  const std::string tmp = path + ".tmp";
+  // Serialised in memory first: libtorch's file writer finishes the archive in its
+  // destructor, which on a full disk threw during unwinding (std::terminate, exit 134).
+  std::ostringstream bytes;
   try {
-    ar.save_to(tmp);
+    ar.save_to(bytes);
   } catch (const c10::Error& e) {
     throw IoError(path, std::string("cannot write: ") + e.what_without_backtrace());
   }
+  const std::string tmp = path + ".tmp";
   std::error_code ec;
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    const std::string& b = bytes.str();
+    f.write(b.data(), std::streamsize(b.size()));
+    f.flush();
+    if (!f) {
+      const int err = errno;
+      f.close();
+      std::filesystem::remove(tmp, ec);
+      throw IoError(path, "cannot write " + tmp + ": " + std::strerror(err ? err : EIO));
+    }
+  }
   std::filesystem::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
+  }
 }
 
 // Reads an archive; a file that is not one throws Error "PATH: not WHAT (...)".

@@ -39,6 +39,12 @@ PY
 "$bin" demo --quick --out "$run" > "$run.rerun.log" 2>&1 || { cat "$run.rerun.log"; exit 1; }
 kept=$(grep -c "(done, kept)" "$run.rerun.log" || true)
 [ "$kept" -ge 7 ] || { echo "rerun recomputed stages:"; cat "$run.rerun.log"; exit 1; }
+# A stage whose output was deleted since is run again (not reported as kept), to the same bytes.
+sum_before=$(sha256sum < "$run/detector.pt")
+rm "$run/detector.pt"
+"$bin" demo --quick --out "$run" > "$run.rerun2.log" 2>&1 || { cat "$run.rerun2.log"; exit 1; }
+grep -q "detector.pt is missing: again" "$run.rerun2.log" || { echo "a missing detector.pt was kept:"; cat "$run.rerun2.log"; exit 1; }
+[ "$(sha256sum < "$run/detector.pt")" = "$sum_before" ] || { echo "stage 2 rerun gave another detector"; exit 1; }
 # Other settings in the same folder are refused with one line.
 if "$bin" demo --out "$run" > "$run.other.log" 2>&1; then echo "other settings accepted"; exit 1; fi
 [ "$(wc -l < "$run.other.log")" -eq 1 ] || { cat "$run.other.log"; exit 1; }

@@ -19,6 +19,7 @@
 #include "data/active.h"
 #include "data/samples.h"
 #include "mesh/errors.h"
+#include "mesh/io.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 
@@ -413,7 +414,7 @@ TEST(Active, ClearanceHeadLabelsEveryRow) {
   const std::string dir = temp("clearance");
   ActiveOptions o = small_active();
   o.budget = 80;
-  o.rounds = 1;
+  o.rounds = 0;  // the initial set is the whole budget (a round of no labels is refused)
   o.det.w_clear = 1;
   const std::string out = dir + "/c.pt";
   const ActiveSummary sum = active_learning(model_dir(), out, o);
@@ -448,6 +449,7 @@ TEST(Active, ClearanceHeadLabelsEveryRow) {
   ActiveOptions good = o;
   good.start_data = dir + "/startc.h5";
   good.initial = 0;
+  good.rounds = 1;  // the 30 start labels, then one round of 50
   EXPECT_EQ(active_learning(model_dir(), dir + "/e.pt", good).labels_used, 80);
   EXPECT_EQ(read_samples(dir + "/e.pt.samples.h5").clearance.head(30), read_samples(dir + "/startc.h5").clearance);
 }
@@ -882,4 +884,66 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
                               "/e.pt --strategy nope");
   test::expect_one_line_error("train-detector --model " + m + " --data " + samples + " --out " + dir +
                               "/f.pt --cse-hidden 16,x");
+}
+
+// The session-23 audit of the learning commands: outputs that would replace the user's data,
+// detectors of another model as warm starts or teachers, empty option values, a diverged
+// training and a round of no labels: each one line before any work, nothing written.
+TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
+  const std::string dir = temp("cli_audit23"), m = model_dir();
+  auto bytes = [](const std::string& f) {
+    std::ifstream in(f, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string samples = dir + "/s.h5";
+  ASSERT_EQ(test::run_cli("augment --model " + m + " --samples 48 --seed 3 --out " + samples).status, 0);
+  const std::string before = bytes(samples);
+  const std::string train = "train-detector --model " + m + " --data " + samples + " --epochs 1 --size compact ";
+  // --out naming the data, a folder, or a file of another kind: refused, left as it was.
+  test::expect_one_line_error(train + "--out " + samples, "--out = --data");
+  EXPECT_EQ(bytes(samples), before);
+  test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --seed 2 --candidates 100 --epochs 1 "
+                              "--data " + samples + " --out " + samples, "active --out = --data");
+  EXPECT_EQ(bytes(samples), before);
+  fs::create_directories(dir + "/folder.pt");
+  test::expect_one_line_error(train + "--out " + dir + "/folder.pt", "--out a folder");
+  EXPECT_FALSE(fs::exists(dir + "/folder.pt.checkpoint"));
+  EXPECT_FALSE(fs::exists(dir + "/folder.pt.tmp"));
+  { std::ofstream(dir + "/notes.txt") << "my notes\n"; }
+  test::expect_one_line_error(train + "--out " + dir + "/notes.txt", "--out a text file");
+  EXPECT_EQ(bytes(dir + "/notes.txt"), "my notes\n");
+  test::expect_one_line_error("merge --out " + dir + "/notes.txt " + samples, "merge --out a text file");
+  EXPECT_EQ(bytes(dir + "/notes.txt"), "my notes\n");
+  // A detector of this model; then a copy of the model in other units (another fingerprint).
+  ASSERT_EQ(test::run_cli(train + "--out " + dir + "/d.pt").status, 0);
+  const std::string other = dir + "/model_x2";
+  fs::copy(m, other, fs::copy_options::recursive);
+  const TriMesh ref = read_mesh(m + "/reference.obj");
+  write_obj(other + "/reference.obj", Vertices(2.0 * ref.V), ref.F);
+  ASSERT_EQ(test::run_cli("augment --model " + other + " --samples 48 --seed 3 --out " + dir + "/s2.h5").status, 0);
+  const std::string train2 = "train-detector --model " + other + " --data " + dir + "/s2.h5 --epochs 1 --size compact ";
+  for (const std::string& opt : {"--init", "--teacher"}) {
+    const test::CmdResult r = test::run_cli(train2 + opt + " " + dir + "/d.pt --out " + dir + "/x.pt");
+    EXPECT_NE(r.status, 0) << opt << ": " << r.out;
+    EXPECT_NE(r.out.find("trained for another model"), std::string::npos) << opt << ": " << r.out;
+    EXPECT_FALSE(fs::exists(dir + "/x.pt")) << opt;
+  }
+  test::expect_one_line_error("active --model " + other + " --budget 40 --rounds 1 --seed 2 --candidates 100 "
+                              "--epochs 1 --teacher " + dir + "/d.pt --out " + dir + "/a.pt", "active --teacher");
+  // An empty value (an unset shell variable) is a usage error, not 0 epochs.
+  const test::CmdResult e = test::run_cli(train + "--epochs \"\" --out " + dir + "/e.pt");
+  EXPECT_GT(e.status, 100) << e.out;
+  EXPECT_NE(e.out.find("--epochs: expected a value"), std::string::npos) << e.out;
+  EXPECT_FALSE(fs::exists(dir + "/e.pt"));
+  // A diverged training stops with one line and writes no detector.
+  const test::CmdResult dv = test::run_cli(train + "--lr 1e6 --out " + dir + "/nan.pt");
+  EXPECT_EQ(dv.status, 1) << dv.out;
+  EXPECT_NE(dv.out.find("not finite"), std::string::npos) << dv.out;
+  EXPECT_FALSE(fs::exists(dir + "/nan.pt"));
+  // A round that the budget leaves without labels: one line, not a crash.
+  test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --initial 40 --seed 2 --epochs 1 --out " +
+                                  dir + "/z.pt",
+                              "active, a round of no labels");
+  // libtorch's own errors (here an allocation of 2^40 floats) are one line, not a backtrace.
+  test::expect_one_line_error(train + "--cse-hidden 1048576,1048576 --out " + dir + "/big.pt", "huge layers");
 }

@@ -731,6 +731,11 @@ TEST(Cli, BadInputsGiveOneLineErrors) {
   expect_one_line_error("merge --out " + dir + "/m.h5 " + dir + "/a.h5 " + dir + "/s.h5");
   expect_one_line_error("decode --model " + m + " --data " + dir + "/s.h5 --indices 10:13 --out " + dir + "/d");
   expect_one_line_error("decode --model " + m + " --data " + dir + "/none.h5 --indices 0:1 --out " + dir + "/d");
+  // More samples than the disk holds: refused before the file (allocated at creation) is made.
+  const CmdResult big = cli("augment --model " + m + " --samples 100000000000000 --seed 1 --out " + dir + "/big.h5");
+  EXPECT_EQ(big.status, 1) << big.out;
+  EXPECT_NE(big.out.find("GB free"), std::string::npos) << big.out;
+  EXPECT_FALSE(fs::exists(dir + "/big.h5.tmp"));
 }
 
 // The same family in other units: ACAP features do not see a uniform scale, so the embedding

@@ -85,8 +85,29 @@ TEST(Embedding, InterruptedTrainingResumesToTheSameModel) {
     }
     ASSERT_TRUE(fs::exists(ck));
   }
-  const BilevelEmbedding resumed = BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, ck);
+  // The checkpoint (in level 2) is refused for other real-valued options, other features of
+  // the same shape and another reference, not silently resumed (session-23 audit).
+  for (int k = 0; k < 4; ++k) {
+    EmbeddingOptions other = o;
+    MatrixXfR X = p.X;
+    Vertices ref = p.fam.poses[0];
+    if (k == 0) other.lr *= 2;
+    if (k == 1) other.sparsity += 1;
+    if (k == 2) X.row(3).swap(X.row(4));
+    if (k == 3) ref = p.fam.poses[1];
+    EXPECT_THROW(BilevelEmbedding::train(X, p.fam.rest.F, ref, other, ck), Error) << k;
+  }
+  // Resumed in level 2, the run also reports level 1's last loss (it printed 0).
+  double level1_loss = -1, full_level1_loss = -2;
+  BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, "", [&](const TrainProgress& t) {
+    if (t.level == 1) full_level1_loss = t.loss;
+  });
+  const BilevelEmbedding resumed =
+      BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], o, ck, [&](const TrainProgress& t) {
+        if (t.level == 1) level1_loss = t.loss;
+      });
   EXPECT_EQ(resumed.encode(p.X), full.encode(p.X));
+  EXPECT_EQ(level1_loss, full_level1_loss);
   // A checkpoint of other options is refused, not silently reused.
   EmbeddingOptions other = o;
   other.z2 = 3;
