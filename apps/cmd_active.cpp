@@ -166,9 +166,10 @@ void register_active(CLI::App& app) {
   cmd->add_option("--defer-confidence", c->o.defer_confidence,
                   "C, 0 or in [0.5, 1): choose the calibration band so that the Wilson upper bounds at level C of "
                   "its error and fn rates meet 97% / 2% (evaluate --defer-confidence; 0: on the codes)")
-      ->capture_default_str();
-  cmd->add_option("--epochs", c->o.det.epochs, "epochs of round 0")->capture_default_str();
-  cmd->add_option("--round-epochs", c->o.round_epochs, "epochs of the warm-started rounds (default --epochs)");
+      ->capture_default_str()
+      ->check(cli::number_range(0, 1));
+  cmd->add_option("--epochs", c->o.det.epochs, "epochs of round 0")->capture_default_str()->check(cli::non_negative_integer());
+  cmd->add_option("--round-epochs", c->o.round_epochs, "epochs of the warm-started rounds (default --epochs)")->check(cli::non_negative_integer());
   cmd->add_option("--test", c->o.test_data,
                   "uniform test set (.h5 from augment with a seed used nowhere else), evaluated after each round");
   cmd->add_option("--samples-out", c->o.samples_out, "samples file of the run's labels (default DETECTOR.samples.h5)");
@@ -186,11 +187,12 @@ void register_active(CLI::App& app) {
       ->capture_default_str();
   add_pd_target_option(cmd, c->o.det);
   add_pretrain_options(cmd, c->o.pretrain, c->o.det);
-  cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str();
-  cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--batch", c->o.det.batch, "batch size")->capture_default_str()->check(cli::positive_integer());
+  cmd->add_option("--lr", c->o.det.lr, "Adam learning rate")->capture_default_str()->check(learning_rate());
   cmd->add_option("--train-fraction", c->o.det.train_fraction,
                   "share of the labels trained on (the rest: the detector's validation split)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(positive_share());
   cmd->add_option("--detector-seed", c->o.det.seed, "seed of the weights, split and batches")->capture_default_str()->check(cli::seed_value());
   cmd->add_option("--teacher", c->o.det.teacher, "distil every round from this detector's probabilities");
   cmd->add_option("--threads", c->o.threads, "labelling and training threads")->capture_default_str()->check(cli::positive_integer(1024));

@@ -94,7 +94,7 @@ void run_augment(const AugmentCli& c) {
                                        {"colliding", sum.colliding},
                                        {"seconds", sum.seconds},
                                        {"samples_per_s", rate},
-                                       {"threads", c.threads},
+                                       {"threads", c.threads > 0 ? c.threads : int(std::max(1u, std::thread::hardware_concurrency()))},
                                        {"complete", sum.complete}};
     std::printf("%s\n", js.dump().c_str());
     return;

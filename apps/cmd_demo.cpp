@@ -328,7 +328,8 @@ void register_demo(CLI::App& app) {
   d->add_option("--resolve", c->resolve, "colliding poses to resolve (default 100, quick 10)")
       ->check(non_negative_integer());
   d->add_option("--activation", c->activation, "detector activation: relu | silu | softplus")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::IsMember({"relu", "silu", "softplus"}));
   d->add_option("--contact-regions", c->contact_regions,
                 "R: label the samples' contact types with R body regions and train the detector's "
                 "contact head on them (0: the paper's classifier)")

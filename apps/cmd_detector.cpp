@@ -2,6 +2,7 @@
 //   lcollision train-detector --model MODEL_DIR --data FILE.h5 --variant V --out DETECTOR ...
 //   lcollision evaluate --model MODEL_DIR --detector DETECTOR --data FILE.h5 [--all] [--json]
 #include <cmath>
+#include <cfloat>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -130,6 +131,7 @@ struct TrainCli {
   std::uint64_t transfer_seed = 987654321;
   PretrainingSet pretrain;  // regions 0: the samples' contact regions, else 32
   bool json = false;
+  bool distill_given = false;  // --distill on the command line
 };
 
 void run_train(TrainCli c) {
@@ -141,6 +143,8 @@ void run_train(TrainCli c) {
   check_output_file(c.out, "--out", {c.data}, kTorchMagic, "a detector file");
   check_detector_file_model(c.det.init, c.model, dims.latent_dim, dims.z0);
   check_detector_file_model(c.det.teacher, c.model, dims.latent_dim, dims.z0);
+  if (c.distill_given && c.det.teacher.empty())
+    throw InvalidArgument("train-detector: --distill needs --teacher (the detector whose probabilities it weighs)");
   const LabelledSamples s = samples_for(c.data, dims);
   if (c.transfer > 0) {
     if (c.det.teacher.empty())
@@ -391,6 +395,12 @@ struct EnsembleCli {
 void run_ensemble(const EnsembleCli& c) {
   const ModelDims dims = model_dims(c.model);
   check_output_file(c.out, "--out", c.detectors, kTorchMagic, "a detector file");
+  for (size_t i = 0; i < c.detectors.size(); ++i)
+    for (size_t j = 0; j < i; ++j) {
+      std::error_code ec;
+      if (c.detectors[i] == c.detectors[j] || fs::equivalent(c.detectors[i], c.detectors[j], ec))
+        throw InvalidArgument("ensemble: " + c.detectors[i] + " is given twice (a member would count double)");
+    }
   std::vector<CollisionDetectorNet> nets;
   for (const std::string& f : c.detectors) {
     nets.push_back(CollisionDetectorNet::load(f, dims.latent_dim, dims.z0));
@@ -423,11 +433,12 @@ void register_detector(CLI::App& app) {
   train->add_option("--variant", t->variant, "ours | entropy+pd | entropy+rank | entropy | nd")
       ->capture_default_str();
   train->add_option("--out", t->out, "detector file to write")->required();
-  train->add_option("--epochs", t->det.epochs, "epochs")->capture_default_str();
-  train->add_option("--batch", t->det.batch, "batch size")->capture_default_str();
-  train->add_option("--lr", t->det.lr, "Adam learning rate")->capture_default_str();
+  train->add_option("--epochs", t->det.epochs, "epochs")->capture_default_str()->check(cli::non_negative_integer());
+  train->add_option("--batch", t->det.batch, "batch size")->capture_default_str()->check(cli::positive_integer());
+  train->add_option("--lr", t->det.lr, "Adam learning rate")->capture_default_str()->check(learning_rate());
   train->add_option("--train-fraction", t->det.train_fraction,
-                    "share of the samples trained on (the rest: validation)")->capture_default_str();
+                    "share of the samples trained on (the rest: validation)")->capture_default_str()
+      ->check(positive_share());
   train->add_option("--seed", t->det.seed, "random seed (weights, split, batches)")->capture_default_str()->check(cli::seed_value());
   train->add_option("--activation", t->activation, "relu | silu | softplus")->capture_default_str();
   train->add_flag("--total-abs", t->det.total_abs,
@@ -444,7 +455,8 @@ void register_detector(CLI::App& app) {
                     "distillation: a detector whose probabilities soften the classifier's labels");
   train->add_option("--distill", t->det.distill,
                     "weight of the teacher's soft targets, 0..1 (target = (1-w) y + w p_teacher)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::number_range(0, 1));
   add_clearance_option(train, t->det);
   add_contact_option(train, t->det);
   add_pd_target_option(train, t->det);
@@ -458,7 +470,10 @@ void register_detector(CLI::App& app) {
       ->check(cli::seed_value());
   add_pretrain_options(train, t->pretrain, t->det);
   train->add_flag("--json", t->json, "print the report as JSON");
-  train->callback([t] { run_train(*t); });
+  train->callback([t, train] {
+    t->distill_given = train->count("--distill") > 0;
+    run_train(*t);
+  });
 
   auto e = std::make_shared<EvalCli>();
   CLI::App* ev = app.add_subcommand(
@@ -484,7 +499,8 @@ void register_detector(CLI::App& app) {
                  "C, 0 or in [0.5, 1): choose that band so that the Wilson upper bounds at level C of its "
                  "error and fn rates meet the targets (a margin for a band chosen on a calibration "
                  "set and applied elsewhere; 0: the targets on these samples)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::number_range(0, 1));
   ev->add_option("--defer-band", e->defer_band,
                  "LO HI: also apply this deferral band (chosen elsewhere, e.g. by evaluate on the "
                  "detector's validation split) to these samples: codes with LO <= P < HI go to the "

@@ -103,7 +103,7 @@ void run_train(const TrainOptions& o) {
       {"final_loss_level1", last_loss[1]},
       {"final_loss_level2", last_loss[2]},
       {"train", errors_json(ev.train)},
-      {"heldout", errors_json(ev.heldout)},
+      {"heldout", ev.heldout.poses > 0 ? nlohmann::json(errors_json(ev.heldout)) : nlohmann::json()},
       {"seconds", seconds},
       {"units", "mm assumes the meshes are in metres"}};
   nlohmann::ordered_json extra = {{"training_files", train_files}, {"report", report}};

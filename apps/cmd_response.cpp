@@ -88,6 +88,8 @@ struct Start {
 // '#' starts a comment (to the end of the line), so blank and comment lines are skipped.
 // Numbers are parsed as double and must be finite float32 values. Ids: the row number, from 0.
 std::vector<Start> read_latent_file(const std::string& path, int L) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw IoError(path, "is a folder, not a file of codes");
   std::ifstream in(path);
   if (!in) throw IoError(path, "cannot open");
   std::vector<Start> starts;

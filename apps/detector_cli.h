@@ -4,6 +4,7 @@
 // files, and the deferral band of a calibration file.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <cfloat>
 #include <array>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -38,15 +39,22 @@ inline void apply_architecture(const ArchitectureCli& a, DetectorNetOptions& o) 
   if (!a.classifier.empty()) o.classifier_hidden = parse_widths(a.classifier);
 }
 
+// Learning rates and shares of the labels (train-detector, active): lr up to 1e30 (beyond it
+// libtorch's float conversion fails), shares in (0, 1].
+inline CLI::Validator learning_rate() { return cli::number_in(1e-30, 1e30, "a learning rate in (0, 1e30]", "POSITIVE"); }
+inline CLI::Validator positive_share() { return cli::number_in(DBL_TRUE_MIN, 1, "a share in (0, 1]", "(0 - 1]"); }
+
 // The optimisation beyond the paper's constant-rate Adam, shared by train-detector and active.
 inline void add_schedule_options(CLI::App* cmd, DetectorNetOptions& o) {
   cmd->add_option("--lr-final", o.lr_final,
                   "cosine learning-rate schedule: the rate falls per step from --lr to --lr x this "
                   "(0..1; 1: constant, the paper's)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::number_range(0, 1));
   cmd->add_option("--weight-decay", o.weight_decay,
                   "decoupled weight decay (AdamW); 0: plain Adam")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::non_negative_number());
 }
 
 // The clearance head (train-detector, active).

@@ -944,6 +944,13 @@ TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
   test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --initial 40 --seed 2 --epochs 1 --out " +
                                   dir + "/z.pt",
                               "active, a round of no labels");
+  // Options that cannot mean what was asked: one line each.
+  EXPECT_GT(test::run_cli(train + "--lr 1e300 --out " + dir + "/l.pt").status, 100);  // float overflow in libtorch
+  test::expect_one_line_error(train + "--distill 0.5 --out " + dir + "/l.pt", "--distill without --teacher");
+  test::expect_one_line_error("ensemble --model " + m + " --out " + dir + "/ens.pt " + dir + "/d.pt " + dir + "/d.pt",
+                              "a member twice");
+  EXPECT_FALSE(fs::exists(dir + "/l.pt"));
+  EXPECT_FALSE(fs::exists(dir + "/ens.pt"));
   // libtorch's own errors (here an allocation of 2^40 floats) are one line, not a backtrace.
   test::expect_one_line_error(train + "--cse-hidden 1048576,1048576 --out " + dir + "/big.pt", "huge layers");
 }
