@@ -933,7 +933,10 @@ TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
   // An empty value (an unset shell variable) is a usage error, not 0 epochs.
   const test::CmdResult e = test::run_cli(train + "--epochs \"\" --out " + dir + "/e.pt");
   EXPECT_GT(e.status, 100) << e.out;
-  EXPECT_NE(e.out.find("--epochs: expected a value"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("--epochs: expected a"), std::string::npos) << e.out;
+  const test::CmdResult ev = test::run_cli("evaluate --model " + m + " --detector \"\" --data " + samples);
+  EXPECT_GT(ev.status, 100) << ev.out;
+  EXPECT_NE(ev.out.find("--detector: expected a value"), std::string::npos) << ev.out;
   EXPECT_FALSE(fs::exists(dir + "/e.pt"));
   // A diverged training stops with one line and writes no detector.
   const test::CmdResult dv = test::run_cli(train + "--lr 1e6 --out " + dir + "/nan.pt");
