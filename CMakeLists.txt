@@ -56,7 +56,8 @@ target_link_libraries(lcol_acap PUBLIC lcol_core)
 find_package(Torch REQUIRED)
 add_library(lcol_nn src/nn/affine_decoder.cpp src/nn/embedding.cpp src/nn/pose_space.cpp src/nn/embedding_eval.cpp src/nn/detector.cpp
   src/nn/cascade.cpp)
-target_link_libraries(lcol_nn PUBLIC lcol_acap lcol_core TBB::tbb PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+find_package(ZLIB REQUIRED)  # CRC-32 checks of the libtorch archives we load (src/nn/torch_util.h)
+target_link_libraries(lcol_nn PUBLIC lcol_acap lcol_core TBB::tbb PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
 
 # --- stage-2 training data: labelled latent samples in HDF5 (C API; no libtorch headers) ---
 enable_language(C)  # FindHDF5 probes with a C compiler

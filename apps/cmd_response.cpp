@@ -136,6 +136,33 @@ struct LoadedDetector {
   CollisionDetectorNet net;
 };
 
+// The files an earlier resolve run wrote into `dir` (the meshes its poses.json lists, its
+// JSON and figures), removed before a new run writes there, so that the folder never mixes
+// two runs' meshes beside one poses.json. Nothing else in the folder is touched; a poses.json
+// that is not a resolve run's leaves everything as it is.
+void remove_earlier_run(const std::string& dir) {
+  const fs::path poses = fs::path(dir) / "poses.json";
+  std::error_code ec;
+  if (!fs::is_regular_file(poses, ec)) return;
+  nlohmann::json old;
+  try {
+    std::ifstream in(poses);
+    old = nlohmann::json::parse(in);
+  } catch (const std::exception&) {
+    return;
+  }
+  if (!old.is_array()) return;
+  for (const auto& p : old)
+    if (p.is_object() && p.contains("id") && p["id"].is_string()) {
+      const std::string id = p["id"].get<std::string>();
+      if (id.empty() || id.find('/') != std::string::npos || id == "." || id == "..") continue;
+      fs::remove(fs::path(dir) / (id + "_in.obj"), ec);
+      fs::remove(fs::path(dir) / (id + "_out.obj"), ec);
+    }
+  for (const char* f : {"poses.json", "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg"})
+    fs::remove(fs::path(dir) / f, ec);
+}
+
 // Resolves every start with one detector into `dir`; returns the summary (also written).
 nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                    const SelfCollisionDetector& exact, const LoadedDetector& d,
@@ -144,6 +171,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   const CollisionDetectorNet& net = d.net;
   const Resolver resolver(space, net, exact, c.opt);
   make_output_folder(dir, "--out");
+  remove_earlier_run(dir);
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
   std::vector<double> iters, ms, drift, decrease, change;
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0;

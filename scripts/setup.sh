@@ -8,7 +8,7 @@ packages=(
   libfcl-dev libcgal-dev
   libcli11-dev nlohmann-json3-dev
   libtorch-dev libopenblas0-pthread
-  libhdf5-dev
+  libhdf5-dev zlib1g-dev
   libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   chromium  # headless-browser test of the HTML report (tests/report)

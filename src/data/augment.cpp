@@ -364,6 +364,19 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (!fs::is_directory(out_dir, ec)) throw IoError(out_dir, "cannot create folder");
+  // An earlier decode into this folder: its meshes (the indices its labels.json lists) go, so
+  // that the folder never holds meshes its labels.json does not list. Nothing else is touched.
+  if (const fs::path old = fs::path(out_dir) / "labels.json"; fs::is_regular_file(old, ec)) {
+    try {
+      std::ifstream f(old);
+      const nlohmann::json js = nlohmann::json::parse(f);
+      if (js.is_object())
+        for (auto it = js.begin(); it != js.end(); ++it)
+          if (!it.key().empty() && it.key().find_first_not_of("0123456789") == std::string::npos)
+            fs::remove(fs::path(out_dir) / (it.key() + ".obj"), ec);
+    } catch (const std::exception&) {
+    }
+  }
   tbb::task_arena arena;
   one_blas_thread();
   parallel_rows(arena, b - a, [&](std::int64_t i) {

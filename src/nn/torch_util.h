@@ -10,7 +10,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <iterator>
 #include <string>
+#include <zlib.h>
 
 #include "mesh/errors.h"
 #include "nn/embedding.h"
@@ -76,9 +78,49 @@ inline void atomic_save(torch::serialize::OutputArchive& ar, const std::string& 
   }
 }
 
-// Reads an archive; a file that is not one throws Error "PATH: not WHAT (...)".
+// Checks every record of a libtorch archive (a zip file, records stored uncompressed)
+// against the CRC-32 its central directory holds: libtorch itself never does, so a detector
+// with damaged bytes loaded and answered wrong. Returns "" or what is wrong. Archives it
+// cannot walk (zip64 directories, compressed records) are left to libtorch.
+inline std::string archive_crc_problem(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return "";
+  const std::string b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  auto u16 = [&](size_t o) { return o + 2 <= b.size() ? uint32_t(uint8_t(b[o])) | uint32_t(uint8_t(b[o + 1])) << 8 : 0u; };
+  auto u32 = [&](size_t o) { return o + 4 <= b.size() ? u16(o) | u16(o + 2) << 16 : 0u; };
+  if (b.size() < 22) return "";
+  size_t eocd = std::string::npos;
+  for (size_t o = b.size() - 22 + 1; o-- > 0 && b.size() - o <= 22 + 65535;)
+    if (u32(o) == 0x06054b50u) {
+      eocd = o;
+      break;
+    }
+  if (eocd == std::string::npos) return "";
+  const uint32_t entries = u16(eocd + 10), dir_size = u32(eocd + 12), dir_at = u32(eocd + 16);
+  if (entries == 0xffff || dir_at == 0xffffffffu || size_t(dir_at) + dir_size > b.size()) return "";
+  size_t o = dir_at;
+  for (uint32_t k = 0; k < entries; ++k) {
+    if (u32(o) != 0x02014b50u) return "";
+    const uint32_t method = u16(o + 10), crc = u32(o + 16), csize = u32(o + 20);
+    const uint32_t nlen = u16(o + 28), xlen = u16(o + 30), clen = u16(o + 32), local = u32(o + 42);
+    const std::string name = b.substr(std::min(b.size(), o + 46), nlen);
+    o += 46 + size_t(nlen) + xlen + clen;
+    if (method != 0 || csize == 0xffffffffu || local == 0xffffffffu) continue;
+    if (u32(local) != 0x04034b50u) return "record " + name + ": damaged local header";
+    const size_t data = size_t(local) + 30 + u16(local + 26) + u16(local + 28);
+    if (data + csize > b.size()) return "record " + name + ": truncated";
+    const uLong got = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(b.data() + data), uInt(csize));
+    if (got != crc) return "record " + name + ": CRC mismatch (damaged bytes)";
+  }
+  return "";
+}
+
+// Reads an archive; a file that is not one throws Error "PATH: not WHAT (...)", a damaged one
+// "PATH: damaged (record ...: CRC mismatch ...)".
 inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
                          const std::string& what) {
+  if (const std::string bad = archive_crc_problem(path); !bad.empty())
+    throw Error(path + ": damaged, not readable as " + what + " (" + bad + ")");
   try {
     ar.load_from(path);
   } catch (const c10::Error& e) {

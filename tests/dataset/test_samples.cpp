@@ -651,6 +651,13 @@ TEST(Cli, AugmentMergeDecode) {
   ASSERT_EQ(r.status, 0) << r.out;
   for (int i = 3; i < 6; ++i) EXPECT_TRUE(fs::exists(dir + "/meshes/" + std::to_string(i) + ".obj"));
   EXPECT_TRUE(fs::exists(dir + "/meshes/labels.json"));
+  // Decoded again into the same folder, other indices: the earlier meshes go, a user's file stays.
+  { std::ofstream(dir + "/meshes/7.txt") << "mine\n"; }
+  r = cli("decode --model " + m + " --data " + dir + "/m.h5 --indices 5:7 --out " + dir + "/meshes");
+  ASSERT_EQ(r.status, 0) << r.out;
+  for (int i = 3; i < 8; ++i)
+    EXPECT_EQ(fs::exists(dir + "/meshes/" + std::to_string(i) + ".obj"), i == 5 || i == 6) << i;
+  EXPECT_TRUE(fs::exists(dir + "/meshes/7.txt"));
   for (const char* c : {"augment", "merge", "decode"}) EXPECT_EQ(cli(std::string(c) + " --help").status, 0);
 }
 

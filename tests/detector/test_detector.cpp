@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 
@@ -282,6 +283,41 @@ TEST(Detector, SaveLoadRoundTrip) {
     std::ofstream(d.file("junk.pt")) << "not a detector";
   }
   EXPECT_THROW(CollisionDetectorNet::load(d.file("junk.pt")), Error);
+}
+
+// A detector file with damaged bytes inside a weight record is refused (libtorch itself
+// reads it and answers wrong: the session-23 audit); one saved twice is byte-identical, and
+// saving no longer depends on the file's name.
+TEST(Detector, DamagedArchivesAreRefused) {
+  const LabelledSamples s = synthetic(200, 6);
+  TempDir d;
+  DetectorNetOptions o = small_options();
+  o.epochs = 1;
+  const CollisionDetectorNet net = CollisionDetectorNet::train(s, 2, o);
+  net.save(d.file("a.pt"));
+  net.save(d.file("b.pt"));
+  auto bytes = [](const std::string& f) {
+    std::ifstream in(f, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  std::string b = bytes(d.file("a.pt"));
+  ASSERT_EQ(b, bytes(d.file("b.pt")));
+  ASSERT_GT(b.size(), 4096u);
+  // Flip bytes in the middle of the largest record (a weight tensor; not a zip header).
+  const size_t at = b.size() / 2;
+  for (size_t k = 0; k < 64; ++k) b[at + k] = char(~b[at + k]);
+  { std::ofstream(d.file("bad.pt"), std::ios::binary) << b; }
+  try {
+    CollisionDetectorNet::load(d.file("bad.pt"), 6, 2);
+    ADD_FAILURE() << "a damaged detector was loaded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("CRC mismatch"), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+  }
+  // Truncated: an error too (libtorch's own, or the record check's).
+  { std::ofstream(d.file("cut.pt"), std::ios::binary) << bytes(d.file("a.pt")).substr(0, b.size() / 3); }
+  EXPECT_THROW(CollisionDetectorNet::load(d.file("cut.pt"), 6, 2), Error);
+  EXPECT_NO_THROW(CollisionDetectorNet::load(d.file("a.pt"), 6, 2));
 }
 
 // Depth targets: the networks regress sqrt of the domain energies (their sum as the total) in

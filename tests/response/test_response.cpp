@@ -804,6 +804,17 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
     pushed += p["pushed"].get<bool>();
   }
   EXPECT_DOUBLE_EQ(sum["pushed_rate"].get<double>(), pushed / 3);
+  // Rerun into the same folder with one start: the earlier run's meshes go (the folder never
+  // mixes two runs beside one poses.json); a file of the user's stays.
+  { std::ofstream(out + "/notes.txt") << "mine\n"; }
+  const CmdResult r1 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                           " --random 1 --seed 12 --out " + out + " --json");
+  ASSERT_EQ(r1.status, 0) << r1.out;
+  int objs = 0;
+  for (const auto& e : fs::directory_iterator(out)) objs += e.path().extension() == ".obj";
+  EXPECT_EQ(objs, 2);
+  EXPECT_EQ(read_json(out + "/poses.json").size(), 1u);
+  EXPECT_TRUE(fs::exists(out + "/notes.txt"));
   // --no-local-fallback --no-push-fallback: a fallback moves every domain (the whole segment
   // to the anchor) and nothing is pushed.
   const std::string out2 = temp("cli_random_whole");
