@@ -17,6 +17,7 @@
 // time, speed-ups against exact detection from codes (full detect, and the yes/no query
 // collides, timed per pose in the exact loop) and accuracy against the exact labels.
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -279,6 +280,10 @@ void run_bench(const BenchCli& c) {
               flops, achieved, sgemm, 100 * achieved / sgemm);
   std::printf("  exact, per pose      from meshes   speed-up   from latent   speed-up\n");
   auto row = [&](const char* name, double per) {
+    if (!std::isfinite(per)) {  // not timed (FCL with --fcl-samples 0)
+      std::printf("  %-18s %12s  %9s  %12s  %9s\n", name, "not timed", "", "not timed", "");
+      return;
+    }
     std::printf("  %-18s %9.3f ms  %8.1fx  %9.3f ms  %8.1fx\n", name, 1e3 * per,
                 speed(per, false), 1e3 * (per + per_decode), speed(per, true));
   };

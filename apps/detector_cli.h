@@ -126,7 +126,8 @@ inline void check_detector_model(const CollisionDetectorNet& net, const std::str
   const ModelFingerprint f = model_fingerprints(model_dir);
   if (!f.matches(net.model_fingerprint()))
     throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
-                          net.model_fingerprint() + ", " + model_dir + " has " + f.current + ")");
+                          net.model_fingerprint() + ", " + model_dir + " has " + f.current +
+                          "; or that folder's files changed since)");
 }
 
 // A detector given as a warm start or a teacher must be of the model too (the same check as

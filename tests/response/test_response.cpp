@@ -938,6 +938,12 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
   EXPECT_EQ(js["fcl_samples"], 5);
   EXPECT_EQ(js["fcl_pair_disagreements"], 0);  // FCL both ways finds our pairs exactly
   EXPECT_EQ(js["flops_per_sample"].get<double>(), double(w.net->flops_per_sample()));
+  // Without FCL timings the text table says so (it printed "nan ms nanx").
+  const CmdResult t = cli("bench-detect --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --samples 20 --fcl-samples 0 --seed 3 --repeats 1");
+  ASSERT_EQ(t.status, 0) << t.out;
+  EXPECT_EQ(t.out.find("nan"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("not timed"), std::string::npos) << t.out;
   // The accuracy against labels recomputed here: the same box codes, brute-force pairs.
   const MatrixXfR Z = w.space->box().sample(3, 0, 60);
   int agree = 0, fn = 0, fp = 0, colliding = 0, deferred = 0, c_agree = 0;
