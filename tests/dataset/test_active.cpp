@@ -922,7 +922,7 @@ TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
   write_obj(other + "/reference.obj", Vertices(2.0 * ref.V), ref.F);
   ASSERT_EQ(test::run_cli("augment --model " + other + " --samples 48 --seed 3 --out " + dir + "/s2.h5").status, 0);
   const std::string train2 = "train-detector --model " + other + " --data " + dir + "/s2.h5 --epochs 1 --size compact ";
-  for (const std::string& opt : {"--init", "--teacher"}) {
+  for (const std::string opt : {"--init", "--teacher"}) {
     const test::CmdResult r = test::run_cli(train2 + opt + " " + dir + "/d.pt --out " + dir + "/x.pt");
     EXPECT_NE(r.status, 0) << opt << ": " << r.out;
     EXPECT_NE(r.out.find("trained for another model"), std::string::npos) << opt << ": " << r.out;
@@ -955,5 +955,8 @@ TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
   EXPECT_FALSE(fs::exists(dir + "/l.pt"));
   EXPECT_FALSE(fs::exists(dir + "/ens.pt"));
   // libtorch's own errors (here an allocation of 2^40 floats) are one line, not a backtrace.
+  // (Not under AddressSanitizer, whose allocator aborts on such a request or prints its own line.)
+#ifndef __SANITIZE_ADDRESS__
   test::expect_one_line_error(train + "--cse-hidden 1048576,1048576 --out " + dir + "/big.pt", "huge layers");
+#endif
 }
