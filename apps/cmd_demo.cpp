@@ -21,7 +21,6 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <map>
 #include <string>
 #include <vector>
 
@@ -157,6 +156,9 @@ void run_demo(const DemoCli& c) {
     std::string name, what;
     std::vector<std::string> args;
     std::string stdout_to, done_file;
+    // Files later stages read (relative to the run folder): a stage whose record exists but
+    // one of these is gone (a deleted detector.pt) runs again instead of being kept.
+    std::vector<std::string> outputs = {};
   };
   const std::string e1 = q ? "60" : "200", e2 = q ? "100" : "400";
   // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
@@ -178,26 +180,27 @@ void run_demo(const DemoCli& c) {
       {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
         "--out", path("poses")},
-       "", ""},
+       "", "", {"poses/body_sample.json"}},
       {"stage1", "ACAP features and the bilevel autoencoder (stage 1)",
        {"train-embedding", "--family", path("poses"), "--out", path("model"), "--z0", "10",
         "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed, "--holdout-every", "10",
         "--threads", "1", "--json"},
-       path("embedding.json"), path("embedding.json")},
+       path("embedding.json"), path("embedding.json"),
+       {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
       {"domains", "the soft domain decomposition (paper Figure 2)",
        {"domains", "--model", path("model"), "--out", path("domains.ply")},
        "", path("domains.ply")},
       {"augment", "label " + std::to_string(M) + " latent samples exactly",
        with({"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
              "--out", path("samples.h5"), "--json"}, contacts),
-       path("augment.json"), path("augment.json")},
+       path("augment.json"), path("augment.json"), {"samples.h5"}},
       {"stage2", "train the collision detector (stage 2, " + c.activation +
                      (c.contact_regions > 0 ? ", contact head on " + std::to_string(c.contact_regions) + " regions" : std::string()) + ")",
        with({"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
              path("detector.pt"), "--variant", "ours", "--activation", c.activation, "--epochs",
              epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
             contact_head),
-       path("train_detector.json"), path("train_detector.json")},
+       path("train_detector.json"), path("train_detector.json"), {"detector.pt"}},
       {"evaluate", "evaluate on the validation split",
        {"evaluate", "--model", path("model"), "--detector", path("detector.pt"), "--data",
         path("samples.h5"), "--json"},
@@ -212,7 +215,7 @@ void run_demo(const DemoCli& c) {
         "--detector", path("detector.pt"), "--random",
         std::to_string(R), "--seed", std::to_string(c.seed + 2000), "--out", path("resolve"),
         "--json"},
-       path("resolve.json"), path("resolve.json")},
+       path("resolve.json"), path("resolve.json"), {"resolve/summary.json"}},
   };
   // The report comes last, after run.json holds the summary it shows.
   const size_t nstages = stages.size() + 1;
@@ -221,19 +224,11 @@ void run_demo(const DemoCli& c) {
   const auto t_all = std::chrono::steady_clock::now();
   for (size_t i = 0; i < stages.size(); ++i) {
     const Stage& s = stages[i];
-    // Done: its record exists, and so do the files later stages read (a deleted detector.pt
-    // beside its train_detector.json is made again, not reported as kept).
-    static const std::map<std::string, std::vector<std::string>> outputs = {
-        {"poses", {"poses/body_sample.json"}},
-        {"stage1", {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
-        {"augment", {"samples.h5"}},
-        {"stage2", {"detector.pt"}},
-        {"response", {"resolve/summary.json"}}};
+    // Done: its record exists, and so do the files later stages read.
     bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
     std::string missing;
-    if (done && outputs.count(s.name))
-      for (const std::string& f : outputs.at(s.name))
-        if (!fs::exists(dir / f, ec)) missing = f, done = false;
+    for (const std::string& f : s.outputs)
+      if (done && !fs::exists(dir / f, ec)) missing = f, done = false;
     std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(),
                 done ? " (done, kept)" : !missing.empty() ? (" (" + missing + " is missing: again)").c_str() : "");
     std::fflush(stdout);

@@ -458,8 +458,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
       for (const ActiveRound& r : sum.rounds) o.on_round(r);
   }
   // The latest detector is the last recorded round's (a kill after the state was written
-  // may have left `out` missing or a round behind).
-  // Saved anew rather than copied: a libtorch archive names its records after its file.
+  // may have left `out` missing or a round behind); loading it also checks the round's file.
   if (rounds_done > 0) CollisionDetectorNet::load(round_file(rounds_done - 1), L, K).save(out);
   if (rounds_done >= int(schedule.size())) {
     sum.complete = true;

@@ -18,6 +18,7 @@
 #include "collision/contacts.h"
 #include "data/samples_file.h"
 #include "mesh/errors.h"
+#include "mesh/hash.h"
 
 namespace lcol {
 
@@ -517,21 +518,11 @@ void check_contact_regions(int regions, int vertices, const std::string& context
 
 SamplesInfo read_samples_info(const std::string& path) { return SamplesFile::open(path, false).info(); }
 
-namespace {
-
-std::string hex64(std::uint64_t h) {
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)h);
-  return hex;
-}
-
-}  // namespace
-
 ModelFingerprint model_fingerprints(const std::string& model_dir) {
   // FNV-1a 64 of the files in turn (one running hash); the legacy value is its state after
   // embedding.pt.
   ModelFingerprint out;
-  std::uint64_t h = 1469598103934665603ull;
+  Fnv1a64 h;
   char buf[1 << 16];
   for (const char* name : {"embedding.pt", "scaling.bin", "reference.obj"}) {
     const std::string path = model_dir + "/" + name;
@@ -539,14 +530,11 @@ ModelFingerprint model_fingerprints(const std::string& model_dir) {
     if (!f) throw IoError(path, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
     while (f) {
       f.read(buf, sizeof buf);
-      for (std::streamsize i = 0; i < f.gcount(); ++i) {
-        h ^= std::uint8_t(buf[i]);
-        h *= 1099511628211ull;
-      }
+      h.add(buf, size_t(f.gcount()));
     }
-    if (out.legacy.empty()) out.legacy = hex64(h);
+    if (out.legacy.empty()) out.legacy = h.hex();
   }
-  out.current = hex64(h);
+  out.current = h.hex();
   return out;
 }
 

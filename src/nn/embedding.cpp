@@ -13,6 +13,7 @@
 
 #include "mesh/adjacency.h"
 #include "mesh/errors.h"
+#include "mesh/hash.h"
 #include "nn/torch_util.h"
 
 namespace lcol {
@@ -313,16 +314,12 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   // resumed as before.
   torch::Tensor key;
   {
-    std::uint64_t h = 1469598103934665603ull;
-    auto mix = [&](const void* p, size_t n) {
-      const auto* b = static_cast<const unsigned char*>(p);
-      for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
-    };
-    mix(Xe.data(), size_t(Xe.size()) * sizeof(float));
-    mix(reference.data(), size_t(reference.size()) * sizeof(double));
+    Fnv1a64 h;
+    h.add(Xe.data(), size_t(Xe.size()) * sizeof(float));
+    h.add(reference.data(), size_t(reference.size()) * sizeof(double));
     const double reals[4] = {o.lr, o.sparsity, o.dmin, o.dmax};
-    mix(reals, sizeof(reals));
-    key = torch::tensor({int64_t(h)}, torch::kInt64);
+    h.add(reals, sizeof(reals));
+    key = torch::tensor({int64_t(h.h)}, torch::kInt64);
   }
   int start_level = 1, start_epoch = 0;
   // The last epoch's mean loss per level (index 1, 2), kept in checkpoints so that a resumed

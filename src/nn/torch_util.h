@@ -78,14 +78,11 @@ inline void atomic_save(torch::serialize::OutputArchive& ar, const std::string& 
   }
 }
 
-// Checks every record of a libtorch archive (a zip file, records stored uncompressed)
-// against the CRC-32 its central directory holds: libtorch itself never does, so a detector
-// with damaged bytes loaded and answered wrong. Returns "" or what is wrong. Archives it
-// cannot walk (zip64 directories, compressed records) are left to libtorch.
-inline std::string archive_crc_problem(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return "";
-  const std::string b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+// Checks every record of a libtorch archive (a zip file, records stored uncompressed; `b`
+// its bytes) against the CRC-32 its central directory holds: libtorch itself never does, so
+// a detector with damaged bytes loaded and answered wrong. Returns "" or what is wrong.
+// Archives it cannot walk (zip64 directories, compressed records) are left to libtorch.
+inline std::string archive_crc_problem(const std::string& b) {
   auto u16 = [&](size_t o) { return o + 2 <= b.size() ? uint32_t(uint8_t(b[o])) | uint32_t(uint8_t(b[o + 1])) << 8 : 0u; };
   auto u32 = [&](size_t o) { return o + 4 <= b.size() ? u16(o) | u16(o + 2) << 16 : 0u; };
   if (b.size() < 22) return "";
@@ -115,14 +112,20 @@ inline std::string archive_crc_problem(const std::string& path) {
   return "";
 }
 
-// Reads an archive; a file that is not one throws Error "PATH: not WHAT (...)", a damaged one
-// "PATH: damaged (record ...: CRC mismatch ...)".
+// Reads an archive (the file once: checked, then parsed from memory); a file that is not one
+// throws Error "PATH: not WHAT (...)", a damaged one "PATH: damaged, not readable as WHAT
+// (record ...: CRC mismatch ...)".
 inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
                          const std::string& what) {
-  if (const std::string bad = archive_crc_problem(path); !bad.empty())
+  std::ifstream f(path, std::ios::binary);
+  const bool opened = f.is_open();
+  const std::string bytes = opened ? std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>())
+                              : std::string();
+  if (const std::string bad = archive_crc_problem(bytes); !bad.empty())
     throw Error(path + ": damaged, not readable as " + what + " (" + bad + ")");
   try {
-    ar.load_from(path);
+    if (opened) ar.load_from(bytes.data(), bytes.size());
+    else ar.load_from(path);  // unreadable: libtorch's own message
   } catch (const c10::Error& e) {
     throw Error(path + ": not " + what + " (" + e.what_without_backtrace() + ")");
   }
