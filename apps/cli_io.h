@@ -8,6 +8,8 @@
 // system's message), never the raw std::filesystem text.
 #pragma once
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -23,6 +25,15 @@ namespace lcol::cli {
 template <class Json>
 std::string json_text(const Json& j, int indent = -1) {
   return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+// 100 v with `digits` decimals and a '%' ("12.34%"), or "n/a" when v is not finite (a rate of
+// an absent class, an accuracy of no sample): what the text output prints where JSON has null.
+inline std::string percent_text(double v, int digits = 2) {
+  if (!std::isfinite(v)) return "n/a";
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*f%%", digits, 100 * v);
+  return b;
 }
 
 // Creates `dir` and its parents if missing. Throws IoError, what() "DIR: cannot create the

@@ -111,8 +111,8 @@ void run_active(ActiveCli& c) {
     else
       std::printf(", %.1f%% colliding, validation %.2f%%", 100 * r.colliding_share, 100 * r.validation_classify);
     if (r.tested)
-      std::printf(", test %.2f%% (fp %.2f%%, fn %.2f%%)", 100 * r.test.classify, 100 * r.test.fp_rate,
-                  100 * r.test.fn_rate);
+      std::printf(", test %s (fp %s, fn %s)", percent_text(r.test.classify).c_str(),
+                  percent_text(r.test.fp_rate).c_str(), percent_text(r.test.fn_rate).c_str());
     std::printf(", %.1f s\n", r.seconds);
     if (r.calibrated) {
       // The band to pass to evaluate / bench-detect --defer-band (float probabilities: 9 digits
@@ -121,9 +121,11 @@ void run_active(ActiveCli& c) {
                   r.calibration.defer_lo, r.calibration.defer_hi, 100 * r.calibration.defer_share,
                   (long long)r.calibration.samples);
       if (r.tested && r.test.defer_applied)
-        std::printf("; on the test set %.2f%% deferred, classify %.2f%%, fp %.2f%%, fn %.2f%%",
-                    100 * r.test.defer_applied->share, 100 * r.test.defer_applied->classify,
-                    100 * r.test.defer_applied->fp_rate, 100 * r.test.defer_applied->fn_rate);
+        std::printf("; on the test set %s deferred, classify %s, fp %s, fn %s",
+                    percent_text(r.test.defer_applied->share).c_str(),
+                    percent_text(r.test.defer_applied->classify).c_str(),
+                    percent_text(r.test.defer_applied->fp_rate).c_str(),
+                    percent_text(r.test.defer_applied->fn_rate).c_str());
       std::printf("\n");
     }
   }

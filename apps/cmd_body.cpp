@@ -99,7 +99,8 @@ void run_sample(const SampleOptions& o) {
                                                                      : nlohmann::ordered_json(want_vertices)},
                                      {"mesh_vertices", body.num_vertices()},
                                      {"mesh_faces", body.faces().rows()},
-                                     {"files", "pose_%05d.obj"}};
+                                     {"files", "pose_%05d.obj"},
+                                     {"count", o.count}};
   const fs::path mpath = dir / "body_sample.json";
   if (fs::exists(mpath)) {
     const nlohmann::json old = read_json_file(mpath.string());
@@ -114,8 +115,22 @@ void run_sample(const SampleOptions& o) {
       if (n.rfind("pose_", 0) == 0 && e.path().extension() == ".obj")
         throw InvalidArgument(o.out + " holds pose files but no body_sample.json; use another --out");
     }
-    write_text_atomic(mpath.string(), manifest.dump(2) + "\n");
   }
+  // The folder holds exactly this run's poses: those of an earlier run with a larger --count
+  // (the same seed and resolution, so the same files) are removed, so that the folder read as
+  // a family has --count poses. Other files are left alone.
+  long long removed = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.size() < 14 || n.rfind("pose_", 0) != 0 || e.path().extension() != ".obj") continue;
+    const std::string digits = n.substr(5, n.size() - 9);
+    if (digits.size() > 18 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    if (std::stoll(digits) >= o.count && pose_file(dir, std::stoll(digits)) == e.path().string()) {
+      fs::remove(e.path());
+      ++removed;
+    }
+  }
+  write_text_atomic(mpath.string(), manifest.dump(2) + "\n");
 
   const PoseSampler sampler = body.sampler(o.seed);
   std::unique_ptr<SelfCollisionDetector> det;
@@ -154,9 +169,11 @@ void run_sample(const SampleOptions& o) {
     tg.wait();
     progress.finish();
   }
-  std::printf("%s: %lld poses (%lld written, %lld already there), %d vertices, %ld faces, seed %llu\n",
-              o.out.c_str(), o.count, written.load(), skipped.load(), body.num_vertices(),
-              long(body.faces().rows()), (unsigned long long)o.seed);
+  std::printf("%s: %lld poses (%lld written, %lld already there", o.out.c_str(), o.count, written.load(),
+              skipped.load());
+  if (removed) std::printf(", %lld beyond --count removed", removed);
+  std::printf("), %d vertices, %ld faces, seed %llu\n", body.num_vertices(), long(body.faces().rows()),
+              (unsigned long long)o.seed);
   if (det)
     std::printf("self-colliding: %lld of %lld (%.1f%%)\n", colliding.load(), o.count,
                 o.count > 0 ? 100.0 * double(colliding.load()) / double(o.count) : 0.0);
@@ -221,7 +238,8 @@ void register_body(CLI::App& app) {
       "pose file is kept and not rewritten (files are written atomically, so an existing "
       "file is complete and identical to what this run would write); DIR/body_sample.json "
       "records seed and resolution, and a rerun with another seed or resolution in the same "
-      "DIR is refused. A rerun with a larger --count adds the missing poses.");
+      "DIR is refused. A rerun with a larger --count adds the missing poses; one with a smaller "
+      "--count removes the poses beyond it.");
   sample->add_option("--count", so->count, "number of poses")
       ->required()
       ->check(non_negative_integer(LLONG_MAX));

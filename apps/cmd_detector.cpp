@@ -320,12 +320,7 @@ void run_evaluate(const EvalCli& c) {
   } else {
     // Rates of an empty class (no free or no colliding code), an AUC of one class, a
     // median of no misses are not numbers: printed as n/a (the JSON has null).
-    auto pct = [](double v, int digits = 2) {
-      if (!std::isfinite(v)) return std::string("n/a");
-      char b[32];
-      std::snprintf(b, sizeof b, "%.*f%%", digits, 100 * v);
-      return std::string(b);
-    };
+    auto pct = [](double v, int digits = 2) { return percent_text(v, digits); };
     auto num = [](double v, int digits = 4) {
       if (std::isnan(v)) return std::string("n/a");
       if (std::isinf(v)) return std::string(v > 0 ? "inf" : "-inf");
@@ -377,9 +372,10 @@ void run_evaluate(const EvalCli& c) {
                   c.calibration.c_str(), (long long)cal->samples, cal->lo, cal->hi, 100 * cal->share);
     if (ev.defer_applied) {
       const DeferralOutcome& a = *ev.defer_applied;
-      std::printf("  given band [%.4g, %.4g): %.2f%% of the codes to the exact detector, then classify "
-                  "%.2f%%, fp %.2f%%, fn %.2f%%\n",
-                  a.lo, a.hi, 100 * a.share, 100 * a.classify, 100 * a.fp_rate, 100 * a.fn_rate);
+      std::printf("  given band [%.4g, %.4g): %s of the codes to the exact detector, then classify "
+                  "%s, fp %s, fn %s\n",
+                  a.lo, a.hi, pct(a.share).c_str(), pct(a.classify).c_str(), pct(a.fp_rate).c_str(),
+                  pct(a.fn_rate).c_str());
     }
   }
 }

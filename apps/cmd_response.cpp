@@ -82,6 +82,9 @@ struct Start {
   // reference's, where decoding puts it), so it lies where the input mesh lay.
   bool at_input = false;
   Vec3 offset = Vec3::Zero();
+  // LatentBox::excess of z: 0 inside the box the detector was trained on, else how far
+  // outside in box widths (set once the starts are read).
+  double box_excess = 0;
 };
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
@@ -213,6 +216,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"pairs_before", r.pairs_before},
                                 {"pairs_after", r.pairs_after},
                                 {"drift_mm", drift_mm}};
+    // 0 inside the latent box the detector was trained on; else how far outside, in box widths.
+    p["box_excess"] = s.box_excess;
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
     if (s.at_input) p["frame"] = placed ? "input" : "reference";
     poses.push_back(p);
@@ -233,6 +238,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   }
   prog.finish();
   const double n = double(starts.size());
+  long long outside = 0;
+  for (const Start& s : starts) outside += s.box_excess > 0;
   nlohmann::ordered_json sum = {
       {"detector", d.path},
       {"poses", starts.size()},
@@ -266,7 +273,10 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"push_fallback", c.opt.push_fallback},
       {"exact_refine", c.opt.exact_refine},
       {"activation", to_string(net.activation())},
-      {"latent_dim", space.latent_dim()}};
+      {"latent_dim", space.latent_dim()},
+      // Starts outside the latent box (poses.json's box_excess > 0): the detector's answers
+      // there are extrapolations; the exact check still certifies every answer.
+      {"starts_outside_box", outside}};
   if (!c.input.empty()) sum["embedding_rms"] = poses[0]["embedding_rms"];
   if (c.random > 0) {
     sum["seed"] = c.seed;
@@ -372,6 +382,22 @@ void run_resolve(ResolveCli c) {
     }
   }
 
+  // Codes outside the box the detector was trained on get a warning (stderr; the run goes on).
+  {
+    long long outside = 0;
+    double worst = 0;
+    for (Start& s : starts) {
+      s.box_excess = space.box().excess(s.z.data());
+      outside += s.box_excess > 0;
+      worst = std::max(worst, s.box_excess);
+    }
+    if (outside > 0)
+      std::fprintf(stderr,
+                   "resolve: warning: %lld of %zu start codes lie outside the model's latent box (up to "
+                   "%.3g box widths beyond it), where the detector was not trained; its answers there "
+                   "are extrapolations (each result is still certified by the exact detector)\n",
+                   outside, starts.size(), worst);
+  }
   if (dets.size() == 1) {
     const nlohmann::ordered_json sum = resolve_all(c, space, *exact, dets[0], starts, c.out, draws);
     if (c.json) std::printf("%s\n", sum.dump().c_str());

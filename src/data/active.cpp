@@ -182,16 +182,16 @@ DetectorEvaluation evaluation_from_json(const json& t) {
   DetectorEvaluation e;
   e.samples = t.at("samples").get<std::int64_t>();
   e.classify = t.at("classify").get<double>();
-  e.fp_rate = t.at("fp_rate").get<double>();
-  e.fn_rate = t.at("fn_rate").get<double>();
-  e.collision_share = t.at("collision_share").get<double>();
-  for (int a = 0; a < 2; ++a)
-    for (int b = 0; b < 2; ++b) e.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
-  // Recorded since session 5 (null: undefined, one class only; absent in older states).
+  // null: undefined (one class only); some keys are absent in older states.
   auto number = [&](const char* key, double fallback) {
     return t.contains(key) && !t.at(key).is_null() ? t.at(key).get<double>() : fallback;
   };
   const double nan = std::numeric_limits<double>::quiet_NaN();
+  e.fp_rate = number("fp_rate", nan);
+  e.fn_rate = number("fn_rate", nan);
+  e.collision_share = t.at("collision_share").get<double>();
+  for (int a = 0; a < 2; ++a)
+    for (int b = 0; b < 2; ++b) e.confusion[a][b] = t.at("confusion").at(a).at(b).get<std::int64_t>();
   e.auc = number("auc", nan);
   e.fn_target = number("fn_target", e.fn_target);
   e.fn_target_threshold = number("fn_target_threshold", nan);
@@ -218,8 +218,8 @@ DetectorEvaluation evaluation_from_json(const json& t) {
     o.colliding = a.at("colliding").get<std::int64_t>();
     o.share = a.at("share").get<double>();
     o.classify = a.at("classify").get<double>();
-    o.fp_rate = a.at("fp_rate").get<double>();
-    o.fn_rate = a.at("fn_rate").get<double>();
+    o.fp_rate = a.contains("fp_rate") && !a.at("fp_rate").is_null() ? a.at("fp_rate").get<double>() : nan;
+    o.fn_rate = a.contains("fn_rate") && !a.at("fn_rate").is_null() ? a.at("fn_rate").get<double>() : nan;
     e.defer_applied = o;
   }
   return e;

@@ -1361,8 +1361,11 @@ DeferralOutcome apply_deferral_band(const Eigen::VectorXf& prob,
   const std::int64_t M = o.samples, P = o.colliding, N = M - P;
   o.share = M ? double(o.deferred) / double(M) : 0.0;
   o.classify = M ? 1.0 - double(o.fp + o.fn) / double(M) : 0.0;
-  o.fp_rate = N > 0 ? double(o.fp) / double(N) : 0.0;
-  o.fn_rate = P > 0 ? double(o.fn) / double(P) : 0.0;
+  // A rate of an absent class is undefined (NaN, written as null), not 0: a file of colliding
+  // samples only says nothing about false positives.
+  const double undefined = std::numeric_limits<double>::quiet_NaN();
+  o.fp_rate = N > 0 ? double(o.fp) / double(N) : undefined;
+  o.fn_rate = P > 0 ? double(o.fn) / double(P) : undefined;
   return o;
 }
 
@@ -1499,10 +1502,10 @@ void classification_metrics(const Eigen::VectorXf& prob,
   const double tn = double(c[0][0]), fp = double(c[0][1]), fn = double(c[1][0]), tp = double(c[1][1]);
   const double P = fn + tp, N = tn + fp;
   ev.classify = n ? (tn + tp) / double(n) : 0.0;
-  ev.fp_rate = N > 0 ? fp / N : 0.0;
-  ev.fn_rate = P > 0 ? fn / P : 0.0;
-  ev.collision_share = n ? P / double(n) : 0.0;
   const double nan = std::numeric_limits<double>::quiet_NaN();
+  ev.fp_rate = N > 0 ? fp / N : nan;  // undefined for an absent class (null in JSON)
+  ev.fn_rate = P > 0 ? fn / P : nan;
+  ev.collision_share = n ? P / double(n) : 0.0;
   if (P == 0 || N == 0) {
     ev.auc = ev.fn_target_threshold = ev.fn_target_fp_rate = ev.fn_target_classify = nan;
     return;

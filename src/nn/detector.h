@@ -292,8 +292,8 @@ struct DeferralOutcome {
   std::int64_t colliding = 0;       // colliding samples
   double share = 0;                 // deferred / M
   double classify = 0;              // 1 - (fp + fn) / M
-  double fp_rate = 0;               // fp / free samples (0 when none)
-  double fn_rate = 0;               // fn / colliding samples (0 when none)
+  double fp_rate = 0;               // fp / free samples (NaN when none)
+  double fn_rate = 0;               // fn / colliding samples (NaN when none)
 };
 
 // How deep the collisions are that a classifier misses. The colliding samples, sorted by their
@@ -356,8 +356,8 @@ struct DetectorEvaluation {
   double rank_accuracy = 0;  // share of those pairs ordered correctly by Ssum
   std::int64_t rank_pairs = 0;
   double classify = 0;   // accuracy of probability >= 0.5, 0..1
-  double fp_rate = 0;    // fp / (fp + tn): non-colliding called colliding
-  double fn_rate = 0;    // fn / (fn + tp): colliding called free
+  double fp_rate = 0;    // fp / (fp + tn): non-colliding called colliding (NaN: no free sample)
+  double fn_rate = 0;    // fn / (fn + tp): colliding called free (NaN: no colliding sample)
   double collision_share = 0;  // share of colliding samples
   std::array<std::array<std::int64_t, 2>, 2> confusion{};  // [[tn, fp], [fn, tp]]
   double threshold = 0.5;   // colliding when probability >= threshold (classify, rates, confusion)
@@ -382,7 +382,7 @@ struct DetectorEvaluation {
   double defer_lo = 0, defer_hi = 0;
   double defer_share = 0;        // share of samples deferred (exact checks per query)
   double defer_classify = 0;     // combined accuracy, fp rate (of the free samples) and
-  double defer_fp_rate = 0;      //   fn rate (of the colliding samples); 0 when the class
+  double defer_fp_rate = 0;      //   fn rate (of the colliding samples); NaN when the class
   double defer_fn_rate = 0;      //   is absent
   // With EvaluateOptions::defer_band: that band's outcome on these samples.
   std::optional<DeferralOutcome> defer_applied;

@@ -1,5 +1,6 @@
 #include "nn/pose_space.h"
 
+#include <algorithm>
 #include <tbb/parallel_for.h>
 
 #include <cstring>
@@ -48,6 +49,16 @@ MatrixXfR LatentBox::sample(std::uint64_t seed, std::int64_t first, std::int64_t
     }
   }
   return Z;
+}
+
+double LatentBox::excess(const float* z) const {
+  double e = 0;
+  for (Eigen::Index k = 0; k < lo.size(); ++k) {
+    const double w = double(hi[k]) - double(lo[k]);
+    const double out = std::max({double(lo[k]) - z[k], double(z[k]) - double(hi[k]), 0.0});
+    e = std::max(e, w > 0 ? out / w : out);
+  }
+  return e;
 }
 
 PoseSpace::PoseSpace(TriMesh reference, FeatureScaling scaling, BilevelEmbedding embedding,

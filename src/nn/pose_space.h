@@ -27,6 +27,11 @@ struct LatentBox {
   static LatentBox load(const std::string& model_dir);
   // n codes uniform in the box; code i depends only on (seed, i).
   MatrixXfR sample(std::uint64_t seed, std::int64_t first, std::int64_t n) const;
+  // How far z (latent_dim() floats) lies outside the box: the largest over the coordinates of
+  // max(lo - z, z - hi, 0) / (hi - lo), in widths of that coordinate's box (0 inside; a
+  // coordinate of zero width counts its distance in units of 1). Where it is > 0 the detector
+  // answers beyond what it was trained on.
+  double excess(const float* z) const;
 };
 
 class PoseSpace {

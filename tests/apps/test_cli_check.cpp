@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -300,4 +301,40 @@ TEST(CliCheck, NumericOptionsSayWhatTheyExpect) {
     EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
     EXPECT_EQ(r.out.find("not in range"), std::string::npos) << c.args << ": " << r.out;
   }
+}
+
+// body sample: pose i depends only on (seed, i, resolution); a rerun keeps what is there, adds
+// what is missing and removes the poses beyond a smaller --count, so the folder read as a family
+// always holds --count poses; another seed in the same folder is refused, leaving it as it was.
+TEST(CliCheck, BodySampleFolderHoldsExactlyCountPoses) {
+  const std::string d = lcol::test::fresh_temp_dir("body_sample");
+  const std::string out = d + "/poses";
+  auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  auto listing = [&] {
+    std::vector<std::string> v;
+    for (const auto& e : fs::directory_iterator(out)) v.push_back(e.path().filename().string());
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  CmdResult r = run("body sample --count 3 --seed 5 --out " + out + " --threads 1");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::vector<std::string> three = {"body_sample.json", "pose_00000.obj", "pose_00001.obj", "pose_00002.obj"};
+  EXPECT_EQ(listing(), three);
+  const std::string p2 = bytes(out + "/pose_00002.obj");
+  write_text(out + "/notes.txt", "mine");
+  r = run("body sample --count 2 --seed 5 --out " + out);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("0 written, 2 already there, 1 beyond --count removed"), std::string::npos) << r.out;
+  EXPECT_EQ(listing(), (std::vector<std::string>{"body_sample.json", "notes.txt", "pose_00000.obj", "pose_00001.obj"}));
+  EXPECT_EQ(nlohmann::json::parse(bytes(out + "/body_sample.json"))["count"], 2);
+  r = run("body sample --count 3 --seed 5 --out " + out + " --threads 2");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(bytes(out + "/pose_00002.obj"), p2);  // the same pose again, whatever the threads
+  const std::string manifest = bytes(out + "/body_sample.json");
+  expect_one_line_error("body sample --count 1 --seed 6 --out " + out);
+  EXPECT_EQ(bytes(out + "/body_sample.json"), manifest);
+  EXPECT_EQ(listing().size(), 5u);
 }

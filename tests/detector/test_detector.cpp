@@ -645,6 +645,31 @@ TEST(Metrics, ErrorBudgetPointAndWilson) {
                InvalidArgument);
 }
 
+// A rate of a class the samples do not hold is undefined (NaN, null in JSON), not 0: a file
+// of colliding samples only says nothing about false positives.
+TEST(Metrics, RatesOfAnAbsentClassAreUndefined) {
+  Eigen::VectorXf p(4);
+  p << 0.1f, 0.4f, 0.6f, 0.9f;
+  const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> all = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Ones(4);
+  const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1> none = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>::Zero(4);
+  DetectorEvaluation a, b;
+  classification_metrics(p, all, 0.5, 0.02, a);
+  EXPECT_DOUBLE_EQ(a.classify, 0.5);
+  EXPECT_DOUBLE_EQ(a.fn_rate, 0.5);
+  EXPECT_TRUE(std::isnan(a.fp_rate));
+  EXPECT_TRUE(std::isnan(a.auc));
+  classification_metrics(p, none, 0.5, 0.02, b);
+  EXPECT_DOUBLE_EQ(b.fp_rate, 0.5);
+  EXPECT_TRUE(std::isnan(b.fn_rate));
+  const DeferralOutcome oa = apply_deferral_band(p, all, 0.3, 0.7);
+  EXPECT_EQ(oa.fn, 1);
+  EXPECT_DOUBLE_EQ(oa.fn_rate, 0.25);
+  EXPECT_TRUE(std::isnan(oa.fp_rate));
+  const DeferralOutcome ob = apply_deferral_band(p, none, 0.3, 0.7);
+  EXPECT_DOUBLE_EQ(ob.fp_rate, 0.25);
+  EXPECT_TRUE(std::isnan(ob.fn_rate));
+}
+
 TEST(Metrics, DeferralBandIsTheSmallestThatMeetsBothTargets) {
   std::mt19937_64 rng(33);
   std::uniform_int_distribution<int> grid(0, 30);

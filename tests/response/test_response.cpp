@@ -871,6 +871,30 @@ TEST(Cli, ResolveLatentFileAndTwoDetectorsOnTheSameStarts) {
                 1e-9 * (1 + poses[i]["drift_mm"].get<double>()));
   expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
                         " --latent " + dir + "/codes.txt --unit-mm 0 --out " + dir + "/dm0");
+  // A code outside the latent box is resolved (and certified) with a warning naming how far
+  // out it lies; poses.json and the summary record it. Inside the box: box_excess 0.
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(poses[i]["box_excess"], 0.0) << i;
+  {
+    const LatentBox& box = w.space->box();
+    Eigen::VectorXf far = w.colliding.row(0).transpose();
+    far[1] = box.hi[1] + 3.0f * (box.hi[1] - box.lo[1]);
+    std::ofstream f(dir + "/far.txt");
+    f << std::setprecision(9);
+    for (const Eigen::VectorXf& z : {Eigen::VectorXf(w.colliding.row(1).transpose()), far}) {
+      for (Eigen::Index k = 0; k < z.size(); ++k) f << (k ? " " : "") << z[k];
+      f << "\n";
+    }
+  }
+  r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path + " --latent " + dir +
+          "/far.txt --out " + dir + "/far");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("warning: 1 of 2 start codes lie outside the model's latent box (up to 3 box widths"),
+            std::string::npos) << r.out;
+  const nlohmann::json far_poses = read_json(dir + "/far/poses.json");
+  ASSERT_EQ(far_poses.size(), 2u);
+  EXPECT_EQ(far_poses[0]["box_excess"], 0.0);
+  EXPECT_NEAR(far_poses[1]["box_excess"].get<double>(), 3.0, 1e-5);
+  EXPECT_EQ(read_json(dir + "/far/summary.json")["starts_outside_box"], 1);
   // Two detectors (the same file twice, under two names): identical starts and results,
   // DIR/<stem>/ each and DIR/summary.json with both summaries.
   fs::copy_file(w.detector_path, dir + "/second.pt");
