@@ -124,14 +124,18 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   std::error_code ec;
   SamplesFile file = [&] {
     if (!fs::exists(out, ec)) return SamplesFile::create(out, want);
-    SamplesFile f = SamplesFile::open(out, true);
-    // A file begun before the fingerprint covered the reference resumes under its own.
-    want.model_fingerprint = fingerprint.kept_by(f.info().model_fingerprint);
-    const std::string diff = attribute_difference(f.info(), want, false);
-    if (!diff.empty())
-      throw InvalidArgument(out + ": exists from a run with other arguments (" + diff +
-                            " here); rerun with the same arguments to resume, or remove it");
-    return f;
+    {
+      // Compared read-only first: a refused rerun leaves the file's bytes as they were (an
+      // HDF5 open for writing marks the superblock even when nothing is written).
+      const SamplesFile f = SamplesFile::open(out, false);
+      // A file begun before the fingerprint covered the reference resumes under its own.
+      want.model_fingerprint = fingerprint.kept_by(f.info().model_fingerprint);
+      const std::string diff = attribute_difference(f.info(), want, false);
+      if (!diff.empty())
+        throw InvalidArgument(out + ": exists from a run with other arguments (" + diff +
+                              " here); rerun with the same arguments to resume, or remove it");
+    }
+    return SamplesFile::open(out, true);
   }();
   // A freshly created file is renamed into place at once: from here on it can be resumed.
   const bool created = !fs::exists(out, ec);

@@ -29,6 +29,7 @@
 #include "collision/region_distances.h"
 #include "collision/self_collision.h"
 #include "data/samples.h"
+#include "data/samples_file.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/pose_space.h"
@@ -549,16 +550,33 @@ TEST(Errors, BadInputsAreTypedErrors) {
   AugmentOptions o = options(20);
   EXPECT_THROW(augment_samples(dir + "/no_model", dir + "/x.h5", o), IoError);
   augment_samples(model_dir(), dir + "/s.h5", o);
-  // Resuming with other arguments.
+  // Resuming with other arguments is refused and leaves the file's bytes as they were.
+  auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string before = bytes(dir + "/s.h5");
   AugmentOptions other = o;
   other.seed = 9;
   EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
+  EXPECT_EQ(bytes(dir + "/s.h5"), before);
   other = o;
   other.samples = 21;
   EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
   other = o;
   other.shard_count = 2;
   EXPECT_THROW(augment_samples(model_dir(), dir + "/s.h5", other), InvalidArgument);
+  EXPECT_EQ(bytes(dir + "/s.h5"), before);
+  {
+    // The file of a writer that was killed (a copy taken while it is open for writing: HDF5's
+    // superblock marks it so) is not touched by a refused rerun either.
+    const SamplesFile writing = SamplesFile::open(dir + "/s.h5", true);
+    fs::copy_file(dir + "/s.h5", dir + "/killed.h5");
+  }
+  const std::string killed = bytes(dir + "/killed.h5");
+  EXPECT_NE(killed, before);
+  EXPECT_THROW(augment_samples(model_dir(), dir + "/killed.h5", other), InvalidArgument);
+  EXPECT_EQ(bytes(dir + "/killed.h5"), killed);
   // Bad options.
   other = o;
   other.shard_index = 2;
