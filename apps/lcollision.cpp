@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   if (argc > 1)
     for (const char* c : kLearningCommands)
       if (std::strcmp(argv[1], c) == 0) return run_learning(argv);
-  CLI::App app{lcol::cli::kDescription};
+  CLI::App app{lcol::cli::kDescription, "lcollision"};  // the usage line names it as the learning executable does
   app.require_subcommand(1);
   app.set_version_flag("--version", "lcollision 0.1.0");
   lcol::cli::register_check(app);

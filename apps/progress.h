@@ -34,10 +34,11 @@ class Progress {
                  unit_.c_str(), rate, unit_.c_str(), eta);
     std::fflush(stderr);
     drawn_ = true;
+    drawn_count_ = d;
   }
   void finish() {
     if (enabled_ && drawn_) {
-      draw(true);
+      if (done() != drawn_count_) draw(true);  // the final count, unless the line shows it already
       std::fprintf(stderr, "\n");
       drawn_ = false;
     }
@@ -48,6 +49,7 @@ class Progress {
   long long total_;
   bool enabled_;
   bool drawn_ = false;
+  long long drawn_count_ = -1;
   std::atomic<long long> done_{0};
   std::chrono::steady_clock::time_point start_, last_{};
 };

@@ -1076,7 +1076,9 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const nlohmann::json poses = nlohmann::json::parse(std::ifstream(out + "/res/poses.json"));
   EXPECT_EQ(poses[0]["frame"], "input");
   // The file written is the one certified.
-  if (poses[0]["certified"].get<bool>()) EXPECT_FALSE(exact_check(*w.exact, res.V).colliding);
+  if (poses[0]["certified"].get<bool>()) {
+    EXPECT_FALSE(exact_check(*w.exact, res.V).colliding);
+  }
 }
 
 TEST(Cli, ResolveErrorsAreOneLine) {
