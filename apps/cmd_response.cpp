@@ -85,6 +85,9 @@ struct Start {
   // LatentBox::excess of z: 0 inside the box the detector was trained on, else how far
   // outside in box widths (set once the starts are read).
   double box_excess = 0;
+  // --input only: the input mesh, when it is itself exactly collision-free (then it is the
+  // answer, unmoved, whatever its encoding decodes to).
+  std::optional<Vertices> free_input;
 };
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
@@ -139,31 +142,89 @@ struct LoadedDetector {
   CollisionDetectorNet net;
 };
 
-// The files an earlier resolve run wrote into `dir` (the meshes its poses.json lists, its
-// JSON and figures), removed before a new run writes there, so that the folder never mixes
-// two runs' meshes beside one poses.json. Nothing else in the folder is touched; a poses.json
-// that is not a resolve run's leaves everything as it is.
-void remove_earlier_run(const std::string& dir) {
-  const fs::path poses = fs::path(dir) / "poses.json";
+// The index a run writes before its first mesh and removes once poses.json is written: the ids
+// it is writing, so that the meshes of a run killed before its poses.json can be found.
+constexpr const char* kPendingIndex = "poses.pending.json";
+
+// The ids an index file (poses.json: [{"id": ...}, ...]; poses.pending.json: ["id", ...])
+// lists, or none when it is missing or not such a file. Ids that are no plain file stem are
+// skipped.
+std::vector<std::string> listed_ids(const fs::path& index) {
+  std::vector<std::string> ids;
   std::error_code ec;
-  if (!fs::is_regular_file(poses, ec)) return;
+  if (!fs::is_regular_file(index, ec)) return ids;
   nlohmann::json old;
   try {
-    std::ifstream in(poses);
+    std::ifstream in(index);
     old = nlohmann::json::parse(in);
   } catch (const std::exception&) {
-    return;
+    return ids;
   }
-  if (!old.is_array()) return;
-  for (const auto& p : old)
-    if (p.is_object() && p.contains("id") && p["id"].is_string()) {
-      const std::string id = p["id"].get<std::string>();
-      if (id.empty() || id.find('/') != std::string::npos || id == "." || id == "..") continue;
-      fs::remove(fs::path(dir) / (id + "_in.obj"), ec);
-      fs::remove(fs::path(dir) / (id + "_out.obj"), ec);
+  if (!old.is_array()) return ids;
+  for (const auto& p : old) {
+    const nlohmann::json* id = p.is_object() && p.contains("id") ? &p["id"] : &p;
+    if (!id->is_string()) continue;
+    const std::string s = id->get<std::string>();
+    if (s.empty() || s.find('/') != std::string::npos || s == "." || s == "..") continue;
+    ids.push_back(s);
+  }
+  return ids;
+}
+
+// The files an earlier resolve run wrote into `dir`, removed before a new run writes there, so
+// that the folder never mixes two runs' meshes beside one poses.json: the meshes its poses.json
+// lists (or, for a run killed before writing it, its poses.pending.json), its JSON and figures,
+// and for an earlier run with several detectors (summary.json's "detectors") each detector's
+// folder the same way (then the folder itself, when nothing else is left in it). Nothing else
+// is touched, and never a file in `keep` (this run's inputs: `--input DIR/0_out.obj --out DIR`
+// reads a file the earlier run wrote).
+void remove_earlier_run(const std::string& dir, const std::vector<std::string>& keep) {
+  const fs::path d(dir);
+  std::error_code ec;
+  auto kept = [&](const fs::path& f) {
+    for (const std::string& k : keep) {
+      std::error_code e;
+      if (!k.empty() && fs::equivalent(f, k, e)) return true;
     }
-  for (const char* f : {"poses.json", "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg"})
-    fs::remove(fs::path(dir) / f, ec);
+    return false;
+  };
+  auto remove = [&](const fs::path& f) {
+    if (!kept(f)) fs::remove(f, ec);
+  };
+  std::vector<std::string> ids = listed_ids(d / "poses.json");
+  for (const std::string& id : listed_ids(d / kPendingIndex)) ids.push_back(id);
+  for (const std::string& id : ids) {
+    remove(d / (id + "_in.obj"));
+    remove(d / (id + "_out.obj"));
+  }
+  // An earlier run with several detectors: DIR/<label>/ each, listed in DIR/summary.json.
+  try {
+    if (fs::is_regular_file(d / "summary.json", ec)) {
+      std::ifstream in(d / "summary.json");
+      const nlohmann::json sum = nlohmann::json::parse(in);
+      if (sum.is_object() && sum.contains("detectors") && sum["detectors"].is_array())
+        for (const auto& e : sum["detectors"]) {
+          if (!e.is_object() || !e.contains("dir") || !e["dir"].is_string()) continue;
+          const std::string sub = e["dir"].get<std::string>();
+          if (sub.empty() || sub.find('/') != std::string::npos || sub == "." || sub == "..") continue;
+          if (!fs::is_directory(d / sub, ec)) continue;
+          remove_earlier_run((d / sub).string(), keep);
+          if (fs::is_empty(d / sub, ec)) fs::remove(d / sub, ec);
+        }
+    }
+  } catch (const std::exception&) {
+    // Not a resolve summary: left as it is.
+  }
+  if (ids.empty() && !fs::is_regular_file(d / "summary.json", ec)) return;
+  for (const char* f : {"poses.json", kPendingIndex, "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg"})
+    remove(d / f);
+}
+
+// The files this run reads that an output folder may hold (never removed from it).
+std::vector<std::string> run_inputs(const ResolveCli& c) {
+  std::vector<std::string> inputs = {c.input, c.latent};
+  inputs.insert(inputs.end(), c.detectors.begin(), c.detectors.end());
+  return inputs;
 }
 
 // Resolves every start with one detector into `dir`; returns the summary (also written).
@@ -174,16 +235,21 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   const CollisionDetectorNet& net = d.net;
   const Resolver resolver(space, net, exact, c.opt);
   make_output_folder(dir, "--out");
-  remove_earlier_run(dir);
+  remove_earlier_run(dir, run_inputs(c));
+  {
+    nlohmann::ordered_json pending = nlohmann::ordered_json::array();
+    for (const Start& s : starts) pending.push_back(s.id);
+    write_json((fs::path(dir) / kPendingIndex).string(), pending);
+  }
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
   std::vector<double> iters, ms, drift, decrease, change;
-  long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0;
+  long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0, free_starts = 0;
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
-    const ResolveResult r = resolver.solve(s.z.data());
+    const ResolveResult r = s.free_input ? resolver.as_is(s.z.data(), *s.free_input) : resolver.solve(s.z.data());
     Vertices before = r.mesh_before, after = r.mesh_after;
-    bool placed = false;
-    if (s.at_input) {
+    bool placed = s.free_input.has_value();  // the input itself, in its own frame
+    if (s.at_input && !placed) {
       before.rowwise() += s.offset.transpose();
       after.rowwise() += s.offset.transpose();
       // The translation rounds the coordinates: the file written is the one certified. Should
@@ -222,6 +288,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     if (s.at_input) p["frame"] = placed ? "input" : "reference";
     poses.push_back(p);
     solved += r.solver_success;
+    free_starts += r.solver_status == "free_start";
     certified += r.certified;
     classified += r.classifier_success;
     fallback += r.fallback;
@@ -245,16 +312,19 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"poses", starts.size()},
       {"solver_success_rate", solved / n},
       {"certified_rate", certified / n},
-      // Certified by a round (the learned constraint alone) and by the exact fallback.
-      {"certified_by_rounds_rate", (certified - fallback) / n},
+      // Certified by a round (the learned constraint alone), by the exact fallback, or free as
+      // given (solver_status free_start: returned unmoved, no round run).
+      {"certified_by_rounds_rate", (certified - fallback - free_starts) / n},
       {"fallback_rate", fallback / n},
+      {"free_start_rate", free_starts / n},
       // Of those, the poses whose answer is the push fallback's (nearer than the anchor's).
       {"pushed_rate", pushed / n},
       {"classifier_success_rate", classified / n},
-      {"energy_decrease", mean(decrease)},
+      // null when no start collided (nothing to decrease).
+      {"energy_decrease", decrease.empty() ? std::numeric_limits<double>::quiet_NaN() : mean(decrease)},
       // The mean is dominated by the few uncertified poses whose energy grew; the median is
       // the typical pose.
-      {"energy_decrease_median", median(decrease)},
+      {"energy_decrease_median", decrease.empty() ? std::numeric_limits<double>::quiet_NaN() : median(decrease)},
       {"drift_mm", mean(drift)},
       {"drift_mm_median", median(drift)},
       {"unit_mm", c.unit_mm},
@@ -284,6 +354,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   }
   write_json((fs::path(dir) / "poses.json").string(), poses);
   write_json((fs::path(dir) / "summary.json").string(), sum);
+  std::error_code ec;
+  fs::remove(fs::path(dir) / kPendingIndex, ec);
   // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
   if (!iters.empty()) {
     const double imax = *std::max_element(iters.begin(), iters.end());
@@ -305,14 +377,33 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
 
 void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
   std::printf("resolved %d poses into %s: certified %.1f%% (%.1f%% by the learned constraint, "
-              "%.1f%% by the exact fallback), solver success %.1f%%, energy decrease %.1f%%, "
+              "%.1f%% by the exact fallback%s), solver success %.1f%%, energy decrease %s, "
               "drift %.3g mm, median %.0f iterations, %.3g ms\n",
               sum["poses"].get<int>(), dir.c_str(), 100 * sum["certified_rate"].get<double>(),
               100 * sum["certified_by_rounds_rate"].get<double>(),
               100 * sum["fallback_rate"].get<double>(),
+              sum["free_start_rate"].get<double>() > 0
+                  ? (", " + percent_text(sum["free_start_rate"].get<double>(), 1) + " free as given").c_str()
+                  : "",
               100 * sum["solver_success_rate"].get<double>(),
-              100 * sum["energy_decrease"].get<double>(), sum["drift_mm"].get<double>(),
+              percent_text(sum["energy_decrease"].get<double>(), 1).c_str(), sum["drift_mm"].get<double>(),
               sum["median_iterations"].get<double>(), sum["median_ms"].get<double>());
+}
+
+// The folder name of a detector's results with several --detector: its file stem ("detector"
+// where the stem is no usable folder name: empty, ".", "..", a leading '-'), made unique among
+// the earlier ones by _2, _3, ...
+std::string detector_label(const std::string& path, const std::vector<LoadedDetector>& earlier) {
+  std::string stem = fs::path(path).stem().string();
+  if (stem.empty() || stem == "." || stem == ".." || stem[0] == '-' || stem[0] == '.') stem = "detector";
+  auto taken = [&](const std::string& l) {
+    for (const LoadedDetector& o : earlier)
+      if (o.label == l) return true;
+    return false;
+  };
+  std::string label = stem;
+  for (int k = 2; taken(label); ++k) label = stem + "_" + std::to_string(k);
+  return label;
 }
 
 void run_resolve(ResolveCli c) {
@@ -324,15 +415,16 @@ void run_resolve(ResolveCli c) {
   c.opt.metric = parse_resolve_metric(c.metric);
   if (!(c.unit_mm > 0) || !std::isfinite(c.unit_mm))
     throw InvalidArgument("resolve: --unit-mm must be a positive number");
+  if (c.opt.min_threshold > c.opt.threshold)
+    throw InvalidArgument("resolve: --min-threshold (" + std::to_string(c.opt.min_threshold) +
+                          ") must be at most --threshold (" + std::to_string(c.opt.threshold) + ")");
   set_detector_threads(c.threads);
   const PoseSpace space = PoseSpace::load(c.model);
   std::vector<LoadedDetector> dets;
   for (const std::string& path : c.detectors) {
-    LoadedDetector d{path, fs::path(path).stem().string(),
+    LoadedDetector d{path, detector_label(path, dets),
                      CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0())};
     check_detector_model(d.net, path, c.model);
-    for (const LoadedDetector& o : dets)
-      if (o.label == d.label) d.label += "_" + std::to_string(dets.size());
     dets.push_back(std::move(d));
   }
   const auto exact = make_exact_detector(space.faces(), space.reference());
@@ -355,6 +447,16 @@ void run_resolve(ResolveCli c) {
     s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
     s.at_input = true;
     s.offset = (m.V.colwise().mean() - space.reference().colwise().mean()).transpose();
+    if (!exact_check(*exact, m.V).colliding) s.free_input = m.V;
+    // An input the pose space cannot represent (scaled, rotated, another body) comes back as a
+    // pose of the model near it: say so rather than answer quietly.
+    const double size = (space.reference().colwise().maxCoeff() - space.reference().colwise().minCoeff()).norm();
+    if (s.embedding_rms > 0.02 * size)
+      std::fprintf(stderr,
+                   "resolve: warning: %s is far from the model's poses (embedding error %.3g mesh units, "
+                   "%.1f%% of the reference's bounding-box diagonal): the answer is a pose of the model "
+                   "near it, not the input moved; is it scaled or rotated against the training poses?\n",
+                   c.input.c_str(), s.embedding_rms, 100 * s.embedding_rms / size);
     starts.push_back(std::move(s));
   } else if (!c.latent.empty()) {
     starts = read_latent_file(c.latent, L);
@@ -376,7 +478,10 @@ void run_resolve(ResolveCli c) {
       for (const LoadedDetector& d : dets) called = called && d.net.probability(Z.row(0).data()) >= 0.5;
       if (!called) continue;
       if (!exact_check(*exact, space.decode_one(Z.row(0).data())).colliding) continue;
-      starts.push_back({std::to_string(i), Z.row(0).transpose(), -1});
+      Start st;
+      st.id = std::to_string(i);
+      st.z = Z.row(0).transpose();
+      starts.push_back(std::move(st));
       prog.add();
       prog.draw();
     }
@@ -417,6 +522,11 @@ void run_resolve(ResolveCli c) {
     all["draws"] = draws;
   }
   all["detectors"] = nlohmann::ordered_json::array();
+  {
+    // An earlier run in DIR itself (one detector, or several): its files go first.
+    make_output_folder(c.out, "--out");
+    remove_earlier_run(c.out, run_inputs(c));
+  }
   for (const LoadedDetector& d : dets) {
     const std::string dir = (fs::path(c.out) / d.label).string();
     nlohmann::ordered_json sum = resolve_all(c, space, *exact, d, starts, dir, draws);
@@ -452,14 +562,21 @@ void register_response(CLI::App& app) {
   r->add_option("--max-draws", c->max_draws, "box samples to try for --random (default 1000 N)")
       ->check(cli::positive_integer(LLONG_MAX));
   r->add_option("--out", c->out, "output folder")->required();
+  const CLI::Validator open_unit =
+      cli::number_in(DBL_TRUE_MIN, std::nextafter(1.0, 0.0), "a number in (0, 1)", "(0 - 1)");
   r->add_option("--threshold", c->opt.threshold, "classifier bound of the first round")
-      ->capture_default_str();
-  r->add_option("--min-threshold", c->opt.min_threshold, "bound the rounds tighten towards")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(open_unit);
+  r->add_option("--min-threshold", c->opt.min_threshold,
+                "bound the rounds tighten towards (at most --threshold)")
+      ->capture_default_str()
+      ->check(open_unit);
   r->add_option("--rounds", c->opt.max_rounds, "solves at most (one exact check after each)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::positive_integer());
   r->add_option("--max-iterations", c->opt.max_iterations, "classifier evaluations per round")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::positive_integer());
   r->add_option("--algorithm", c->algorithm, "slsqp | auglag (NLopt)")->capture_default_str();
   r->add_option("--metric", c->metric,
                 "distance the rounds minimise: latent (||Z - Z*||^2, the paper's) | mesh (the "
@@ -479,7 +596,8 @@ void register_response(CLI::App& app) {
               "no exact fallback: a pose the rounds do not certify is reported as failed "
               "(default: bisect towards the collision-free anchor code with the exact detector)");
   r->add_option("--fallback-steps", c->opt.fallback_steps, "exact checks of the fallback bisection")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::integer_from_to(1, 60));
   r->add_flag("--no-local-fallback", [c](std::int64_t) { c->opt.local_fallback = false; },
               "the fallback bisects the whole segment to the anchor (default: it first moves "
               "only the latent blocks of the domains that still collide, one domain at a time, "
@@ -492,7 +610,8 @@ void register_response(CLI::App& app) {
               "keep the certified point as found (default: bisect back towards the start with "
               "the exact detector, to the free point nearest it on that segment)");
   r->add_option("--refine-steps", c->opt.refine_steps, "exact checks of the refinement")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::integer_from_to(1, 60));
   r->callback([c] { run_resolve(*c); });
 }
 

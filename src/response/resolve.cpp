@@ -495,6 +495,21 @@ double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::Vec
   return b;
 }
 
+ResolveResult Resolver::as_is(const float* z_star, Vertices mesh) const {
+  const int L = space_.latent_dim();
+  ResolveResult r;
+  r.Z = Eigen::Map<const Eigen::VectorXf>(z_star, L);
+  r.mesh_before = std::move(mesh);
+  r.mesh_after = r.mesh_before;
+  r.certified = true;
+  r.solver_status = "free_start";
+  // The classifier's figures judge the start, which is also the final point.
+  r.constraint = r.round_constraint = net_.probability(z_star);
+  r.threshold = options_.threshold;
+  r.solver_success = r.classifier_success = r.constraint <= options_.threshold;
+  return r;
+}
+
 ResolveResult Resolver::solve(const float* z_star) const {
   const auto t0 = std::chrono::steady_clock::now();
   const ResolveOptions& options = options_;
@@ -512,6 +527,12 @@ ResolveResult Resolver::solve(const float* z_star) const {
   const ExactCheck before = exact_check(exact_, r.mesh_before);
   r.energy_before = before.energy;
   r.pairs_before = before.pairs;
+  if (!before.colliding) {
+    // Nothing to resolve: the start is its own answer (certified, not moved).
+    ResolveResult f = as_is(z_star, std::move(r.mesh_before));
+    f.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return f;
+  }
 
   std::vector<double> x(z_star, z_star + L);
   // Bounds: the latent box the detector was trained on, widened where needed to hold Z*.

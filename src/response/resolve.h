@@ -131,7 +131,9 @@ struct ResolveResult {
   // point Z_R, whatever the rounds did (before any fallback).
   bool classifier_success = false;
   // NLopt's ending of the last round: success | ftol | xtol | maxeval (also our cap on
-  // evaluations) | roundoff | failure.
+  // evaluations) | roundoff | failure; or free_start: decode(Z*) is exactly collision-free,
+  // so Z = Z* is returned as it is (certified, no round run; solver_success and
+  // classifier_success then judge the classifier at Z*).
   std::string solver_status;
   // Classifier evaluations (one forward + gradient pass each, logit_and_gradient) made by
   // the optimiser, summed over the rounds; the objective (closed form) is evaluated at the
@@ -169,6 +171,10 @@ class Resolver {
            const SelfCollisionDetector& exact, const ResolveOptions& options = {});
   // z_star: latent_dim() floats. Throws InvalidArgument for a null or non-finite code.
   ResolveResult solve(const float* z_star) const;
+  // The answer for a start already known to be exactly collision-free: `mesh` itself (#V x 3,
+  // the start's mesh: decode(z_star), or the input mesh z_star encodes), certified, Z = z_star,
+  // solver_status free_start, no round run (solve() returns this for a free decode(z_star)).
+  ResolveResult as_is(const float* z_star, Vertices mesh) const;
   // Replaces the anchor (latent_dim() floats); throws InvalidArgument unless it is finite and
   // its decoded mesh is exactly collision-free.
   void set_anchor(const float* z);

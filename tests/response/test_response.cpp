@@ -692,6 +692,37 @@ TEST(Resolve, NoFartherThanSimpleBaselines) {
   EXPECT_GE(auglag_ok, 1);
 }
 
+// A start whose decoded mesh is already exactly collision-free is its own answer: not moved
+// (the refinement used to stop 2^-refine_steps of the way to a point the rounds found, and
+// --no-refine moved it all the way), certified, no round run.
+TEST(Resolve, FreeStartIsReturnedUnmoved) {
+  const World& w = world();
+  const MatrixXfR Z = w.space->box().sample(99, 0, 200);
+  int tried = 0;
+  for (Eigen::Index i = 0; i < Z.rows() && tried < 3; ++i) {
+    const Vertices V = decode(Z.row(i).transpose());
+    if (exact_check(*w.exact, V).colliding) continue;
+    ++tried;
+    for (bool refine : {true, false}) {
+      ResolveOptions o;
+      o.exact_refine = refine;
+      const ResolveResult r = resolve(*w.space, *w.net, *w.exact, Z.row(i).data(), o);
+      EXPECT_TRUE(r.certified);
+      EXPECT_EQ(r.solver_status, "free_start");
+      EXPECT_EQ(r.rounds, 0);
+      EXPECT_EQ(r.iterations, 0);
+      EXPECT_EQ(r.Z, Eigen::VectorXf(Z.row(i).transpose()));
+      EXPECT_EQ(r.mesh_after, V);
+      EXPECT_EQ(r.mesh_before, V);
+      EXPECT_EQ(r.distance, 0.0);
+      EXPECT_EQ(r.pairs_before, 0);
+      EXPECT_FLOAT_EQ(float(r.constraint), w.net->probability(Z.row(i).data()));
+      EXPECT_EQ(r.classifier_success, r.constraint <= o.threshold);
+    }
+  }
+  EXPECT_EQ(tried, 3);
+}
+
 TEST(Resolve, Deterministic) {
   for (int i = 0; i < 2; ++i) {
     const ResolveResult a = run(i), b = run(i);
@@ -815,6 +846,69 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   EXPECT_EQ(objs, 2);
   EXPECT_EQ(read_json(out + "/poses.json").size(), 1u);
   EXPECT_TRUE(fs::exists(out + "/notes.txt"));
+  auto count_objs = [](const std::string& dir) {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir)) n += e.path().extension() == ".obj";
+    return n;
+  };
+  const std::string id = read_json(out + "/poses.json")[0]["id"];
+  // A run's own output as the next run's --input, in the same folder: the input is read, and
+  // not removed with the earlier run's meshes.
+  const std::string earlier_out = out + "/" + id + "_out.obj";
+  const CmdResult r3 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path + " --input " +
+                           earlier_out + " --out " + out);
+  ASSERT_EQ(r3.status, 0) << r3.out;
+  EXPECT_TRUE(fs::exists(earlier_out));
+  EXPECT_TRUE(fs::exists(out + "/" + id + "_out_out.obj"));
+  EXPECT_EQ(count_objs(out), 3);
+  // A run killed before its poses.json (simulated: its pending index and meshes, no
+  // poses.json): the next run removes those meshes too.
+  fs::remove(out + "/poses.json");
+  fs::remove(out + "/summary.json");
+  { std::ofstream(out + "/poses.pending.json") << "[\"" + id + "_out\", \"77\"]"; }
+  { std::ofstream(out + "/77_in.obj") << "v 0 0 0\n"; }
+  const CmdResult r4 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                           " --random 1 --seed 12 --out " + out + " --json");
+  ASSERT_EQ(r4.status, 0) << r4.out;
+  EXPECT_FALSE(fs::exists(out + "/77_in.obj"));
+  EXPECT_FALSE(fs::exists(out + "/" + id + "_out_out.obj"));
+  EXPECT_FALSE(fs::exists(out + "/poses.pending.json"));
+  EXPECT_EQ(count_objs(out), 2);  // this run's pair (the --input file above was this id's _out)
+  // Several detectors over that single-detector folder, then one again: each run removes the
+  // other layout's files; a detector file whose stem is no folder name ("...pt": "..") is
+  // named "detector", never a path outside --out.
+  const std::string alpha = temp("cli_random_alpha") + "/alpha.pt";
+  fs::copy_file(w.detector_path, alpha);
+  fs::copy_file(w.detector_path, out + "/...pt");
+  const CmdResult r5 = cli("resolve --model " + w.model_dir + " --detector " + alpha + " --detector " + out +
+                           "/...pt --detector " + alpha + " --random 1 --seed 12 --out " + out + " --json");
+  ASSERT_EQ(r5.status, 0) << r5.out;
+  const nlohmann::json multi = read_json(out + "/summary.json");
+  ASSERT_EQ(multi["detectors"].size(), 3u);
+  EXPECT_EQ(multi["detectors"][0]["dir"], "alpha");
+  EXPECT_EQ(multi["detectors"][1]["dir"], "detector");
+  EXPECT_EQ(multi["detectors"][2]["dir"], "alpha_2");
+  EXPECT_EQ(count_objs(out), 0);
+  EXPECT_FALSE(fs::exists(out + "/poses.json"));
+  for (const auto& d : multi["detectors"]) EXPECT_EQ(count_objs(out + "/" + d["dir"].get<std::string>()), 2);
+  const CmdResult r6 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                           " --random 1 --seed 12 --out " + out + " --json");
+  ASSERT_EQ(r6.status, 0) << r6.out;
+  for (const auto& d : multi["detectors"]) EXPECT_FALSE(fs::exists(out + "/" + d["dir"].get<std::string>()));
+  EXPECT_EQ(count_objs(out), 2);
+  EXPECT_TRUE(fs::exists(out + "/notes.txt"));
+  // Option errors name the option, before any start is drawn.
+  for (const std::string bad : {"--rounds 0", "--fallback-steps 0", "--refine-steps 61", "--threshold 1",
+                                 "--min-threshold 0", "--max-iterations 0"}) {
+    const CmdResult e = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                            " --random 1 --seed 12 --out " + out + "/bad " + bad);
+    EXPECT_NE(e.status, 0) << bad;
+    EXPECT_NE(e.out.find(bad.substr(0, bad.find(' '))), std::string::npos) << bad << ": " << e.out;
+  }
+  const CmdResult e = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                          " --random 1 --seed 12 --out " + out + "/bad --threshold 0.3 --min-threshold 0.4");
+  EXPECT_NE(e.out.find("--min-threshold (0.4"), std::string::npos) << e.out;
+  EXPECT_FALSE(fs::exists(out + "/bad"));
   // --no-local-fallback --no-push-fallback: a fallback moves every domain (the whole segment
   // to the anchor) and nothing is pushed.
   const std::string out2 = temp("cli_random_whole");
@@ -1053,16 +1147,20 @@ TEST(Cli, BenchDetectScoresEveryDetectorOnTheSameSamples) {
 TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const World& w = world();
   const std::string out = temp("cli_input");
-  // The pose moved far from the reference's centroid: the answer must come back where the
-  // input lay (it came back at the reference's centroid).
+  // A colliding pose (a decoded colliding code) moved far from the reference's centroid: the
+  // answer must come back where the input lay (it came back at the reference's centroid).
   const Eigen::RowVector3d shift(40.25, -17.5, 9.0);
-  const Vertices input = (w.poses[3].rowwise() + shift).eval();
+  const Vertices input = (decode(w.colliding.row(0).transpose()).rowwise() + shift).eval();
+  ASSERT_TRUE(exact_check(*w.exact, input).colliding);
   write_obj(out + "/pose.obj", input, w.space->faces());
-  const CmdResult r = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
-                          " --input " + out + "/pose.obj --out " + out + "/res --json");
-  ASSERT_EQ(r.status, 0) << r.out;
+  // stdout apart: a start code just outside the latent box gets a warning on stderr.
+  const test::BoundedResult r = test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " +
+                                                      w.detector_path + " --input " + out + "/pose.obj --out " +
+                                                      out + "/res --json");
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
   const nlohmann::json sum = nlohmann::json::parse(r.out);
   EXPECT_EQ(sum["poses"], 1);
+  EXPECT_EQ(r.err.empty(), sum["starts_outside_box"] == 0) << r.err;
   ASSERT_TRUE(sum.contains("embedding_rms"));
   const double rms = sum["embedding_rms"];
   EXPECT_GE(rms, 0);
@@ -1075,10 +1173,34 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   EXPECT_NEAR(std::sqrt((in.V - input).rowwise().squaredNorm().mean()), rms, 1e-6);
   const nlohmann::json poses = nlohmann::json::parse(std::ifstream(out + "/res/poses.json"));
   EXPECT_EQ(poses[0]["frame"], "input");
+  EXPECT_GT(poses[0]["pairs_before"].get<int>(), 0);
+  EXPECT_NE(poses[0]["solver_status"], "free_start");
   // The file written is the one certified.
   if (poses[0]["certified"].get<bool>()) {
     EXPECT_FALSE(exact_check(*w.exact, res.V).colliding);
   }
+  // A collision-free input is its own answer: written back unmoved in its own frame (not its
+  // decoded encoding, which lies the embedding error away), drift 0, no round run.
+  const Vertices free = (w.poses[3].rowwise() + shift).eval();
+  ASSERT_FALSE(exact_check(*w.exact, free).colliding);
+  write_obj(out + "/free.obj", free, w.space->faces());
+  const test::BoundedResult rf = test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " +
+                                                       w.detector_path + " --input " + out + "/free.obj --out " +
+                                                       out + "/resf --json");
+  ASSERT_EQ(rf.status, 0) << rf.out << rf.err;
+  const nlohmann::json fsum = nlohmann::json::parse(rf.out);
+  EXPECT_EQ(fsum["free_start_rate"], 1.0);
+  EXPECT_EQ(fsum["certified_rate"], 1.0);
+  EXPECT_EQ(fsum["certified_by_rounds_rate"], 0.0);
+  EXPECT_TRUE(fsum["energy_decrease"].is_null());  // no start collided
+  const nlohmann::json fp = nlohmann::json::parse(std::ifstream(out + "/resf/poses.json"))[0];
+  EXPECT_EQ(fp["solver_status"], "free_start");
+  EXPECT_EQ(fp["rounds"], 0);
+  EXPECT_EQ(fp["drift_mm"], 0.0);
+  EXPECT_EQ(fp["frame"], "input");
+  EXPECT_EQ(read_mesh(out + "/resf/free_in.obj").V, free);  // OBJ keeps doubles exactly
+  EXPECT_EQ(read_mesh(out + "/resf/free_out.obj").V, free);
+  EXPECT_FALSE(fs::exists(out + "/resf/poses.pending.json"));
 }
 
 TEST(Cli, ResolveErrorsAreOneLine) {
