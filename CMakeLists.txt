@@ -55,7 +55,7 @@ target_link_libraries(lcol_acap PUBLIC lcol_core)
 # --- learning (the only part that links libtorch) ---
 find_package(Torch REQUIRED)
 add_library(lcol_nn src/nn/affine_decoder.cpp src/nn/embedding.cpp src/nn/pose_space.cpp src/nn/embedding_eval.cpp src/nn/detector.cpp
-  src/nn/cascade.cpp)
+  src/nn/cascade.cpp src/nn/fingerprint.cpp)
 find_package(ZLIB REQUIRED)  # CRC-32 checks of the libtorch archives we load (src/nn/torch_util.h)
 target_link_libraries(lcol_nn PUBLIC lcol_acap lcol_core TBB::tbb PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
 

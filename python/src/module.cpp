@@ -30,6 +30,7 @@
 #include "mesh/io.h"
 #include "nn/cascade.h"
 #include "nn/detector.h"
+#include "nn/fingerprint.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
 #include "response/resolve.h"
@@ -128,8 +129,9 @@ MatrixXfR codes_from(const py::handle& h, const std::string& arg, int L, bool& b
   std::memcpy(Z.data(), af.data(), sizeof(float) * size_t(B * L));
   for (Eigen::Index k = 0; k < Z.size(); ++k)
     if (!std::isfinite(Z.data()[k]))
-      bad(arg, "non-finite value at " + (batch ? "row " + std::to_string(k / L) + ", " : std::string()) +
-                   "coordinate " + std::to_string(k % L));
+      bad(arg, "not a finite float32 value (NaN, inf, or beyond the float32 range of codes) at " +
+                   (batch ? "row " + std::to_string(k / L) + ", " : std::string()) + "coordinate " +
+                   std::to_string(k % L));
   return Z;
 }
 
@@ -316,6 +318,7 @@ double time_detect(PyDetector& d, const py::handle& vertices, int repeats, bool 
 struct PyPoseSpace {
   std::shared_ptr<const PoseSpace> space;
   std::string model_dir;
+  ModelFingerprint fingerprint;  // of model_dir when it was loaded
   mutable std::once_flag exact_once;
   mutable std::shared_ptr<const SelfCollisionDetector> exact;
   const SelfCollisionDetector& exact_detector() const {
@@ -528,6 +531,14 @@ PYBIND11_MODULE(_lcollision, m) {
       }, py::arg("folder"),
       "folder of meshes of one topology (natural order) -> (poses float64 [N, #V, 3], faces [F, 3], files)");
 
+  // A detector trained for another model is refused, as the CLI refuses it (detector_cli.h).
+  const auto check_same_model = [](const PyPoseSpace& s, const PyNet& n) {
+    const std::string& fp = n.net->model_fingerprint();
+    if (!fp.empty() && !s.fingerprint.matches(fp))
+      throw InvalidArgument(n.path + ": trained for another model (fingerprint " + fp + ", " + s.model_dir +
+                            " has " + s.fingerprint.current + "; or that folder's files changed since)");
+  };
+
   py::class_<PyPoseSpace, std::shared_ptr<PyPoseSpace>>(m, "PoseSpace",
                                                       "Learned pose space (stage 1 model folder).")
       .def(py::init([](const std::string& dir) {
@@ -535,6 +546,7 @@ PYBIND11_MODULE(_lcollision, m) {
              {
                py::gil_scoped_release nogil;
                s->space = std::make_shared<const PoseSpace>(PoseSpace::load(dir));
+               s->fingerprint = model_fingerprints(dir);
              }
              s->model_dir = dir;
              return s;
@@ -573,6 +585,8 @@ PYBIND11_MODULE(_lcollision, m) {
 
   py::class_<PyNet>(m, "Detector", "Learned self-collision detector on latent codes (stage 2).")
       .def(py::init([](const std::string& path, int latent_dim, int z0) {
+             if (latent_dim < 0) bad("latent_dim", "must be >= 0 (0: any), got " + std::to_string(latent_dim));
+             if (z0 < 0) bad("z0", "must be >= 0 (0: any), got " + std::to_string(z0));
              PyNet n;
              {
                py::gil_scoped_release nogil;
@@ -593,7 +607,10 @@ PYBIND11_MODULE(_lcollision, m) {
       .def("logit_and_gradient",
            [](const PyNet& n, const py::handle& z) { return value_and_gradient(n, z, true); }, py::arg("z"),
            "(logit, dlogit/dz), shapes as probability_and_gradient (the logit does not saturate)");
-  m.def("set_threads", &set_detector_threads, py::arg("n"),
+  m.def("set_threads", [](int n) {
+          if (n < 1 || n > 1024) bad("n", "must be in 1..1024, got " + std::to_string(n));
+          set_detector_threads(n);
+        }, py::arg("n"),
         "libtorch threads of the learned detector (OpenBLAS stays at one); n > 1 wants "
         "OMP_WAIT_POLICY=PASSIVE in the environment before Python starts (libgomp reads it when "
         "it is loaded)");
@@ -603,7 +620,8 @@ PYBIND11_MODULE(_lcollision, m) {
       "The learned detector with an exact fallback: codes with lo <= P < hi are decoded and "
       "checked exactly, the rest answered by the network (P < lo: free, P >= hi: colliding). "
       "The band: evaluate's 'defer' lo/hi, or active --calibration's.")
-      .def(py::init([](const PyPoseSpace& s, const PyNet& n, double lo, double hi, int threads) {
+      .def(py::init([check_same_model](const PyPoseSpace& s, const PyNet& n, double lo, double hi, int threads) {
+             check_same_model(s, n);
              auto c = std::make_shared<PyCascade>();
              c->space = s.space;
              c->net = n.net;
@@ -656,10 +674,11 @@ PYBIND11_MODULE(_lcollision, m) {
         return std::string(buf);
       });
 
-  m.def("_resolve", [](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
+  m.def("_resolve", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
                        double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm,
                        bool keep_in_box, bool exact_fallback, bool exact_refine, bool local_fallback,
                        const std::string& metric, bool push_fallback) {
+        check_same_model(s, n);
         ResolveOptions o;
         o.threshold = threshold;
         o.min_threshold = min_threshold;

@@ -14,6 +14,7 @@
 #include "collision/self_collision.h"
 #include "common/tube_model.h"
 #include "nn/detector.h"
+#include "nn/fingerprint.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
 
@@ -52,8 +53,9 @@ int main(int argc, char** argv) {
     d.epochs = 60;
     d.lr = 3e-3;
     d.activation = parse_activation(argc == 3 ? argv[2] : "softplus");
-    const CollisionDetectorNet net = CollisionDetectorNet::train(s, space.embedding().z0(), d);
+    CollisionDetectorNet net = CollisionDetectorNet::train(s, space.embedding().z0(), d);
     space.save(out);
+    net.set_model_fingerprint(model_fingerprint(out));  // as train-detector records it
     net.save(out + "/detector.pt");
 
     const MatrixXfR cand = space.box().sample(12, 0, 200);

@@ -5,6 +5,7 @@ tube pose space and a softplus detector)."""
 
 import json
 import os
+import shutil
 import subprocess
 
 import numpy as np
@@ -298,10 +299,12 @@ def test_learned_errors(net, space, model, tmp_path):
         space.decode(np.zeros((L, 3), dtype=np.float32).T)
     bad = np.zeros(L, dtype=np.float32)
     bad[2] = np.nan
-    with pytest.raises(ValueError, match="z: non-finite value at coordinate 2"):
+    with pytest.raises(ValueError, match="z: not a finite float32 value .* at coordinate 2"):
         net.probability_and_gradient(bad)
-    with pytest.raises(ValueError, match="z: non-finite"):
+    with pytest.raises(ValueError, match="z: not a finite float32 value"):
         lcollision.resolve(space, net, bad)
+    with pytest.raises(ValueError, match="z: not a finite float32 value"):  # finite, beyond float32
+        net.probability(np.full(L, 1e300))
     with pytest.raises(ValueError, match="z: resolve takes one code"):
         lcollision.resolve(space, net, np.zeros((2, L), dtype=np.float32))
     with pytest.raises(ValueError, match="vertices: has 3 vertices"):
@@ -318,6 +321,24 @@ def test_learned_errors(net, space, model, tmp_path):
         lcollision.Detector(str(tmp_path / "no_detector.pt"))
     with pytest.raises(ValueError):  # TopologyError: trained for another latent size
         lcollision.Detector(model[1], latent_dim=L + 1)
+    with pytest.raises(OSError, match="is a folder"):
+        lcollision.Detector(str(tmp_path))
+    with pytest.raises(ValueError, match="latent_dim: must be >= 0"):
+        lcollision.Detector(model[1], latent_dim=-3)
+    for n in (0, -3, 2000):
+        with pytest.raises(ValueError, match="n: must be in 1..1024"):
+            lcollision.set_threads(n)
+    # A detector of another model is refused, as the CLI refuses it: the same folder with one
+    # byte more in its reference has another fingerprint.
+    other = tmp_path / "other_model"
+    shutil.copytree(model[0], other)
+    with open(other / "reference.obj", "a") as f:
+        f.write("# another model\n")
+    other_space = lcollision.PoseSpace(str(other))
+    with pytest.raises(ValueError, match="trained for another model"):
+        lcollision.Cascade(other_space, net, 0.3, 0.7)
+    with pytest.raises(ValueError, match="trained for another model"):
+        lcollision.resolve(other_space, net, model[2][0])
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a detector")
     with pytest.raises((RuntimeError, ValueError, OSError)):

@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "nn/embedding.h"
+#include "nn/fingerprint.h"
 
 namespace lcol {
 
@@ -86,23 +87,7 @@ struct SamplesInfo {
 // Throws IoError (missing, unreadable) or ParseError (not a samples file).
 SamplesInfo read_samples_info(const std::string& path);
 
-// FNV-1a 64 of MODEL_DIR/embedding.pt, scaling.bin and reference.obj, in that order, as 16
-// hex digits (the model_fingerprint attribute). The reference carries the family's units:
-// models of one family trained in metres and in millimetres have byte-identical embeddings
-// and scalings (ACAP features do not see a uniform scale) but decode to different meshes.
-std::string model_fingerprint(const std::string& model_dir);
-// Both fingerprints of a model, read in one pass: `current` (model_fingerprint) and `legacy`
-// (embedding.pt alone, what files written before session 22 record; they stay usable).
-struct ModelFingerprint {
-  std::string current, legacy;
-  // Does a file recording `recorded` belong to this model?
-  bool matches(const std::string& recorded) const { return recorded == current || recorded == legacy; }
-  // The fingerprint such a file keeps when resumed: its own legacy one, or the current one.
-  const std::string& kept_by(const std::string& recorded) const {
-    return recorded == legacy ? legacy : current;
-  }
-};
-ModelFingerprint model_fingerprints(const std::string& model_dir);
+// model_fingerprint(s) and ModelFingerprint: nn/fingerprint.h.
 
 struct AugmentOptions {
   std::int64_t samples = 0;          // M of the whole run (> 0)

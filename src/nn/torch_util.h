@@ -117,6 +117,8 @@ inline std::string archive_crc_problem(const std::string& b) {
 // (record ...: CRC mismatch ...)".
 inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
                          const std::string& what) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw IoError(path, "is a folder, not " + what);
   std::ifstream f(path, std::ios::binary);
   const bool opened = f.is_open();
   const std::string bytes = opened ? std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>())
