@@ -34,6 +34,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 add_library(lcol_core
   src/mesh/errors.cpp
   src/mesh/json_file.cpp
+  src/mesh/atomic_file.cpp
   src/mesh/io.cpp
   src/mesh/family.cpp
   src/mesh/adjacency.cpp

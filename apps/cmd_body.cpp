@@ -19,6 +19,7 @@
 
 #include "body/body.h"
 #include "cli_checks.h"
+#include "mesh/atomic_file.h"
 #include "mesh/json_file.h"
 #include "cli_io.h"
 #include "collision/self_collision.h"
@@ -48,7 +49,13 @@ int parse_vertices(const std::string& s) {
 Body load_body(const std::string& vertices) {
   BodyOptions o;
   o.vertices = parse_vertices(vertices);
-  return Body::load(o);
+  Body body = Body::load(o);
+  // A target above the full mesh's count would quietly give the full mesh under another name
+  // (a folder of "--vertices 20000" refuses a rerun with "--vertices full" of the same files).
+  if (o.vertices > body.num_vertices())
+    throw InvalidArgument("--vertices: the body has " + std::to_string(body.num_vertices()) +
+                          " vertices in full; give at most that or 'full', found '" + vertices + "'");
+  return body;
 }
 
 std::string pose_file(const fs::path& dir, long long i) {
@@ -57,19 +64,6 @@ std::string pose_file(const fs::path& dir, long long i) {
   return (dir / name).string();
 }
 
-void write_text_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw IoError(tmp, std::string("cannot write: ") + std::strerror(errno));
-    f << text;
-    f.flush();
-    if (!f) throw IoError(tmp, "write error");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
-}
 
 // ---------------------------------------------------------------------------------------
 struct SampleOptions {
@@ -88,9 +82,9 @@ void run_sample(const SampleOptions& o) {
                                                   o.threads);
   const int want_vertices = parse_vertices(o.vertices);
   const fs::path dir(o.out);
+  const Body body = load_body(o.vertices);  // bad --vertices: refused before the folder is made
   make_output_folder(o.out, "--out");
 
-  const Body body = load_body(o.vertices);
   // The folder's manifest: one seed and resolution per folder.
   nlohmann::ordered_json manifest = {{"generator", "lcollision body sample"},
                                      {"format", 1},
@@ -130,7 +124,7 @@ void run_sample(const SampleOptions& o) {
       ++removed;
     }
   }
-  write_text_atomic(mpath.string(), manifest.dump(2) + "\n");
+  write_file_atomic(mpath.string(), manifest.dump(2) + "\n");
 
   const PoseSampler sampler = body.sampler(o.seed);
   std::unique_ptr<SelfCollisionDetector> det;

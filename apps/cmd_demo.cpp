@@ -28,6 +28,7 @@
 #include "cli_io.h"
 #include "cli_main.h"
 #include "commands.h"
+#include "mesh/atomic_file.h"
 #include "mesh/errors.h"
 
 namespace fs = std::filesystem;
@@ -107,15 +108,7 @@ nlohmann::json read_json(const fs::path& p) {
 }
 
 void write_json_atomic(const fs::path& p, const nlohmann::ordered_json& j) {
-  const std::string tmp = p.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    f << j.dump(1) << "\n";
-    if (!f) throw IoError(p.string(), "cannot write");
-  }
-  std::error_code ec;
-  fs::rename(tmp, p, ec);
-  if (ec) throw IoError(p.string(), "cannot rename " + tmp + ": " + ec.message());
+  write_file_atomic(p.string(), json_text(j, 1) + "\n");
 }
 
 double num(const nlohmann::json& j, const char* a, const char* b = nullptr) {

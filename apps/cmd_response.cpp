@@ -24,6 +24,7 @@
 #include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
+#include "mesh/atomic_file.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
 #include "mesh/io.h"
@@ -63,15 +64,9 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0.0 : s / double(v.size());
 }
 
+// Atomically; ids from file names that are not UTF-8 get U+FFFD (json_text).
 void write_json(const std::string& path, const nlohmann::ordered_json& js) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw IoError(tmp, "cannot write");
-    f << js.dump(1) << "\n";
-    if (!f) throw IoError(tmp, "write failed");
-  }
-  fs::rename(tmp, path);
+  write_file_atomic(path, json_text(js, 1) + "\n");
 }
 
 struct Start {
@@ -505,7 +500,7 @@ void run_resolve(ResolveCli c) {
   }
   if (dets.size() == 1) {
     const nlohmann::ordered_json sum = resolve_all(c, space, *exact, dets[0], starts, c.out, draws);
-    if (c.json) std::printf("%s\n", sum.dump().c_str());
+    if (c.json) std::printf("%s\n", json_text(sum).c_str());
     else {
       print_summary(sum, c.out);
       if (!c.input.empty())
@@ -535,7 +530,7 @@ void run_resolve(ResolveCli c) {
     all["detectors"].push_back(sum);
   }
   write_json((fs::path(c.out) / "summary.json").string(), all);
-  if (c.json) std::printf("%s\n", all.dump().c_str());
+  if (c.json) std::printf("%s\n", json_text(all).c_str());
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "collision/clearance.h"
 #include "data/samples.h"
+#include "mesh/atomic_file.h"
 #include "mesh/errors.h"
 #include "nn/pose_space.h"
 #include "response/resolve.h"
@@ -45,18 +46,7 @@ double band_end(const json& js) {
   return js.is_null() ? std::numeric_limits<double>::infinity() : js.get<double>();
 }
 
-void write_json_atomic(const std::string& path, const json& js) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    f << js.dump(1) << "\n";
-    f.flush();
-    if (!f) throw IoError(tmp, "cannot write");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
-}
+void write_json_atomic(const std::string& path, const json& js) { write_file_atomic(path, js.dump(1) + "\n"); }
 
 std::string widths(const std::vector<int>& v) {
   std::string s;

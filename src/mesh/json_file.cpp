@@ -20,6 +20,12 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& path)
     const size_t colon = what.rfind(": ");
     if (colon != std::string::npos) what = what.substr(colon + 2);
     throw ParseError(path, line, "malformed JSON: " + what);
+  } catch (const nlohmann::json::out_of_range& e) {
+    // A number beyond double (1e400): nlohmann gives no position.
+    std::string what = e.what();
+    const size_t close = what.find("] ");
+    if (close != std::string::npos) what = what.substr(close + 2);
+    throw ParseError(path, 0, "malformed JSON: " + what);
   }
 }
 

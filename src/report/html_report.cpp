@@ -360,15 +360,14 @@ std::string missing_note(const std::string& what) {
   return "<p class=\"missing\">Not in this run: <code>" + esc(what) + "</code>.</p>";
 }
 
-// The SVG file's document without an XML declaration (inline in the page), or empty.
+// The SVG file as an <img> of a data: URL, or empty when it holds no <svg> element. Never
+// pasted into the page: an image's scripts do not run and it loads nothing, so a run folder's
+// SVG cannot act in the report (a <script> in it ran when the document was inlined).
 std::string inline_svg(const std::string& path) {
-  std::string s = read_file(path);
-  const size_t at = s.find("<svg");
-  if (at == std::string::npos) return "";
-  s = s.substr(at);
-  const size_t end = s.rfind("</svg>");
-  if (end == std::string::npos) return "";
-  return s.substr(0, end + 6);
+  const std::string s = read_file(path);
+  if (s.find("<svg") == std::string::npos || s.rfind("</svg>") == std::string::npos) return "";
+  return "<img class=\"fig\" alt=\"" + esc(fs::path(path).filename().string()) +
+         "\" src=\"data:image/svg+xml;base64," + base64(s.data(), s.size()) + "\">";
 }
 
 // ---- run contents ------------------------------------------------------------------------
@@ -1006,7 +1005,7 @@ std::string summary_value(const json& v) {
   }
   if (v.is_boolean()) return v.get<bool>() ? "yes" : "no";
   if (v.is_string()) return esc(v.get<std::string>());
-  return esc(v.dump());
+  return esc(v.dump(-1, ' ', false, json::error_handler_t::replace));
 }
 
 std::string key_label(std::string k) {
@@ -1249,7 +1248,10 @@ ReportSummary write_report(const ReportOptions& o) {
     if (run.has_poses) {
       for (const json& p : run.poses) {
         if (!p.is_object()) throw ParseError(run.path("resolve/poses.json"), 0, "every pose must be an object");
-        candidates.push_back({str(p, "id"), p});
+        const std::string id = str(p, "id");
+        // An id is a file stem in resolve/: one that names another folder is skipped.
+        if (id.find('/') != std::string::npos || id == "." || id == "..") continue;
+        candidates.push_back({id, p});
       }
     } else {
       std::error_code ec;
@@ -1368,7 +1370,13 @@ ReportSummary write_report(const ReportOptions& o) {
     topo_js.push_back({{"faces", faces_b64(t.F)}, {"nf", t.F.rows()}, {"nv", t.reference.rows()}});
 
   // ---- three.js ----
-  fs::create_directories(out);
+  {
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec || !fs::is_directory(out))
+      throw IoError(out, "cannot create the report folder" +
+                             (fs::exists(out) ? std::string(": a file of that name exists") : ": " + ec.message()));
+  }
   const fs::path three = o.three_dir;
   const fs::path three_min = three / "build" / "three.min.js";
   const fs::path orbit = three / "examples" / "js" / "controls" / "OrbitControls.js";
@@ -1396,7 +1404,9 @@ ReportSummary write_report(const ReportOptions& o) {
   json data = {{"name", name}, {"topologies", topo_js}, {"poses", poses_js}, {"domains", domains_js},
                {"regions", regions_js}, {"viewer", res.viewer}, {"viewer_note", res.viewer_note}};
   // "</" cannot end a script here: the file is loaded by src, but keep it safe anyway.
-  write_text_atomic((fs::path(out) / "data.js").string(), "window.LCOL_DATA = " + data.dump() + ";\n");
+  // Names that are not UTF-8 (folders, ids from file names) get U+FFFD instead of failing.
+  write_text_atomic((fs::path(out) / "data.js").string(),
+                    "window.LCOL_DATA = " + data.dump(-1, ' ', false, json::error_handler_t::replace) + ";\n");
 
   // ---- index.html ----
   const std::string rf = run.path("run.json");

@@ -1,4 +1,5 @@
 #include "report/plots.h"
+#include "mesh/atomic_file.h"
 
 #include <algorithm>
 #include <array>
@@ -404,18 +405,7 @@ std::string line_plot_svg(const std::vector<LineSeries>& series, const LinePlotO
   return o.str();
 }
 
-void write_text_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw IoError(path, "cannot write");
-    out << text;
-    if (!out) throw IoError(path, "write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());
-}
+void write_text_atomic(const std::string& path, const std::string& text) { write_file_atomic(path, text); }
 
 std::array<float, 3> golden_hue(int k) {
   const float h = std::fmod(float(k) * 0.618034f, 1.0f) * 6.0f;

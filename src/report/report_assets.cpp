@@ -72,7 +72,7 @@ td.cm.bad{background:rgba(229,50,45,var(--a))}
 .figs{display:grid;grid-template-columns:1fr 1fr;gap:20px;margin-top:18px}
 @media(max-width:860px){.figs{grid-template-columns:1fr}}
 figure{margin:0;background:#fff;border:1px solid var(--line);border-radius:10px;padding:10px}
-figure svg{width:100%;height:auto;display:block}
+figure svg,figure img.fig{width:100%;height:auto;display:block}
 figcaption{font-size:13px;color:var(--mute);margin-top:6px}
 .legend{display:flex;flex-wrap:wrap;gap:6px 14px;font-size:13px}
 .lg{display:inline-flex;align-items:center;gap:6px}.lg i{width:14px;height:14px;border-radius:4px;display:inline-block;border:1px solid rgba(0,0,0,.15)}

@@ -337,4 +337,7 @@ TEST(CliCheck, BodySampleFolderHoldsExactlyCountPoses) {
   expect_one_line_error("body sample --count 1 --seed 6 --out " + out);
   EXPECT_EQ(bytes(out + "/body_sample.json"), manifest);
   EXPECT_EQ(listing().size(), 5u);
+  // A decimation target above the full body's 13,380 vertices is refused (it gave the full body).
+  expect_one_line_error("body sample --count 1 --seed 5 --vertices 13381 --out " + d + "/big");
+  EXPECT_FALSE(fs::exists(d + "/big"));
 }

@@ -464,6 +464,67 @@ TEST(Report, BadInputIsATypedErrorNamingTheFile) {
   EXPECT_THROW(write_report(o), IoError);
 }
 
+// What a run folder holds cannot act in the page or break it: a script in a figure SVG does
+// not run (the figures are images of data: URLs, never pasted in), names that are not UTF-8
+// are replaced, ids that name another folder are skipped, a number beyond double is a
+// ParseError naming the file, and an --out that is a file is an IoError.
+TEST(Report, RunFilesCannotActInThePage) {
+  const Fixture fx = make_run("report_hostile");
+  const std::string fig = fx.dir + "/resolve/fig4_iterations_time.svg";
+  put(fig, "<svg xmlns=\"http://www.w3.org/2000/svg\"><script>document.documentElement.dataset.pwned=1</script>"
+           "<rect width=\"4\" height=\"4\"/></svg>");
+  ReportOptions o = options_for(fx);
+  write_report(o);
+  std::string h = slurp(fx.dir + "/report/index.html");
+  EXPECT_FALSE(has(h, "pwned"));
+  EXPECT_TRUE(has(h, "data:image/svg+xml;base64,"));
+  // Non-UTF-8 bytes in the run's name and in a pose id; an id naming the parent folder.
+  const Fixture fb = make_run("report_r\xff\xfeun");
+  const std::string bad_name = fb.dir;
+  nlohmann::json run = nlohmann::json::parse(slurp(bad_name + "/run.json"));
+  run.erase("name");
+  put(bad_name + "/run.json", run.dump());
+  const nlohmann::json poses = nlohmann::json::parse(slurp(bad_name + "/resolve/poses.json"));
+  const std::string first = poses[0]["id"];
+  for (const char* end : {"_in.obj", "_out.obj"}) {
+    fs::copy_file(bad_name + "/resolve/" + first + end, bad_name + "/resolve/p\xe9" + end);
+    fs::copy_file(bad_name + "/resolve/" + first + end, bad_name + "/x" + end);
+  }
+  nlohmann::json up = poses[0];
+  up["id"] = "../x";
+  put(bad_name + "/resolve/poses.json", nlohmann::json::array({up, poses[0]}).dump());
+  ReportOptions ob = options_for(fb);
+  EXPECT_EQ(write_report(ob).poses_shown, 1);  // "../x" is skipped
+  EXPECT_FALSE(has(slurp(bad_name + "/report/data.js"), "../x"));
+  // Without poses.json the ids come from the file names, here not UTF-8.
+  fs::remove(bad_name + "/resolve/poses.json");
+  for (const auto& e : fs::directory_iterator(bad_name + "/resolve"))
+    if (e.path().extension() == ".obj" && e.path().filename().string().rfind("p\xe9", 0) != 0) fs::remove(e.path());
+  EXPECT_EQ(write_report(ob).poses_shown, 1);
+  h = slurp(bad_name + "/report/data.js");
+  EXPECT_TRUE(has(h, "\xef\xbf\xbd"));
+  // A number beyond double.
+  put(fx.dir + "/evaluate.json", "{\"classify\": 1e400}");
+  try {
+    write_report(o);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.file(), fx.dir + "/evaluate.json");
+    EXPECT_TRUE(has(e.what(), "malformed JSON")) << e.what();
+  }
+  fs::remove(fx.dir + "/evaluate.json");
+  // --out that is a file.
+  put(fx.dir + "/afile", "x");
+  o.out = fx.dir + "/afile";
+  try {
+    write_report(o);
+    ADD_FAILURE() << "no error";
+  } catch (const IoError& e) {
+    EXPECT_TRUE(has(e.what(), "a file of that name exists")) << e.what();
+  }
+  EXPECT_EQ(slurp(fx.dir + "/afile"), "x");
+}
+
 TEST(ReportCli, WritesTheReportAndOneLineErrors) {
   const Fixture fx = make_run("report_cli");
   const test::CmdResult r = test::run_cli("report --run " + fx.dir);
