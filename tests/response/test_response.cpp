@@ -1152,11 +1152,14 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   const Eigen::RowVector3d shift(40.25, -17.5, 9.0);
   const Vertices input = (decode(w.colliding.row(0).transpose()).rowwise() + shift).eval();
   ASSERT_TRUE(exact_check(*w.exact, input).colliding);
-  write_obj(out + "/pose.obj", input, w.space->faces());
-  // stdout apart: a start code just outside the latent box gets a warning on stderr.
-  const test::BoundedResult r = test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " +
-                                                      w.detector_path + " --input " + out + "/pose.obj --out " +
-                                                      out + "/res --json");
+  // `resolve --input OUT/NAME.obj --out OUT/RES --json`, stdout apart: a start code just
+  // outside the latent box gets a warning on stderr.
+  auto resolve_input = [&](const Vertices& V, const std::string& name, const std::string& res) {
+    write_obj(out + "/" + name + ".obj", V, w.space->faces());
+    return test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                                 " --input " + out + "/" + name + ".obj --out " + out + "/" + res + " --json");
+  };
+  const test::BoundedResult r = resolve_input(input, "pose", "res");
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const nlohmann::json sum = nlohmann::json::parse(r.out);
   EXPECT_EQ(sum["poses"], 1);
@@ -1183,10 +1186,7 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   // decoded encoding, which lies the embedding error away), drift 0, no round run.
   const Vertices free = (w.poses[3].rowwise() + shift).eval();
   ASSERT_FALSE(exact_check(*w.exact, free).colliding);
-  write_obj(out + "/free.obj", free, w.space->faces());
-  const test::BoundedResult rf = test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " +
-                                                       w.detector_path + " --input " + out + "/free.obj --out " +
-                                                       out + "/resf --json");
+  const test::BoundedResult rf = resolve_input(free, "free", "resf");
   ASSERT_EQ(rf.status, 0) << rf.out << rf.err;
   const nlohmann::json fsum = nlohmann::json::parse(rf.out);
   EXPECT_EQ(fsum["free_start_rate"], 1.0);
