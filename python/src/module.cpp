@@ -354,8 +354,8 @@ py::object encode(const PyPoseSpace& s, const py::handle& vertices) {
   bool batch = false;
   const std::vector<Vertices> poses =
       vertices_from(as_array(vertices, "vertices"), "vertices", batch, s.space->reference().rows());
-  MatrixXfR Z;
-  {
+  MatrixXfR Z(0, s.space->latent_dim());  // an empty batch encodes to [0, L], as decode gives [0, #V, 3]
+  if (!poses.empty()) {
     py::gil_scoped_release nogil;
     Z = s.space->encode(poses);
   }

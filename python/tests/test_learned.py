@@ -321,6 +321,8 @@ def test_learned_errors(net, space, model, tmp_path):
         lcollision.Detector(str(tmp_path / "no_detector.pt"))
     with pytest.raises(ValueError):  # TopologyError: trained for another latent size
         lcollision.Detector(model[1], latent_dim=L + 1)
+    assert space.encode(np.zeros((0, space.num_vertices, 3))).shape == (0, L)  # empty batch
+    assert space.decode(np.zeros((0, L), dtype=np.float32)).shape == (0, space.num_vertices, 3)
     with pytest.raises(OSError, match="is a folder"):
         lcollision.Detector(str(tmp_path))
     with pytest.raises(ValueError, match="latent_dim: must be >= 0"):
