@@ -100,6 +100,13 @@ Faces faces_from(const py::handle& h, const std::string& arg) {
   if (a.ndim() != 2 || a.shape(1) != 3) bad(arg, "shape must be [F, 3], got " + shape_str(a));
   if (a.shape(0) == 0) bad(arg, "has no faces");
   require_contiguous(a, arg);
+  if (a.dtype().kind() == 'u' && a.dtype().itemsize() == 8) {
+    // uint64 beyond INT64_MAX would wrap to a negative int64 below: name the value as given.
+    const auto au = py::array_t<std::uint64_t, py::array::c_style>::ensure(a);
+    for (py::ssize_t k = 0; k < a.shape(0) * 3; ++k)
+      if (au.data()[k] > std::uint64_t(std::numeric_limits<int>::max()))
+        bad(arg, "index " + std::to_string(au.data()[k]) + " of face " + std::to_string(k / 3) + " out of range");
+  }
   const auto ai = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
   const std::int64_t* p = ai.data();
   Faces F(a.shape(0), 3);

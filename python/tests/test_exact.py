@@ -186,6 +186,8 @@ def test_bad_faces_and_reference():
         lcollision.SelfCollisionDetector(np.array([[0, 1, 9]]), V)
     with pytest.raises(ValueError, match="faces: index 9 out of range"):
         lcollision.SelfCollisionDetector(np.array([[0, 1, 9]])).check(V)
+    with pytest.raises(ValueError, match="faces: index 9223372036854775813 of face 0 out of range"):
+        lcollision.SelfCollisionDetector(np.array([[0, 1, 2**63 + 5]], dtype=np.uint64), V)
     with pytest.raises(ValueError, match="faces: must be C-contiguous"):
         lcollision.SelfCollisionDetector(np.asfortranarray(np.array([[0, 1, 2], [3, 4, 5]])), V)
     with pytest.raises(ValueError, match="faces: expected a numpy array"):
