@@ -196,18 +196,20 @@ void run_limits(bool json) {
   const Skeleton& s = body.skeleton();
   const JointLimits& L = body.limits();
   nlohmann::ordered_json all = nlohmann::ordered_json::array();
+  // Degrees rounded to 1e-9 (the limits are whole or tenth degrees stored in radians: the
+  // conversion back printed 119.99999999999999).
+  auto deg = [](double rad) { return std::round(rad * 180 / kPi * 1e9) / 1e9; };
   for (int b : L.movable()) {
     const JointLimit& l = L.bones[size_t(b)];
     if (json) {
       nlohmann::ordered_json j = {{"bone", s.bone(b).name}};
       for (int k = 0; k < 3; ++k)
-        j[std::string(1, "xyz"[k])] = {l.axis[size_t(k)].lo * 180 / kPi, l.axis[size_t(k)].hi * 180 / kPi};
+        j[std::string(1, "xyz"[k])] = {deg(l.axis[size_t(k)].lo), deg(l.axis[size_t(k)].hi)};
       all.push_back(j);
     } else {
       std::printf("%-14s", s.bone(b).name.c_str());
       for (int k = 0; k < 3; ++k)
-        std::printf("  %c [%7.1f, %6.1f]", "xyz"[k], l.axis[size_t(k)].lo * 180 / kPi,
-                    l.axis[size_t(k)].hi * 180 / kPi);
+        std::printf("  %c [%7.1f, %6.1f]", "xyz"[k], deg(l.axis[size_t(k)].lo), deg(l.axis[size_t(k)].hi));
       std::printf("\n");
     }
   }
