@@ -521,6 +521,11 @@ void run_resolve(ResolveCli c) {
     // An earlier run in DIR itself (one detector, or several): its files go first.
     make_output_folder(c.out, "--out");
     remove_earlier_run(c.out, run_inputs(c));
+    // Until the real summary replaces it, DIR/summary.json names this run's detector folders,
+    // so that a rerun after a kill finds them (their poses.pending.json lists the meshes).
+    nlohmann::ordered_json pending = {{"pending", true}, {"detectors", nlohmann::ordered_json::array()}};
+    for (const LoadedDetector& d : dets) pending["detectors"].push_back({{"dir", d.label}});
+    write_json((fs::path(c.out) / "summary.json").string(), pending);
   }
   for (const LoadedDetector& d : dets) {
     const std::string dir = (fs::path(c.out) / d.label).string();

@@ -891,10 +891,22 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   EXPECT_EQ(count_objs(out), 0);
   EXPECT_FALSE(fs::exists(out + "/poses.json"));
   for (const auto& d : multi["detectors"]) EXPECT_EQ(count_objs(out + "/" + d["dir"].get<std::string>()), 2);
+  // A several-detector run killed before its summary (simulated: the summary it writes first,
+  // one detector folder with its pending index): the next run removes those files too.
+  const nlohmann::json done = read_json(out + "/summary.json");
+  nlohmann::json killed = {{"pending", true}, {"detectors", nlohmann::json::array()}};
+  for (const auto& d : done["detectors"]) killed["detectors"].push_back({{"dir", d["dir"]}});
+  killed["detectors"].push_back({{"dir", "beta"}});
+  std::ofstream(out + "/summary.json") << killed.dump();
+  fs::create_directories(out + "/beta");
+  std::ofstream(out + "/beta/poses.pending.json") << R"(["5"])";
+  std::ofstream(out + "/beta/5_in.obj") << "v 0 0 0\n";
   const CmdResult r6 = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
                            " --random 1 --seed 12 --out " + out + " --json");
+  EXPECT_FALSE(fs::exists(out + "/beta"));
   ASSERT_EQ(r6.status, 0) << r6.out;
   for (const auto& d : multi["detectors"]) EXPECT_FALSE(fs::exists(out + "/" + d["dir"].get<std::string>()));
+  EXPECT_EQ(done["detectors"].size(), 3u);
   EXPECT_EQ(count_objs(out), 2);
   EXPECT_TRUE(fs::exists(out + "/notes.txt"));
   // Option errors name the option, before any start is drawn.
