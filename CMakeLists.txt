@@ -35,6 +35,7 @@ add_library(lcol_core
   src/mesh/errors.cpp
   src/mesh/json_file.cpp
   src/mesh/atomic_file.cpp
+  src/mesh/output_lock.cpp
   src/mesh/io.cpp
   src/mesh/family.cpp
   src/mesh/adjacency.cpp

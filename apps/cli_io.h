@@ -17,6 +17,7 @@
 #include <system_error>
 #include <vector>
 
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 
 namespace lcol::cli {
@@ -35,6 +36,10 @@ inline std::string percent_text(double v, int digits = 2) {
   std::snprintf(b, sizeof b, "%.*f%%", digits, 100 * v);
   return b;
 }
+
+// The lock of a file output (mesh/output_lock.h), its folder created first when missing: held
+// by the caller for the run, so that a second run writing the same file is refused.
+inline OutputLock lock_output_file(const std::string& path);
 
 // Creates `dir` and its parents if missing. Throws IoError, what() "DIR: cannot create the
 // output folder[ for WHAT]: REASON", when it cannot (a file of that name exists, a parent is a
@@ -63,6 +68,12 @@ inline void make_output_folder(const std::string& dir, const std::string& what =
   fs::create_directories(dir, ec);
   if (ec) throw IoError(dir, label + ": " + ec.message());
   if (!fs::is_directory(dir, ec)) throw IoError(dir, label + ": it is not a folder");
+}
+
+inline OutputLock lock_output_file(const std::string& path) {
+  const std::filesystem::path p(path);
+  if (p.has_parent_path()) make_output_folder(p.parent_path().string(), "--out");
+  return OutputLock(path);
 }
 
 // An output file that the command (re)writes when it finishes, checked before any work:

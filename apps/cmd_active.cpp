@@ -83,6 +83,7 @@ void run_active(ActiveCli& c) {
     check_detector_file_model(o.det.teacher, c.model, dims.latent_dim, dims.z0);
     check_detector_file_model(o.det.init, c.model, dims.latent_dim, dims.z0);
   }
+  const OutputLock out_lock = lock_output_file(c.out);  // another run into the same --out is refused
   const ActiveSummary s = active_learning(c.model, c.out, o);
   end_stage();
   if (c.json) {

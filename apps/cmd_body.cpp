@@ -19,6 +19,7 @@
 
 #include "body/body.h"
 #include "cli_checks.h"
+#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
 #include "mesh/json_file.h"
 #include "cli_io.h"
@@ -84,6 +85,7 @@ void run_sample(const SampleOptions& o) {
   const fs::path dir(o.out);
   const Body body = load_body(o.vertices);  // bad --vertices: refused before the folder is made
   make_output_folder(o.out, "--out");
+  const OutputLock out_lock(o.out);  // another run into the folder is refused (counts would race)
 
   // The folder's manifest: one seed and resolution per folder.
   nlohmann::ordered_json manifest = {{"generator", "lcollision body sample"},

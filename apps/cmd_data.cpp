@@ -180,6 +180,7 @@ void register_data(CLI::App& app) {
     cmd->add_option("shards", *shards, "shard files")->required();
     cmd->callback([out, shards] {
       check_output_file(*out, "--out", *shards, kHdf5Magic, "an HDF5 samples file");
+      const OutputLock out_lock = lock_output_file(*out);
       merge_samples(*shards, *out);
       const SamplesInfo in = read_samples_info(*out);
       std::printf("%s: %lld samples from %zu shards\n", out->c_str(), (long long)in.total,

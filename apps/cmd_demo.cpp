@@ -28,6 +28,7 @@
 #include "cli_io.h"
 #include "cli_main.h"
 #include "commands.h"
+#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
 #include "mesh/errors.h"
 
@@ -128,6 +129,7 @@ void run_demo(const DemoCli& c) {
   const fs::path dir(c.out);
   std::error_code ec;
   make_output_folder(c.out, "--out");
+  const OutputLock out_lock(c.out);  // a second demo into the folder is refused (its stages would race)
   auto path = [&](const char* name) { return (dir / name).string(); };
   // The settings are part of the run: a rerun with other ones in the same folder is refused
   // (the stages would resume with mixed settings otherwise).

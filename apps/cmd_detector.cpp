@@ -141,6 +141,7 @@ void run_train(TrainCli c) {
   apply_architecture(c.arch, c.det);
   const ModelDims dims = model_dims(c.model);
   check_output_file(c.out, "--out", {c.data}, kTorchMagic, "a detector file");
+  const OutputLock out_lock = lock_output_file(c.out);  // another run training into it is refused
   check_detector_file_model(c.det.init, c.model, dims.latent_dim, dims.z0);
   check_detector_file_model(c.det.teacher, c.model, dims.latent_dim, dims.z0);
   if (c.distill_given && c.det.teacher.empty())
@@ -391,6 +392,7 @@ struct EnsembleCli {
 void run_ensemble(const EnsembleCli& c) {
   const ModelDims dims = model_dims(c.model);
   check_output_file(c.out, "--out", c.detectors, kTorchMagic, "a detector file");
+  const OutputLock out_lock = lock_output_file(c.out);
   for (size_t i = 0; i < c.detectors.size(); ++i)
     for (size_t j = 0; j < i; ++j) {
       std::error_code ec;

@@ -12,6 +12,7 @@
 #include "cli_checks.h"
 #include "cli_io.h"
 #include "commands.h"
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
 #include "mesh/io.h"
@@ -61,6 +62,7 @@ void run_train(const TrainOptions& o) {
   for (size_t i = 0; i < X.size(); ++i) S.row(Eigen::Index(i)) = scaling.scale(X[i]).transpose();
 
   make_output_folder(o.out, "--out");
+  const OutputLock out_lock(o.out);  // another run training into the folder is refused
   Progress progress("train-embedding", (long long)(o.emb.epochs1 + o.emb.epochs2), "epochs");
   double last_loss[3] = {0, 0, 0};
   BilevelEmbedding emb = BilevelEmbedding::train(
@@ -133,6 +135,7 @@ struct SampleOptions {
 void run_sample(const SampleOptions& o) {
   const PoseSpace space = PoseSpace::load(o.model);
   make_output_folder(o.out, "--out");
+  const OutputLock out_lock(o.out);
   const MatrixXfR Z = space.box().sample(o.seed, 0, o.count);
   const std::vector<Vertices> meshes = space.decode(Z);
   for (size_t i = 0; i < meshes.size(); ++i) {

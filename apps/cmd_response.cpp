@@ -24,6 +24,7 @@
 #include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
+#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
@@ -414,16 +415,21 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: --min-threshold (" + std::to_string(c.opt.min_threshold) +
                           ") must be at most --threshold (" + std::to_string(c.opt.threshold) + ")");
   set_detector_threads(c.threads);
-  const PoseSpace space = PoseSpace::load(c.model);
+  ModelFingerprint model_fp;
+  const PoseSpace space = PoseSpace::load(c.model, model_fp);
   std::vector<LoadedDetector> dets;
   for (const std::string& path : c.detectors) {
     LoadedDetector d{path, detector_label(path, dets),
                      CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0())};
-    check_detector_model(d.net, path, c.model);
+    check_detector_model(d.net, path, c.model, &model_fp);
     dets.push_back(std::move(d));
   }
   const auto exact = make_exact_detector(space.faces(), space.reference());
   const int L = space.latent_dim();
+  // Another run writing the same folder is refused before any work (two runs mixed their
+  // meshes under one poses.json).
+  make_output_folder(c.out, "--out");
+  const OutputLock out_lock(c.out);
 
   std::vector<Start> starts;
   long long draws = 0;

@@ -120,10 +120,12 @@ inline std::string widths_string(const std::vector<int>& v) {
 // A detector trained on another model's codes (same sizes, other embedding) would answer
 // silently for meaningless codes: refuse it when it records its model (detectors saved before
 // the fingerprint was stored have none and are taken on trust).
+// `known`: the model's fingerprints as read with it (PoseSpace::load(dir, fingerprint)); else
+// they are read from the folder here.
 inline void check_detector_model(const CollisionDetectorNet& net, const std::string& detector_path,
-                                 const std::string& model_dir) {
+                                 const std::string& model_dir, const ModelFingerprint* known = nullptr) {
   if (net.model_fingerprint().empty()) return;
-  const ModelFingerprint f = model_fingerprints(model_dir);
+  const ModelFingerprint f = known ? *known : model_fingerprints(model_dir);
   if (!f.matches(net.model_fingerprint()))
     throw InvalidArgument(detector_path + ": trained for another model (fingerprint " +
                           net.model_fingerprint() + ", " + model_dir + " has " + f.current +

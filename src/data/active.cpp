@@ -319,12 +319,12 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
     const fs::path parent = fs::path(*f).parent_path();
     if (!parent.empty()) fs::create_directories(parent, ec);
   }
-  const PoseSpace space = PoseSpace::load(model_dir);
+  ModelFingerprint model_fp;
+  const PoseSpace space = PoseSpace::load(model_dir, model_fp);
   const int L = space.latent_dim(), K = space.embedding().z0();
   const std::string samples_path = o.samples_out.empty() ? out + ".samples.h5" : o.samples_out;
   // A run resumed from before session 22 keeps the fingerprint its files record (the checks
   // below report a damaged or foreign file; this peek only picks the fingerprint).
-  const ModelFingerprint model_fp = model_fingerprints(model_dir);
   std::string fingerprint = model_fp.current;
   {
     std::error_code peek;

@@ -4,6 +4,7 @@
 #include <tbb/task_arena.h>
 
 #include <dlfcn.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <chrono>
@@ -117,8 +118,8 @@ void check_model_matches(const std::string& data, const SamplesInfo& in, const P
 
 AugmentSummary augment_samples(const std::string& model_dir, const std::string& out,
                                const AugmentOptions& o) {
-  const ModelFingerprint fingerprint = model_fingerprints(model_dir);
-  const PoseSpace space = PoseSpace::load(model_dir);
+  ModelFingerprint fingerprint;
+  const PoseSpace space = PoseSpace::load(model_dir, fingerprint);
   SamplesInfo want = expected_info(o, space.latent_dim(), space.embedding().z0(),
                                    int(space.reference().rows()), fingerprint.current);
   std::error_code ec;
@@ -143,6 +144,16 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
     file.commit();
     file = SamplesFile::open(out, true);
   }
+  // The file at `out` now is the one written: deleted or replaced meanwhile, the run must not
+  // report its labels as saved (they went to an unlinked file).
+  struct stat written {};
+  const bool known = ::stat(out.c_str(), &written) == 0;
+  auto check_still_there = [&] {
+    struct stat now {};
+    if (known && (::stat(out.c_str(), &now) != 0 || now.st_ino != written.st_ino || now.st_dev != written.st_dev))
+      throw IoError(out, "was deleted or replaced while this run wrote it: the samples computed are not in "
+                         "it; rerun augment");
+  };
   AugmentSummary sum;
   sum.first = want.first;
   sum.rows = want.rows;
@@ -185,6 +196,7 @@ AugmentSummary augment_samples(const std::string& model_dir, const std::string& 
   }
   sum.complete = sum.resumed_at + sum.computed == want.rows;
   file.commit();
+  check_still_there();
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
 }
@@ -360,8 +372,8 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   for (std::int64_t i = a; i < b; ++i)
     if (!done[size_t(i - in.first)])
       throw InvalidArgument(data + ": sample " + std::to_string(i) + " is not done yet");
-  const ModelFingerprint fingerprint = model_fingerprints(model_dir);
-  const PoseSpace space = PoseSpace::load(model_dir);
+  ModelFingerprint fingerprint;
+  const PoseSpace space = PoseSpace::load(model_dir, fingerprint);
   check_model_matches(data, in, space, fingerprint, model_dir);
   SampleRows rows;
   file.read_rows(a - in.first, b - a, rows, false);

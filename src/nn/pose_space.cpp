@@ -1,6 +1,7 @@
 #include "nn/pose_space.h"
 
 #include <algorithm>
+#include <iterator>
 #include <tbb/parallel_for.h>
 
 #include <cstring>
@@ -136,6 +137,25 @@ LatentBox LatentBox::load(const std::string& model_dir) {
   const std::string js = model_dir + "/model.json";
   if (!std::ifstream(js)) throw IoError(js, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
   return box_from_json(read_json_file(js), js);
+}
+
+PoseSpace PoseSpace::load(const std::string& dir, ModelFingerprint& fingerprint) {
+  auto meta_bytes = [&] {
+    std::ifstream in(dir + "/model.json", std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const ModelFingerprint before = model_fingerprints(dir);
+    const std::string meta = meta_bytes();
+    PoseSpace space = load(dir);
+    const ModelFingerprint after = model_fingerprints(dir);
+    if (before.current == after.current && meta == meta_bytes()) {
+      fingerprint = before;
+      return space;
+    }
+  }
+  throw IoError(dir, "the model folder changed while it was read (another train-embedding writing it?); "
+                     "rerun when it is done");
 }
 
 PoseSpace PoseSpace::load(const std::string& dir) {

@@ -14,6 +14,7 @@
 
 #include "acap/features.h"
 #include "nn/embedding.h"
+#include "nn/fingerprint.h"
 
 namespace lcol {
 
@@ -40,6 +41,12 @@ class PoseSpace {
   // Loads a model folder; throws IoError/ParseError/Error on missing or damaged files and
   // TopologyError when the parts disagree.
   static PoseSpace load(const std::string& model_dir);
+  // load() with the folder's fingerprints (nn/fingerprint.h), read so that the two belong
+  // together: the fingerprints and model.json are read before and after the load, and a
+  // folder that changed meanwhile (another train-embedding writing it) is read again, up to 3
+  // times, then IoError. A plain load() followed by model_fingerprints() could pair one
+  // model's fingerprint with another's weights.
+  static PoseSpace load(const std::string& model_dir, ModelFingerprint& fingerprint);
   // Writes the folder (each file atomically).
   void save(const std::string& model_dir, const std::string& extra_json = "{}") const;
 

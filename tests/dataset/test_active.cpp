@@ -18,6 +18,7 @@
 #include "collision/contacts.h"
 #include "data/active.h"
 #include "data/samples.h"
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
@@ -914,6 +915,17 @@ TEST(Cli, OutputsNeverReplaceInputsAndBadRunsWriteNothing) {
   EXPECT_EQ(bytes(dir + "/notes.txt"), "my notes\n");
   test::expect_one_line_error("merge --out " + dir + "/notes.txt " + samples, "merge --out a text file");
   EXPECT_EQ(bytes(dir + "/notes.txt"), "my notes\n");
+  // An output another run is writing (its lock held here) is refused before any work, for a
+  // file (train-detector, active, merge, ensemble) as for a folder (train-embedding).
+  {
+    const OutputLock held(dir + "/busy.pt");
+    test::expect_one_line_error(train + "--out " + dir + "/busy.pt", "--out in use");
+    EXPECT_NE(test::run_cli(train + "--out " + dir + "/busy.pt").out.find("in use by another run"), std::string::npos);
+    test::expect_one_line_error("active --model " + m + " --budget 40 --rounds 1 --seed 2 --candidates 100 --epochs 1 "
+                                "--out " + dir + "/busy.pt", "active --out in use");
+    EXPECT_FALSE(fs::exists(dir + "/busy.pt.checkpoint"));
+    EXPECT_FALSE(fs::exists(dir + "/busy.pt"));
+  }
   // A detector of this model; then a copy of the model in other units (another fingerprint).
   ASSERT_EQ(test::run_cli(train + "--out " + dir + "/d.pt").status, 0);
   const std::string other = dir + "/model_x2";

@@ -577,6 +577,26 @@ TEST(Errors, BadInputsAreTypedErrors) {
   EXPECT_NE(killed, before);
   EXPECT_THROW(augment_samples(model_dir(), dir + "/killed.h5", other), InvalidArgument);
   EXPECT_EQ(bytes(dir + "/killed.h5"), killed);
+  {
+    // The output deleted, or replaced by another file, while the run writes it: an IoError, not
+    // a success whose labels went to an unlinked file.
+    AugmentOptions del = o;
+    del.samples = 64;
+    del.on_block = [&](std::int64_t, std::int64_t) {
+      fs::remove(dir + "/gone.h5");
+      return true;
+    };
+    EXPECT_THROW(augment_samples(model_dir(), dir + "/gone.h5", del), IoError);
+    AugmentOptions swap = del;
+    swap.on_block = [&](std::int64_t done, std::int64_t) {
+      if (done == 16) {  // another file moved into its place
+        fs::copy_file(dir + "/s.h5", dir + "/other.h5", fs::copy_options::overwrite_existing);
+        fs::rename(dir + "/other.h5", dir + "/swapped.h5");
+      }
+      return true;
+    };
+    EXPECT_THROW(augment_samples(model_dir(), dir + "/swapped.h5", swap), IoError);
+  }
   // Bad options.
   other = o;
   other.shard_index = 2;

@@ -151,6 +151,14 @@ TEST(Embedding, LevelTwoImprovesOnLevelOneAndPoseSpaceRoundTrips) {
   space.save(dir);
   const PoseSpace back = PoseSpace::load(dir);
   EXPECT_EQ(back.latent_dim(), space.latent_dim());
+  {
+    // Loaded with its fingerprints: the folder's, as read alone.
+    ModelFingerprint fp;
+    const PoseSpace again = PoseSpace::load(dir, fp);
+    EXPECT_EQ(fp.current, model_fingerprints(dir).current);
+    EXPECT_EQ(fp.legacy, model_fingerprints(dir).legacy);
+    EXPECT_EQ(again.decode_one(space.box().sample(3, 0, 1).data()), back.decode_one(space.box().sample(3, 0, 1).data()));
+  }
   const MatrixXfR S = space.box().sample(3, 0, 5);
   const auto a = space.decode(S), b = back.decode(S);
   ASSERT_EQ(a.size(), 5u);

@@ -19,6 +19,7 @@
 #include "../common/temp_dir.h"
 #include "../common/tube_model.h"
 #include "exact_reference.h"
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
 #include "nn/detector.h"
@@ -909,6 +910,15 @@ TEST(Cli, ResolveRandomWritesMeshesAndSummaries) {
   EXPECT_EQ(done["detectors"].size(), 3u);
   EXPECT_EQ(count_objs(out), 2);
   EXPECT_TRUE(fs::exists(out + "/notes.txt"));
+  // A folder another run is writing (its lock held here) is refused, left as it was.
+  {
+    const OutputLock held(out);
+    const CmdResult busy = cli("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                               " --random 1 --seed 12 --out " + out);
+    EXPECT_NE(busy.status, 0);
+    EXPECT_NE(busy.out.find("in use by another run"), std::string::npos) << busy.out;
+    EXPECT_EQ(count_objs(out), 2);
+  }
   // Option errors name the option, before any start is drawn.
   for (const std::string bad : {"--rounds 0", "--fallback-steps 0", "--refine-steps 61", "--threshold 1",
                                  "--min-threshold 0", "--max-iterations 0"}) {
