@@ -44,6 +44,13 @@ namespace {
   throw py::value_error(arg + ": " + what);
 }
 
+// A path from Python may hold a NUL byte, which the file system would read as its end (the
+// message then named a shorter path): refused, naming the argument.
+const std::string& path_arg(const std::string& path, const std::string& arg) {
+  if (path.find('\0') != std::string::npos) bad(arg, "contains a NUL byte");
+  return path;
+}
+
 std::string shape_str(const py::array& a) {
   std::string s = "[";
   for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
@@ -521,6 +528,7 @@ PYBIND11_MODULE(_lcollision, m) {
       .def_property_readonly("faces", [](const PyDetector& d) { return faces_to_numpy(d.F); });
 
   m.def("read_mesh", [](const std::string& path) {
+        path_arg(path, "path");
         TriMesh t;
         {
           py::gil_scoped_release nogil;
@@ -529,6 +537,7 @@ PYBIND11_MODULE(_lcollision, m) {
         return py::make_tuple(vertices_to_numpy(t.V), faces_to_numpy(t.F));
       }, py::arg("path"), "OBJ/PLY/OFF file -> (vertices float64 [#V, 3], faces int64 [F, 3])");
   m.def("load_family", [](const std::string& folder) {
+        path_arg(folder, "folder");
         MeshFamily f;
         {
           py::gil_scoped_release nogil;
@@ -549,6 +558,7 @@ PYBIND11_MODULE(_lcollision, m) {
   py::class_<PyPoseSpace, std::shared_ptr<PyPoseSpace>>(m, "PoseSpace",
                                                       "Learned pose space (stage 1 model folder).")
       .def(py::init([](const std::string& dir) {
+             path_arg(dir, "model_dir");
              auto s = std::make_shared<PyPoseSpace>();
              {
                py::gil_scoped_release nogil;
@@ -594,6 +604,7 @@ PYBIND11_MODULE(_lcollision, m) {
       .def(py::init([](const std::string& path, int latent_dim, int z0) {
              if (latent_dim < 0) bad("latent_dim", "must be >= 0 (0: any), got " + std::to_string(latent_dim));
              if (z0 < 0) bad("z0", "must be >= 0 (0: any), got " + std::to_string(z0));
+             path_arg(path, "path");
              PyNet n;
              {
                py::gil_scoped_release nogil;

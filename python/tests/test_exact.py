@@ -205,3 +205,7 @@ def test_io_errors(tmp_path):
     bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
     with pytest.raises(ValueError, match="bad.obj"):
         lcollision.read_mesh(str(bad))
+    with pytest.raises(ValueError, match="path: contains a NUL byte"):  # not a shorter path
+        lcollision.read_mesh(str(bad) + "\0.txt")
+    with pytest.raises(ValueError, match="folder: contains a NUL byte"):
+        lcollision.load_family(str(tmp_path) + "\0x")

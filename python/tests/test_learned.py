@@ -323,6 +323,10 @@ def test_learned_errors(net, space, model, tmp_path):
         lcollision.Detector(model[1], latent_dim=L + 1)
     assert space.encode(np.zeros((0, space.num_vertices, 3))).shape == (0, L)  # empty batch
     assert space.decode(np.zeros((0, L), dtype=np.float32)).shape == (0, space.num_vertices, 3)
+    with pytest.raises(ValueError, match="path: contains a NUL byte"):
+        lcollision.Detector(model[1] + "\0.extra")
+    with pytest.raises(ValueError, match="model_dir: contains a NUL byte"):
+        lcollision.PoseSpace(model[0] + "\0x")
     with pytest.raises(OSError, match="is a folder"):
         lcollision.Detector(str(tmp_path))
     with pytest.raises(ValueError, match="latent_dim: must be >= 0"):
