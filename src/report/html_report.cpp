@@ -1239,6 +1239,11 @@ ReportSummary write_report(const ReportOptions& o) {
   }
 
   ReportSummary res;
+  // A resolve run writing resolve/ now (or killed there): say so, rather than only "missing".
+  if (run.exists("resolve/poses.pending.json"))
+    res.warnings.push_back("resolve/ is being written by a resolve run, or one was killed there "
+                           "(resolve/poses.pending.json): its section is left out or from the earlier "
+                           "run; rerun report when that run has finished");
   // ---- meshes: resolved poses and the domains ----
   std::vector<Topology> topos;
   std::vector<ShownPose> shown;

@@ -503,6 +503,13 @@ TEST(Report, RunFilesCannotActInThePage) {
   EXPECT_EQ(write_report(ob).poses_shown, 1);
   h = slurp(bad_name + "/report/data.js");
   EXPECT_TRUE(has(h, "\xef\xbf\xbd"));
+  // A resolve run writing resolve/ meanwhile (its pending index): a warning says so.
+  EXPECT_TRUE(write_report(o).warnings.empty());
+  put(fx.dir + "/resolve/poses.pending.json", "[\"0\"]");
+  const ReportSummary sp = write_report(o);
+  ASSERT_EQ(sp.warnings.size(), 1u);
+  EXPECT_TRUE(has(sp.warnings[0], "being written by a resolve run")) << sp.warnings[0];
+  fs::remove(fx.dir + "/resolve/poses.pending.json");
   // A number beyond double.
   put(fx.dir + "/evaluate.json", "{\"classify\": 1e400}");
   try {
