@@ -131,14 +131,28 @@ void run_sample(const SampleOptions& o) {
   const PoseSampler sampler = body.sampler(o.seed);
   std::unique_ptr<SelfCollisionDetector> det;
   if (o.check) det = std::make_unique<SelfCollisionDetector>(body.faces(), body.rest());
-  std::atomic<long long> written{0}, skipped{0}, colliding{0};
+  std::atomic<long long> written{0}, skipped{0}, colliding{0}, rewritten{0};
   Progress progress("sampling", o.count, "poses");
   auto work = [&] {
     tbb::parallel_for(0LL, o.count, [&](long long i) {
       const std::string path = pose_file(dir, i);
-      const bool exists = fs::exists(path);
+      bool exists = fs::exists(path);
       if (!exists || det) {
         const Vertices V = body.skin(sampler.sample(std::uint64_t(i)).pose);
+        if (exists && det) {
+          // With --check the pose is made anyway: a kept file that is not it (damaged or edited
+          // since; OBJ keeps doubles exactly) is written again, so --check speaks of the files.
+          bool same = false;
+          try {
+            const TriMesh m = read_obj(path);
+            same = m.F == body.faces() && m.V == V;
+          } catch (const Error&) {
+          }
+          if (!same) {
+            exists = false;
+            ++rewritten;
+          }
+        }
         if (!exists) {
           write_obj(path, V, body.faces());
           ++written;
@@ -168,6 +182,7 @@ void run_sample(const SampleOptions& o) {
   std::printf("%s: %lld poses (%lld written, %lld already there", o.out.c_str(), o.count, written.load(),
               skipped.load());
   if (removed) std::printf(", %lld beyond --count removed", removed);
+  if (rewritten) std::printf(", %lld of them damaged or changed and written again", rewritten.load());
   std::printf("), %d vertices, %ld faces, seed %llu\n", body.num_vertices(), long(body.faces().rows()),
               (unsigned long long)o.seed);
   if (det)
@@ -247,7 +262,8 @@ void register_body(CLI::App& app) {
   sample->add_option("--out", so->out, "output folder")->required();
   sample->add_flag("--check", so->check,
                    "also run the exact self-collision detector on every pose and print the "
-                   "share that self-collides");
+                   "share that self-collides (a kept pose file that is not the pose, damaged "
+                   "or edited, is written again)");
   sample->add_option("--threads", so->threads, "worker threads (default: all cores)")
       ->check(non_negative_integer());
   sample->callback([so] { run_sample(*so); });

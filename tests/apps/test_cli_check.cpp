@@ -333,6 +333,14 @@ TEST(CliCheck, BodySampleFolderHoldsExactlyCountPoses) {
   r = run("body sample --count 3 --seed 5 --out " + out + " --threads 2");
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_EQ(bytes(out + "/pose_00002.obj"), p2);  // the same pose again, whatever the threads
+  // A kept pose file damaged since: --check (which makes every pose anyway) writes it again.
+  const std::string p1 = bytes(out + "/pose_00001.obj");
+  write_text(out + "/pose_00001.obj", p1.substr(0, p1.size() / 2));
+  r = run("body sample --count 3 --seed 5 --out " + out + " --check");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("1 written, 2 already there, 1 of them damaged or changed and written again"),
+            std::string::npos) << r.out;
+  EXPECT_EQ(bytes(out + "/pose_00001.obj"), p1);
   const std::string manifest = bytes(out + "/body_sample.json");
   expect_one_line_error("body sample --count 1 --seed 6 --out " + out);
   EXPECT_EQ(bytes(out + "/body_sample.json"), manifest);
