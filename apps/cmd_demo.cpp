@@ -179,7 +179,7 @@ void run_demo(const DemoCli& c) {
       {"stage1", "ACAP features and the bilevel autoencoder (stage 1)",
        {"train-embedding", "--family", path("poses"), "--out", path("model"), "--z0", "10",
         "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed, "--holdout-every", "10",
-        "--threads", "1", "--json"},
+        "--unit-mm", "100", "--threads", "1", "--json"},
        path("embedding.json"), path("embedding.json"),
        {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
       {"domains", "the soft domain decomposition (paper Figure 2)",

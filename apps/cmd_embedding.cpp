@@ -30,14 +30,15 @@ struct TrainOptions {
   std::string family, out, reference;
   EmbeddingOptions emb;
   int holdout_every = 0;
+  double unit_mm = 1000;  // millimetres per mesh unit, for the *_mm errors (1000: metres)
   bool json = false;
 };
 
-nlohmann::ordered_json errors_json(const ReconstructionErrors& e) {
+nlohmann::ordered_json errors_json(const ReconstructionErrors& e, double unit_mm) {
   return {{"poses", e.poses},
-          {"level1_mm", 1e3 * e.level1},
-          {"bilevel_mm", 1e3 * e.bilevel},
-          {"pca_mm", 1e3 * e.pca}};
+          {"level1_mm", unit_mm * e.level1},
+          {"bilevel_mm", unit_mm * e.bilevel},
+          {"pca_mm", unit_mm * e.pca}};
 }
 
 void run_train(const TrainOptions& o) {
@@ -104,10 +105,11 @@ void run_train(const TrainOptions& o) {
       {"mean_max_attention", mean_max},
       {"final_loss_level1", last_loss[1]},
       {"final_loss_level2", last_loss[2]},
-      {"train", errors_json(ev.train)},
-      {"heldout", ev.heldout.poses > 0 ? nlohmann::json(errors_json(ev.heldout)) : nlohmann::json()},
+      {"train", errors_json(ev.train, o.unit_mm)},
+      {"heldout", ev.heldout.poses > 0 ? nlohmann::json(errors_json(ev.heldout, o.unit_mm)) : nlohmann::json()},
       {"seconds", seconds},
-      {"units", "mm assumes the meshes are in metres"}};
+      {"unit_mm", o.unit_mm},
+      {"units", "*_mm: RMS vertex errors in mesh units x unit_mm (--unit-mm; 1000: meshes in metres)"}};
   nlohmann::ordered_json extra = {{"training_files", train_files}, {"report", report}};
   space.save(o.out, extra.dump());
   std::error_code ec;
@@ -119,10 +121,10 @@ void run_train(const TrainOptions& o) {
                 space.latent_dim(), seconds);
     std::printf("  RMS vertex error (mm)   level 1   bilevel   PCA(%d)\n", ev.pca_dims);
     std::printf("  train   (%3d poses)    %7.3f   %7.3f   %7.3f\n", ev.train.poses,
-                1e3 * ev.train.level1, 1e3 * ev.train.bilevel, 1e3 * ev.train.pca);
+                o.unit_mm * ev.train.level1, o.unit_mm * ev.train.bilevel, o.unit_mm * ev.train.pca);
     if (ev.heldout.poses)
       std::printf("  held out (%3d poses)   %7.3f   %7.3f   %7.3f\n", ev.heldout.poses,
-                  1e3 * ev.heldout.level1, 1e3 * ev.heldout.bilevel, 1e3 * ev.heldout.pca);
+                  o.unit_mm * ev.heldout.level1, o.unit_mm * ev.heldout.bilevel, o.unit_mm * ev.heldout.pca);
   }
 }
 
@@ -196,6 +198,11 @@ void register_embedding(CLI::App& app) {
                     "leave every K-th pose out of training and report its reconstruction (0: none)")
       ->capture_default_str()
       ->check(cli::non_negative_integer());
+  train->add_option("--unit-mm", t->unit_mm,
+                    "millimetres per mesh unit, for the reported errors (1000: metres, as SCAPE and "
+                    "samba; the built-in body is in decimetres: 100)")
+      ->capture_default_str()
+      ->check(cli::positive_number());
   train->add_flag("--json", t->json, "print the report as JSON");
   train->callback([t] { run_train(*t); });
 

@@ -31,6 +31,9 @@ for p in poses:
         assert p["pairs_after"] == 0 and p["energy_after"] == 0, p
     assert p["pairs_before"] > 0, p
 assert s["certified_rate"] == rs["certified_rate"]
+# Stage-1 errors in mm of the decimetre body (--unit-mm 100), not as if it were in metres.
+emb = json.load(open(os.path.join(run, "embedding.json")))
+assert emb["unit_mm"] == 100, emb
 html = open(os.path.join(run, "report", "index.html")).read()
 assert "<html" in html.lower() and "three" in html.lower()
 print("demo outputs ok: classify %.3f, certified %.2f" % (ev["classify"], rs["certified_rate"]))
