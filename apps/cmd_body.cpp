@@ -19,8 +19,8 @@
 
 #include "body/body.h"
 #include "cli_checks.h"
-#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
+#include "mesh/output_lock.h"
 #include "mesh/json_file.h"
 #include "cli_io.h"
 #include "collision/self_collision.h"
@@ -121,7 +121,8 @@ void run_sample(const SampleOptions& o) {
     if (n.size() < 14 || n.rfind("pose_", 0) != 0 || e.path().extension() != ".obj") continue;
     const std::string digits = n.substr(5, n.size() - 9);
     if (digits.size() > 18 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
-    if (std::stoll(digits) >= o.count && pose_file(dir, std::stoll(digits)) == e.path().string()) {
+    const long long index = std::stoll(digits);
+    if (index >= o.count && pose_file(dir, index) == e.path().string()) {
       fs::remove(e.path());
       ++removed;
     }

@@ -28,8 +28,8 @@
 #include "cli_io.h"
 #include "cli_main.h"
 #include "commands.h"
-#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 
 namespace fs = std::filesystem;

@@ -24,8 +24,8 @@
 #include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
-#include "mesh/output_lock.h"
 #include "mesh/atomic_file.h"
+#include "mesh/output_lock.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
 #include "mesh/io.h"
@@ -142,6 +142,9 @@ struct LoadedDetector {
 // it is writing, so that the meshes of a run killed before its poses.json can be found.
 constexpr const char* kPendingIndex = "poses.pending.json";
 
+// A name usable as a file stem or folder inside the output folder: not empty, ".", ".." or a path.
+bool plain_name(const std::string& s) { return !s.empty() && s.find('/') == std::string::npos && s != "." && s != ".."; }
+
 // The ids an index file (poses.json: [{"id": ...}, ...]; poses.pending.json: ["id", ...])
 // lists, or none when it is missing or not such a file. Ids that are no plain file stem are
 // skipped.
@@ -160,9 +163,7 @@ std::vector<std::string> listed_ids(const fs::path& index) {
   for (const auto& p : old) {
     const nlohmann::json* id = p.is_object() && p.contains("id") ? &p["id"] : &p;
     if (!id->is_string()) continue;
-    const std::string s = id->get<std::string>();
-    if (s.empty() || s.find('/') != std::string::npos || s == "." || s == "..") continue;
-    ids.push_back(s);
+    if (plain_name(id->get<std::string>())) ids.push_back(id->get<std::string>());
   }
   return ids;
 }
@@ -194,16 +195,17 @@ void remove_earlier_run(const std::string& dir, const std::vector<std::string>& 
     remove(d / (id + "_out.obj"));
   }
   // An earlier run with several detectors: DIR/<label>/ each, listed in DIR/summary.json.
+  bool several = false;
   try {
     if (fs::is_regular_file(d / "summary.json", ec)) {
       std::ifstream in(d / "summary.json");
       const nlohmann::json sum = nlohmann::json::parse(in);
-      if (sum.is_object() && sum.contains("detectors") && sum["detectors"].is_array())
+      several = sum.is_object() && sum.contains("detectors") && sum["detectors"].is_array();
+      if (several)
         for (const auto& e : sum["detectors"]) {
           if (!e.is_object() || !e.contains("dir") || !e["dir"].is_string()) continue;
           const std::string sub = e["dir"].get<std::string>();
-          if (sub.empty() || sub.find('/') != std::string::npos || sub == "." || sub == "..") continue;
-          if (!fs::is_directory(d / sub, ec)) continue;
+          if (!plain_name(sub) || !fs::is_directory(d / sub, ec)) continue;
           remove_earlier_run((d / sub).string(), keep);
           if (fs::is_empty(d / sub, ec)) fs::remove(d / sub, ec);
         }
@@ -211,7 +213,8 @@ void remove_earlier_run(const std::string& dir, const std::vector<std::string>& 
   } catch (const std::exception&) {
     // Not a resolve summary: left as it is.
   }
-  if (ids.empty() && !fs::is_regular_file(d / "summary.json", ec)) return;
+  // Only a resolve run's own files go: a summary.json or poses.json of something else stays.
+  if (ids.empty() && !several) return;
   for (const char* f : {"poses.json", kPendingIndex, "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg"})
     remove(d / f);
 }
@@ -525,7 +528,6 @@ void run_resolve(ResolveCli c) {
   all["detectors"] = nlohmann::ordered_json::array();
   {
     // An earlier run in DIR itself (one detector, or several): its files go first.
-    make_output_folder(c.out, "--out");
     remove_earlier_run(c.out, run_inputs(c));
     // Until the real summary replaces it, DIR/summary.json names this run's detector folders,
     // so that a rerun after a kill finds them (their poses.pending.json lists the meshes).

@@ -562,8 +562,8 @@ PYBIND11_MODULE(_lcollision, m) {
              auto s = std::make_shared<PyPoseSpace>();
              {
                py::gil_scoped_release nogil;
-               s->space = std::make_shared<const PoseSpace>(PoseSpace::load(dir));
-               s->fingerprint = model_fingerprints(dir);
+               // The model and its fingerprint read together (a folder rewritten meanwhile is read again).
+               s->space = std::make_shared<const PoseSpace>(PoseSpace::load(dir, s->fingerprint));
              }
              s->model_dir = dir;
              return s;

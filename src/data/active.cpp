@@ -173,9 +173,10 @@ DetectorEvaluation evaluation_from_json(const json& t) {
   e.samples = t.at("samples").get<std::int64_t>();
   e.classify = t.at("classify").get<double>();
   // null: undefined (one class only); some keys are absent in older states.
-  auto number = [&](const char* key, double fallback) {
-    return t.contains(key) && !t.at(key).is_null() ? t.at(key).get<double>() : fallback;
+  auto number_of = [](const json& j, const char* key, double fallback) {
+    return j.contains(key) && !j.at(key).is_null() ? j.at(key).get<double>() : fallback;
   };
+  auto number = [&](const char* key, double fallback) { return number_of(t, key, fallback); };
   const double nan = std::numeric_limits<double>::quiet_NaN();
   e.fp_rate = number("fp_rate", nan);
   e.fn_rate = number("fn_rate", nan);
@@ -208,8 +209,8 @@ DetectorEvaluation evaluation_from_json(const json& t) {
     o.colliding = a.at("colliding").get<std::int64_t>();
     o.share = a.at("share").get<double>();
     o.classify = a.at("classify").get<double>();
-    o.fp_rate = a.contains("fp_rate") && !a.at("fp_rate").is_null() ? a.at("fp_rate").get<double>() : nan;
-    o.fn_rate = a.contains("fn_rate") && !a.at("fn_rate").is_null() ? a.at("fn_rate").get<double>() : nan;
+    o.fp_rate = number_of(a, "fp_rate", nan);
+    o.fn_rate = number_of(a, "fn_rate", nan);
     e.defer_applied = o;
   }
   return e;
