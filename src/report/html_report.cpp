@@ -19,6 +19,7 @@
 #include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
+#include "mesh/hash.h"
 #include "mesh/json_file.h"
 #include "mesh/io.h"
 #include "report/plots.h"
@@ -777,12 +778,13 @@ std::string timing_section(const Run& run) {
     const json sm = j.contains("speedup_from_meshes") ? j["speedup_from_meshes"] : json::object();
     const json sl = j.contains("speedup_from_latent") ? j["speedup_from_latent"] : json::object();
     const double learned = num(j, "learned_s", f);
+    const char* one = std::isfinite(learned) ? "1&times;" : "&mdash;";  // the ratios' base
     b += "<table class=\"data\"><thead><tr><th>method (" + fmt_int(n) +
          " poses)</th><th>time</th><th>poses / s</th><th>learned is faster, from meshes</th>"
          "<th>from latent codes</th></tr></thead><tbody>";
     b += "<tr class=\"hl\"><th>learned detector (batch " + fmt_int(num(j, "batch", f)) + ")</th><td class=\"num\">" +
          fmt_s(learned) + "</td><td class=\"num\">" + fmt_int(num(j, "learned_samples_per_s", f)) +
-         "</td><td class=\"num\">1&times;</td><td class=\"num\">1&times;</td></tr>";
+         "</td><td class=\"num\">" + one + "</td><td class=\"num\">" + one + "</td></tr>";
     const char* rows[3][2] = {{"ours_s", "exact detector (ours)"},
                               {"fcl_paper_s", "FCL as in the paper (OBBRSS)"},
                               {"fcl_self_s", "FCL self-traversal (AABB)"}};
@@ -1410,13 +1412,21 @@ ReportSummary write_report(const ReportOptions& o) {
                {"regions", regions_js}, {"viewer", res.viewer}, {"viewer_note", res.viewer_note}};
   // "</" cannot end a script here: the file is loaded by src, but keep it safe anyway.
   // Names that are not UTF-8 (folders, ids from file names) get U+FFFD instead of failing.
+  // data.js and index.html are each written atomically, but not together: data.js carries
+  // the hash of its data, index.html the hash it was built with, and the page refuses a
+  // data.js of another build (a report run that failed between the two writes, or a
+  // data.js copied from another report) instead of showing its numbers.
+  const std::string data_text = data.dump(-1, ' ', false, json::error_handler_t::replace);
+  Fnv1a64 data_hash;
+  data_hash.add(data_text.data(), data_text.size());
+  const std::string data_id = data_hash.hex();
   write_text_atomic((fs::path(out) / "data.js").string(),
-                    "window.LCOL_DATA = " + data.dump(-1, ' ', false, json::error_handler_t::replace) + ";\n");
+                    "window.LCOL_DATA = " + data_text + ";\nwindow.LCOL_DATA_ID = \"" + data_id + "\";\n");
 
   // ---- index.html ----
   const std::string rf = run.path("run.json");
   std::string h;
-  h += "<!DOCTYPE html>\n<html lang=\"en\" data-lcol-status=\"loading\"><head><meta charset=\"utf-8\">"
+  h += "<!DOCTYPE html>\n<html lang=\"en\" data-lcol-status=\"loading\" data-lcol-data=\"" + data_id + "\"><head><meta charset=\"utf-8\">"
        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
        "<title>" + esc(name) + " &middot; lcollision report</title><style>" + std::string(kReportCss) +
        "</style>\n<script>" + std::string(kReportErrorHook) + "</script>\n</head><body>\n";

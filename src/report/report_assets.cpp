@@ -115,6 +115,7 @@ const char* const kReportJs = R"JS(
 var root=document.documentElement, D=window.LCOL_DATA;
 function fail(m){window.__lcolFail(m);}
 if(!D){fail('data.js did not load');return;}
+if(window.LCOL_DATA_ID!==root.getAttribute('data-lcol-data')){fail('data.js belongs to another build of this page (a report run stopped between its two files?); run lcollision report again');return;}
 function bytes(s){var b=atob(s),u=new Uint8Array(b.length);for(var i=0;i<b.length;i++)u[i]=b.charCodeAt(i);return u;}
 function f32(s){var u=bytes(s);return new Float32Array(u.buffer,0,u.length>>2);}
 function u32(s){var u=bytes(s);return new Uint32Array(u.buffer,0,u.length>>2);}

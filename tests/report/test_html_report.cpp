@@ -19,6 +19,7 @@
 #include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
+#include "mesh/hash.h"
 #include "mesh/io.h"
 #include "report/html_report.h"
 #include "report/plots.h"
@@ -411,6 +412,63 @@ TEST(Report, RunSummaryCardsHaveUnitsAndLeaveOutTheHeadline) {
   EXPECT_EQ(k.find("responses certified collision-free"), k.rfind("responses certified collision-free"));
 }
 
+// data.js and index.html are two atomic writes: the page records the hash of the data it was
+// built with and data.js carries its own, so a data.js of another build is detectable (the
+// browser test checks that the page refuses it).
+TEST(Report, PageAndDataCarryTheHashOfTheData) {
+  const Fixture fx = make_run("report_data_id");
+  const std::string out = fx.dir + "/report";
+  write_report(options_for(fx));
+  auto ids = [](const std::string& dir) {
+    const std::string js = slurp(dir + "/data.js"), h = slurp(dir + "/index.html");
+    const std::string head = "window.LCOL_DATA = ", tail = ";\nwindow.LCOL_DATA_ID = \"";
+    const size_t a = js.find(head), b = js.find(tail);
+    EXPECT_EQ(a, 0u);
+    EXPECT_NE(b, std::string::npos);
+    Fnv1a64 hash;
+    const std::string text = js.substr(a + head.size(), b - a - head.size());
+    hash.add(text.data(), text.size());
+    const std::string data_id = js.substr(b + tail.size(), 16);
+    EXPECT_EQ(data_id, hash.hex()) << "data.js's id is the FNV-1a 64 of its data";
+    EXPECT_EQ(js.substr(b + tail.size() + 16), "\";\n");
+    const std::string mark = "data-lcol-data=\"";
+    const size_t m = h.find(mark);
+    EXPECT_NE(m, std::string::npos);
+    return std::make_pair(data_id, m == std::string::npos ? std::string() : h.substr(m + mark.size(), 16));
+  };
+  const auto [d1, p1] = ids(out);
+  EXPECT_EQ(d1, p1);
+  // Other data, another id (a run renamed); the same data, the same id.
+  put(fx.dir + "/run.json", json{{"name", "renamed fixture"}}.dump());
+  write_report(options_for(fx));
+  const auto [d2, p2] = ids(out);
+  EXPECT_EQ(d2, p2);
+  EXPECT_NE(d2, d1);
+  write_report(options_for(fx));
+  EXPECT_EQ(ids(out).first, d2);
+}
+
+// bench_detect.json without the learned time: its ratios have no base, so the learned row
+// shows no "1x" beside its missing time.
+TEST(Report, TimingWithoutTheLearnedTimeShowsNoRatioBase) {
+  const Fixture fx = make_run("report_timing_null");
+  json b = json::parse(slurp(fx.dir + "/bench_detect.json"));
+  auto learned_row = [&] {
+    const std::string h = slurp(fx.dir + "/report/index.html");
+    const size_t a = h.find("<tr class=\"hl\"><th>learned detector (batch");
+    EXPECT_NE(a, std::string::npos);
+    return a == std::string::npos ? std::string() : h.substr(a, h.find("</tr>", a) - a);
+  };
+  write_report(options_for(fx));
+  EXPECT_TRUE(has(learned_row(), "1&times;"));
+  b["learned_s"] = nullptr;
+  put(fx.dir + "/bench_detect.json", b.dump());
+  write_report(options_for(fx));
+  const std::string row = learned_row();
+  EXPECT_FALSE(has(row, "1&times;")) << row;
+  EXPECT_TRUE(has(row, "&mdash;")) << row;
+}
+
 TEST(Report, EmptyRunSaysWhatIsMissing) {
   const std::string dir = test::fresh_temp_dir("report_empty");
   ReportOptions o;
@@ -785,4 +843,16 @@ TEST(ReportBrowser, RendersInHeadlessChromiumWithoutScriptErrors) {
   EXPECT_GT(colours.size(), 200u);
   EXPECT_GT(bodyish, 2000);
   std::printf("screenshot: %s (%zu colours)\n", shot.c_str(), colours.size());
+
+  // A data.js of another build (a report of the renamed run, copied in: what a report run
+  // stopped between its two writes leaves) is refused with an error, not shown.
+  put(fx.dir + "/run.json", json{{"name", "another build"}}.dump());
+  ReportOptions other = options_for(fx);
+  other.out = fx.dir + "/report_other";
+  write_report(other);
+  fs::copy_file(other.out + "/data.js", fs::path(s.index).parent_path() / "data.js", fs::copy_options::overwrite_existing);
+  const std::string dom2 = run_capture("timeout 120 " + chromium + flags + "--dump-dom '" + url + "' 2>/dev/null", &status);
+  ASSERT_EQ(status, 0) << "chromium --dump-dom failed";
+  EXPECT_EQ(attr(dom2, "data-lcol-status"), "error");
+  EXPECT_TRUE(has(attr(dom2, "data-lcol-errors"), "another build")) << attr(dom2, "data-lcol-errors");
 }
