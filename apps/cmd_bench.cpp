@@ -63,14 +63,15 @@ void run_bench(const BenchCli& c) {
     apply_deferral_band(Eigen::VectorXf(), Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 1>(),
                         c.defer_band.at(0), c.defer_band.at(1));
   set_detector_threads(1);
-  const PoseSpace space = PoseSpace::load(c.model);
+  ModelFingerprint model_fp;
+  const PoseSpace space = PoseSpace::load(c.model, model_fp);
   const CollisionDetectorNet net =
       CollisionDetectorNet::load(c.detector, space.latent_dim(), space.embedding().z0());
-  check_detector_model(net, c.detector, c.model);
+  check_detector_model(net, c.detector, c.model, &model_fp);
   std::array<double, 2> band{0, 0};
   std::optional<CalibratedBand> cal;
   if (!c.calibration.empty()) {
-    cal = calibrated_band(net, c.calibration, model_dims(c.model), EvaluateOptions{});
+    cal = calibrated_band(net, c.calibration, model_dims(space, c.model, model_fp), EvaluateOptions{});
     band = {cal->lo, cal->hi};
   } else if (cascade) {
     band = {c.defer_band.at(0), c.defer_band.at(1)};
@@ -78,7 +79,7 @@ void run_bench(const BenchCli& c) {
   std::vector<CollisionDetectorNet> others;
   for (const std::string& path : c.compare) {
     others.push_back(CollisionDetectorNet::load(path, space.latent_dim(), space.embedding().z0()));
-    check_detector_model(others.back(), path, c.model);
+    check_detector_model(others.back(), path, c.model, &model_fp);
   }
   const MatrixXfR Z = space.box().sample(c.seed, 0, c.samples);
   const std::int64_t M = Z.rows();

@@ -161,7 +161,9 @@ void run_train(TrainCli c) {
   if (c.pretrain.codes > 0) {
     // Unlabelled box codes and the region distances of their decoded meshes (no exact label).
     const auto tp = std::chrono::steady_clock::now();
-    const PoseSpace space = PoseSpace::load(c.model);
+    ModelFingerprint space_fp;
+    const PoseSpace space = PoseSpace::load(c.model, space_fp);
+    if (space_fp.current != dims.fingerprint.current) throw_model_changed(c.model);
     Progress tprog("pretraining targets", c.pretrain.codes, "codes");
     PretrainingData pd;
     {

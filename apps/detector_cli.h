@@ -15,6 +15,7 @@
 #include "data/samples.h"
 #include "mesh/errors.h"
 #include "nn/detector.h"
+#include "nn/pose_space.h"
 
 namespace lcol::cli {
 
@@ -148,19 +149,35 @@ struct ModelDims {
 inline ModelDims model_dims(const std::string& model_dir) {
   const std::string path = model_dir + "/model.json";
   if (!std::ifstream(path)) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
-  const nlohmann::json js = read_json_file(path);
-  ModelDims d;
-  try {
-    d.latent_dim = js.at("latent_dim").get<int>();
-    d.z0 = js.at("z0").get<int>();
-  } catch (const nlohmann::json::exception&) {
-    throw ParseError(path, 0, "expected integer fields latent_dim and z0");
-  }
-  if (d.z0 < 1 || d.latent_dim <= d.z0)
-    throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(d.latent_dim) + "/" +
-                                  std::to_string(d.z0));
+  // model.json and the fingerprints are read together (read_model_consistently): a folder
+  // rewritten in between would pair one model's sizes with another's fingerprint.
+  ModelFingerprint fingerprint;
+  ModelDims d = read_model_consistently(model_dir, fingerprint, [&] {
+    const nlohmann::json js = read_json_file(path);
+    ModelDims m;
+    try {
+      m.latent_dim = js.at("latent_dim").get<int>();
+      m.z0 = js.at("z0").get<int>();
+    } catch (const nlohmann::json::exception&) {
+      throw ParseError(path, 0, "expected integer fields latent_dim and z0");
+    }
+    if (m.z0 < 1 || m.latent_dim <= m.z0)
+      throw ParseError(path, 0, "bad latent_dim/z0 " + std::to_string(m.latent_dim) + "/" +
+                                    std::to_string(m.z0));
+    return m;
+  });
   d.dir = model_dir;
-  d.fingerprint = model_fingerprints(model_dir);
+  d.fingerprint = fingerprint;
+  return d;
+}
+
+// The same of a model loaded with its fingerprints (PoseSpace::load(dir, fingerprint)).
+inline ModelDims model_dims(const PoseSpace& space, const std::string& model_dir, const ModelFingerprint& fingerprint) {
+  ModelDims d;
+  d.latent_dim = space.latent_dim();
+  d.z0 = space.embedding().z0();
+  d.dir = model_dir;
+  d.fingerprint = fingerprint;
   return d;
 }
 

@@ -471,7 +471,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
                                             std::to_string(trained));
   } else {
     if (rounds_done > 0) throw IoError(samples_path, "missing (the run's labels)");
-    create_codes_file(samples_path, model_dir, space, train_budget, o.seed, extra);
+    create_codes_file(samples_path, fingerprint, space, train_budget, o.seed, extra);
   }
 
   // The calibration set: labelled before round 0 (resuming a partly labelled file), held out.
@@ -489,7 +489,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
       have = in.done;
     } else {
       if (rounds_done > 0) throw IoError(cal_path, "missing (the run's calibration labels)");
-      create_codes_file(cal_path, model_dir, space, ncal, cseed, extra);
+      create_codes_file(cal_path, fingerprint, space, ncal, cseed, extra);
     }
     const MatrixXfR Zc = space.box().sample(cseed, 0, ncal);
     if (have < ncal) {

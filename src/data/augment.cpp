@@ -272,7 +272,7 @@ PretrainingData pretraining_data(const PoseSpace& space, const PretrainingSet& p
   return d;
 }
 
-void create_codes_file(const std::string& path, const std::string& model_dir,
+void create_codes_file(const std::string& path, const std::string& model_fingerprint,
                        const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
                        const ExtraLabels& extra) {
   if (capacity <= 0) throw InvalidArgument(path + ": a codes file needs a positive capacity");
@@ -285,7 +285,7 @@ void create_codes_file(const std::string& path, const std::string& model_dir,
   in.latent_dim = space.latent_dim();
   in.z0 = space.embedding().z0();
   in.vertices = int(space.reference().rows());
-  in.model_fingerprint = model_fingerprint(model_dir);
+  in.model_fingerprint = model_fingerprint;
   if (extra.clearance_points > 0) {
     check_clearance_options({extra.clearance_points, extra.clearance_exclusion}, path);
     in.clearance_points = extra.clearance_points;
@@ -349,12 +349,12 @@ void write_codes_rows(const std::string& path, std::int64_t begin, const Labelle
   f.commit();
 }
 
-void write_codes_file(const std::string& path, const std::string& model_dir,
+void write_codes_file(const std::string& path, const std::string& model_fingerprint,
                       const PoseSpace& space, const LabelledSamples& s, std::uint64_t seed) {
   const std::string tmp = path + ".part";
   std::error_code ec;
   fs::remove(tmp, ec);
-  create_codes_file(tmp, model_dir, space, std::max<std::int64_t>(1, s.size()), seed);
+  create_codes_file(tmp, model_fingerprint, space, std::max<std::int64_t>(1, s.size()), seed);
   if (s.size() > 0) write_codes_rows(tmp, 0, s);
   fs::rename(tmp, path, ec);
   if (ec) throw IoError(path, "cannot rename " + tmp + ": " + ec.message());

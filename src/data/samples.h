@@ -178,9 +178,11 @@ PretrainingData pretraining_data(const PoseSpace& space, const PretrainingSet& p
                                  int threads = 0, const std::function<void()>& on_row = {});
 
 // Files of arbitrary labelled codes (source "codes", the layout above): created empty with
-// room for `capacity` rows (attributes from the model, seed recorded as given; with
+// room for `capacity` rows (attributes from the model, seed recorded as given, and
+// `model_fingerprint`, the model's fingerprint as read with `space` (PoseSpace::load(dir,
+// fingerprint); nn/fingerprint.h), recorded as the file's model; with
 // /clearance when extra.clearance_points > 0, with /contacts when extra.contact_regions > 0) ...
-void create_codes_file(const std::string& path, const std::string& model_dir,
+void create_codes_file(const std::string& path, const std::string& model_fingerprint,
                        const PoseSpace& space, std::int64_t capacity, std::uint64_t seed,
                        const ExtraLabels& extra = {});
 // ... rows [begin, begin + s.size()) written, flushed, then marked done (done rows after them
@@ -190,7 +192,7 @@ void create_codes_file(const std::string& path, const std::string& model_dir,
 // regions for a file with /contacts (a file without them ignores them).
 void write_codes_rows(const std::string& path, std::int64_t begin, const LabelledSamples& s);
 // ... or written in one go (capacity = s.size(); PATH.part, then renamed).
-void write_codes_file(const std::string& path, const std::string& model_dir,
+void write_codes_file(const std::string& path, const std::string& model_fingerprint,
                       const PoseSpace& space, const LabelledSamples& s, std::uint64_t seed);
 
 // `lcollision decode`: meshes of samples [a, b) (indices of the run, inside the file's range,

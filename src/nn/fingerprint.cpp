@@ -1,6 +1,7 @@
 #include "nn/fingerprint.h"
 
 #include <fstream>
+#include <iterator>
 
 #include "mesh/errors.h"
 #include "mesh/hash.h"
@@ -28,5 +29,15 @@ ModelFingerprint model_fingerprints(const std::string& model_dir) {
 }
 
 std::string model_fingerprint(const std::string& model_dir) { return model_fingerprints(model_dir).current; }
+
+std::string model_meta_bytes(const std::string& model_dir) {
+  std::ifstream in(model_dir + "/model.json", std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void throw_model_changed(const std::string& model_dir) {
+  throw IoError(model_dir, "the model folder changed while it was read (another train-embedding writing it?); "
+                           "rerun when it is done");
+}
 
 }  // namespace lcol

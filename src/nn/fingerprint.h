@@ -23,4 +23,28 @@ struct ModelFingerprint {
 };
 ModelFingerprint model_fingerprints(const std::string& model_dir);
 
+// The bytes of MODEL_DIR/model.json ("" when it cannot be read).
+std::string model_meta_bytes(const std::string& model_dir);
+// The IoError of read_model_consistently when the folder kept changing.
+[[noreturn]] void throw_model_changed(const std::string& model_dir);
+
+// Runs read() (which reads MODEL_DIR's files and returns what it made of them) between two
+// readings of the folder's fingerprints and model.json, and sets `fingerprint`, so that the
+// value and the fingerprint belong to one model: when the folder changed meanwhile (another
+// train-embedding writing it), reads again, at most 3 times, then IoError. A plain read
+// followed by model_fingerprints() could pair one model's fingerprint with another's files.
+template <class Read>
+auto read_model_consistently(const std::string& model_dir, ModelFingerprint& fingerprint, Read&& read) {
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const ModelFingerprint before = model_fingerprints(model_dir);
+    const std::string meta = model_meta_bytes(model_dir);
+    auto value = read();
+    if (model_fingerprints(model_dir).current == before.current && model_meta_bytes(model_dir) == meta) {
+      fingerprint = before;
+      return value;
+    }
+  }
+  throw_model_changed(model_dir);
+}
+
 }  // namespace lcol

@@ -1,7 +1,6 @@
 #include "nn/pose_space.h"
 
 #include <algorithm>
-#include <iterator>
 #include <tbb/parallel_for.h>
 
 #include <cstring>
@@ -140,22 +139,7 @@ LatentBox LatentBox::load(const std::string& model_dir) {
 }
 
 PoseSpace PoseSpace::load(const std::string& dir, ModelFingerprint& fingerprint) {
-  auto meta_bytes = [&] {
-    std::ifstream in(dir + "/model.json", std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  for (int attempt = 0; attempt < 3; ++attempt) {
-    const ModelFingerprint before = model_fingerprints(dir);
-    const std::string meta = meta_bytes();
-    PoseSpace space = load(dir);
-    const ModelFingerprint after = model_fingerprints(dir);
-    if (before.current == after.current && meta == meta_bytes()) {
-      fingerprint = before;
-      return space;
-    }
-  }
-  throw IoError(dir, "the model folder changed while it was read (another train-embedding writing it?); "
-                     "rerun when it is done");
+  return read_model_consistently(dir, fingerprint, [&] { return load(dir); });
 }
 
 PoseSpace PoseSpace::load(const std::string& dir) {

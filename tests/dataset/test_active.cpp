@@ -123,7 +123,7 @@ TEST(CodesFile, ReadTrainedDecodedLikeAugmentsButNeverMergedOrResumed) {
   const std::string dir = temp("codes");
   const MatrixXfR Z = space().box().sample(77, 5, 12);
   const LabelledSamples s = label_codes(space(), Z, 1);
-  write_codes_file(dir + "/c.h5", model_dir(), space(), s, 77);
+  write_codes_file(dir + "/c.h5", model_fingerprint(model_dir()), space(), s, 77);
   expect_same_data(read_samples(dir + "/c.h5"), s);
   const SamplesInfo in = read_samples_info(dir + "/c.h5");
   EXPECT_EQ(in.source, "codes");

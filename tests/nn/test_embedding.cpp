@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "mesh/errors.h"
 #include "nn/embedding_eval.h"
@@ -158,6 +159,45 @@ TEST(Embedding, LevelTwoImprovesOnLevelOneAndPoseSpaceRoundTrips) {
     EXPECT_EQ(fp.current, model_fingerprints(dir).current);
     EXPECT_EQ(fp.legacy, model_fingerprints(dir).legacy);
     EXPECT_EQ(again.decode_one(space.box().sample(3, 0, 1).data()), back.decode_one(space.box().sample(3, 0, 1).data()));
+  }
+  {
+    // The folder rewritten during a read (deterministically, by the reader itself): the read
+    // is done again, and the value returned is the one read between two equal fingerprints,
+    // recorded with them. model.json changing alone counts too (it is no part of the hash).
+    const std::string meta = model_meta_bytes(dir), fp_before = model_fingerprints(dir).current;
+    const std::string ref = [&] {
+      std::ifstream in(dir + "/reference.obj", std::ios::binary);
+      return std::string(std::istreambuf_iterator<char>(in), {});
+    }();
+    ASSERT_FALSE(meta.empty());
+    int calls = 0;
+    ModelFingerprint fp;
+    const int seen = read_model_consistently(dir, fp, [&] {
+      ++calls;
+      if (calls == 1) std::ofstream(dir + "/reference.obj", std::ios::app) << "# rewritten\n";
+      if (calls == 2) std::ofstream(dir + "/model.json", std::ios::app) << "\n";
+      return calls;
+    });
+    EXPECT_EQ(seen, 3);
+    EXPECT_EQ(fp.current, model_fingerprints(dir).current);
+    EXPECT_NE(fp.current, fp_before);  // the rewritten folder's
+    // A folder that changes at every read: IoError naming it, after three tries.
+    calls = 0;
+    try {
+      read_model_consistently(dir, fp, [&] {
+        ++calls;
+        std::ofstream(dir + "/model.json", std::ios::app) << " ";
+        return 0;
+      });
+      ADD_FAILURE() << "no error";
+    } catch (const IoError& e) {
+      EXPECT_EQ(e.file(), dir);
+      EXPECT_NE(std::string(e.what()).find("changed while it was read"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(calls, 3);
+    std::ofstream(dir + "/model.json", std::ios::binary | std::ios::trunc) << meta;
+    std::ofstream(dir + "/reference.obj", std::ios::binary | std::ios::trunc) << ref;
+    EXPECT_EQ(model_fingerprints(dir).current, fp_before);
   }
   const MatrixXfR S = space.box().sample(3, 0, 5);
   const auto a = space.decode(S), b = back.decode(S);
