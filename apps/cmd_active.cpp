@@ -159,9 +159,12 @@ void register_active(CLI::App& app) {
                   "uncertainty (|p - 0.5|) | ensemble (and disagreement of --ensemble members) | "
                   "boundary (endpoints of response rays of candidates called colliding)")
       ->capture_default_str();
-  cmd->add_option("--ensemble", c->o.ensemble, "members for --strategy ensemble")->capture_default_str();
+  cmd->add_option("--ensemble", c->o.ensemble, "members for --strategy ensemble (at least 2)")
+      ->capture_default_str()
+      ->check(cli::integer_from_to(2, 1024));
   cmd->add_option("--uniform-share", c->o.uniform_share, "share of each round's labels drawn at random")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::number_range(0, 1));
   cmd->add_option("--calibration", c->calibration,
                   "N uniform labels held out (counted in --budget) to choose each round's deferral band "
                   "(DETECTOR.calibration.h5); the band is applied to --test")
@@ -199,7 +202,7 @@ void register_active(CLI::App& app) {
   cmd->add_option("--detector-seed", c->o.det.seed, "seed of the weights, split and batches")->capture_default_str()->check(cli::seed_value());
   cmd->add_option("--teacher", c->o.det.teacher, "distil every round from this detector's probabilities");
   cmd->add_option("--threads", c->o.threads, "labelling and training threads")->capture_default_str()->check(cli::positive_integer(1024));
-  cmd->add_option("--block", c->block, "labels per committed block")->check(cli::positive_number());
+  cmd->add_option("--block", c->block, "labels per committed block")->capture_default_str()->check(cli::positive_integer());
   cmd->add_flag("--json", c->json, "one JSON line per round, then a summary line");
   cmd->callback([c] {
     c->o.det.threads = std::max(1, c->o.threads);

@@ -329,12 +329,18 @@ void register_bench(CLI::App& app) {
   b->add_option("--compare", c->compare,
                 "another detector (repeatable; e.g. a compact one) timed in turn with --detector "
                 "on the same samples and scored against the same exact labels");
-  b->add_option("--samples", c->samples, "latent samples (uniform in the 1.2x box)")->capture_default_str();
+  b->add_option("--samples", c->samples, "latent samples (uniform in the 1.2x box)")
+      ->capture_default_str()
+      ->check(cli::positive_integer(LLONG_MAX));
   b->add_option("--seed", c->seed, "seed of the samples")->capture_default_str()->check(cli::seed_value());
-  b->add_option("--batch", c->batch, "learned detector batch size")->capture_default_str();
+  b->add_option("--batch", c->batch, "learned detector batch size")->capture_default_str()->check(cli::positive_integer());
   b->add_option("--fcl-samples", c->fcl_samples,
-                "poses timed with the FCL baselines (the first ones; 0: none)")->capture_default_str();
-  b->add_option("--repeats", c->repeats, "passes of the learned detector (best counts)")->capture_default_str();
+                "poses timed with the FCL baselines (the first ones; 0: none)")
+      ->capture_default_str()
+      ->check(cli::non_negative_integer(LLONG_MAX));
+  b->add_option("--repeats", c->repeats, "passes of the learned detector (best counts)")
+      ->capture_default_str()
+      ->check(cli::positive_integer());
   b->add_option("--defer-band", c->defer_band,
                 "LO HI: also time and score the cascade that hands codes with LO <= P < HI to the "
                 "exact detector (decode + collides) and answers the rest by the network (evaluate's "

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "report/html_report.h"
 
@@ -45,7 +46,9 @@ void register_report(CLI::App& app) {
   r->add_option("--run", o->report.run, "run folder (run.json, evaluate.json, resolve/, domains.ply, ...)")
       ->required();
   r->add_option("--out", o->report.out, "output folder (default: RUN/report)");
-  r->add_option("--poses", o->report.max_poses, "resolved poses in the 3D view")->capture_default_str();
+  r->add_option("--poses", o->report.max_poses, "resolved poses in the 3D view")
+      ->capture_default_str()
+      ->check(cli::non_negative_integer());
   r->add_option("--three", o->report.three_dir,
                 "three.js npm package folder (default: the one installed at build time)");
   r->add_option("--active", o->report.active,

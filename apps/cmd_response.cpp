@@ -1,7 +1,7 @@
 // Collision response:
 //   lcollision resolve --model MODEL_DIR --detector DETECTOR [--detector D2 ...]
 //                      (--input MESH | --latent FILE | --random N --seed S)
-//                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 5]
+//                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 2]
 //                      [--max-iterations 200] [--algorithm slsqp|auglag] [--metric latent|mesh]
 //                      [--threads 1]
 //                      [--no-fallback] [--fallback-steps 12] [--no-local-fallback]
@@ -595,7 +595,8 @@ void register_response(CLI::App& app) {
   r->add_option("--unit-mm", c->unit_mm,
                 "millimetres per mesh unit, for drift_mm (1000: metres, as SCAPE and samba; the "
                 "built-in body is in decimetres: 100)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(cli::positive_number());
   r->add_flag("--json", c->json, "print the summary as one JSON object");
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "

@@ -294,10 +294,23 @@ TEST(CliCheck, NumericOptionsSayWhatTheyExpect) {
        "--threshold: expected a number from 0 to 1, got '1.5'"},
       {"augment --model m --samples 5 --seed -1 --out o.h5",
        "--seed: expected a seed, an integer from 0 to 18446744073709551615, got '-1'"},
+      // Range checks that the commands made after parsing (exit 1, no range in --help) until
+      // session 25: now the parser's, like the rest.
+      {"bench-detect --model m --detector d.pt --samples 0", "--samples: expected a positive integer, got '0'"},
+      {"bench-detect --model m --detector d.pt --fcl-samples -1", "--fcl-samples: expected a non-negative integer"},
+      {"bench-detect --model m --detector d.pt --repeats 0", "--repeats: expected a positive integer"},
+      {"report --run r --poses -1", "--poses: expected a non-negative integer, got '-1'"},
+      {"active --model m --budget 10 --rounds 1 --seed 1 --out a.pt --ensemble 1",
+       "--ensemble: expected an integer from 2 to 1024, got '1'"},
+      {"active --model m --budget 10 --rounds 1 --seed 1 --out a.pt --uniform-share 2",
+       "--uniform-share: expected a number from 0 to 1, got '2'"},
+      {"resolve --model m --detector d.pt --random 3 --out o --unit-mm -5",
+       "--unit-mm: expected a positive number, got '-5'"},
   };
   for (const auto& c : cases) {
     expect_one_line_error(c.args);
     const CmdResult r = run(c.args);
+    EXPECT_GT(r.status, 100) << c.args << ": the parser's exit code";
     EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
     EXPECT_EQ(r.out.find("not in range"), std::string::npos) << c.args << ": " << r.out;
   }
