@@ -29,6 +29,7 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+include(GNUInstallDirs)
 
 # --- geometry core: meshes and exact collision (no libtorch, no FCL) ---
 add_library(lcol_core
@@ -36,6 +37,7 @@ add_library(lcol_core
   src/mesh/json_file.cpp
   src/mesh/atomic_file.cpp
   src/mesh/output_lock.cpp
+  src/mesh/share_dir.cpp
   src/mesh/io.cpp
   src/mesh/family.cpp
   src/mesh/adjacency.cpp
@@ -47,7 +49,8 @@ add_library(lcol_core
   src/collision/contacts.cpp
   src/collision/region_distances.cpp
 )
-target_include_directories(lcol_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(lcol_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>
+                                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lcollision>)
 target_link_libraries(lcol_core PUBLIC Eigen3::Eigen TBB::tbb PRIVATE PkgConfig::GMPXX)
 
 # --- pose space: ACAP features and reconstruction (no libtorch) ---
@@ -146,6 +149,35 @@ endif()
 if(LCOL_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# --- install: `cmake --install build [--prefix P]` ---
+# PREFIX/bin: the two programs (lcollision starts lcollision-learn beside it);
+# PREFIX/share/lcollision: the MakeHuman assets and the report's three.js, which the installed
+# programs find beside themselves (src/mesh/share_dir.h), so the source and build trees can go;
+# PREFIX/lib, PREFIX/include/lcollision (the src/ tree's headers: #include "collision/...") and
+# PREFIX/lib/cmake/lcollision: the C++ libraries for find_package(lcollision), as
+# lcollision::core, ::acap, ::body, ::fcl, ::report, ::nn, ::data, ::response, ::active.
+install(TARGETS lcollision lcollision-learn RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY assets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/lcollision/assets)
+set(LCOL_THREE_PKG "${LCOL_THREE_PREFIX}/node_modules/three")
+install(FILES "${LCOL_THREE_PKG}/build/three.min.js" DESTINATION ${CMAKE_INSTALL_DATADIR}/lcollision/three/build OPTIONAL)
+install(FILES "${LCOL_THREE_PKG}/examples/js/controls/OrbitControls.js"
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/lcollision/three/examples/js/controls OPTIONAL)
+install(FILES "${LCOL_THREE_PKG}/LICENSE" DESTINATION ${CMAKE_INSTALL_DATADIR}/lcollision/three OPTIONAL)
+set(LCOL_LIBRARIES core acap body fcl report nn data response active)
+foreach(lib ${LCOL_LIBRARIES})
+  set_target_properties(lcol_${lib} PROPERTIES EXPORT_NAME ${lib})
+endforeach()
+list(TRANSFORM LCOL_LIBRARIES PREPEND lcol_ OUTPUT_VARIABLE LCOL_LIBRARY_TARGETS)
+install(TARGETS ${LCOL_LIBRARY_TARGETS} EXPORT lcollisionTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY src/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lcollision FILES_MATCHING PATTERN "*.h")
+install(EXPORT lcollisionTargets NAMESPACE lcollision:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lcollision)
+include(CMakePackageConfigHelpers)
+write_basic_package_version_file("${CMAKE_BINARY_DIR}/lcollisionConfigVersion.cmake"
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES cmake/lcollisionConfig.cmake "${CMAKE_BINARY_DIR}/lcollisionConfigVersion.cmake"
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lcollision)
 
 # --- Python bindings (pybind11, for Debian's /usr/bin/python3; see python/) ---
 option(LCOL_BUILD_PYTHON "Build the Python module lcollision (needs pybind11-dev, python3-dev)" ON)

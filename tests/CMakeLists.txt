@@ -67,3 +67,10 @@ add_test(NAME demo.quick
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/demo_quick.sh $<TARGET_FILE:lcollision>
                  ${CMAKE_CURRENT_BINARY_DIR}/demo_quick)
 set_tests_properties(demo.quick PROPERTIES LABELS demo TIMEOUT 1500)
+
+# `cmake --install` into a temporary prefix, used without the source and build trees
+# (tests/install/run.sh; about 30 s: the copy and a small project built against it).
+add_test(NAME install.prefix
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/install_prefix)
+set_tests_properties(install.prefix PROPERTIES LABELS install TIMEOUT 600)

@@ -5,6 +5,7 @@
 
 #include "mesh/errors.h"
 #include "mesh/io.h"
+#include "mesh/share_dir.h"
 
 #ifndef LCOL_ASSET_DIR
 #define LCOL_ASSET_DIR "assets"
@@ -15,6 +16,11 @@ namespace lcol {
 std::string default_asset_dir() {
   const char* env = std::getenv("LCOL_ASSETS");
   if (env && *env) return env;
+  // An installed program's copy (PREFIX/share/lcollision/assets), then the source tree's.
+  const std::string share = installed_share_dir();
+  std::error_code ec;
+  if (!share.empty() && std::filesystem::is_regular_file(share + "/assets/makehuman/body.obj", ec))
+    return share + "/assets";
   return LCOL_ASSET_DIR;
 }
 

@@ -27,7 +27,9 @@
 
 namespace lcol {
 
-// $LCOL_ASSETS if set and non-empty, else the compiled-in asset folder.
+// $LCOL_ASSETS if set and non-empty; else an installed program's PREFIX/share/lcollision/assets
+// (mesh/share_dir.h) when it holds makehuman/body.obj; else the compiled-in asset folder (the
+// source tree's assets/).
 std::string default_asset_dir();
 
 struct BodyOptions {

@@ -21,6 +21,7 @@
 #include "mesh/errors.h"
 #include "mesh/hash.h"
 #include "mesh/json_file.h"
+#include "mesh/share_dir.h"
 #include "mesh/io.h"
 #include "report/plots.h"
 #include "report/report_assets.h"
@@ -1154,6 +1155,7 @@ std::string bundled_three_dir() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) candidates.push_back(exe.parent_path() / "third_party" / "three" / "node_modules" / "three");
+  if (const std::string share = installed_share_dir(); !share.empty()) candidates.push_back(fs::path(share) / "three");
 #ifdef LCOL_THREE_DIR
   candidates.push_back(LCOL_THREE_DIR);
 #endif

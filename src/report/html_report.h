@@ -62,8 +62,9 @@ struct ReportSummary {
 ReportSummary write_report(const ReportOptions& options);
 
 // Where three.js was installed at build time: $LCOL_THREE_DIR if set, else
-// <folder of the running executable>/third_party/three/node_modules/three, else the build
-// folder's path compiled in; the first that holds build/three.min.js. Empty if none does.
+// <folder of the running executable>/third_party/three/node_modules/three (the build tree),
+// else an installed program's PREFIX/share/lcollision/three (mesh/share_dir.h), else the
+// build folder's path compiled in; the first that holds build/three.min.js. Empty if none does.
 std::string bundled_three_dir();
 
 // A PLY mesh with per-vertex colours (ASCII or binary little-endian; vertex properties

@@ -1,0 +1,17 @@
+#include "mesh/share_dir.h"
+
+#include <filesystem>
+#include <system_error>
+
+namespace lcol {
+
+std::string installed_share_dir(const std::string& exe) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path self = exe.empty() ? fs::read_symlink("/proc/self/exe", ec) : fs::path(exe);
+  if (ec || self.empty()) return "";
+  const fs::path share = (self.parent_path() / ".." / "share" / "lcollision").lexically_normal();
+  return fs::is_directory(share, ec) ? share.string() : "";
+}
+
+}  // namespace lcol
