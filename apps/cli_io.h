@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <system_error>
@@ -35,6 +36,41 @@ inline std::string percent_text(double v, int digits = 2) {
   char b[48];
   std::snprintf(b, sizeof b, "%.*f%%", digits, 100 * v);
   return b;
+}
+
+// A name per input file, for the outputs of a run over several files: "STEM" when no other
+// input has that stem; otherwise "NAME" (x.obj beside x.ply); if names still clash (a/x.obj
+// and b/x.obj), "PARENT_NAME" (a_x.obj); each + `suffix`. Decided before anything is written;
+// names that still clash (one file given twice) throw InvalidArgument "OPTION: 'A' and 'B'
+// would both be written to NAME; ADVICE".
+inline std::vector<std::string> file_labels(const std::vector<std::string>& files, const std::string& suffix,
+                                            const std::string& option, const std::string& advice) {
+  namespace fs = std::filesystem;
+  const size_t n = files.size();
+  auto clashes = [&](auto&& name_of) {
+    std::map<std::string, int> count;
+    for (size_t i = 0; i < n; ++i) ++count[name_of(i)];
+    std::vector<bool> c(n);
+    for (size_t i = 0; i < n; ++i) c[i] = count[name_of(i)] > 1;
+    return c;
+  };
+  auto stem = [&](size_t i) { return fs::path(files[i]).stem().string(); };
+  auto name = [&](size_t i) { return fs::path(files[i]).filename().string(); };
+  auto parent = [&](size_t i) {
+    const fs::path p = fs::path(files[i]).parent_path().filename();
+    return (p.empty() || p == "." || p == ".." ? "" : p.string() + "_") + name(i);
+  };
+  const std::vector<bool> by_stem = clashes(stem), by_name = clashes(name);
+  std::vector<std::string> names(n);
+  for (size_t i = 0; i < n; ++i) names[i] = (!by_stem[i] ? stem(i) : !by_name[i] ? name(i) : parent(i)) + suffix;
+  std::map<std::string, size_t> first;
+  for (size_t i = 0; i < n; ++i) {
+    auto [it, fresh] = first.emplace(names[i], i);
+    if (!fresh)
+      throw InvalidArgument(option + ": '" + files[it->second] + "' and '" + files[i] + "' would both be written to " +
+                            names[i] + "; " + advice);
+  }
+  return names;
 }
 
 // The lock of a file output (mesh/output_lock.h), its folder created first when missing: held

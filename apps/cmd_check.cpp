@@ -7,7 +7,6 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <nlohmann/json.hpp>
 
 #include "cli_checks.h"
@@ -93,40 +92,6 @@ void write_colour(const std::string& path, const Vertices& V, const Faces& F,
   write_ply(path, V, F, colours);
 }
 
-// The --colour file name of each input file when several meshes are checked: "STEM.ply" when
-// no other input has that stem; otherwise "NAME.ply" (x.obj.ply beside x.ply.ply); if names
-// still clash (a/x.obj and b/x.obj), "PARENT_NAME.ply" (a_x.obj.ply). Decided before anything
-// is written; names that still clash (one file given twice) are refused with InvalidArgument.
-std::vector<std::string> colour_names(const std::vector<std::string>& files) {
-  const size_t n = files.size();
-  std::vector<std::string> names(n);
-  auto clashes = [&](auto&& name_of) {
-    std::map<std::string, int> count;
-    for (size_t i = 0; i < n; ++i) ++count[name_of(i)];
-    std::vector<bool> c(n);
-    for (size_t i = 0; i < n; ++i) c[i] = count[name_of(i)] > 1;
-    return c;
-  };
-  auto stem = [&](size_t i) { return fs::path(files[i]).stem().string(); };
-  auto name = [&](size_t i) { return fs::path(files[i]).filename().string(); };
-  auto parent = [&](size_t i) {
-    const fs::path p = fs::path(files[i]).parent_path().filename();
-    return (p.empty() || p == "." || p == ".." ? "" : p.string() + "_") + name(i);
-  };
-  const std::vector<bool> by_stem = clashes(stem), by_name = clashes(name);
-  for (size_t i = 0; i < n; ++i)
-    names[i] = (!by_stem[i] ? stem(i) : !by_name[i] ? name(i) : parent(i)) + ".ply";
-  std::map<std::string, size_t> first;
-  for (size_t i = 0; i < n; ++i) {
-    auto [it, fresh] = first.emplace(names[i], i);
-    if (!fresh)
-      throw InvalidArgument("--colour: '" + files[it->second] + "' and '" + files[i] +
-                            "' would both be written to " + names[i] +
-                            "; check them in separate runs");
-  }
-  return names;
-}
-
 void run_check(const CheckOptions& o) {
   std::unique_ptr<tbb::global_control> limit;
   if (o.threads > 0)
@@ -139,7 +104,7 @@ void run_check(const CheckOptions& o) {
   if (!o.colour.empty() && total > 1) {
     std::vector<std::string> files;
     for (const auto& g : groups) files.insert(files.end(), g.files.begin(), g.files.end());
-    for (const std::string& n : colour_names(files))
+    for (const std::string& n : file_labels(files, ".ply", "--colour", "check them in separate runs"))
       colour_files.push_back((fs::path(o.colour) / n).string());
     make_output_folder(o.colour, "--colour");
   } else if (!o.colour.empty()) {

@@ -1,6 +1,6 @@
 // Collision response:
 //   lcollision resolve --model MODEL_DIR --detector DETECTOR [--detector D2 ...]
-//                      (--input MESH | --latent FILE | --random N --seed S)
+//                      (--input MESH|FOLDER ... | --latent FILE | --random N --seed S)
 //                      --out DIR [--json] [--threshold 0.5] [--min-threshold 0.05] [--rounds 2]
 //                      [--max-iterations 200] [--algorithm slsqp|auglag] [--metric latent|mesh]
 //                      [--threads 1]
@@ -8,7 +8,8 @@
 //                      [--no-push-fallback]
 //                      [--no-refine] [--refine-steps 10]
 // Writes DIR/<id>_in.obj (the decoded start code Z*), DIR/<id>_out.obj (the response; with
-// --input both are moved to the input's centroid, poses.json "frame": "input"),
+// --input both are moved to the input's centroid, poses.json "frame": "input"; ids: the input
+// files' stems, or longer names where stems clash),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
 #include <algorithm>
@@ -42,7 +43,10 @@ namespace lcol::cli {
 namespace {
 
 struct ResolveCli {
-  std::string model, input, latent, out, algorithm = "slsqp", metric = "latent";
+  std::string model, latent, out, algorithm = "slsqp", metric = "latent";
+  // --input: mesh files and folders as given; `input_files`: the files they name (a folder's
+  // mesh files in natural order), set by run_resolve.
+  std::vector<std::string> inputs, input_files;
   std::vector<std::string> detectors;
   long long random = 0, max_draws = 0;
   unsigned long long seed = 0;
@@ -221,7 +225,8 @@ void remove_earlier_run(const std::string& dir, const std::vector<std::string>& 
 
 // The files this run reads that an output folder may hold (never removed from it).
 std::vector<std::string> run_inputs(const ResolveCli& c) {
-  std::vector<std::string> inputs = {c.input, c.latent};
+  std::vector<std::string> inputs = c.input_files;
+  inputs.push_back(c.latent);
   inputs.insert(inputs.end(), c.detectors.begin(), c.detectors.end());
   return inputs;
 }
@@ -346,7 +351,13 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       // Starts outside the latent box (poses.json's box_excess > 0): the detector's answers
       // there are extrapolations; the exact check still certifies every answer.
       {"starts_outside_box", outside}};
-  if (!c.input.empty()) sum["embedding_rms"] = poses[0]["embedding_rms"];
+  if (!c.input_files.empty()) {
+    // One input: its embedding error; several: the largest, and their mean.
+    double worst = 0, total = 0;
+    for (const Start& s : starts) worst = std::max(worst, s.embedding_rms), total += s.embedding_rms;
+    sum["embedding_rms"] = worst;
+    if (starts.size() > 1) sum["embedding_rms_mean"] = total / double(starts.size());
+  }
   if (c.random > 0) {
     sum["seed"] = c.seed;
     sum["draws"] = draws;
@@ -406,9 +417,29 @@ std::string detector_label(const std::string& path, const std::vector<LoadedDete
 }
 
 void run_resolve(ResolveCli c) {
-  const int sources = int(!c.input.empty()) + int(!c.latent.empty()) + int(c.random > 0);
+  const int sources = int(!c.inputs.empty()) + int(!c.latent.empty()) + int(c.random > 0);
   if (sources != 1)
-    throw InvalidArgument("resolve: give exactly one of --input MESH, --latent FILE or --random N (N >= 1)");
+    throw InvalidArgument("resolve: give exactly one of --input MESH|FOLDER..., --latent FILE or --random N (N >= 1)");
+  // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
+  std::vector<std::string> input_ids;
+  if (!c.inputs.empty()) {
+    for (const std::string& in : c.inputs) {
+      std::error_code ec;
+      if (fs::is_directory(in, ec)) {
+        for (const std::string& f : list_mesh_files(in)) c.input_files.push_back(f);
+      } else {
+        if (!fs::exists(in, ec)) throw IoError(in, "no such file or folder (--input)");
+        c.input_files.push_back(in);
+      }
+    }
+    for (size_t i = 0; i < c.input_files.size(); ++i)
+      for (size_t j = 0; j < i; ++j) {
+        std::error_code ec;
+        if (fs::equivalent(c.input_files[i], c.input_files[j], ec))
+          throw InvalidArgument("--input: " + c.input_files[j] + " is given twice (as " + c.input_files[i] + ")");
+      }
+    input_ids = file_labels(c.input_files, "", "--input", "resolve them in separate runs");
+  }
   if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
   c.opt.metric = parse_resolve_metric(c.metric);
@@ -436,32 +467,38 @@ void run_resolve(ResolveCli c) {
 
   std::vector<Start> starts;
   long long draws = 0;
-  if (!c.input.empty()) {
-    const TriMesh m = read_mesh(c.input);
-    const std::string why = topology_mismatch(m, TriMesh{space.reference(), space.faces()}, c.input,
-                                              c.model + "/reference.obj");
-    if (!why.empty()) throw TopologyError(why);
-    const MatrixXfR Z = space.encode({m.V});
-    Start s;
-    s.id = fs::path(c.input).stem().string();
-    s.z = Z.row(0).transpose();
-    // The decoder places the centroid at the reference's: compare up to that translation.
-    Vertices back = space.decode_one(Z.row(0).data());
-    back.rowwise() += (m.V.colwise().mean() - back.colwise().mean());
-    s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
-    s.at_input = true;
-    s.offset = (m.V.colwise().mean() - space.reference().colwise().mean()).transpose();
-    if (!exact_check(*exact, m.V).colliding) s.free_input = m.V;
-    // An input the pose space cannot represent (scaled, rotated, another body) comes back as a
-    // pose of the model near it: say so rather than answer quietly.
+  if (!c.input_files.empty()) {
     const double size = (space.reference().colwise().maxCoeff() - space.reference().colwise().minCoeff()).norm();
-    if (s.embedding_rms > 0.02 * size)
-      std::fprintf(stderr,
-                   "resolve: warning: %s is far from the model's poses (embedding error %.3g mesh units, "
-                   "%.1f%% of the reference's bounding-box diagonal): the answer is a pose of the model "
-                   "near it, not the input moved; is it scaled or rotated against the training poses?\n",
-                   c.input.c_str(), s.embedding_rms, 100 * s.embedding_rms / size);
-    starts.push_back(std::move(s));
+    Progress prog("resolve: reading the inputs", (long long)c.input_files.size(), "meshes");
+    for (size_t i = 0; i < c.input_files.size(); ++i) {
+      const std::string& file = c.input_files[i];
+      const TriMesh m = read_mesh(file);
+      const std::string why = topology_mismatch(m, TriMesh{space.reference(), space.faces()}, file,
+                                                c.model + "/reference.obj");
+      if (!why.empty()) throw TopologyError(why);
+      const MatrixXfR Z = space.encode({m.V});
+      Start s;
+      s.id = input_ids[i];
+      s.z = Z.row(0).transpose();
+      // The decoder places the centroid at the reference's: compare up to that translation.
+      Vertices back = space.decode_one(Z.row(0).data());
+      back.rowwise() += (m.V.colwise().mean() - back.colwise().mean());
+      s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
+      s.at_input = true;
+      s.offset = (m.V.colwise().mean() - space.reference().colwise().mean()).transpose();
+      if (!exact_check(*exact, m.V).colliding) s.free_input = m.V;
+      // An input the pose space cannot represent (scaled, rotated, another body) comes back as
+      // a pose of the model near it: say so rather than answer quietly.
+      if (s.embedding_rms > 0.02 * size)
+        std::fprintf(stderr,
+                     "resolve: warning: %s is far from the model's poses (embedding error %.3g mesh units, "
+                     "%.1f%% of the reference's bounding-box diagonal): the answer is a pose of the model "
+                     "near it, not the input moved; is it scaled or rotated against the training poses?\n",
+                     file.c_str(), s.embedding_rms, 100 * s.embedding_rms / size);
+      starts.push_back(std::move(s));
+      prog.add();
+      prog.draw();
+    }
   } else if (!c.latent.empty()) {
     starts = read_latent_file(c.latent, L);
   } else {
@@ -512,9 +549,12 @@ void run_resolve(ResolveCli c) {
     if (c.json) std::printf("%s\n", json_text(sum).c_str());
     else {
       print_summary(sum, c.out);
-      if (!c.input.empty())
+      if (c.input_files.size() == 1)
         std::printf("  embedding error of %s: %.4g (RMS vertex distance, mesh units)\n",
-                    c.input.c_str(), sum["embedding_rms"].get<double>());
+                    c.input_files[0].c_str(), sum["embedding_rms"].get<double>());
+      else if (!c.input_files.empty())
+        std::printf("  embedding error of the %zu inputs: largest %.4g, mean %.4g (RMS vertex distance, mesh units)\n",
+                    c.input_files.size(), sum["embedding_rms"].get<double>(), sum["embedding_rms_mean"].get<double>());
     }
     return;
   }
@@ -559,7 +599,10 @@ void register_response(CLI::App& app) {
                 "detector file from train-detector; repeat it to compare detectors on the same "
                 "starts (DIR/<file stem>/ each, DIR/summary.json with every summary)")
       ->required();
-  r->add_option("--input", c->input, "a mesh of the model's topology (OBJ/PLY/OFF)");
+  r->add_option("--input", c->inputs,
+                "meshes of the model's topology (OBJ/PLY/OFF), or folders of them (every mesh file, natural "
+                "order): each is resolved; ids (DIR/<id>_in.obj, _out.obj) are the file stems, longer names "
+                "where stems clash");
   r->add_option("--latent", c->latent,
                 "a text file of codes, one per line (latent_dim numbers, spaces or commas; '#' "
                 "comments)");

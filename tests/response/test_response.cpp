@@ -1225,6 +1225,66 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   EXPECT_FALSE(fs::exists(out + "/resf/poses.pending.json"));
 }
 
+// --input with folders and several files (an animation's frames): every mesh resolved in one
+// run, in natural order, each exactly as a run of its own would; ids from the file names,
+// longer where stems clash; one file given twice or a folder without meshes is refused.
+TEST(Cli, ResolveInputFoldersResolveEveryMeshAsAloneRunWould) {
+  const World& w = world();
+  const std::string out = temp("cli_input_many");
+  fs::create_directories(out + "/seq");
+  fs::create_directories(out + "/other");
+  const Vertices c0 = decode(w.colliding.row(0).transpose()), c1 = decode(w.colliding.row(1).transpose());
+  ASSERT_TRUE(exact_check(*w.exact, c0).colliding);
+  ASSERT_TRUE(exact_check(*w.exact, c1).colliding);
+  ASSERT_FALSE(exact_check(*w.exact, w.poses[3]).colliding);
+  write_obj(out + "/seq/frame_2.obj", c0, w.space->faces());
+  write_obj(out + "/seq/frame_10.obj", c1, w.space->faces());
+  write_obj(out + "/seq/frame_3.obj", w.poses[3], w.space->faces());
+  { std::ofstream(out + "/seq/notes.txt") << "not a mesh"; }
+  write_obj(out + "/other/frame_2.obj", c1, w.space->faces());
+  const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path;
+  const test::BoundedResult r =
+      test::run_cli_bounded(base + " --input " + out + "/seq " + out + "/other/frame_2.obj --out " + out + "/res --json");
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  const nlohmann::json sum = nlohmann::json::parse(r.out);
+  EXPECT_EQ(sum["poses"], 4);
+  const nlohmann::json poses = nlohmann::json::parse(std::ifstream(out + "/res/poses.json"));
+  ASSERT_EQ(poses.size(), 4u);
+  const std::vector<std::string> ids = {"seq_frame_2.obj", "frame_3", "frame_10", "other_frame_2.obj"};
+  double worst = 0, total = 0;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    EXPECT_EQ(poses[i]["id"], ids[i]);
+    EXPECT_TRUE(fs::exists(out + "/res/" + ids[i] + "_in.obj")) << ids[i];
+    EXPECT_TRUE(fs::exists(out + "/res/" + ids[i] + "_out.obj")) << ids[i];
+    EXPECT_EQ(poses[i]["frame"], "input");
+    worst = std::max(worst, poses[i]["embedding_rms"].get<double>());
+    total += poses[i]["embedding_rms"].get<double>();
+  }
+  EXPECT_EQ(poses[1]["solver_status"], "free_start");
+  EXPECT_EQ(read_mesh(out + "/res/frame_3_out.obj").V, w.poses[3]);
+  EXPECT_DOUBLE_EQ(sum["embedding_rms"].get<double>(), worst);
+  EXPECT_NEAR(sum["embedding_rms_mean"].get<double>(), total / 4, 1e-12);
+  // Each answer is the one a run of that file alone gives, byte for byte.
+  auto bytes = [](const std::string& f) {
+    std::ifstream in(f, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const test::BoundedResult one =
+      test::run_cli_bounded(base + " --input " + out + "/seq/frame_10.obj --out " + out + "/one --json");
+  ASSERT_EQ(one.status, 0) << one.out << one.err;
+  EXPECT_EQ(bytes(out + "/one/frame_10_out.obj"), bytes(out + "/res/frame_10_out.obj"));
+  EXPECT_EQ(bytes(out + "/one/frame_10_in.obj"), bytes(out + "/res/frame_10_in.obj"));
+  const nlohmann::json p1 = nlohmann::json::parse(std::ifstream(out + "/one/poses.json"))[0];
+  EXPECT_EQ(p1["iterations"], poses[2]["iterations"]);
+  EXPECT_EQ(p1["certified"], poses[2]["certified"]);
+  // Refused before any work: a file given twice (through its folder), a folder of no meshes.
+  expect_one_line_error(base + " --input " + out + "/seq " + out + "/seq/frame_3.obj --out " + out + "/twice");
+  EXPECT_FALSE(fs::exists(out + "/twice/poses.json"));
+  fs::create_directories(out + "/empty");
+  expect_one_line_error(base + " --input " + out + "/empty --out " + out + "/none");
+  expect_one_line_error(base + " --input " + out + "/nothing_here --out " + out + "/none");
+}
+
 TEST(Cli, ResolveErrorsAreOneLine) {
   const World& w = world();
   const std::string dir = temp("cli_errors");
