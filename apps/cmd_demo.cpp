@@ -9,7 +9,9 @@
 //   7 timing     bench-detect                                  -> DIR/bench_detect.json
 //   8 response   resolve --random R (certified)                -> DIR/resolve/
 //   9 report     report --run DIR                              -> DIR/report/index.html
-// then DIR/run.json (stage times, key figures) and a summary on the terminal. Every stage
+// then DIR/run.json (stage times, key figures) and a summary on the terminal. With
+// `--family FAMILY_DIR` the same stages run on the user's own family instead (stage 1 on its
+// meshes; no stage 1 above), in its units (--unit-mm, default 1000: metres). Every stage
 // writes its outputs atomically and the stages resume (poses, checkpoints, augment blocks);
 // a finished stage is skipped on a rerun, so an interrupted demo continues where it stopped.
 #include <sys/wait.h>
@@ -31,6 +33,7 @@
 #include "mesh/atomic_file.h"
 #include "mesh/output_lock.h"
 #include "mesh/errors.h"
+#include "mesh/family.h"
 
 namespace fs = std::filesystem;
 
@@ -39,6 +42,10 @@ namespace {
 
 struct DemoCli {
   std::string out = "out/demo";
+  // A family of the user's (a folder of meshes of one topology) instead of the built-in body.
+  std::string family;
+  double unit_mm = 0;  // millimetres per mesh unit; 0: 100 for the built-in body, 1000 for a family
+  int z0 = 10;         // stage 1's |Z0| (domains)
   bool quick = false;
   unsigned long long seed = 1;
   int poses = 0;        // 0: 150 (quick: 48)
@@ -128,15 +135,33 @@ void run_demo(const DemoCli& c) {
   const std::string seed = std::to_string(c.seed);
   const fs::path dir(c.out);
   std::error_code ec;
+  const bool own = !c.family.empty();
+  std::string family;  // absolute, so that the settings name one folder wherever the run starts
+  size_t family_meshes = 0;
+  if (own) {
+    if (c.poses > 0)
+      throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
+    if (!fs::is_directory(c.family, ec)) throw IoError(c.family, "no such folder (--family: a folder of meshes of one topology)");
+    family_meshes = list_mesh_files(c.family).size();  // Error when it holds none
+    family = fs::absolute(c.family).lexically_normal().string();
+  }
+  const double unit_mm = c.unit_mm > 0 ? c.unit_mm : own ? 1000 : 100;
+  char unit_text[32];
+  std::snprintf(unit_text, sizeof unit_text, "%.17g", unit_mm);
   make_output_folder(c.out, "--out");
   const OutputLock out_lock(c.out);  // a second demo into the folder is refused (its stages would race)
   auto path = [&](const char* name) { return (dir / name).string(); };
   // The settings are part of the run: a rerun with other ones in the same folder is refused
   // (the stages would resume with mixed settings otherwise).
-  const nlohmann::ordered_json settings = {{"quick", q},         {"seed", c.seed},
-                                           {"poses", P},         {"samples", M},
-                                           {"resolve", R},       {"activation", c.activation},
-                                           {"contact_regions", c.contact_regions}};
+  nlohmann::ordered_json settings = {{"quick", q},         {"seed", c.seed},
+                                     {"poses", own ? 0 : P}, {"samples", M},
+                                     {"resolve", R},       {"activation", c.activation},
+                                     {"contact_regions", c.contact_regions}};
+  // Written only where they differ from the built-in run's, so that earlier demo folders
+  // (whose settings lack them) still resume.
+  if (own) settings["family"] = family;
+  if (own || unit_mm != 100) settings["unit_mm"] = unit_mm;
+  if (c.z0 != 10) settings["z0"] = c.z0;
   const fs::path settings_path = dir / "demo_settings.json";
   if (fs::exists(settings_path, ec)) {
     const nlohmann::json old = read_json(settings_path);
@@ -176,10 +201,11 @@ void run_demo(const DemoCli& c) {
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
         "--out", path("poses")},
        "", "", {"poses/body_sample.json"}},
-      {"stage1", "ACAP features and the bilevel autoencoder (stage 1)",
-       {"train-embedding", "--family", path("poses"), "--out", path("model"), "--z0", "10",
-        "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed, "--holdout-every", "10",
-        "--unit-mm", "100", "--threads", "1", "--json"},
+      {"stage1", "ACAP features and the bilevel autoencoder (stage 1" +
+                     (own ? ", on the " + std::to_string(family_meshes) + " meshes of " + c.family : std::string()) + ")",
+       {"train-embedding", "--family", own ? family : path("poses"), "--out", path("model"), "--z0",
+        std::to_string(c.z0), "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed,
+        "--holdout-every", "10", "--unit-mm", unit_text, "--threads", "1", "--json"},
        path("embedding.json"), path("embedding.json"),
        {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
       {"domains", "the soft domain decomposition (paper Figure 2)",
@@ -206,12 +232,13 @@ void run_demo(const DemoCli& c) {
         std::to_string(c.seed + 1000), "--json"},
        path("bench_detect.json"), path("bench_detect.json")},
       {"response", "resolve " + std::to_string(R) + " colliding poses, certified exactly",
-       {"resolve", "--unit-mm", "100" /* the body is in decimetres */, "--model", path("model"),
+       {"resolve", "--unit-mm", unit_text /* the built-in body is in decimetres */, "--model", path("model"),
         "--detector", path("detector.pt"), "--random",
         std::to_string(R), "--seed", std::to_string(c.seed + 2000), "--out", path("resolve"),
         "--json"},
        path("resolve.json"), path("resolve.json"), {"resolve/summary.json"}},
   };
+  if (own) stages.erase(stages.begin());  // the family's meshes are the poses
   // The report comes last, after run.json holds the summary it shows.
   const size_t nstages = stages.size() + 1;
   nlohmann::ordered_json times = nlohmann::ordered_json::object();
@@ -263,7 +290,8 @@ void run_demo(const DemoCli& c) {
   for (auto& [k, v] : summary.items())
     if (v.is_number() && std::isnan(v.get<double>())) v = nullptr;
   nlohmann::ordered_json run = {{"name", "demo"},
-                                {"mesh", "MakeHuman body, decimated to 2500 vertices"},
+                                {"mesh", own ? "the family " + family + " (" + std::to_string(family_meshes) + " meshes)"
+                                             : std::string("MakeHuman body, decimated to 2500 vertices")},
                                 {"settings", settings},
                                 {"stages", times},
                                 {"wall_s", wall},
@@ -305,10 +333,18 @@ void register_demo(CLI::App& app) {
   auto c = std::make_shared<DemoCli>();
   CLI::App* d = app.add_subcommand(
       "demo",
-      "The whole pipeline on the built-in MakeHuman body: poses, stage 1, labelled samples, "
-      "stage 2, evaluation, timing, certified collision response and the HTML report "
-      "(resumable: rerun to continue)");
+      "The whole pipeline on the built-in MakeHuman body (or, with --family, on a family of your "
+      "own): poses, stage 1, labelled samples, stage 2, evaluation, timing, certified collision "
+      "response and the HTML report (resumable: rerun to continue)");
   d->add_option("--out", c->out, "run folder")->capture_default_str();
+  d->add_option("--family", c->family,
+                "a folder of meshes of one topology (OBJ/PLY/OFF) to run the pipeline on instead of "
+                "the built-in body's sampled poses");
+  d->add_option("--unit-mm", c->unit_mm,
+                "millimetres per mesh unit, for the reported errors and drifts (default 100 for the "
+                "built-in body, in decimetres; 1000 for a --family, metres)")
+      ->check(cli::positive_number());
+  d->add_option("--z0", c->z0, "stage 1's domains |Z0|")->capture_default_str()->check(positive_integer(4096));
   d->add_flag("--quick", c->quick, "a small run (a few minutes; for CI)");
   d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str()->check(cli::seed_value());
   d->add_option("--poses", c->poses, "training poses (default 150, quick 48)")

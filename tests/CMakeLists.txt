@@ -67,6 +67,11 @@ add_test(NAME demo.quick
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/demo_quick.sh $<TARGET_FILE:lcollision>
                  ${CMAKE_CURRENT_BINARY_DIR}/demo_quick)
 set_tests_properties(demo.quick PROPERTIES LABELS demo TIMEOUT 1500)
+# The same stages on a family given as a folder (`demo --family`; about 15 s).
+add_test(NAME demo.family
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/demo_family.sh $<TARGET_FILE:lcollision>
+                 ${CMAKE_CURRENT_BINARY_DIR}/demo_family)
+set_tests_properties(demo.family PROPERTIES LABELS demo TIMEOUT 900)
 
 # `cmake --install` into a temporary prefix, used without the source and build trees
 # (tests/install/run.sh; about 30 s: the copy and a small project built against it).

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# ctest demo.family: `lcollision demo --quick --family DIR` on a family given as a folder of
+# meshes (here 24 poses of the built-in body at 600 vertices, written by `body sample`): the
+# stages run on that family (no body sampling), in its units, resume, and refuse bad input
+# before writing anything.
+# Usage: demo_family.sh LCOLLISION_BINARY WORK_DIR
+set -euo pipefail
+bin="$1"
+work="$2"
+rm -rf "$work"
+mkdir -p "$work"
+fam="$work/family"
+run="$work/run"
+"$bin" body sample --count 24 --seed 3 --vertices 600 --out "$fam" > /dev/null
+args=(demo --quick --family "$fam" --unit-mm 100 --samples 1000 --resolve 3 --out "$run")
+"$bin" "${args[@]}" > "$work/run.log" 2>&1 || { cat "$work/run.log"; exit 1; }
+grep -q "on the 24 meshes of $fam" "$work/run.log" || { echo "stage 1 does not name the family:"; cat "$work/run.log"; exit 1; }
+/usr/bin/python3 - "$run" "$fam" <<'PY'
+import json, os, sys
+run, fam = sys.argv[1], os.path.abspath(sys.argv[2])
+r = json.load(open(os.path.join(run, "run.json")))
+assert "poses" not in r["stages"], r["stages"]            # no body sampling
+assert set(r["stages"]) >= {"stage1", "augment", "stage2", "evaluate", "response", "report"}, r["stages"]
+assert r["settings"]["family"] == fam and r["settings"]["unit_mm"] == 100, r["settings"]
+assert fam in r["mesh"] and "24 meshes" in r["mesh"], r["mesh"]
+assert not os.path.exists(os.path.join(run, "poses"))
+emb = json.load(open(os.path.join(run, "embedding.json")))
+assert emb["unit_mm"] == 100, emb
+def vertices(path):
+    return sum(1 for line in open(path) if line.startswith("v "))
+# Stage 1 trained on the family itself: the model's reference is one of its meshes.
+ref = vertices(os.path.join(run, "model", "reference.obj"))
+assert ref == vertices(os.path.join(fam, "pose_00000.obj")), ref
+rs = json.load(open(os.path.join(run, "resolve", "summary.json")))
+assert rs["poses"] == 3 and rs["unit_mm"] == 100, rs
+for p in json.load(open(os.path.join(run, "resolve", "poses.json"))):
+    if p["certified"]:
+        assert p["pairs_after"] == 0, p
+print("demo --family outputs ok")
+PY
+# A rerun keeps every stage.
+"$bin" "${args[@]}" > "$work/rerun.log" 2>&1 || { cat "$work/rerun.log"; exit 1; }
+kept=$(grep -c "(done, kept)" "$work/rerun.log" || true)
+[ "$kept" -ge 7 ] || { echo "rerun recomputed stages:"; cat "$work/rerun.log"; exit 1; }
+# Refused with one line before any work: another family in the same folder (other settings),
+# --poses with --family, a family folder that does not exist or holds no mesh.
+one_line_error() {
+  if "$bin" "$@" > "$work/err.log" 2>&1; then echo "accepted: $*"; exit 1; fi
+  [ "$(wc -l < "$work/err.log")" -eq 1 ] || { echo "not one line: $*"; cat "$work/err.log"; exit 1; }
+  grep -q "^lcollision: error: " "$work/err.log" || { cat "$work/err.log"; exit 1; }
+}
+mkdir -p "$work/empty"
+one_line_error demo --quick --family "$work/empty" --out "$work/run_empty"
+one_line_error demo --quick --family "$work/none" --out "$work/run_none"
+one_line_error demo --quick --family "$fam" --poses 5 --out "$work/run_poses"
+for d in run_empty run_none run_poses; do
+  [ ! -e "$work/$d" ] || { echo "$d was created by a refused run"; exit 1; }
+done
+cp -r "$fam" "$work/family2"
+one_line_error demo --quick --family "$work/family2" --unit-mm 100 --samples 1000 --resolve 3 --out "$run"
+echo "demo.family passed"
