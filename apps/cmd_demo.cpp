@@ -143,7 +143,9 @@ void run_demo(const DemoCli& c) {
       throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
     if (!fs::is_directory(c.family, ec)) throw IoError(c.family, "no such folder (--family: a folder of meshes of one topology)");
     family_meshes = list_mesh_files(c.family).size();  // Error when it holds none
-    family = fs::absolute(c.family).lexically_normal().string();
+    fs::path f = fs::absolute(c.family).lexically_normal();
+    if (f.filename().empty()) f = f.parent_path();  // "scape/": the folder, without the separator
+    family = f.string();
   }
   const double unit_mm = c.unit_mm > 0 ? c.unit_mm : own ? 1000 : 100;
   char unit_text[32];
@@ -239,6 +241,8 @@ void run_demo(const DemoCli& c) {
        path("resolve.json"), path("resolve.json"), {"resolve/summary.json"}},
   };
   if (own) stages.erase(stages.begin());  // the family's meshes are the poses
+  // The report's title: "demo", or "demo on FAMILY" (the folder's name).
+  const std::string run_name = own ? "demo on " + fs::path(family).filename().string() : "demo";
   // The report comes last, after run.json holds the summary it shows.
   const size_t nstages = stages.size() + 1;
   nlohmann::ordered_json times = nlohmann::ordered_json::object();
@@ -262,7 +266,7 @@ void run_demo(const DemoCli& c) {
     const auto t0 = std::chrono::steady_clock::now();
     run_stage(s.name, s.args, s.stdout_to);
     times[s.name] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    nlohmann::ordered_json partial = {{"name", "demo"}, {"stages", times}};
+    nlohmann::ordered_json partial = {{"name", run_name}, {"stages", times}};
     write_json_atomic(dir / "run.json", partial);
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_all).count();
@@ -289,7 +293,7 @@ void run_demo(const DemoCli& c) {
   };
   for (auto& [k, v] : summary.items())
     if (v.is_number() && std::isnan(v.get<double>())) v = nullptr;
-  nlohmann::ordered_json run = {{"name", "demo"},
+  nlohmann::ordered_json run = {{"name", run_name},
                                 {"mesh", own ? "the family " + family + " (" + std::to_string(family_meshes) + " meshes)"
                                              : std::string("MakeHuman body, decimated to 2500 vertices")},
                                 {"settings", settings},

@@ -12,9 +12,9 @@ mkdir -p "$work"
 fam="$work/family"
 run="$work/run"
 "$bin" body sample --count 24 --seed 3 --vertices 600 --out "$fam" > /dev/null
-args=(demo --quick --family "$fam" --unit-mm 100 --samples 1000 --resolve 3 --out "$run")
+args=(demo --quick --family "$fam/" --unit-mm 100 --samples 1000 --resolve 3 --out "$run")
 "$bin" "${args[@]}" > "$work/run.log" 2>&1 || { cat "$work/run.log"; exit 1; }
-grep -q "on the 24 meshes of $fam" "$work/run.log" || { echo "stage 1 does not name the family:"; cat "$work/run.log"; exit 1; }
+grep -q "on the 24 meshes of $fam/" "$work/run.log" || { echo "stage 1 does not name the family:"; cat "$work/run.log"; exit 1; }
 /usr/bin/python3 - "$run" "$fam" <<'PY'
 import json, os, sys
 run, fam = sys.argv[1], os.path.abspath(sys.argv[2])
@@ -23,6 +23,7 @@ assert "poses" not in r["stages"], r["stages"]            # no body sampling
 assert set(r["stages"]) >= {"stage1", "augment", "stage2", "evaluate", "response", "report"}, r["stages"]
 assert r["settings"]["family"] == fam and r["settings"]["unit_mm"] == 100, r["settings"]
 assert fam in r["mesh"] and "24 meshes" in r["mesh"], r["mesh"]
+assert r["name"] == "demo on family", r["name"]
 assert not os.path.exists(os.path.join(run, "poses"))
 emb = json.load(open(os.path.join(run, "embedding.json")))
 assert emb["unit_mm"] == 100, emb
