@@ -94,6 +94,7 @@ void run_stage(const std::string& stage, std::vector<std::string> args, const st
     throw Error("demo: stage '" + stage + "' failed (" +
                 (WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
                                      : "exit " + std::to_string(WEXITSTATUS(status))) +
+                (WIFEXITED(status) && WEXITSTATUS(status) == 1 ? "; its error is above" : "") +
                 "); rerun the same command to resume");
   }
   if (!tmp.empty()) {
@@ -143,6 +144,8 @@ void run_demo(const DemoCli& c) {
       throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
     if (!fs::is_directory(c.family, ec)) throw IoError(c.family, "no such folder (--family: a folder of meshes of one topology)");
     family_meshes = list_mesh_files(c.family).size();  // Error when it holds none
+    if (family_meshes < 2)
+      throw InvalidArgument("demo: " + c.family + " holds 1 mesh; stage 1 needs at least 2 poses of the family");
     fs::path f = fs::absolute(c.family).lexically_normal();
     if (f.filename().empty()) f = f.parent_path();  // "scape/": the folder, without the separator
     family = f.string();

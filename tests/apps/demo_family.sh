@@ -50,11 +50,13 @@ one_line_error() {
   [ "$(wc -l < "$work/err.log")" -eq 1 ] || { echo "not one line: $*"; cat "$work/err.log"; exit 1; }
   grep -q "^lcollision: error: " "$work/err.log" || { cat "$work/err.log"; exit 1; }
 }
-mkdir -p "$work/empty"
+mkdir -p "$work/empty" "$work/single"
+cp "$fam/pose_00000.obj" "$work/single/"
 one_line_error demo --quick --family "$work/empty" --out "$work/run_empty"
+one_line_error demo --quick --family "$work/single" --out "$work/run_single"
 one_line_error demo --quick --family "$work/none" --out "$work/run_none"
 one_line_error demo --quick --family "$fam" --poses 5 --out "$work/run_poses"
-for d in run_empty run_none run_poses; do
+for d in run_empty run_single run_none run_poses; do
   [ ! -e "$work/$d" ] || { echo "$d was created by a refused run"; exit 1; }
 done
 cp -r "$fam" "$work/family2"
