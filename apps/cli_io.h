@@ -14,6 +14,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -38,13 +39,59 @@ inline std::string percent_text(double v, int digits = 2) {
   return b;
 }
 
+// `s` with every byte that is not part of a valid UTF-8 sequence (overlong forms, surrogates
+// and code points above U+10FFFF included) replaced by `with`.
+inline std::string replace_invalid_utf8(const std::string& s, char with) {
+  std::string out;
+  out.reserve(s.size());
+  const auto* b = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned c = b[i];
+    size_t len = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+    bool ok = len > 0 && i + len <= n;
+    unsigned cp = len == 1 ? c : len == 2 ? c & 0x1f : len == 3 ? c & 0x0f : c & 0x07;
+    for (size_t k = 1; ok && k < len; ++k) {
+      ok = (b[i + k] & 0xc0) == 0x80;
+      cp = (cp << 6) | (b[i + k] & 0x3f);
+    }
+    if (ok) {
+      static const unsigned lowest[5] = {0, 0, 0x80, 0x800, 0x10000};
+      ok = cp >= lowest[len] && cp <= 0x10ffff && !(cp >= 0xd800 && cp <= 0xdfff);
+    }
+    if (ok) {
+      out.append(s, i, len);
+      i += len;
+    } else {
+      out.push_back(with);
+      ++i;
+    }
+  }
+  return out;
+}
+
+// Makes the names unique in place: a name seen before gets "_2", "_3", ... (the first free).
+inline void number_repeats(std::vector<std::string>& names) {
+  std::set<std::string> taken;
+  for (std::string& s : names) {
+    if (taken.insert(s).second) continue;
+    std::string numbered;
+    for (int k = 2; taken.count(numbered = s + "_" + std::to_string(k)); ++k) {
+    }
+    taken.insert(numbered);
+    s = numbered;
+  }
+}
+
 // A name per input file, for the outputs of a run over several files: "STEM" when no other
 // input has that stem; otherwise "NAME" (x.obj beside x.ply); if names still clash (a/x.obj
-// and b/x.obj), "PARENT_NAME" (a_x.obj); each + `suffix`. Decided before anything is written;
-// names that still clash (one file given twice) throw InvalidArgument "OPTION: 'A' and 'B'
-// would both be written to NAME; ADVICE".
+// and b/x.obj), "PARENT_NAME" (a_x.obj); each + `suffix`. Decided before anything is written.
+// Names that still clash (one file given twice, or p/x.obj in two folders both named p):
+// with `number_clashes`, the later ones get "_2", "_3", ... (before the suffix); else
+// InvalidArgument "OPTION: 'A' and 'B' would both be written to NAME; ADVICE".
 inline std::vector<std::string> file_labels(const std::vector<std::string>& files, const std::string& suffix,
-                                            const std::string& option, const std::string& advice) {
+                                            const std::string& option, const std::string& advice,
+                                            bool number_clashes = false) {
   namespace fs = std::filesystem;
   const size_t n = files.size();
   auto clashes = [&](auto&& name_of) {
@@ -62,14 +109,19 @@ inline std::vector<std::string> file_labels(const std::vector<std::string>& file
   };
   const std::vector<bool> by_stem = clashes(stem), by_name = clashes(name);
   std::vector<std::string> names(n);
-  for (size_t i = 0; i < n; ++i) names[i] = (!by_stem[i] ? stem(i) : !by_name[i] ? name(i) : parent(i)) + suffix;
-  std::map<std::string, size_t> first;
-  for (size_t i = 0; i < n; ++i) {
-    auto [it, fresh] = first.emplace(names[i], i);
-    if (!fresh)
-      throw InvalidArgument(option + ": '" + files[it->second] + "' and '" + files[i] + "' would both be written to " +
-                            names[i] + "; " + advice);
+  for (size_t i = 0; i < n; ++i) names[i] = !by_stem[i] ? stem(i) : !by_name[i] ? name(i) : parent(i);
+  if (number_clashes) {
+    number_repeats(names);
+  } else {
+    std::map<std::string, size_t> first;
+    for (size_t i = 0; i < n; ++i) {
+      auto [it, fresh] = first.emplace(names[i], i);
+      if (!fresh)
+        throw InvalidArgument(option + ": '" + files[it->second] + "' and '" + files[i] + "' would both be written to " +
+                              names[i] + suffix + "; " + advice);
+    }
   }
+  for (std::string& s : names) s += suffix;
   return names;
 }
 

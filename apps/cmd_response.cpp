@@ -12,12 +12,15 @@
 // files' stems, or longer names where stems clash),
 // DIR/poses.json, DIR/summary.json and the paper's Figures 4 and 5 as SVG
 // (DIR/fig4_iterations_time.svg, DIR/fig5_energy_change.svg).
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <nlohmann/json.hpp>
 
@@ -76,6 +79,7 @@ void write_json(const std::string& path, const nlohmann::ordered_json& js) {
 
 struct Start {
   std::string id;
+  std::string file;  // --input only: the mesh file (poses.json "file")
   Eigen::VectorXf z;
   double embedding_rms = -1;  // --input only
   // --input only: the output is moved by `offset` (the input's centroid minus the
@@ -289,6 +293,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     // 0 inside the latent box the detector was trained on; else how far outside, in box widths.
     p["box_excess"] = s.box_excess;
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
+    if (!s.file.empty()) p["file"] = s.file;
     if (s.at_input) p["frame"] = placed ? "input" : "reference";
     poses.push_back(p);
     solved += r.solver_success;
@@ -422,23 +427,37 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: give exactly one of --input MESH|FOLDER..., --latent FILE or --random N (N >= 1)");
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
+  std::map<std::pair<dev_t, ino_t>, std::string> input_nodes;  // each input file once, by inode
   if (!c.inputs.empty()) {
+    auto add = [&](const std::string& f) {
+      struct stat st;
+      if (::stat(f.c_str(), &st) != 0) throw IoError(f, "cannot read (--input)");
+      const auto [it, fresh] = input_nodes.emplace(std::make_pair(st.st_dev, st.st_ino), f);
+      if (!fresh)
+        throw InvalidArgument("--input: " + f + " is given twice" + (it->second == f ? "" : " (also as " + it->second + ")"));
+      c.input_files.push_back(f);
+    };
     for (const std::string& in : c.inputs) {
       std::error_code ec;
       if (fs::is_directory(in, ec)) {
-        for (const std::string& f : list_mesh_files(in)) c.input_files.push_back(f);
+        // The answers are written into --out: as an input folder, it would read them back.
+        if (fs::equivalent(in, c.out, ec))
+          throw InvalidArgument("--input " + in + " is the --out folder, where the answers are written; "
+                                "choose another --out");
+        for (const std::string& f : list_mesh_files(in)) add(f);
       } else {
         if (!fs::exists(in, ec)) throw IoError(in, "no such file or folder (--input)");
-        c.input_files.push_back(in);
+        add(in);
       }
     }
-    for (size_t i = 0; i < c.input_files.size(); ++i)
-      for (size_t j = 0; j < i; ++j) {
-        std::error_code ec;
-        if (fs::equivalent(c.input_files[i], c.input_files[j], ec))
-          throw InvalidArgument("--input: " + c.input_files[j] + " is given twice (as " + c.input_files[i] + ")");
-      }
-    input_ids = file_labels(c.input_files, "", "--input", "resolve them in separate runs");
+    // Ids name files (DIR/<id>_in.obj) and poses.json entries: valid UTF-8, never "." or "..",
+    // unique after those replacements.
+    input_ids = file_labels(c.input_files, "", "--input", "", /*number_clashes=*/true);
+    for (std::string& id : input_ids) {
+      id = replace_invalid_utf8(id, '_');
+      if (id.empty() || id == "." || id == "..") id = "input";
+    }
+    number_repeats(input_ids);
   }
   if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
@@ -460,6 +479,21 @@ void run_resolve(ResolveCli c) {
   }
   const auto exact = make_exact_detector(space.faces(), space.reference());
   const int L = space.latent_dim();
+  // No answer may replace an input (`--input U/walk.obj U/walk_out.obj --out U`): every mesh
+  // this run will write, in every detector's folder, is checked against the inputs' inodes.
+  for (size_t d = 0; d < dets.size() && !input_nodes.empty(); ++d) {
+    const fs::path dir = dets.size() == 1 ? fs::path(c.out) : fs::path(c.out) / dets[d].label;
+    for (size_t i = 0; i < input_ids.size(); ++i)
+      for (const char* end : {"_in.obj", "_out.obj"}) {
+        const std::string path = (dir / (input_ids[i] + end)).string();
+        struct stat st;
+        if (::stat(path.c_str(), &st) != 0) continue;
+        const auto it = input_nodes.find(std::make_pair(st.st_dev, st.st_ino));
+        if (it != input_nodes.end())
+          throw InvalidArgument("--input " + it->second + " would be replaced by " + path + " (written for " +
+                                c.input_files[i] + "); choose another --out");
+      }
+  }
   // Another run writing the same folder is refused before any work (two runs mixed their
   // meshes under one poses.json).
   make_output_folder(c.out, "--out");
@@ -479,6 +513,7 @@ void run_resolve(ResolveCli c) {
       const MatrixXfR Z = space.encode({m.V});
       Start s;
       s.id = input_ids[i];
+      s.file = file;
       s.z = Z.row(0).transpose();
       // The decoder places the centroid at the reference's: compare up to that translation.
       Vertices back = space.decode_one(Z.row(0).data());

@@ -1277,6 +1277,46 @@ TEST(Cli, ResolveInputFoldersResolveEveryMeshAsAloneRunWould) {
   const nlohmann::json p1 = nlohmann::json::parse(std::ifstream(out + "/one/poses.json"))[0];
   EXPECT_EQ(p1["iterations"], poses[2]["iterations"]);
   EXPECT_EQ(p1["certified"], poses[2]["certified"]);
+  // Ids name files and poses.json entries one to one: names that are not UTF-8 ("\xff.obj"),
+  // "." and ".." stems ("..obj", "...obj") and distinct files p/x.obj in two folders named p
+  // get ids that are valid UTF-8, plain and unique; "file" names each input.
+  fs::create_directories(out + "/odd");
+  fs::create_directories(out + "/d1/p");
+  fs::create_directories(out + "/d2/p");
+  for (const std::string& name : {std::string("\xff.obj"), std::string("\xfe.obj"), std::string("..obj"), std::string("...obj")})
+    write_obj(out + "/odd/" + name, w.poses[3], w.space->faces());
+  write_obj(out + "/d1/p/x.obj", w.poses[3], w.space->faces());
+  write_obj(out + "/d2/p/x.obj", w.poses[3], w.space->faces());
+  const test::BoundedResult odd = test::run_cli_bounded(base + " --input " + out + "/odd " + out + "/d1/p/x.obj " + out +
+                                                        "/d2/p/x.obj --out " + out + "/odd_res --json");
+  ASSERT_EQ(odd.status, 0) << odd.out << odd.err;
+  const nlohmann::json odd_poses = nlohmann::json::parse(std::ifstream(out + "/odd_res/poses.json"));
+  ASSERT_EQ(odd_poses.size(), 6u);
+  std::set<std::string> odd_ids, odd_files;
+  for (const auto& p : odd_poses) {
+    const std::string id = p["id"];
+    odd_ids.insert(id);
+    odd_files.insert(p["file"].get<std::string>());
+    EXPECT_NE(id, ".");
+    EXPECT_NE(id, "..");
+    EXPECT_EQ(id.find('\xef'), std::string::npos) << "no U+FFFD in an id";
+    EXPECT_TRUE(fs::exists(out + "/odd_res/" + id + "_out.obj")) << id;
+  }
+  // ("_" numbered is "__2": a repeated name gets "_2" appended.)
+  EXPECT_EQ(odd_ids, (std::set<std::string>{"_", "__2", "input", "input_2", "p_x.obj", "p_x.obj_2"}));
+  EXPECT_EQ(odd_files.size(), 5u) << "the two non-UTF-8 names read alike in JSON; the rest differ";
+  // The answers never replace an input: the --out folder as an input folder, or an input file
+  // that an answer's name would replace (walk.obj's answer is walk_out.obj).
+  fs::create_directories(out + "/u");
+  write_obj(out + "/u/walk.obj", c0, w.space->faces());
+  write_obj(out + "/u/walk_out.obj", c1, w.space->faces());
+  const std::string walk_out = bytes(out + "/u/walk_out.obj");
+  expect_one_line_error(base + " --input " + out + "/u --out " + out + "/u");
+  expect_one_line_error(base + " --input " + out + "/u/walk.obj " + out + "/u/walk_out.obj --out " + out + "/u");
+  const CmdResult repl = cli(base + " --input " + out + "/u/walk.obj " + out + "/u/walk_out.obj --out " + out + "/u");
+  EXPECT_NE(repl.out.find("would be replaced by"), std::string::npos) << repl.out;
+  EXPECT_EQ(bytes(out + "/u/walk_out.obj"), walk_out);
+  EXPECT_FALSE(fs::exists(out + "/u/poses.json"));
   // Refused before any work: a file given twice (through its folder), a folder of no meshes.
   expect_one_line_error(base + " --input " + out + "/seq " + out + "/seq/frame_3.obj --out " + out + "/twice");
   EXPECT_FALSE(fs::exists(out + "/twice/poses.json"));
