@@ -12,6 +12,7 @@
 
 #include <charconv>
 #include <cfloat>
+#include <cctype>
 #include <climits>
 #include <cmath>
 #include <cstdio>
@@ -63,12 +64,17 @@ inline CLI::Validator integer_from_to(long long lo, long long hi) {
 }
 
 // Real numbers in [lo, hi] (options stored in a double, or integers where the range is all
-// that matters: CLI11 then rejects a fraction in its conversion). Accepts finite numbers that
-// strtod reads in full ("1e-3", "0.5", "2"); "abc", "nan", "inf" and out-of-range values get
-// "expected WHAT, got 'X'".
+// that matters: CLI11 then rejects a fraction in its conversion). Accepts finite decimal
+// numbers that strtod reads in full ("1e-3", "0.5", "2", "+2"); "abc", "nan", "inf", hex
+// ("0x10", which strtod reads as 16), leading blanks and out-of-range values get "expected
+// WHAT, got 'X'".
 inline CLI::Validator number_in(double lo, double hi, const std::string& what, const std::string& desc) {
   return CLI::Validator(
       [lo, hi, what](std::string& s) -> std::string {
+        const size_t digits = !s.empty() && (s[0] == '+' || s[0] == '-') ? 1 : 0;
+        const bool hex = s.size() > digits + 1 && s[digits] == '0' && (s[digits + 1] == 'x' || s[digits + 1] == 'X');
+        if (s.empty() || std::isspace(static_cast<unsigned char>(s[0])) || hex)
+          return "expected " + what + ", got '" + s + "'";
         char* end = nullptr;
         const double v = std::strtod(s.c_str(), &end);
         if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v) || !(v >= lo && v <= hi))

@@ -11,18 +11,23 @@
 //   9 report     report --run DIR                              -> DIR/report/index.html
 // then DIR/run.json (stage times, key figures) and a summary on the terminal. With
 // `--family FAMILY_DIR` the same stages run on the user's own family instead (stage 1 on its
-// meshes; no stage 1 above), in its units (--unit-mm, default 1000: metres). Every stage
-// writes its outputs atomically and the stages resume (poses, checkpoints, augment blocks);
-// a finished stage is skipped on a rerun, so an interrupted demo continues where it stopped.
+// meshes; no step 1), in its units (--unit-mm, default 1000: metres). Every stage writes its
+// outputs atomically and the stages resume (poses, checkpoints, augment blocks); a finished
+// stage is skipped on a rerun, so an interrupted demo continues where it stopped, unless a
+// stage it reads from ran again (then it runs again too).
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <climits>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -94,8 +99,9 @@ void run_stage(const std::string& stage, std::vector<std::string> args, const st
     throw Error("demo: stage '" + stage + "' failed (" +
                 (WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
                                      : "exit " + std::to_string(WEXITSTATUS(status))) +
-                (WIFEXITED(status) && WEXITSTATUS(status) == 1 ? "; its error is above" : "") +
-                "); rerun the same command to resume");
+                (WIFEXITED(status) && WEXITSTATUS(status) == 1 ? ": the error above); fix that and rerun"
+                                                                : "); rerun") +
+                " the same command to resume");
   }
   if (!tmp.empty()) {
     std::error_code ec;
@@ -142,13 +148,22 @@ void run_demo(const DemoCli& c) {
   if (own) {
     if (c.poses > 0)
       throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
-    if (!fs::is_directory(c.family, ec)) throw IoError(c.family, "no such folder (--family: a folder of meshes of one topology)");
+    if (!fs::is_directory(c.family, ec))
+      throw IoError(c.family, fs::exists(c.family, ec) ? "is a file; --family takes a folder of meshes of one topology"
+                                                       : "no such folder (--family: a folder of meshes of one topology)");
     family_meshes = list_mesh_files(c.family).size();  // Error when it holds none
     if (family_meshes < 2)
       throw InvalidArgument("demo: " + c.family + " holds 1 mesh; stage 1 needs at least 2 poses of the family");
     fs::path f = fs::absolute(c.family).lexically_normal();
     if (f.filename().empty()) f = f.parent_path();  // "scape/": the folder, without the separator
     family = f.string();
+    // The demo writes meshes into --out and its folders (domains.ply, model/reference.obj,
+    // resolve/*.obj): a family there would take them for poses on the next run.
+    const fs::path fam_real = fs::weakly_canonical(f, ec), out_real = fs::weakly_canonical(fs::absolute(c.out), ec);
+    const auto [o_end, f_at] = std::mismatch(out_real.begin(), out_real.end(), fam_real.begin(), fam_real.end());
+    if (o_end == out_real.end())
+      throw InvalidArgument("demo: --family " + c.family + " is " + (f_at == fam_real.end() ? "the" : "inside the") +
+                            " --out folder " + c.out + ", where the demo writes its meshes; keep the family outside it");
   }
   const double unit_mm = c.unit_mm > 0 ? c.unit_mm : own ? 1000 : 100;
   char unit_text[32];
@@ -170,9 +185,21 @@ void run_demo(const DemoCli& c) {
   const fs::path settings_path = dir / "demo_settings.json";
   if (fs::exists(settings_path, ec)) {
     const nlohmann::json old = read_json(settings_path);
-    if (old != nlohmann::json(settings))
-      throw InvalidArgument(c.out + " holds a demo run with other settings (" + old.dump() +
+    if (old != nlohmann::json(settings)) {
+      // Name what differs: "family: /a there, /b here; samples: 3000 there, 1000 here".
+      std::string diff;
+      const nlohmann::json now(settings), before = old.is_object() ? old : nlohmann::json::object();
+      std::set<std::string> keys;
+      for (const auto& [k, v] : now.items()) keys.insert(k);
+      for (const auto& [k, v] : before.items()) keys.insert(k);
+      for (const std::string& k : keys) {
+        const nlohmann::json a = before.contains(k) ? before[k] : nlohmann::json("(unset)");
+        const nlohmann::json b = now.contains(k) ? now[k] : nlohmann::json("(unset)");
+        if (a != b) diff += (diff.empty() ? "" : "; ") + k + ": " + json_text(a) + " there, " + json_text(b) + " here";
+      }
+      throw InvalidArgument(c.out + " holds a demo run with other settings (" + (diff.empty() ? old.dump() : diff) +
                             "); use another --out or remove it");
+    }
   } else {
     write_json_atomic(settings_path, settings);
   }
@@ -184,6 +211,12 @@ void run_demo(const DemoCli& c) {
     // Files later stages read (relative to the run folder): a stage whose record exists but
     // one of these is gone (a deleted detector.pt) runs again instead of being kept.
     std::vector<std::string> outputs = {};
+    // The stages whose outputs it reads: when one of them runs again, so does this one (a
+    // retrained stage 1 left the kept detector of the old model beside it) ...
+    std::vector<std::string> after = {};
+    // ... from scratch: these files of its earlier run are removed first (a resumable stage
+    // would refuse or resume them: augment's samples of the old model).
+    std::vector<std::string> stale = {};
   };
   const std::string e1 = q ? "60" : "200", e2 = q ? "100" : "400";
   // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
@@ -212,36 +245,37 @@ void run_demo(const DemoCli& c) {
         std::to_string(c.z0), "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed,
         "--holdout-every", "10", "--unit-mm", unit_text, "--threads", "1", "--json"},
        path("embedding.json"), path("embedding.json"),
-       {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}},
+       {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}, {"poses"}},
       {"domains", "the soft domain decomposition (paper Figure 2)",
        {"domains", "--model", path("model"), "--out", path("domains.ply")},
-       "", path("domains.ply")},
+       "", path("domains.ply"), {}, {"stage1"}},
       {"augment", "label " + std::to_string(M) + " latent samples exactly",
        with({"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
              "--out", path("samples.h5"), "--json"}, contacts),
-       path("augment.json"), path("augment.json"), {"samples.h5"}},
+       path("augment.json"), path("augment.json"), {"samples.h5"}, {"stage1"}, {"samples.h5"}},
       {"stage2", "train the collision detector (stage 2, " + c.activation +
                      (c.contact_regions > 0 ? ", contact head on " + std::to_string(c.contact_regions) + " regions" : std::string()) + ")",
        with({"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
              path("detector.pt"), "--variant", "ours", "--activation", c.activation, "--epochs",
              epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
             contact_head),
-       path("train_detector.json"), path("train_detector.json"), {"detector.pt"}},
+       path("train_detector.json"), path("train_detector.json"), {"detector.pt"}, {"augment"},
+       {"detector.pt", "detector.pt.checkpoint"}},
       {"evaluate", "evaluate on the validation split",
        {"evaluate", "--model", path("model"), "--detector", path("detector.pt"), "--data",
         path("samples.h5"), "--json"},
-       path("evaluate.json"), path("evaluate.json")},
+       path("evaluate.json"), path("evaluate.json"), {}, {"stage2"}},
       {"timing", "time the learned detector against FCL and the exact detector",
        {"bench-detect", "--model", path("model"), "--detector", path("detector.pt"),
         "--samples", q ? "1000" : "5000", "--fcl-samples", q ? "20" : "100", "--seed",
         std::to_string(c.seed + 1000), "--json"},
-       path("bench_detect.json"), path("bench_detect.json")},
+       path("bench_detect.json"), path("bench_detect.json"), {}, {"stage2"}},
       {"response", "resolve " + std::to_string(R) + " colliding poses, certified exactly",
        {"resolve", "--unit-mm", unit_text /* the built-in body is in decimetres */, "--model", path("model"),
         "--detector", path("detector.pt"), "--random",
         std::to_string(R), "--seed", std::to_string(c.seed + 2000), "--out", path("resolve"),
         "--json"},
-       path("resolve.json"), path("resolve.json"), {"resolve/summary.json"}},
+       path("resolve.json"), path("resolve.json"), {"resolve/summary.json"}, {"stage2"}},
   };
   if (own) stages.erase(stages.begin());  // the family's meshes are the poses
   // The report's title: "demo", or "demo on FAMILY" (the folder's name).
@@ -251,20 +285,55 @@ void run_demo(const DemoCli& c) {
   nlohmann::ordered_json times = nlohmann::ordered_json::object();
   const nlohmann::json old_run = read_json(dir / "run.json");
   const auto t_all = std::chrono::steady_clock::now();
+  // Stages whose records were removed because a stage they read from runs again, with that
+  // stage's name.
+  std::map<std::string, std::string> invalidated;
   for (size_t i = 0; i < stages.size(); ++i) {
     const Stage& s = stages[i];
-    // Done: its record exists, and so do the files later stages read.
+    // Done: its record exists and so do the files later stages read.
     bool done = !s.done_file.empty() && fs::exists(s.done_file, ec);
     std::string missing;
     for (const std::string& f : s.outputs)
       if (done && !fs::exists(dir / f, ec)) missing = f, done = false;
-    std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(),
-                done ? " (done, kept)" : !missing.empty() ? (" (" + missing + " is missing: again)").c_str() : "");
+    const auto inv = invalidated.find(s.name);
+    const std::string note = done ? " (done, kept)"
+                             : !missing.empty() ? " (" + missing + " is missing: again)"
+                             : inv != invalidated.end() ? " (again: '" + inv->second + "' ran again)"
+                                                        : "";
+    std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(), note.c_str());
     std::fflush(stdout);
+    if (done && s.name == "stage1" && own) {
+      // Kept: its settings name the family's folder, not its files. Say so when the folder
+      // changed since (the model was trained on the meshes it held then).
+      const nlohmann::json em = read_json(dir / "embedding.json");
+      const double trained = num(em, "train", "poses") + num(em, "heldout", "poses");
+      if (std::isfinite(trained) && size_t(trained) != family_meshes)
+        std::fprintf(stderr,
+                     "demo: warning: %s now holds %zu meshes; stage 1 was trained on the %.0f it held then "
+                     "(kept; remove %s to train it again on the family as it is)\n",
+                     c.family.c_str(), family_meshes, trained, path("model").c_str());
+    }
     if (done) {
       if (old_run.is_object() && old_run.contains("stages") && old_run["stages"].contains(s.name))
         times[s.name] = old_run["stages"][s.name];
       continue;
+    }
+    // This stage runs: every later stage that reads from it (or from one of those) runs again
+    // from scratch, so their records and stale files go now, before anything runs: a run
+    // interrupted from here on never finds an old record beside a new input. A stage without a
+    // record (the body's poses) runs every time and rewrites the same files (pose i depends on
+    // the seed and i only), so it invalidates nothing.
+    if (!s.done_file.empty()) {
+      std::set<std::string> changed = {s.name};
+      for (size_t j = i + 1; j < stages.size(); ++j) {
+        const Stage& d = stages[j];
+        if (std::none_of(d.after.begin(), d.after.end(), [&](const std::string& a) { return changed.count(a) > 0; }))
+          continue;
+        changed.insert(d.name);
+        if (!d.done_file.empty() && fs::exists(d.done_file, ec)) invalidated.emplace(d.name, s.name);
+        if (!d.done_file.empty()) fs::remove(d.done_file, ec);
+        for (const std::string& f : d.stale) fs::remove(dir / f, ec);
+      }
     }
     const auto t0 = std::chrono::steady_clock::now();
     run_stage(s.name, s.args, s.stdout_to);
@@ -279,6 +348,9 @@ void run_demo(const DemoCli& c) {
   const nlohmann::json bd = read_json(dir / "bench_detect.json");
   const nlohmann::json em = read_json(dir / "embedding.json");
   const nlohmann::json ag = read_json(dir / "augment.json");
+  // The meshes stage 1 was trained on (and held out): the family as it was then.
+  const double trained_poses = num(em, "train", "poses") + num(em, "heldout", "poses");
+  const size_t trained_meshes = std::isfinite(trained_poses) ? size_t(trained_poses) : family_meshes;
   nlohmann::ordered_json summary = {
       {"classify", num(ev, "classify")},
       {"fp_rate", num(ev, "fp_rate")},
@@ -297,7 +369,7 @@ void run_demo(const DemoCli& c) {
   for (auto& [k, v] : summary.items())
     if (v.is_number() && std::isnan(v.get<double>())) v = nullptr;
   nlohmann::ordered_json run = {{"name", run_name},
-                                {"mesh", own ? "the family " + family + " (" + std::to_string(family_meshes) + " meshes)"
+                                {"mesh", own ? "the family " + family + " (" + std::to_string(trained_meshes) + " meshes)"
                                              : std::string("MakeHuman body, decimated to 2500 vertices")},
                                 {"settings", settings},
                                 {"stages", times},

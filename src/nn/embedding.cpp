@@ -279,6 +279,11 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
   if (Xe.rows() < 2) throw InvalidArgument("train-embedding: need at least 2 poses");
   if (o.z0 < 1 || o.z2 < 1 || o.batch < 1)
     throw InvalidArgument("train-embedding: z0, z2 and batch must be positive");
+  // A domain is a soft set of vertices: more domains than vertices is no decomposition (and
+  // a latent size that grows without bound: --z0 4096 on 600 vertices took 5.9 GB).
+  if (o.z0 > nv)
+    throw InvalidArgument("train-embedding: --z0 " + std::to_string(o.z0) + " domains for a mesh of " +
+                          std::to_string(nv) + " vertices (at most one domain per vertex)");
   auto bad = [](const std::string& name, double v, const std::string& want) {
     std::ostringstream m;
     m << "train-embedding: " << name << " must be " << want << ", got " << v;

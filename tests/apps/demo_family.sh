@@ -61,4 +61,30 @@ for d in run_empty run_single run_none run_poses; do
 done
 cp -r "$fam" "$work/family2"
 one_line_error demo --quick --family "$work/family2" --unit-mm 100 --samples 1000 --resolve 3 --out "$run"
+grep -q "family: \"$fam\" there, \"$work/family2\" here" "$work/err.log" || { echo "the refusal does not say what differs:"; cat "$work/err.log"; exit 1; }
+one_line_error demo --quick --family "$fam/pose_00000.obj" --out "$work/run_file"
+grep -q "is a file" "$work/err.log" || { cat "$work/err.log"; exit 1; }
+# A family in the --out folder (the demo writes meshes there) is refused.
+one_line_error demo --quick --family "$run/model" --out "$run"
+one_line_error demo --quick --family "$fam" --out "$fam"
+# The family changed since stage 1: kept with a warning; once stage 1 runs again (its model
+# removed), every stage after it runs again (they read its model), and the run is consistent.
+"$bin" body sample --count 30 --seed 3 --vertices 600 --out "$fam" > /dev/null
+"$bin" "${args[@]}" > "$work/changed.log" 2> "$work/changed.err" || { cat "$work/changed.log" "$work/changed.err"; exit 1; }
+grep -q "now holds 30 meshes; stage 1 was trained on the 24" "$work/changed.err" || { echo "no warning:"; cat "$work/changed.err"; exit 1; }
+rm -rf "$run/model"
+"$bin" "${args[@]}" > "$work/retrained.log" 2>&1 || { cat "$work/retrained.log"; exit 1; }
+kept=$(grep -c "(done, kept)" "$work/retrained.log" || true)
+[ "$kept" -eq 0 ] || { echo "stages kept after stage 1 ran again:"; cat "$work/retrained.log"; exit 1; }
+grep -q "(again: 'stage1' ran again)" "$work/retrained.log" || { cat "$work/retrained.log"; exit 1; }
+/usr/bin/python3 - "$run" <<'PY'
+import json, os, sys
+run = sys.argv[1]
+r = json.load(open(os.path.join(run, "run.json")))
+assert "30 meshes" in r["mesh"], r["mesh"]
+emb = json.load(open(os.path.join(run, "embedding.json")))
+assert emb["train"]["poses"] + emb["heldout"]["poses"] == 30, emb
+PY
+# The detector and the model belong together again: evaluating it against the model works.
+"$bin" evaluate --model "$run/model" --detector "$run/detector.pt" --data "$run/samples.h5" > /dev/null
 echo "demo.family passed"

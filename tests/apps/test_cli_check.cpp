@@ -306,6 +306,11 @@ TEST(CliCheck, NumericOptionsSayWhatTheyExpect) {
        "--uniform-share: expected a number from 0 to 1, got '2'"},
       {"resolve --model m --detector d.pt --random 3 --out o --unit-mm -5",
        "--unit-mm: expected a positive number, got '-5'"},
+      // Decimal numbers only: strtod alone read hex (0x10 as 16) and skipped leading blanks.
+      {"resolve --model m --detector d.pt --random 3 --out o --unit-mm 0x10",
+       "--unit-mm: expected a positive number, got '0x10'"},
+      {"resolve --model m --detector d.pt --random 3 --out o --unit-mm ' 5'",
+       "--unit-mm: expected a positive number, got ' 5'"},
   };
   for (const auto& c : cases) {
     expect_one_line_error(c.args);

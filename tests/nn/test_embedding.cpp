@@ -113,6 +113,10 @@ TEST(Embedding, InterruptedTrainingResumesToTheSameModel) {
   EmbeddingOptions other = o;
   other.z2 = 3;
   EXPECT_THROW(BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], other, ck), Error);
+  // More domains than vertices is refused before any training.
+  other = o;
+  other.z0 = int(p.fam.rest.V.rows()) + 1;
+  EXPECT_THROW(BilevelEmbedding::train(p.X, p.fam.rest.F, p.fam.poses[0], other, ""), InvalidArgument);
 }
 
 TEST(Embedding, SaveLoadRoundTripAndTopologyCheck) {
