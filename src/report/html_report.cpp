@@ -1151,7 +1151,9 @@ std::string stage1_block(const json& model, const std::string& f) {
 
 std::string bundled_three_dir() {
   std::vector<fs::path> candidates;
-  if (const char* env = std::getenv("LCOL_THREE_DIR"); env && *env) candidates.push_back(env);
+  // $LCOL_THREE_DIR is the user's choice: taken as it is, so that a report made without the
+  // files there says where it looked (as $LCOL_ASSETS is for the body), not a copy elsewhere.
+  if (const char* env = std::getenv("LCOL_THREE_DIR"); env && *env) return env;
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) candidates.push_back(exe.parent_path() / "third_party" / "three" / "node_modules" / "three");
@@ -1396,8 +1398,10 @@ ReportSummary write_report(const ReportOptions& o) {
           "three.js was not installed when lcollision was built (npm or the registry was "
           "unavailable; rebuild with network access, or pass --three DIR)";
     } else if (!fs::is_regular_file(three_min, ec) || !fs::is_regular_file(orbit, ec)) {
-      res.viewer_note = "three.js is not at " + three.string() +
-                        " (no build/three.min.js and examples/js/controls/OrbitControls.js there)";
+      const bool no_min = !fs::is_regular_file(three_min, ec), no_orbit = !fs::is_regular_file(orbit, ec);
+      res.viewer_note = "three.js is not at " + three.string() + " (no " +
+                        (no_min ? std::string("build/three.min.js") : std::string()) + (no_min && no_orbit ? " and no " : "") +
+                        (no_orbit ? std::string("examples/js/controls/OrbitControls.js") : std::string()) + " there)";
     } else {
       write_text_atomic((fs::path(out) / "three.min.js").string(), read_file(three_min.string()));
       write_text_atomic((fs::path(out) / "OrbitControls.js").string(), read_file(orbit.string()));

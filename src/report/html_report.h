@@ -61,7 +61,8 @@ struct ReportSummary {
 
 ReportSummary write_report(const ReportOptions& options);
 
-// Where three.js was installed at build time: $LCOL_THREE_DIR if set, else
+// Where three.js was installed at build time: $LCOL_THREE_DIR if set (as it is, even without
+// the files: the report then says it found none there), else
 // <folder of the running executable>/third_party/three/node_modules/three (the build tree),
 // else an installed program's PREFIX/share/lcollision/three (mesh/share_dir.h), else the
 // build folder's path compiled in; the first that holds build/three.min.js. Empty if none does.

@@ -469,6 +469,27 @@ TEST(Report, TimingWithoutTheLearnedTimeShowsNoRatioBase) {
   EXPECT_TRUE(has(row, "&mdash;")) << row;
 }
 
+// $LCOL_THREE_DIR is taken as it is: without the files there the report has no viewer and
+// says which file is missing where, instead of silently copying three.js from elsewhere.
+TEST(Report, ThreeDirFromTheEnvironmentIsTakenAsItIs) {
+  const Fixture fx = make_run("report_three_env");
+  const std::string env = test::fresh_temp_dir("report_three_env_dir");
+  setenv("LCOL_THREE_DIR", env.c_str(), 1);
+  EXPECT_EQ(bundled_three_dir(), env);
+  ReportOptions o = options_for(fx);
+  o.three_dir = bundled_three_dir();
+  ReportSummary s = write_report(o);
+  EXPECT_FALSE(s.viewer);
+  EXPECT_TRUE(has(s.viewer_note, "three.js is not at " + env)) << s.viewer_note;
+  EXPECT_TRUE(has(s.viewer_note, "no build/three.min.js and no examples/js/controls/OrbitControls.js")) << s.viewer_note;
+  put(env + "/build/three.min.js", "// three");
+  s = write_report(o);
+  EXPECT_FALSE(s.viewer);
+  EXPECT_TRUE(has(s.viewer_note, "(no examples/js/controls/OrbitControls.js there)")) << s.viewer_note;
+  unsetenv("LCOL_THREE_DIR");
+  EXPECT_NE(bundled_three_dir(), env);
+}
+
 TEST(Report, EmptyRunSaysWhatIsMissing) {
   const std::string dir = test::fresh_temp_dir("report_empty");
   ReportOptions o;
