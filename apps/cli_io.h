@@ -103,8 +103,10 @@ inline std::vector<std::string> file_labels(const std::vector<std::string>& file
   };
   auto stem = [&](size_t i) { return fs::path(files[i]).stem().string(); };
   auto name = [&](size_t i) { return fs::path(files[i]).filename().string(); };
-  auto parent = [&](size_t i) {
-    const fs::path p = fs::path(files[i]).parent_path().filename();
+  auto parent = [&](size_t i) {  // the folder's name, also for a relative path ("x.obj", "../x.obj")
+    std::error_code ec;
+    const fs::path abs = fs::absolute(files[i], ec);
+    const fs::path p = (ec ? fs::path(files[i]) : abs.lexically_normal()).parent_path().filename();
     return (p.empty() || p == "." || p == ".." ? "" : p.string() + "_") + name(i);
   };
   const std::vector<bool> by_stem = clashes(stem), by_name = clashes(name);

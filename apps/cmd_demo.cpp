@@ -192,9 +192,13 @@ void run_demo(const DemoCli& c) {
       std::set<std::string> keys;
       for (const auto& [k, v] : now.items()) keys.insert(k);
       for (const auto& [k, v] : before.items()) keys.insert(k);
+      // Keys written only where they differ from the built-in run's stand for its defaults.
+      const nlohmann::json defaults = {{"family", "(the built-in body)"}, {"unit_mm", 100}, {"z0", 10}};
+      auto value = [&](const nlohmann::json& j, const std::string& k) {
+        return j.contains(k) ? j[k] : defaults.contains(k) ? defaults[k] : nlohmann::json("(unset)");
+      };
       for (const std::string& k : keys) {
-        const nlohmann::json a = before.contains(k) ? before[k] : nlohmann::json("(unset)");
-        const nlohmann::json b = now.contains(k) ? now[k] : nlohmann::json("(unset)");
+        const nlohmann::json a = value(before, k), b = value(now, k);
         if (a != b) diff += (diff.empty() ? "" : "; ") + k + ": " + json_text(a) + " there, " + json_text(b) + " here";
       }
       throw InvalidArgument(c.out + " holds a demo run with other settings (" + (diff.empty() ? old.dump() : diff) +
@@ -300,7 +304,12 @@ void run_demo(const DemoCli& c) {
                              : !missing.empty() ? " (" + missing + " is missing: again)"
                              : inv != invalidated.end() ? " (again: '" + inv->second + "' ran again)"
                                                         : "";
-    std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, s.what.c_str(), note.c_str());
+    // A kept stage 1 of a family: the count of the family now is not what it was trained on
+    // (the warning below says both), so the line leaves it out.
+    const std::string what = done && s.name == "stage1" && own
+                                 ? "ACAP features and the bilevel autoencoder (stage 1, on the meshes of " + c.family + ")"
+                                 : s.what;
+    std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, what.c_str(), note.c_str());
     std::fflush(stdout);
     if (done && s.name == "stage1" && own) {
       // Kept: its settings name the family's folder, not its files. Say so when the folder
@@ -324,6 +333,9 @@ void run_demo(const DemoCli& c) {
     // record (the body's poses) runs every time and rewrites the same files (pose i depends on
     // the seed and i only), so it invalidates nothing.
     if (!s.done_file.empty()) {
+      // Its own record first: a kill between the stage's outputs and its record (written last,
+      // by rename) must not leave the old record beside them.
+      fs::remove(s.done_file, ec);
       std::set<std::string> changed = {s.name};
       for (size_t j = i + 1; j < stages.size(); ++j) {
         const Stage& d = stages[j];

@@ -428,6 +428,7 @@ void run_resolve(ResolveCli c) {
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
   std::map<std::pair<dev_t, ino_t>, std::string> input_nodes;  // each input file once, by inode
+  std::vector<std::string> input_dirs;                           // the folders among the inputs
   if (!c.inputs.empty()) {
     auto add = [&](const std::string& f) {
       struct stat st;
@@ -444,6 +445,7 @@ void run_resolve(ResolveCli c) {
         if (fs::equivalent(in, c.out, ec))
           throw InvalidArgument("--input " + in + " is the --out folder, where the answers are written; "
                                 "choose another --out");
+        input_dirs.push_back(in);
         for (const std::string& f : list_mesh_files(in)) add(f);
       } else {
         if (!fs::exists(in, ec)) throw IoError(in, "no such file or folder (--input)");
@@ -456,6 +458,14 @@ void run_resolve(ResolveCli c) {
     for (std::string& id : input_ids) {
       id = replace_invalid_utf8(id, '_');
       if (id.empty() || id == "." || id == "..") id = "input";
+      // A file name holds 255 bytes: ID_out.obj and a numbering suffix must fit. Cut on a
+      // character boundary (the id is valid UTF-8 here).
+      constexpr size_t kMaxId = 200;
+      if (id.size() > kMaxId) {
+        size_t cut = kMaxId;
+        while (cut > 0 && (static_cast<unsigned char>(id[cut]) & 0xc0) == 0x80) --cut;
+        id.resize(cut);
+      }
     }
     number_repeats(input_ids);
   }
@@ -483,6 +493,12 @@ void run_resolve(ResolveCli c) {
   // this run will write, in every detector's folder, is checked against the inputs' inodes.
   for (size_t d = 0; d < dets.size() && !input_nodes.empty(); ++d) {
     const fs::path dir = dets.size() == 1 ? fs::path(c.out) : fs::path(c.out) / dets[d].label;
+    for (const std::string& in : input_dirs) {
+      std::error_code ec;
+      if (fs::equivalent(in, dir, ec))
+        throw InvalidArgument("--input " + in + " is " + dir.string() + ", where the answers of " + dets[d].path +
+                              " are written; choose another --out");
+    }
     for (size_t i = 0; i < input_ids.size(); ++i)
       for (const char* end : {"_in.obj", "_out.obj"}) {
         const std::string path = (dir / (input_ids[i] + end)).string();

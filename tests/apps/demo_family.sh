@@ -72,6 +72,9 @@ one_line_error demo --quick --family "$fam" --out "$fam"
 "$bin" body sample --count 30 --seed 3 --vertices 600 --out "$fam" > /dev/null
 "$bin" "${args[@]}" > "$work/changed.log" 2> "$work/changed.err" || { cat "$work/changed.log" "$work/changed.err"; exit 1; }
 grep -q "now holds 30 meshes; stage 1 was trained on the 24" "$work/changed.err" || { echo "no warning:"; cat "$work/changed.err"; exit 1; }
+grep -q "(stage 1, on the meshes of $fam/) (done, kept)" "$work/changed.log" || { echo "the kept stage 1 line:"; cat "$work/changed.log"; exit 1; }
+one_line_error demo --quick --family "$fam" --unit-mm 100 --samples 1000 --resolve 3 --z0 5 --out "$run"
+grep -q "z0: 10 there, 5 here" "$work/err.log" || { echo "a default shown as unset:"; cat "$work/err.log"; exit 1; }
 rm -rf "$run/model"
 "$bin" "${args[@]}" > "$work/retrained.log" 2>&1 || { cat "$work/retrained.log"; exit 1; }
 kept=$(grep -c "(done, kept)" "$work/retrained.log" || true)
@@ -87,4 +90,14 @@ assert emb["train"]["poses"] + emb["heldout"]["poses"] == 30, emb
 PY
 # The detector and the model belong together again: evaluating it against the model works.
 "$bin" evaluate --model "$run/model" --detector "$run/detector.pt" --data "$run/samples.h5" > /dev/null
+# A stage that starts again loses its own record and every later one's first: stage 1 failing
+# (a mesh of another topology in the family) leaves no record of the old model's stages, so
+# nothing old is kept when it succeeds later (a kill at any point leaves the same).
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$fam/pose_99999.obj"
+rm "$run/model/model.json"
+if "$bin" "${args[@]}" > "$work/failed.log" 2>&1; then echo "a family of two topologies trained"; exit 1; fi
+for f in embedding.json domains.ply augment.json samples.h5 train_detector.json detector.pt evaluate.json bench_detect.json resolve.json; do
+  [ ! -e "$run/$f" ] || { echo "$f of the old model survived a stage-1 rerun that failed"; exit 1; }
+done
+rm "$fam/pose_99999.obj"
 echo "demo.family passed"

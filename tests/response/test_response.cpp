@@ -1317,6 +1317,20 @@ TEST(Cli, ResolveInputFoldersResolveEveryMeshAsAloneRunWould) {
   EXPECT_NE(repl.out.find("would be replaced by"), std::string::npos) << repl.out;
   EXPECT_EQ(bytes(out + "/u/walk_out.obj"), walk_out);
   EXPECT_FALSE(fs::exists(out + "/u/poses.json"));
+  // With two detectors, each detector's folder (DIR/<stem>) is an output folder too; and a
+  // file stem too long for ID_out.obj is cut (a file name holds 255 bytes).
+  const std::string stem = fs::path(w.detector_path).stem().string();
+  fs::create_directories(out + "/two/" + stem);
+  fs::copy_file(w.detector_path, out + "/d2.pt", fs::copy_options::overwrite_existing);
+  write_obj(out + "/two/" + stem + "/walk.obj", c0, w.space->faces());
+  expect_one_line_error(base + " --detector " + out + "/d2.pt --input " + out + "/two/" + stem + " --out " + out + "/two");
+  EXPECT_FALSE(fs::exists(out + "/two/" + stem + "/walk_out.obj"));
+  fs::create_directories(out + "/long");
+  const std::string long_stem(230, 'a');
+  write_obj(out + "/long/" + long_stem + ".obj", w.poses[3], w.space->faces());
+  const test::BoundedResult lr = test::run_cli_bounded(base + " --input " + out + "/long --out " + out + "/long_res --json");
+  ASSERT_EQ(lr.status, 0) << lr.out << lr.err;
+  EXPECT_TRUE(fs::exists(out + "/long_res/" + std::string(200, 'a') + "_out.obj"));
   // Refused before any work: a file given twice (through its folder), a folder of no meshes.
   expect_one_line_error(base + " --input " + out + "/seq " + out + "/seq/frame_3.obj --out " + out + "/twice");
   EXPECT_FALSE(fs::exists(out + "/twice/poses.json"));
