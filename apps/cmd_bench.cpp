@@ -54,8 +54,6 @@ double seconds_since(Clock::time_point t0) {
 }
 
 void run_bench(const BenchCli& c) {
-  if (c.samples < 1 || c.batch < 1 || c.fcl_samples < 0 || c.repeats < 1)
-    throw InvalidArgument("bench-detect: need --samples >= 1, --batch >= 1, --fcl-samples >= 0, --repeats >= 1");
   if (!c.calibration.empty() && !c.defer_band.empty())
     throw InvalidArgument("bench-detect: --calibration and --defer-band both give the band; pass one");
   const bool cascade = !c.defer_band.empty() || !c.calibration.empty();

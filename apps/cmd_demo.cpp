@@ -134,6 +134,11 @@ double num(const nlohmann::json& j, const char* a, const char* b = nullptr) {
   return x[k].get<double>();
 }
 
+// The poses stage 1 trained on and held out (embedding.json's report), NaN without one.
+double stage1_poses(const nlohmann::json& embedding) {
+  return num(embedding, "train", "poses") + num(embedding, "heldout", "poses");
+}
+
 void run_demo(const DemoCli& c) {
   const bool q = c.quick;
   const int P = c.poses > 0 ? c.poses : (q ? 48 : 150);
@@ -218,11 +223,16 @@ void run_demo(const DemoCli& c) {
     // The stages whose outputs it reads: when one of them runs again, so does this one (a
     // retrained stage 1 left the kept detector of the old model beside it) ...
     std::vector<std::string> after = {};
-    // ... from scratch: these files of its earlier run are removed first (a resumable stage
-    // would refuse or resume them: augment's samples of the old model).
+    // ... from scratch: its `outputs` and these other files of its earlier run are removed
+    // first (a resumable stage would refuse or resume them: augment's samples of the old model).
     std::vector<std::string> stale = {};
   };
   const std::string e1 = q ? "60" : "200", e2 = q ? "100" : "400";
+  // Stage 1's line; with a family, "on the [COUNT ]meshes of FAMILY".
+  auto stage1_what = [&](const std::string& count) {
+    return "ACAP features and the bilevel autoencoder (stage 1" +
+           (own ? ", on the " + count + "meshes of " + c.family : std::string()) + ")";
+  };
   // Stage 2: the paper's 30 epochs at batch 256 (lr 3e-3) by default; the quick run has few
   // samples, so smaller batches and more epochs to get enough steps.
   const std::string epochs = q ? "15" : "30", batch = q ? "64" : "256", lr = q ? "1e-3" : "3e-3";
@@ -243,8 +253,7 @@ void run_demo(const DemoCli& c) {
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
         "--out", path("poses")},
        "", "", {"poses/body_sample.json"}},
-      {"stage1", "ACAP features and the bilevel autoencoder (stage 1" +
-                     (own ? ", on the " + std::to_string(family_meshes) + " meshes of " + c.family : std::string()) + ")",
+      {"stage1", stage1_what(own ? std::to_string(family_meshes) + " " : ""),
        {"train-embedding", "--family", own ? family : path("poses"), "--out", path("model"), "--z0",
         std::to_string(c.z0), "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed,
         "--holdout-every", "10", "--unit-mm", unit_text, "--threads", "1", "--json"},
@@ -256,7 +265,7 @@ void run_demo(const DemoCli& c) {
       {"augment", "label " + std::to_string(M) + " latent samples exactly",
        with({"augment", "--model", path("model"), "--samples", std::to_string(M), "--seed", seed,
              "--out", path("samples.h5"), "--json"}, contacts),
-       path("augment.json"), path("augment.json"), {"samples.h5"}, {"stage1"}, {"samples.h5"}},
+       path("augment.json"), path("augment.json"), {"samples.h5"}, {"stage1"}},
       {"stage2", "train the collision detector (stage 2, " + c.activation +
                      (c.contact_regions > 0 ? ", contact head on " + std::to_string(c.contact_regions) + " regions" : std::string()) + ")",
        with({"train-detector", "--model", path("model"), "--data", path("samples.h5"), "--out",
@@ -264,7 +273,7 @@ void run_demo(const DemoCli& c) {
              epochs, "--batch", batch, "--lr", lr, "--seed", seed, "--threads", "2", "--json"},
             contact_head),
        path("train_detector.json"), path("train_detector.json"), {"detector.pt"}, {"augment"},
-       {"detector.pt", "detector.pt.checkpoint"}},
+       {"detector.pt.checkpoint"}},
       {"evaluate", "evaluate on the validation split",
        {"evaluate", "--model", path("model"), "--detector", path("detector.pt"), "--data",
         path("samples.h5"), "--json"},
@@ -306,16 +315,14 @@ void run_demo(const DemoCli& c) {
                                                         : "";
     // A kept stage 1 of a family: the count of the family now is not what it was trained on
     // (the warning below says both), so the line leaves it out.
-    const std::string what = done && s.name == "stage1" && own
-                                 ? "ACAP features and the bilevel autoencoder (stage 1, on the meshes of " + c.family + ")"
-                                 : s.what;
+    const std::string what = done && s.name == "stage1" && own ? stage1_what("") : s.what;
     std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, what.c_str(), note.c_str());
     std::fflush(stdout);
     if (done && s.name == "stage1" && own) {
       // Kept: its settings name the family's folder, not its files. Say so when the folder
       // changed since (the model was trained on the meshes it held then).
       const nlohmann::json em = read_json(dir / "embedding.json");
-      const double trained = num(em, "train", "poses") + num(em, "heldout", "poses");
+      const double trained = stage1_poses(em);
       if (std::isfinite(trained) && size_t(trained) != family_meshes)
         std::fprintf(stderr,
                      "demo: warning: %s now holds %zu meshes; stage 1 was trained on the %.0f it held then "
@@ -344,7 +351,8 @@ void run_demo(const DemoCli& c) {
         changed.insert(d.name);
         if (!d.done_file.empty() && fs::exists(d.done_file, ec)) invalidated.emplace(d.name, s.name);
         if (!d.done_file.empty()) fs::remove(d.done_file, ec);
-        for (const std::string& f : d.stale) fs::remove(dir / f, ec);
+        for (const auto* files : {&d.outputs, &d.stale})
+          for (const std::string& f : *files) fs::remove(dir / f, ec);
       }
     }
     const auto t0 = std::chrono::steady_clock::now();
@@ -361,7 +369,7 @@ void run_demo(const DemoCli& c) {
   const nlohmann::json em = read_json(dir / "embedding.json");
   const nlohmann::json ag = read_json(dir / "augment.json");
   // The meshes stage 1 was trained on (and held out): the family as it was then.
-  const double trained_poses = num(em, "train", "poses") + num(em, "heldout", "poses");
+  const double trained_poses = stage1_poses(em);
   const size_t trained_meshes = std::isfinite(trained_poses) ? size_t(trained_poses) : family_meshes;
   nlohmann::ordered_json summary = {
       {"classify", num(ev, "classify")},

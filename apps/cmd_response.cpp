@@ -457,7 +457,7 @@ void run_resolve(ResolveCli c) {
     input_ids = file_labels(c.input_files, "", "--input", "", /*number_clashes=*/true);
     for (std::string& id : input_ids) {
       id = replace_invalid_utf8(id, '_');
-      if (id.empty() || id == "." || id == "..") id = "input";
+      if (!plain_name(id)) id = "input";  // "" or a "." / ".." stem (a stem holds no '/')
       // A file name holds 255 bytes: ID_out.obj and a numbering suffix must fit. Cut on a
       // character boundary (the id is valid UTF-8 here).
       constexpr size_t kMaxId = 200;
@@ -472,8 +472,6 @@ void run_resolve(ResolveCli c) {
   if (c.detectors.empty()) throw InvalidArgument("resolve: give --detector");
   c.opt.algorithm = parse_resolve_algorithm(c.algorithm);
   c.opt.metric = parse_resolve_metric(c.metric);
-  if (!(c.unit_mm > 0) || !std::isfinite(c.unit_mm))
-    throw InvalidArgument("resolve: --unit-mm must be a positive number");
   if (c.opt.min_threshold > c.opt.threshold)
     throw InvalidArgument("resolve: --min-threshold (" + std::to_string(c.opt.min_threshold) +
                           ") must be at most --threshold (" + std::to_string(c.opt.threshold) + ")");

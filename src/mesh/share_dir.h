@@ -8,7 +8,7 @@
 namespace lcol {
 
 // DIR/../share/lcollision for the running executable's folder DIR (/proc/self/exe), when that
-// folder exists; else "". `exe` replaces /proc/self/exe (tests).
-std::string installed_share_dir(const std::string& exe = "");
+// folder exists; else "".
+std::string installed_share_dir();
 
 }  // namespace lcol
