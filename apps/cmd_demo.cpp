@@ -14,7 +14,8 @@
 // meshes; no step 1), in its units (--unit-mm, default 1000: metres). Every stage writes its
 // outputs atomically and the stages resume (poses, checkpoints, augment blocks); a finished
 // stage is skipped on a rerun, so an interrupted demo continues where it stopped, unless a
-// stage it reads from ran again (then it runs again too).
+// stage it reads from ran again (then it runs again too); a family's stage 1 also runs again
+// when the family's files changed since (their mark, family_files_hash, in embedding.json).
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -150,15 +151,18 @@ void run_demo(const DemoCli& c) {
   const bool own = !c.family.empty();
   std::string family;  // absolute, so that the settings name one folder wherever the run starts
   size_t family_meshes = 0;
+  std::string family_hash;  // of its files now (family_files_hash), against stage 1's record
   if (own) {
     if (c.poses > 0)
       throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
     if (!fs::is_directory(c.family, ec))
       throw IoError(c.family, fs::exists(c.family, ec) ? "is a file; --family takes a folder of meshes of one topology"
                                                        : "no such folder (--family: a folder of meshes of one topology)");
-    family_meshes = list_mesh_files(c.family).size();  // Error when it holds none
+    const std::vector<std::string> files = list_mesh_files(c.family);  // Error when it holds none
+    family_meshes = files.size();
     if (family_meshes < 2)
       throw InvalidArgument("demo: " + c.family + " holds 1 mesh; stage 1 needs at least 2 poses of the family");
+    family_hash = family_files_hash(files);
     fs::path f = fs::absolute(c.family).lexically_normal();
     if (f.filename().empty()) f = f.parent_path();  // "scape/": the folder, without the separator
     family = f.string();
@@ -256,7 +260,9 @@ void run_demo(const DemoCli& c) {
       {"stage1", stage1_what(own ? std::to_string(family_meshes) + " " : ""),
        {"train-embedding", "--family", own ? family : path("poses"), "--out", path("model"), "--z0",
         std::to_string(c.z0), "--z2", "4", "--epochs1", e1, "--epochs2", e2, "--seed", seed,
-        "--holdout-every", "10", "--unit-mm", unit_text, "--threads", "1", "--json"},
+        "--holdout-every", "10", "--unit-mm", unit_text, "--threads", "1", "--json",
+        // a checkpoint of an interrupted stage 1 on the family as it was is the demo's own
+        "--restart-on-mismatch"},
        path("embedding.json"), path("embedding.json"),
        {"model/model.json", "model/embedding.pt", "model/scaling.bin", "model/reference.obj"}, {"poses"}},
       {"domains", "the soft domain decomposition (paper Figure 2)",
@@ -308,9 +314,18 @@ void run_demo(const DemoCli& c) {
     std::string missing;
     for (const std::string& f : s.outputs)
       if (done && !fs::exists(dir / f, ec)) missing = f, done = false;
+    // A family's stage 1 is kept only for the files it was trained on: its record names their
+    // mark (records written before the mark have none: kept, with the count warning below).
+    bool family_changed = false;
+    if (done && s.name == "stage1" && own) {
+      const nlohmann::json em = read_json(dir / "embedding.json");
+      if (em.is_object() && em.contains("family_hash") && em["family_hash"] != family_hash)
+        family_changed = true, done = false;
+    }
     const auto inv = invalidated.find(s.name);
     const std::string note = done ? " (done, kept)"
                              : !missing.empty() ? " (" + missing + " is missing: again)"
+                             : family_changed ? " (again: the meshes of " + c.family + " changed since it was trained)"
                              : inv != invalidated.end() ? " (again: '" + inv->second + "' ran again)"
                                                         : "";
     // A kept stage 1 of a family: the count of the family now is not what it was trained on
@@ -319,8 +334,8 @@ void run_demo(const DemoCli& c) {
     std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, what.c_str(), note.c_str());
     std::fflush(stdout);
     if (done && s.name == "stage1" && own) {
-      // Kept: its settings name the family's folder, not its files. Say so when the folder
-      // changed since (the model was trained on the meshes it held then).
+      // Kept by a record without the files' mark (an older run): say so when the folder now
+      // holds another number of meshes (the model was trained on the meshes it held then).
       const nlohmann::json em = read_json(dir / "embedding.json");
       const double trained = stage1_poses(em);
       if (std::isfinite(trained) && size_t(trained) != family_meshes)

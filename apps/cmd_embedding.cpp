@@ -32,6 +32,7 @@ struct TrainOptions {
   int holdout_every = 0;
   double unit_mm = 1000;  // millimetres per mesh unit, for the *_mm errors (1000: metres)
   bool json = false;
+  bool restart_on_mismatch = false;  // a checkpoint of other data or options is removed, not refused
 };
 
 nlohmann::ordered_json errors_json(const ReconstructionErrors& e, double unit_mm) {
@@ -44,6 +45,7 @@ nlohmann::ordered_json errors_json(const ReconstructionErrors& e, double unit_mm
 void run_train(const TrainOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const MeshFamily fam = load_family(o.family);
+  const std::string family_hash = family_files_hash(fam.files);
   const int ref = reference_pose(fam, o.reference);
   std::vector<Vertices> train, heldout;
   std::vector<std::string> train_files, heldout_files;
@@ -66,12 +68,28 @@ void run_train(const TrainOptions& o) {
   const OutputLock out_lock(o.out);  // another run training into the folder is refused
   Progress progress("train-embedding", (long long)(o.emb.epochs1 + o.emb.epochs2), "epochs");
   double last_loss[3] = {0, 0, 0};
-  BilevelEmbedding emb = BilevelEmbedding::train(
-      S, fam.F, fam.poses[ref], o.emb, o.out + "/checkpoint.pt", [&](const TrainProgress& p) {
-        last_loss[p.level] = p.loss;
-        progress.add();
-        progress.draw();
-      });
+  const std::string checkpoint = o.out + "/checkpoint.pt";
+  auto train_model = [&] {
+    return BilevelEmbedding::train(S, fam.F, fam.poses[ref], o.emb, checkpoint, [&](const TrainProgress& p) {
+      last_loss[p.level] = p.loss;
+      progress.add();
+      progress.draw();
+    });
+  };
+  BilevelEmbedding emb = [&] {
+    try {
+      return train_model();
+    } catch (const CheckpointMismatch&) {
+      if (!o.restart_on_mismatch) throw;
+      // Thrown before any epoch: nothing of this run is lost, only the other training's state.
+      std::fprintf(stderr, "train-embedding: %s is for other data or options; removed, training from the start\n",
+                   checkpoint.c_str());
+      std::error_code ec;
+      fs::remove(checkpoint, ec);
+      if (ec) throw IoError(checkpoint, "cannot remove: " + ec.message());
+      return train_model();
+    }
+  }();
   progress.finish();
   const MatrixXfR Z = emb.encode(S);
   PoseSpace space(TriMesh{fam.poses[ref], fam.F}, scaling, std::move(emb), LatentBox::from_codes(Z));
@@ -90,6 +108,7 @@ void run_train(const TrainOptions& o) {
   mean_max /= double(M.cols());
   nlohmann::ordered_json report = {
       {"family", o.family},
+      {"family_hash", family_hash},
       {"reference", fam.files[ref]},
       {"train_poses", train.size()},
       {"heldout_poses", heldout.size()},
@@ -204,6 +223,9 @@ void register_embedding(CLI::App& app) {
       ->capture_default_str()
       ->check(cli::positive_number());
   train->add_flag("--json", t->json, "print the report as JSON");
+  train->add_flag("--restart-on-mismatch", t->restart_on_mismatch,
+                  "remove a MODEL_DIR/checkpoint.pt written for other meshes or options and train from "
+                  "the start (default: refuse it)");
   train->callback([t] { run_train(*t); });
 
   auto s = std::make_shared<SampleOptions>();

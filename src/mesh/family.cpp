@@ -8,9 +8,11 @@
 #include <cctype>
 #include <exception>
 #include <filesystem>
+#include <fstream>
 #include <system_error>
 
 #include "mesh/errors.h"
+#include "mesh/hash.h"
 #include "mesh/io.h"
 
 namespace lcol {
@@ -134,6 +136,33 @@ MeshFamily load_family(const std::string& folder_or_file) {
   if (fs::is_directory(folder_or_file, ec)) return load_family(list_mesh_files(folder_or_file));
   if (fs::exists(folder_or_file, ec)) return load_family(std::vector<std::string>{folder_or_file});
   throw IoError(folder_or_file, "no such file or folder");
+}
+
+std::string family_files_hash(const std::vector<std::string>& files) {
+  Fnv1a64 h;
+  std::vector<char> buf(1 << 20);
+  for (const std::string& f : files) {
+    const std::string name = fs::path(f).filename().string();
+    h.add(name.data(), name.size() + 1);  // with its terminating zero: "ab" + "c" != "a" + "bc"
+    std::ifstream in(f, std::ios::binary);
+    if (!in) throw IoError(f, "cannot open for reading (hashing the family)");
+    std::error_code ec;
+    const std::uint64_t size = fs::file_size(f, ec);
+    if (ec) throw IoError(f, "cannot read its size (hashing the family): " + ec.message());
+    h.add(&size, sizeof size);
+    std::uint64_t read = 0;
+    while (in) {
+      in.read(buf.data(), std::streamsize(buf.size()));
+      const std::streamsize n = in.gcount();
+      if (n <= 0) break;
+      h.add(buf.data(), size_t(n));
+      read += std::uint64_t(n);
+    }
+    if (in.bad() || read != size)
+      throw IoError(f, "read " + std::to_string(read) + " of its " + std::to_string(size) +
+                           " bytes (hashing the family; was it changed meanwhile?)");
+  }
+  return h.hex();
 }
 
 int reference_pose(const MeshFamily& family, const std::string& file) {

@@ -26,6 +26,14 @@ MeshFamily load_family(const std::vector<std::string>& files);
 // A folder (all its mesh files, natural order) or a single mesh file.
 MeshFamily load_family(const std::string& folder_or_file);
 
+// A mark of the family's contents: FNV-1a 64 (mesh/hash.h; 16 hex digits) over, for each
+// file in the given order, its file name (without the folder), its size and its bytes. Any
+// change to a file, a file added, removed or renamed changes it; moving the folder does not.
+// It hashes bytes, not geometry (an edit of a comment changes it too). Throws IoError naming
+// the file when one cannot be read. Used by train-embedding's report ("family_hash") and by
+// the demo to tell that a family changed since its stage 1 was trained.
+std::string family_files_hash(const std::vector<std::string>& files);
+
 // Empty if `m` has the topology of `ref` (the same vertex count and face list), otherwise a
 // one-line reason naming `file`, the first differing face and `ref_file`.
 std::string topology_mismatch(const TriMesh& m, const TriMesh& ref, const std::string& file,

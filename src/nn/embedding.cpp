@@ -340,7 +340,7 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
     ar.read("train_meta", saved_meta);
     torch::Tensor saved_key;
     if (!saved_meta.equal(meta) || (ar.try_read("train_key", saved_key) && !saved_key.equal(key)))
-      throw Error(checkpoint + ": checkpoint is for other data or options; remove it to restart");
+      throw CheckpointMismatch(checkpoint);
     ar.read("where", where);
     start_level = int(where[0].item<int64_t>());
     start_epoch = int(where[1].item<int64_t>());

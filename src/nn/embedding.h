@@ -33,6 +33,7 @@
 #include <string>
 
 #include "mesh/mesh.h"
+#include "mesh/errors.h"
 
 namespace lcol {
 
@@ -83,6 +84,18 @@ struct TrainProgress {
   double loss = 0;
 };
 
+// A training checkpoint written for other data (features, reference) or options: train()
+// throws it before any epoch, naming the file; resuming from it would mix two trainings.
+class CheckpointMismatch : public Error {
+ public:
+  explicit CheckpointMismatch(const std::string& checkpoint)
+      : Error(checkpoint + ": checkpoint is for other data or options; remove it to restart"), file_(checkpoint) {}
+  const std::string& file() const { return file_; }
+
+ private:
+  std::string file_;
+};
+
 class BilevelEmbedding {
  public:
   BilevelEmbedding();
@@ -93,7 +106,7 @@ class BilevelEmbedding {
   // Trains on X (N x 9#V) for the mesh topology F with reference pose `reference` (used for
   // the graph and the geodesic distances). If `checkpoint` is not empty, training state is
   // saved there every options.checkpoint_every epochs (atomically) and resumed from it when
-  // it exists and matches (same data size and options); a mismatching checkpoint throws.
+  // it exists and matches (same data and options); a mismatching one throws CheckpointMismatch.
   static BilevelEmbedding train(const MatrixXfR& X, const Faces& F, const Vertices& reference,
                                 const EmbeddingOptions& options, const std::string& checkpoint,
                                 const std::function<void(const TrainProgress&)>& progress = {});

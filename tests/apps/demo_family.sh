@@ -67,27 +67,38 @@ grep -q "is a file" "$work/err.log" || { cat "$work/err.log"; exit 1; }
 # A family in the --out folder (the demo writes meshes there) is refused.
 one_line_error demo --quick --family "$run/model" --out "$run"
 one_line_error demo --quick --family "$fam" --out "$fam"
-# The family changed since stage 1: kept with a warning; once stage 1 runs again (its model
-# removed), every stage after it runs again (they read its model), and the run is consistent.
+# The family changed since stage 1 (6 meshes more; the files' mark in embedding.json): stage
+# 1 runs again, and so does every stage after it (they read its model); the run is consistent.
+hash_before=$(/usr/bin/python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["family_hash"])' "$run/embedding.json")
 "$bin" body sample --count 30 --seed 3 --vertices 600 --out "$fam" > /dev/null
-"$bin" "${args[@]}" > "$work/changed.log" 2> "$work/changed.err" || { cat "$work/changed.log" "$work/changed.err"; exit 1; }
-grep -q "now holds 30 meshes; stage 1 was trained on the 24" "$work/changed.err" || { echo "no warning:"; cat "$work/changed.err"; exit 1; }
-grep -q "(stage 1, on the meshes of $fam/) (done, kept)" "$work/changed.log" || { echo "the kept stage 1 line:"; cat "$work/changed.log"; exit 1; }
 one_line_error demo --quick --family "$fam" --unit-mm 100 --samples 1000 --resolve 3 --z0 5 --out "$run"
 grep -q "z0: 10 there, 5 here" "$work/err.log" || { echo "a default shown as unset:"; cat "$work/err.log"; exit 1; }
-rm -rf "$run/model"
 "$bin" "${args[@]}" > "$work/retrained.log" 2>&1 || { cat "$work/retrained.log"; exit 1; }
 kept=$(grep -c "(done, kept)" "$work/retrained.log" || true)
-[ "$kept" -eq 0 ] || { echo "stages kept after stage 1 ran again:"; cat "$work/retrained.log"; exit 1; }
+[ "$kept" -eq 0 ] || { echo "stages kept after the family changed:"; cat "$work/retrained.log"; exit 1; }
+grep -q "(stage 1, on the 30 meshes of $fam/) (again: the meshes of $fam/ changed since it was trained)" "$work/retrained.log" || { cat "$work/retrained.log"; exit 1; }
 grep -q "(again: 'stage1' ran again)" "$work/retrained.log" || { cat "$work/retrained.log"; exit 1; }
-/usr/bin/python3 - "$run" <<'PY'
+/usr/bin/python3 - "$run" "$hash_before" <<'PY'
 import json, os, sys
 run = sys.argv[1]
 r = json.load(open(os.path.join(run, "run.json")))
 assert "30 meshes" in r["mesh"], r["mesh"]
 emb = json.load(open(os.path.join(run, "embedding.json")))
 assert emb["train"]["poses"] + emb["heldout"]["poses"] == 30, emb
+assert len(emb["family_hash"]) == 16 and emb["family_hash"] != sys.argv[2], emb["family_hash"]
 PY
+# One byte of one mesh changed (the same count): stage 1 runs again too.
+/usr/bin/python3 - "$fam/pose_00007.obj" <<'PY'
+import sys
+lines = open(sys.argv[1]).read().split("\n")
+i = next(k for k, l in enumerate(lines) if l.startswith("v "))
+x = lines[i].split()
+x[1] = repr(float(x[1]) + 0.01)
+lines[i] = " ".join(x)
+open(sys.argv[1], "w").write("\n".join(lines))
+PY
+"$bin" "${args[@]}" > "$work/edited.log" 2>&1 || { cat "$work/edited.log"; exit 1; }
+grep -q "(again: the meshes of $fam/ changed since it was trained)" "$work/edited.log" || { echo "an edited mesh kept stage 1:"; cat "$work/edited.log"; exit 1; }
 # The detector and the model belong together again: evaluating it against the model works.
 "$bin" evaluate --model "$run/model" --detector "$run/detector.pt" --data "$run/samples.h5" > /dev/null
 # A stage that starts again loses its own record and every later one's first: stage 1 failing
@@ -100,4 +111,32 @@ for f in embedding.json domains.ply augment.json samples.h5 train_detector.json 
   [ ! -e "$run/$f" ] || { echo "$f of the old model survived a stage-1 rerun that failed"; exit 1; }
 done
 rm "$fam/pose_99999.obj"
+# A record written before the files' mark (an older demo): stage 1 is kept, with a warning
+# when the family holds another number of meshes now.
+"$bin" "${args[@]}" > "$work/again.log" 2>&1 || { cat "$work/again.log"; exit 1; }
+/usr/bin/python3 - "$run/embedding.json" <<'PY'
+import json, sys
+e = json.load(open(sys.argv[1])); del e["family_hash"]; json.dump(e, open(sys.argv[1], "w"))
+PY
+"$bin" body sample --count 32 --seed 3 --vertices 600 --out "$fam" > /dev/null
+"$bin" "${args[@]}" > "$work/old.log" 2> "$work/old.err" || { cat "$work/old.log" "$work/old.err"; exit 1; }
+grep -q "now holds 32 meshes; stage 1 was trained on the 30" "$work/old.err" || { echo "no warning:"; cat "$work/old.err"; exit 1; }
+grep -q "(stage 1, on the meshes of $fam/) (done, kept)" "$work/old.log" || { echo "the kept stage 1 line:"; cat "$work/old.log"; exit 1; }
+# A checkpoint of another training in the model folder (stage 1 interrupted, then the family
+# changed): train-embedding refuses it in one line; the demo's stage 1 removes it and trains.
+"$bin" train-embedding --family "$work/family2" --out "$work/ck" --epochs1 2 --epochs2 1000000 --threads 1 > /dev/null 2>&1 &
+pid=$!
+for _ in $(seq 600); do [ -e "$work/ck/checkpoint.pt" ] && break; sleep 0.1; done
+kill -9 "$pid" 2>/dev/null || true
+wait "$pid" 2>/dev/null || true
+[ -e "$work/ck/checkpoint.pt" ] || { echo "no checkpoint written"; exit 1; }
+mkdir -p "$work/ck2"
+cp "$work/ck/checkpoint.pt" "$work/ck2/"
+one_line_error train-embedding --family "$fam" --out "$work/ck2" --epochs1 2 --epochs2 2 --threads 1
+grep -q "checkpoint is for other data or options" "$work/err.log" || { cat "$work/err.log"; exit 1; }
+cp "$work/ck/checkpoint.pt" "$run/model/"
+rm "$run/embedding.json"
+"$bin" "${args[@]}" > "$work/ckpt.log" 2> "$work/ckpt.err" || { cat "$work/ckpt.log" "$work/ckpt.err"; exit 1; }
+grep -q "checkpoint.pt is for other data or options; removed, training from the start" "$work/ckpt.err" || { echo "the other checkpoint:"; cat "$work/ckpt.err"; exit 1; }
+[ ! -e "$run/model/checkpoint.pt" ] || { echo "the checkpoint survived"; exit 1; }
 echo "demo.family passed"

@@ -52,6 +52,33 @@ TEST(Family, ListingErrors) {
   EXPECT_THROW(load_family(dir + "/missing.obj"), IoError);
 }
 
+// family_files_hash: FNV-1a 64 over each file's name, 0 byte, size (uint64, little-endian
+// here) and bytes; the known value computed independently (Python) for one small file.
+TEST(Family, FilesHashMarksNamesSizesAndBytesNotTheFolder) {
+  const std::string a = temp_dir(), b = temp_dir();
+  write_file(a + "/a.obj", "v 0 0 0\n");
+  EXPECT_EQ(family_files_hash({a + "/a.obj"}), "9a1f6f0f4b98df0b");
+  EXPECT_EQ(family_files_hash({}), "14650fb0739d0383");  // the offset basis: nothing hashed
+  write_file(a + "/b.obj", "v 1 0 0\n");
+  const std::string both = family_files_hash({a + "/a.obj", a + "/b.obj"});
+  // Another folder with the same files: the same mark.
+  write_file(b + "/a.obj", "v 0 0 0\n");
+  write_file(b + "/b.obj", "v 1 0 0\n");
+  EXPECT_EQ(family_files_hash({b + "/a.obj", b + "/b.obj"}), both);
+  EXPECT_NE(family_files_hash({b + "/b.obj", b + "/a.obj"}), both);  // the order
+  write_file(b + "/b.obj", "v 2 0 0\n");                              // one byte
+  EXPECT_NE(family_files_hash({b + "/a.obj", b + "/b.obj"}), both);
+  write_file(b + "/b.obj", "v 1 0 0\n");
+  EXPECT_EQ(family_files_hash({b + "/a.obj", b + "/b.obj"}), both);
+  fs::rename(b + "/b.obj", b + "/c.obj");                              // a name
+  EXPECT_NE(family_files_hash({b + "/a.obj", b + "/c.obj"}), both);
+  // Moving bytes between files changes it (the names and sizes delimit them).
+  write_file(b + "/a.obj", "v 0 0 0\nv");
+  write_file(b + "/b.obj", " 1 0 0\n");
+  EXPECT_NE(family_files_hash({b + "/a.obj", b + "/b.obj"}), both);
+  EXPECT_THROW(family_files_hash({b + "/missing.obj"}), IoError);
+}
+
 TEST(Family, LoadsFirstFiveScapePoses) {
   LCOL_REQUIRE_SCAPE();
   auto files = list_mesh_files(kScape);
