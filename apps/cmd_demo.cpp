@@ -152,20 +152,25 @@ void run_demo(const DemoCli& c) {
   std::string family;  // absolute, so that the settings name one folder wherever the run starts
   size_t family_meshes = 0;
   std::string family_hash;  // of its files now (family_files_hash), against stage 1's record
+  std::vector<std::string> family_files;
   if (own) {
     if (c.poses > 0)
       throw InvalidArgument("demo: --poses samples the built-in body; a --family run trains on the family's meshes");
     if (!fs::is_directory(c.family, ec))
       throw IoError(c.family, fs::exists(c.family, ec) ? "is a file; --family takes a folder of meshes of one topology"
                                                        : "no such folder (--family: a folder of meshes of one topology)");
-    const std::vector<std::string> files = list_mesh_files(c.family);  // Error when it holds none
-    family_meshes = files.size();
-    if (family_meshes < 2)
-      throw InvalidArgument("demo: " + c.family + " holds 1 mesh; stage 1 needs at least 2 poses of the family");
-    family_hash = family_files_hash(files);
-    fs::path f = fs::absolute(c.family).lexically_normal();
+    // The folder as the system finds it (symbolic links resolved: "link/../fam" is the folder
+    // beside the link's target, not beside the link), so that the files listed and hashed
+    // here are the ones stage 1 reads.
+    fs::path f = fs::weakly_canonical(fs::absolute(c.family), ec);
+    if (ec) f = fs::absolute(c.family).lexically_normal(), ec.clear();
     if (f.filename().empty()) f = f.parent_path();  // "scape/": the folder, without the separator
     family = f.string();
+    family_files = list_mesh_files(family);  // Error when it holds none
+    family_meshes = family_files.size();
+    if (family_meshes < 2)
+      throw InvalidArgument("demo: " + c.family + " holds 1 mesh; stage 1 needs at least 2 poses of the family");
+    family_hash = family_files_hash(family_files);
     // The demo writes meshes into --out and its folders (domains.ply, model/reference.obj,
     // resolve/*.obj): a family there would take them for poses on the next run.
     const fs::path fam_real = fs::weakly_canonical(f, ec), out_real = fs::weakly_canonical(fs::absolute(c.out), ec);
@@ -354,6 +359,16 @@ void run_demo(const DemoCli& c) {
     // interrupted from here on never finds an old record beside a new input. A stage without a
     // record (the body's poses) runs every time and rewrites the same files (pose i depends on
     // the seed and i only), so it invalidates nothing.
+    if (s.name == "stage1" && own) {
+      // A family stage 1 would refuse (a mesh of another topology added) must not cost the
+      // run its records: refused here, before anything is removed.
+      try {
+        (void)load_family(family_files);
+      } catch (const Error& e) {
+        throw Error("demo: stage 1 cannot train on " + c.family + ": " + e.what() + "; nothing in " + c.out +
+                    " was removed");
+      }
+    }
     if (!s.done_file.empty()) {
       // Its own record first: a kill between the stage's outputs and its record (written last,
       // by rename) must not leave the old record beside them.

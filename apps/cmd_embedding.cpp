@@ -44,8 +44,12 @@ nlohmann::ordered_json errors_json(const ReconstructionErrors& e, double unit_mm
 
 void run_train(const TrainOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
+  // The mark of the files as they were read: hashed before and after loading, so that a file
+  // changed meanwhile cannot pair the new bytes' mark with a model of the old ones.
+  const std::string family_hash = family_files_hash(family_file_list(o.family));
   const MeshFamily fam = load_family(o.family);
-  const std::string family_hash = family_files_hash(fam.files);
+  if (family_files_hash(fam.files) != family_hash)
+    throw Error("train-embedding: the files of " + o.family + " changed while they were read; rerun");
   const int ref = reference_pose(fam, o.reference);
   std::vector<Vertices> train, heldout;
   std::vector<std::string> train_files, heldout_files;
@@ -82,11 +86,11 @@ void run_train(const TrainOptions& o) {
     } catch (const CheckpointMismatch&) {
       if (!o.restart_on_mismatch) throw;
       // Thrown before any epoch: nothing of this run is lost, only the other training's state.
-      std::fprintf(stderr, "train-embedding: %s is for other data or options; removed, training from the start\n",
-                   checkpoint.c_str());
       std::error_code ec;
       fs::remove(checkpoint, ec);
-      if (ec) throw IoError(checkpoint, "cannot remove: " + ec.message());
+      if (ec) throw IoError(checkpoint, "is for other data or options and cannot be removed: " + ec.message());
+      std::fprintf(stderr, "train-embedding: %s is for other data or options; removed, training from the start\n",
+                   checkpoint.c_str());
       return train_model();
     }
   }();

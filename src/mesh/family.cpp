@@ -131,11 +131,15 @@ MeshFamily load_family(const std::vector<std::string>& files) {
   return fam;
 }
 
-MeshFamily load_family(const std::string& folder_or_file) {
+std::vector<std::string> family_file_list(const std::string& folder_or_file) {
   std::error_code ec;
-  if (fs::is_directory(folder_or_file, ec)) return load_family(list_mesh_files(folder_or_file));
-  if (fs::exists(folder_or_file, ec)) return load_family(std::vector<std::string>{folder_or_file});
+  if (fs::is_directory(folder_or_file, ec)) return list_mesh_files(folder_or_file);
+  if (fs::exists(folder_or_file, ec)) return {folder_or_file};
   throw IoError(folder_or_file, "no such file or folder");
+}
+
+MeshFamily load_family(const std::string& folder_or_file) {
+  return load_family(family_file_list(folder_or_file));
 }
 
 std::string family_files_hash(const std::vector<std::string>& files) {

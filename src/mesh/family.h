@@ -25,6 +25,8 @@ std::vector<std::string> list_mesh_files(const std::string& folder);
 MeshFamily load_family(const std::vector<std::string>& files);
 // A folder (all its mesh files, natural order) or a single mesh file.
 MeshFamily load_family(const std::string& folder_or_file);
+// The files load_family(folder_or_file) reads, in its order (IoError when neither exists).
+std::vector<std::string> family_file_list(const std::string& folder_or_file);
 
 // A mark of the family's contents: FNV-1a 64 (mesh/hash.h; 16 hex digits) over, for each
 // file in the given order, its file name (without the folder), its size and its bytes. Any

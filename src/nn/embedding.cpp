@@ -337,20 +337,27 @@ BilevelEmbedding BilevelEmbedding::train(const MatrixXfR& Xe, const Faces& F,
     torch::serialize::InputArchive ar;
     nn_detail::load_archive(ar, checkpoint, "a training checkpoint");
     torch::Tensor saved_meta, where;
-    ar.read("train_meta", saved_meta);
+    // A readable archive of another kind (a model's embedding.pt copied here): no train_meta.
+    if (!ar.try_read("train_meta", saved_meta))
+      throw Error(checkpoint + ": not a training checkpoint (a readable archive without its train_meta); remove it to restart");
     torch::Tensor saved_key;
     if (!saved_meta.equal(meta) || (ar.try_read("train_key", saved_key) && !saved_key.equal(key)))
       throw CheckpointMismatch(checkpoint);
-    ar.read("where", where);
-    start_level = int(where[0].item<int64_t>());
-    start_epoch = int(where[1].item<int64_t>());
-    m.read(ar);
-    torch::serialize::InputArchive a1, a2;
-    ar.read("opt1", a1);
-    ar.read("opt2", a2);
-    opt1.load(a1);
-    opt2.load(a2);
-    if (start_level == 1) ar.read("lambda", lambda);
+    try {
+      ar.read("where", where);
+      start_level = int(where[0].item<int64_t>());
+      start_epoch = int(where[1].item<int64_t>());
+      m.read(ar);
+      torch::serialize::InputArchive a1, a2;
+      ar.read("opt1", a1);
+      ar.read("opt2", a2);
+      opt1.load(a1);
+      opt2.load(a2);
+      if (start_level == 1) ar.read("lambda", lambda);
+    } catch (const c10::Error& e) {
+      throw Error(checkpoint + ": not a complete training checkpoint (" + e.what_without_backtrace() +
+                  "); remove it to restart");
+    }
     torch::Tensor losses;
     if (ar.try_read("last_loss", losses) && losses.numel() == 3) {
       for (int l = 1; l <= 2; ++l) last_loss[l] = losses[l].item<double>();

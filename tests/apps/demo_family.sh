@@ -62,6 +62,13 @@ done
 cp -r "$fam" "$work/family2"
 one_line_error demo --quick --family "$work/family2" --unit-mm 100 --samples 1000 --resolve 3 --out "$run"
 grep -q "family: \"$fam\" there, \"$work/family2\" here" "$work/err.log" || { echo "the refusal does not say what differs:"; cat "$work/err.log"; exit 1; }
+# "LINK/../family" is the folder beside LINK's target, as the system resolves it, not "$fam"
+# (stage 1 would train on one folder while the other's files are hashed).
+mkdir -p "$work/sub/inner" "$work/sub/family"
+cp "$fam/pose_00000.obj" "$fam/pose_00001.obj" "$work/sub/family/"
+ln -sfn "$work/sub/inner" "$work/lnk"
+one_line_error demo --quick --family "$work/lnk/../family" --unit-mm 100 --samples 1000 --resolve 3 --out "$run"
+grep -q "family: \"$fam\" there, \"$work/sub/family\" here" "$work/err.log" || { echo "LINK/.. not resolved:"; cat "$work/err.log"; exit 1; }
 one_line_error demo --quick --family "$fam/pose_00000.obj" --out "$work/run_file"
 grep -q "is a file" "$work/err.log" || { cat "$work/err.log"; exit 1; }
 # A family in the --out folder (the demo writes meshes there) is refused.
@@ -101,16 +108,31 @@ PY
 grep -q "(again: the meshes of $fam/ changed since it was trained)" "$work/edited.log" || { echo "an edited mesh kept stage 1:"; cat "$work/edited.log"; exit 1; }
 # The detector and the model belong together again: evaluating it against the model works.
 "$bin" evaluate --model "$run/model" --detector "$run/detector.pt" --data "$run/samples.h5" > /dev/null
-# A stage that starts again loses its own record and every later one's first: stage 1 failing
-# (a mesh of another topology in the family) leaves no record of the old model's stages, so
-# nothing old is kept when it succeeds later (a kill at any point leaves the same).
+# A family stage 1 would refuse (a mesh of another topology added) is refused before anything
+# of the run is removed: the finished run survives, and a rerun on the family as it was keeps it.
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$fam/pose_99999.obj"
+if "$bin" "${args[@]}" > "$work/refused.log" 2> "$work/refused.err"; then echo "a family of two topologies trained"; exit 1; fi
+[ "$(wc -l < "$work/refused.err")" -eq 1 ] || { echo "not one line:"; cat "$work/refused.err"; exit 1; }
+grep -q "^lcollision: error: demo: stage 1 cannot train on $fam/: .*pose_99999.obj.*; nothing in $run was removed" "$work/refused.err" || { cat "$work/refused.err"; exit 1; }
+for f in embedding.json domains.ply augment.json samples.h5 train_detector.json detector.pt evaluate.json bench_detect.json resolve.json; do
+  [ -e "$run/$f" ] || { echo "$f was removed by a refused family"; exit 1; }
+done
+rm "$fam/pose_99999.obj"
+"$bin" "${args[@]}" > "$work/restored.log" 2>&1 || { cat "$work/restored.log"; exit 1; }
+kept=$(grep -c "(done, kept)" "$work/restored.log" || true)
+[ "$kept" -ge 7 ] || { echo "the restored family retrained:"; cat "$work/restored.log"; exit 1; }
+# A stage that starts again loses its own record and every later one's first: stage 1 failing
+# once it runs (a damaged checkpoint in its model folder: not another training's, so not removed)
+# leaves no record of the old model's stages, so nothing old is kept when it succeeds later (a
+# kill at any point leaves the same).
+printf 'not a checkpoint' > "$run/model/checkpoint.pt"
 rm "$run/model/model.json"
-if "$bin" "${args[@]}" > "$work/failed.log" 2>&1; then echo "a family of two topologies trained"; exit 1; fi
+if "$bin" "${args[@]}" > "$work/failed.log" 2>&1; then echo "stage 1 trained from a damaged checkpoint"; exit 1; fi
+grep -q "checkpoint.pt: .*not readable as a training checkpoint\|checkpoint.pt: not a" "$work/failed.log" || { cat "$work/failed.log"; exit 1; }
 for f in embedding.json domains.ply augment.json samples.h5 train_detector.json detector.pt evaluate.json bench_detect.json resolve.json; do
   [ ! -e "$run/$f" ] || { echo "$f of the old model survived a stage-1 rerun that failed"; exit 1; }
 done
-rm "$fam/pose_99999.obj"
+rm "$run/model/checkpoint.pt"
 # A record written before the files' mark (an older demo): stage 1 is kept, with a warning
 # when the family holds another number of meshes now.
 "$bin" "${args[@]}" > "$work/again.log" 2>&1 || { cat "$work/again.log"; exit 1; }
@@ -134,6 +156,11 @@ mkdir -p "$work/ck2"
 cp "$work/ck/checkpoint.pt" "$work/ck2/"
 one_line_error train-embedding --family "$fam" --out "$work/ck2" --epochs1 2 --epochs2 2 --threads 1
 grep -q "checkpoint is for other data or options" "$work/err.log" || { cat "$work/err.log"; exit 1; }
+# A readable archive that is no checkpoint (a model's embedding.pt) names the file, with the flag too.
+mkdir -p "$work/ck3"
+cp "$run/model/embedding.pt" "$work/ck3/checkpoint.pt"
+one_line_error train-embedding --family "$fam" --out "$work/ck3" --epochs1 2 --epochs2 2 --threads 1 --restart-on-mismatch
+grep -q "ck3/checkpoint.pt: not a training checkpoint" "$work/err.log" || { cat "$work/err.log"; exit 1; }
 cp "$work/ck/checkpoint.pt" "$run/model/"
 rm "$run/embedding.json"
 "$bin" "${args[@]}" > "$work/ckpt.log" 2> "$work/ckpt.err" || { cat "$work/ckpt.log" "$work/ckpt.err"; exit 1; }
