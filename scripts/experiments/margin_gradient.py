@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 import lcollision
-from recipe import fit, load_typed, prototype_parser, rates, trunk_options, type_targets
+from recipe import fit, load_typed, noisy_or, prototype_parser, silu_trunk, test_rates, trunk_options, typed_split
 
 
 def pair_depths(T1, T2):
@@ -120,11 +120,8 @@ def main():
     space = lcollision.PoseSpace(a.model)
     det = space.exact_detector()
     R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
-    ntr = int(a.train_share * len(Ztr))
-    tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
-    types, Y = type_targets(bits, tri, a.min_count)
+    tri, types, Y, mu, sd = typed_split(Ztr, bits, a.train_share, a.min_count)
     K = len(types)
-    mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
 
     # the margin gradients of the colliding training codes (cached)
@@ -202,18 +199,13 @@ def main():
     Xtr_t, Xte_t = torch.tensor(Xtr, dtype=torch.float32), torch.tensor(Xte, dtype=torch.float32)
     ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y)
     torch.manual_seed(a.seed)
-    layers, width = [], Xtr.shape[1]
-    for w in (int(x) for x in a.trunk.split(",")):
-        layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
-        width = w
-    trunk = torch.nn.Sequential(*layers)
+    trunk, width = silu_trunk(Xtr.shape[1], a.trunk)
     head = torch.nn.Linear(width, K + 1)
     gen = torch.Generator().manual_seed(1 + a.seed)
 
     def forward(X):
         tl = head(trunk(X))
-        log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
-        return torch.log(-torch.expm1(log_free)) - log_free, tl
+        return noisy_or(tl), tl
 
     bce = torch.nn.BCEWithLogitsLoss()
     sob = a.mode in ("sobolev", "both")
@@ -238,9 +230,7 @@ def main():
     t0 = time.time()
 
     def report(epoch):
-        with torch.no_grad():
-            p = torch.cat([torch.sigmoid(forward(Xte_t[i:i + 2000])[0]) for i in range(0, len(Xte_t), 2000)])
-        acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
+        p, acc, fp, fn = test_rates(forward, Xte_t, yte)
         # how well the logit's gradient follows the margin's, on 2000 colliding training codes
         rows = torch.as_tensor(np.flatnonzero(has)[:2000])
         X = Xtr_t[rows].clone().requires_grad_(True)

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 import lcollision
-from recipe import fit, load_typed, prototype_parser, rates, trunk_options, type_targets
+from recipe import fit, load_typed, noisy_or, prototype_parser, rates, silu_trunk, trunk_options, typed_split
 
 
 def check_prior(space, n, c, lo, hi):
@@ -66,11 +66,8 @@ def main():
     if a.check > 0:
         check_prior(space, a.check, c, lo, hi)
     R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test)
-    ntr = int(a.train_share * len(Ztr))
-    tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
-    types, Y = type_targets(bits, tri, a.min_count)
+    tri, types, Y, mu, sd = typed_split(Ztr, bits, a.train_share, a.min_count)
     K = len(types)
-    mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
     norm = lambda Z: torch.tensor((Z - mu) / sd, dtype=torch.float32)
     Xtr, Xte = norm(Ztr), norm(Zte)
     # Rays in normalised units: x(t) = xc + t (x - xc), clamped into the box's image.
@@ -78,16 +75,12 @@ def main():
     ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y)
     torch.manual_seed(0)
     gen = torch.Generator().manual_seed(12345)
-    layers, width = [], Xtr.shape[1]
-    for w in (int(x) for x in a.trunk.split(",")):
-        layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
-        width = w
-    net = torch.nn.Sequential(*layers, torch.nn.Linear(width, K + 1))
+    trunk, width = silu_trunk(Xtr.shape[1], a.trunk)
+    net = torch.nn.Sequential(trunk, torch.nn.Linear(width, K + 1))
 
     def forward(X):
         tl = net(X)
-        log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
-        return torch.log(-torch.expm1(log_free)) - log_free, tl
+        return noisy_or(tl), tl
 
     bce = torch.nn.BCEWithLogitsLoss()
     bce_rows = torch.nn.BCEWithLogitsLoss(reduction="none")

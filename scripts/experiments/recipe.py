@@ -80,3 +80,39 @@ def rates(p, colliding):
     fn = (~pred & colliding).sum().item() / max(1, colliding.sum().item())
     fp = (pred & ~colliding).sum().item() / max(1, (~colliding).sum().item())
     return acc, fp, fn
+
+
+def typed_split(Ztr, bits, train_share, min_count):
+    """(tri, types, Y, mu, sd): the seeded share of the training rows trained on (a permutation
+    of seed 0), the contact types kept with their targets (type_targets), and the mean and
+    standard deviation of the codes trained on (the normalisation x = (z - mu) / sd)."""
+    ntr = int(train_share * len(Ztr))
+    tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
+    types, Y = type_targets(bits, tri, min_count)
+    mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
+    return tri, types, Y, mu, sd
+
+
+def silu_trunk(width, spec):
+    """(the SiLU MLP of --trunk widths "512,256,256" on inputs of `width`, its output width);
+    its layers are created in order, so a seeded torch gives the same weights in every script."""
+    layers = []
+    for w in (int(x) for x in spec.split(",")):
+        layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
+        width = w
+    return torch.nn.Sequential(*layers), width
+
+
+def noisy_or(tl):
+    """The collision logit of the noisy OR of the type logits tl [B, K + 1]: log(P / (1 - P)),
+    P = 1 - prod(1 - sigmoid(tl))."""
+    log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
+    return torch.log(-torch.expm1(log_free)) - log_free
+
+
+def test_rates(forward, Xte, yte):
+    """(probabilities [N], accuracy, fp rate, fn rate) of forward(X) -> (collision logit, ...)
+    on the test codes Xte (a tensor), in batches of 2000, against labels yte (0/1 numpy)."""
+    with torch.no_grad():
+        p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)])
+    return (p,) + rates(p, torch.tensor(yte > 0.5))

@@ -41,7 +41,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, prototype_parser, rates, trunk_options, type_targets
+from recipe import fit, load_typed, noisy_or, prototype_parser, silu_trunk, test_rates, trunk_options, typed_split
 from type_masks import region_distances
 
 
@@ -103,11 +103,9 @@ def main():
     space = lcollision.PoseSpace(a.model)
     R, Ztr, ytr, bits, Zte, yte = load_typed(a.train, a.test, a.train_samples)
 
-    ntr = int(a.train_share * len(Ztr))
-    tri = np.random.default_rng(0).permutation(len(Ztr))[:ntr]
-    types, Y = type_targets(bits, tri, a.min_count)
+    tri, types, Y, mu, sd = typed_split(Ztr, bits, a.train_share, a.min_count)
+    ntr = len(tri)
     K = len(types)
-    mu, sd = Ztr[tri].mean(0), Ztr[tri].std(0) + 1e-8
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
 
     Xu = np.zeros((0, Ztr.shape[1]), np.float32)
@@ -133,19 +131,14 @@ def main():
     ytr_t, Y_t = torch.tensor(ytr), torch.tensor(Y)
 
     torch.manual_seed(0)
-    layers, width = [], Xtr.shape[1]
-    for w in (int(x) for x in a.trunk.split(",")):
-        layers += [torch.nn.Linear(width, w), torch.nn.SiLU()]
-        width = w
-    trunk = torch.nn.Sequential(*layers)
+    trunk, width = silu_trunk(Xtr.shape[1], a.trunk)
     head = torch.nn.Linear(width, K + 1)
     aux = torch.nn.Linear(width, max(A, 1))
     gen = torch.Generator().manual_seed(1)
 
     def forward(X):
         tl = head(trunk(X))
-        log_free = torch.nn.functional.logsigmoid(-tl).sum(1).clamp(max=-1e-6)
-        return torch.log(-torch.expm1(log_free)) - log_free, tl
+        return noisy_or(tl), tl
 
     bce = torch.nn.BCEWithLogitsLoss()
 
@@ -163,9 +156,7 @@ def main():
     t0 = time.time()
 
     def report(epoch):
-        with torch.no_grad():
-            p = torch.cat([torch.sigmoid(forward(Xte_t[i:i + 2000])[0]) for i in range(0, len(Xte_t), 2000)])
-        acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
+        p, acc, fp, fn = test_rates(forward, Xte_t, yte)
         print(f"epoch {epoch}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% "
               f"({time.time() - t0:.0f} s)", flush=True)
 
