@@ -259,8 +259,9 @@ void run_demo(const DemoCli& c) {
   // set_torch_threads in src/nn/torch_util.h).
   std::vector<Stage> stages = {
       {"poses", "sample " + std::to_string(P) + " poses of the built-in body (2500 vertices)",
+       // --check: a kept pose file that is not its pose (edited, damaged) is written again
        {"body", "sample", "--count", std::to_string(P), "--seed", seed, "--vertices", "2500",
-        "--out", path("poses")},
+        "--out", path("poses"), "--check"},
        "", "", {"poses/body_sample.json"}},
       {"stage1", stage1_what(own ? std::to_string(family_meshes) + " " : ""),
        {"train-embedding", "--family", own ? family : path("poses"), "--out", path("model"), "--z0",
@@ -319,18 +320,21 @@ void run_demo(const DemoCli& c) {
     std::string missing;
     for (const std::string& f : s.outputs)
       if (done && !fs::exists(dir / f, ec)) missing = f, done = false;
-    // A family's stage 1 is kept only for the files it was trained on: its record names their
-    // mark (records written before the mark have none: kept, with the count warning below).
+    // Stage 1 is kept only for the files it was trained on (the family's, or the body's poses
+    // as the poses stage left them): its record names their mark (records written before the
+    // mark have none: kept, with the count warning below for a family).
     bool family_changed = false;
-    if (done && s.name == "stage1" && own) {
+    const std::string meshes_of = own ? c.family : path("poses");
+    if (done && s.name == "stage1") {
       const nlohmann::json em = read_json(dir / "embedding.json");
-      if (em.is_object() && em.contains("family_hash") && em["family_hash"] != family_hash)
+      if (em.is_object() && em.contains("family_hash") &&
+          em["family_hash"] != (own ? family_hash : family_files_hash(list_mesh_files(path("poses")))))
         family_changed = true, done = false;
     }
     const auto inv = invalidated.find(s.name);
     const std::string note = done ? " (done, kept)"
                              : !missing.empty() ? " (" + missing + " is missing: again)"
-                             : family_changed ? " (again: the meshes of " + c.family + " changed since it was trained)"
+                             : family_changed ? " (again: the meshes of " + meshes_of + " changed since it was trained)"
                              : inv != invalidated.end() ? " (again: '" + inv->second + "' ran again)"
                                                         : "";
     // A kept stage 1 of a family: the count of the family now is not what it was trained on
@@ -359,13 +363,13 @@ void run_demo(const DemoCli& c) {
     // interrupted from here on never finds an old record beside a new input. A stage without a
     // record (the body's poses) runs every time and rewrites the same files (pose i depends on
     // the seed and i only), so it invalidates nothing.
-    if (s.name == "stage1" && own) {
+    if (s.name == "stage1") {
       // A family stage 1 would refuse (a mesh of another topology added) must not cost the
       // run its records: refused here, before anything is removed.
       try {
-        (void)load_family(family_files);
+        (void)load_family(own ? family_files : list_mesh_files(path("poses")));
       } catch (const Error& e) {
-        throw Error("demo: stage 1 cannot train on " + c.family + ": " + e.what() + "; nothing in " + c.out +
+        throw Error("demo: stage 1 cannot train on " + meshes_of + ": " + e.what() + "; nothing in " + c.out +
                     " was removed");
       }
     }
