@@ -14,8 +14,9 @@
 // meshes; no step 1), in its units (--unit-mm, default 1000: metres). Every stage writes its
 // outputs atomically and the stages resume (poses, checkpoints, augment blocks); a finished
 // stage is skipped on a rerun, so an interrupted demo continues where it stopped, unless a
-// stage it reads from ran again (then it runs again too); a family's stage 1 also runs again
-// when the family's files changed since (their mark, family_files_hash, in embedding.json).
+// stage it reads from ran again (then it runs again too); stage 1 also runs again when the
+// meshes it was trained on (the family's, or the body's poses) changed since (their mark,
+// family_files_hash, in embedding.json).
 #include <sys/wait.h>
 #include <unistd.h>
 
