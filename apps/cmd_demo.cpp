@@ -322,15 +322,25 @@ void run_demo(const DemoCli& c) {
     for (const std::string& f : s.outputs)
       if (done && !fs::exists(dir / f, ec)) missing = f, done = false;
     // Stage 1 is kept only for the files it was trained on (the family's, or the body's poses
-    // as the poses stage left them): its record names their mark (records written before the
-    // mark have none: kept, with the count warning below for a family).
+    // as the poses stage left them): its record names their mark. A record written before the
+    // mark has none: kept, with a warning for a family that now holds another number of meshes.
     bool family_changed = false;
+    std::string count_warning;
     const std::string meshes_of = own ? c.family : path("poses");
     if (done && s.name == "stage1") {
       const nlohmann::json em = read_json(dir / "embedding.json");
-      if (em.is_object() && em.contains("family_hash") &&
-          em["family_hash"] != (own ? family_hash : family_files_hash(list_mesh_files(path("poses")))))
-        family_changed = true, done = false;
+      if (em.is_object() && em.contains("family_hash")) {
+        if (em["family_hash"] != (own ? family_hash : family_files_hash(list_mesh_files(path("poses")))))
+          family_changed = true, done = false;
+      } else if (own) {
+        const double trained = stage1_poses(em);
+        if (std::isfinite(trained) && size_t(trained) != family_meshes) {
+          char buf[64];
+          std::snprintf(buf, sizeof buf, "%zu meshes; stage 1 was trained on the %.0f", family_meshes, trained);
+          count_warning = "demo: warning: " + c.family + " now holds " + buf + " it held then (kept; remove " +
+                          path("model") + " to train it again on the family as it is)";
+        }
+      }
     }
     const auto inv = invalidated.find(s.name);
     const std::string note = done ? " (done, kept)"
@@ -338,22 +348,12 @@ void run_demo(const DemoCli& c) {
                              : family_changed ? " (again: the meshes of " + meshes_of + " changed since it was trained)"
                              : inv != invalidated.end() ? " (again: '" + inv->second + "' ran again)"
                                                         : "";
-    // A kept stage 1 of a family: the count of the family now is not what it was trained on
-    // (the warning below says both), so the line leaves it out.
+    // A kept stage 1 of a family: the count of the family now may not be what it was trained
+    // on (the warning says both), so the line leaves it out.
     const std::string what = done && s.name == "stage1" && own ? stage1_what("") : s.what;
     std::printf("[%zu/%zu] %s%s\n", i + 1, nstages, what.c_str(), note.c_str());
     std::fflush(stdout);
-    if (done && s.name == "stage1" && own) {
-      // Kept by a record without the files' mark (an older run): say so when the folder now
-      // holds another number of meshes (the model was trained on the meshes it held then).
-      const nlohmann::json em = read_json(dir / "embedding.json");
-      const double trained = stage1_poses(em);
-      if (std::isfinite(trained) && size_t(trained) != family_meshes)
-        std::fprintf(stderr,
-                     "demo: warning: %s now holds %zu meshes; stage 1 was trained on the %.0f it held then "
-                     "(kept; remove %s to train it again on the family as it is)\n",
-                     c.family.c_str(), family_meshes, trained, path("model").c_str());
-    }
+    if (!count_warning.empty()) std::fprintf(stderr, "%s\n", count_warning.c_str());
     if (done) {
       if (old_run.is_object() && old_run.contains("stages") && old_run["stages"].contains(s.name))
         times[s.name] = old_run["stages"][s.name];

@@ -46,9 +46,10 @@ void run_train(const TrainOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   // The mark of the files as they were read: hashed before and after loading, so that a file
   // changed meanwhile cannot pair the new bytes' mark with a model of the old ones.
-  const std::string family_hash = family_files_hash(family_file_list(o.family));
-  const MeshFamily fam = load_family(o.family);
-  if (family_files_hash(fam.files) != family_hash)
+  const std::vector<std::string> files = family_file_list(o.family);
+  const std::string family_hash = family_files_hash(files);
+  const MeshFamily fam = load_family(files);
+  if (family_files_hash(files) != family_hash)
     throw Error("train-embedding: the files of " + o.family + " changed while they were read; rerun");
   const int ref = reference_pose(fam, o.reference);
   std::vector<Vertices> train, heldout;

@@ -63,15 +63,15 @@ def pair_depths(T1, T2):
     return o[torch.arange(len(a)), a].clamp(min=0)
 
 
-def margin_gradients(space, det, Z, mu, sd, h, threads_batch=16):
+def margin_gradients(space, det, Z, sd, h, batch=16):
     """For codes Z [B, L] (colliding): m = sqrt(E) [B], g = dm/dx [B, L] (x normalised), and the
     largest relative difference between the library's and this depth formula's energies."""
     F = np.asarray(space.faces)
     L = Z.shape[1]
     ms, gs, worst = np.zeros(len(Z)), np.zeros((len(Z), L)), 0.0
     steps = (h * sd).astype(np.float32)
-    for b0 in range(0, len(Z), threads_batch):
-        Zb = Z[b0:b0 + threads_batch].astype(np.float32)
+    for b0 in range(0, len(Z), batch):
+        Zb = Z[b0:b0 + batch].astype(np.float32)
         B = len(Zb)
         Zs = np.repeat(Zb[:, None, :], L + 1, 1)
         Zs[:, 1:, :] += np.diag(steps)[None]
@@ -138,7 +138,7 @@ def main():
         m, g = np.zeros(len(crow)), np.zeros((len(crow), Ztr.shape[1]))
         worst = 0.0
         for c0 in range(0, len(crow), 2000):
-            mc, gc, w = margin_gradients(space, det, Ztr[crow[c0:c0 + 2000]], mu, sd, a.h)
+            mc, gc, w = margin_gradients(space, det, Ztr[crow[c0:c0 + 2000]], sd, a.h)
             m[c0:c0 + 2000], g[c0:c0 + 2000] = mc, gc
             worst = max(worst, w)
             el = time.time() - t0
