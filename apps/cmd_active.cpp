@@ -130,8 +130,9 @@ void run_active(ActiveCli& c) {
       std::printf("\n");
     }
   }
-  std::printf("%s: %lld of %lld labels used, %zu rounds (%d run now); labels in %s\n", s.detector.c_str(),
-              (long long)s.labels_used, (long long)s.budget, s.rounds.size(), s.rounds_run, s.samples.c_str());
+  std::printf("%s: %lld of %lld labels used, round 0 and %zu rounds after it (%d run now); labels in %s\n",
+              s.detector.c_str(), (long long)s.labels_used, (long long)s.budget,
+              s.rounds.empty() ? size_t(0) : s.rounds.size() - 1, s.rounds_run, s.samples.c_str());
 }
 
 }  // namespace

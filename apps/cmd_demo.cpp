@@ -479,7 +479,7 @@ void register_demo(CLI::App& app) {
                 "built-in body, in decimetres; 1000 for a --family, metres)")
       ->check(cli::positive_number());
   d->add_option("--z0", c->z0, "stage 1's domains |Z0|")->capture_default_str()->check(positive_integer(4096));
-  d->add_flag("--quick", c->quick, "a small run (a few minutes; for CI)");
+  d->add_flag("--quick", c->quick, "a small run (under a minute on an idle machine; for CI)");
   d->add_option("--seed", c->seed, "random seed of every stage")->capture_default_str()->check(cli::seed_value());
   d->add_option("--poses", c->poses, "training poses (default 150, quick 48)")
       ->check(non_negative_integer());

@@ -199,7 +199,12 @@ void run_train(TrainCli c) {
   if (c.json) {
     nlohmann::ordered_json js = {{"detector", c.out},
                                  {"train_samples", net.train_indices().size()},
+                                 {"variant", to_string(net.variant())},
+                                 {"activation", to_string(net.activation())},
                                  {"epochs", c.det.epochs},
+                                 {"batch", c.det.batch},
+                                 {"train_fraction", c.det.train_fraction},
+                                 {"total_abs", c.det.total_abs},
                                  {"seed", c.det.seed},
                                  {"final_loss", last.loss},
                                  {"lr", c.det.lr},
@@ -211,6 +216,9 @@ void run_train(TrainCli c) {
                                  {"flops_per_sample", net.flops_per_sample()},
                                  {"init", c.det.init},
                                  {"teacher", c.det.teacher},
+                                 {"distill", c.det.teacher.empty() ? nlohmann::ordered_json(nullptr)
+                                                                   : nlohmann::ordered_json(c.det.distill)},
+                                 {"size", c.arch.size},
                                  {"transfer", c.transfer},
                                  {"clearance_weight", c.det.w_clear},
                                  {"contact_weight", c.det.w_contact},
@@ -363,10 +371,11 @@ void run_evaluate(const EvalCli& c) {
     }
     if (ev.contact_types) {
       const ContactTypeStats& ct = *ev.contact_types;
-      std::printf("  contact types (%d regions, %zu types, %lld occur): recall %.2f%%, precision %.2f%% over "
-                  "(sample, type); the exact set of types for %.2f%% of the codes (%.2f%% of those with any)\n",
-                  ct.regions, ct.positives.size(), (long long)ct.types_present, 100 * ct.recall,
-                  100 * ct.precision, 100 * ct.exact_sets, 100 * ct.exact_sets_colliding);
+      // A rate without cases (no type predicted: precision) reads n/a, as its JSON is null.
+      std::printf("  contact types (%d regions, %zu types, %lld occur): recall %s, precision %s over "
+                  "(sample, type); the exact set of types for %s of the codes (%s of those with any)\n",
+                  ct.regions, ct.positives.size(), (long long)ct.types_present, pct(ct.recall).c_str(),
+                  pct(ct.precision).c_str(), pct(ct.exact_sets).c_str(), pct(ct.exact_sets_colliding).c_str());
       const std::string worst = worst_contact_types(ct, 5);
       if (!worst.empty()) std::printf("  most missed types (regions a, b): %s\n", worst.c_str());
     }

@@ -245,17 +245,23 @@ std::shared_ptr<PyDetector> make_detector(const py::handle& faces, const py::obj
   return d;
 }
 
-// Validated poses for detector d (fixes the topology's vertex count on first use).
-std::vector<Vertices> poses_for(PyDetector& d, const py::handle& vertices, bool& batch) {
+// Validated poses for detector d (fixes the topology's vertex count on first use). An empty
+// batch [0, #V, 3] is returned as it is when allow_empty (check and collides answer it with
+// an empty result, as decode gives it), else refused.
+std::vector<Vertices> poses_for(PyDetector& d, const py::handle& vertices, bool& batch, bool allow_empty = false) {
   std::vector<Vertices> poses = vertices_from(as_array(vertices, "vertices"), "vertices", batch, d.nv);
-  if (poses.empty()) bad("vertices", "empty batch [0, #V, 3]");
+  if (poses.empty()) {
+    if (!allow_empty) bad("vertices", "empty batch [0, #V, 3]");
+    return poses;
+  }
   if (d.nv < 0) check_faces_fit(d.F, poses[0].rows(), "vertices");
   return poses;
 }
 
 py::object check(PyDetector& d, const py::handle& vertices, bool adjacent) {
   bool batch = false;
-  const std::vector<Vertices> poses = poses_for(d, vertices, batch);
+  const std::vector<Vertices> poses = poses_for(d, vertices, batch, true);
+  if (poses.empty()) return py::list();
   CollisionRequest req;
   req.adjacent = adjacent;
   std::vector<CollisionResult> rs;
@@ -275,7 +281,8 @@ py::object check(PyDetector& d, const py::handle& vertices, bool adjacent) {
 
 py::object collides(PyDetector& d, const py::handle& vertices) {
   bool batch = false;
-  const std::vector<Vertices> poses = poses_for(d, vertices, batch);
+  const std::vector<Vertices> poses = poses_for(d, vertices, batch, true);
+  if (poses.empty()) return py::array_t<bool>(py::ssize_t(0));
   std::vector<char> hit(poses.size(), 0);
   {
     py::gil_scoped_release nogil;

@@ -157,13 +157,18 @@ def test_bad_vertices():
         (V.ravel(), "shape"),
         (np.zeros((2, 2, 6, 3)), "shape"),
         (V.tolist(), "numpy array"),
-        (np.zeros((0, 6, 3)), "empty batch"),
     ]
     for arg, msg in cases:
         for call in (det.check, det.collides):
             with pytest.raises(ValueError, match="vertices") as e:
                 call(arg)
             assert msg in str(e.value), (msg, str(e.value))
+    # An empty batch (as PoseSpace.decode gives one) has an empty answer, as encode / decode do.
+    assert det.check(np.zeros((0, 6, 3))) == []
+    empty = det.collides(np.zeros((0, 6, 3)))
+    assert empty.shape == (0,) and empty.dtype == bool
+    with pytest.raises(ValueError, match="vertices: .*expected 6"):  # still checked against #V
+        det.check(np.zeros((0, 5, 3)))
     Vn = V.copy()
     Vn[4, 2] = np.nan
     with pytest.raises(ValueError, match=r"vertices: non-finite coordinate nan at vertex 4"):

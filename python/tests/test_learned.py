@@ -347,7 +347,7 @@ def test_learned_errors(net, space, model, tmp_path):
         lcollision.resolve(other_space, net, model[2][0])
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a detector")
-    with pytest.raises((RuntimeError, ValueError, OSError)):
+    with pytest.raises(ValueError, match="junk.pt: not an lcollision detector"):  # bad input, not RuntimeError
         lcollision.Detector(str(junk))
 
 

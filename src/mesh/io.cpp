@@ -6,7 +6,9 @@
 // trusted for reserving memory only as far as the remaining file size can back them.
 #include "mesh/io.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -32,14 +34,22 @@ namespace fs = std::filesystem;
 namespace detail {
 
 LineReader::LineReader(std::string path) : path_(std::move(path)) {
-  file_ = std::fopen(path_.c_str(), "rb");
-  if (!file_) throw IoError(path_, std::string("cannot open: ") + std::strerror(errno));
+  // Opened without blocking, so that a FIFO (or another special file) named as a mesh is
+  // refused at once instead of waiting forever for a writer; a regular file then reads as usual.
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) throw IoError(path_, std::string("cannot open: ") + std::strerror(errno));
   struct stat st {};
-  if (fstat(fileno(file_), &st) != 0 || !S_ISREG(st.st_mode)) {
-    std::fclose(file_);
-    file_ = nullptr;
+  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
     throw IoError(path_,
                   S_ISDIR(st.st_mode) ? "is a directory, not a mesh file" : "not a regular file");
+  }
+  ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+  file_ = ::fdopen(fd, "rb");
+  if (!file_) {
+    const int err = errno;
+    ::close(fd);
+    throw IoError(path_, std::string("cannot open: ") + std::strerror(err));
   }
   size_ = std::uint64_t(st.st_size);
   buf_.resize(kChunk);

@@ -1110,19 +1110,19 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
     ar.read("train_idx", tr);
     ar.read("val_idx", va);
   } catch (const c10::Error&) {
-    throw Error(path + ": not an lcollision detector (no detector records)");
+    throw ParseError(path, 0, "not an lcollision detector (no detector records)");
   }
   if (meta.dtype() != torch::kInt64 || meta.dim() != 1 || meta.numel() < 6 ||
       (meta[0].item<int64_t>() != kFormat && meta[0].item<int64_t>() != kEnsembleFormat) ||
       reals.numel() < 7 || reals.numel() > 12 || reals.numel() == 8 || reals.dim() != 1 ||
       reals.dtype() != torch::kFloat64)
-    throw Error(path + ": unsupported detector format");
+    throw ParseError(path, 0, "unsupported detector format");
   const auto* m = meta.data_ptr<int64_t>();
   format = m[0];
   const int64_t n = meta.numel();
   const int L = int(m[1]), K = int(m[2]), D = int(m[3]);
   if (K < 1 || D < 1 || L != K * (1 + D) || m[4] < 0 || m[4] > 4 || m[5] < 0 || m[5] > 2)
-    throw Error(path + ": damaged detector header");
+    throw ParseError(path, 0, "damaged detector header");
   if (expected_latent_dim > 0 && L != expected_latent_dim)
     throw TopologyError(path + ": detector is for codes of latent_dim " + std::to_string(L) +
                         ", not " + std::to_string(expected_latent_dim));
@@ -1134,26 +1134,26 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   o.activation = Activation(m[5]);
   int64_t pos = 6;
   for (auto* v : {&o.cse_hidden, &o.cp_hidden, &o.classifier_hidden}) {
-    if (pos >= n) throw Error(path + ": damaged detector header");
+    if (pos >= n) throw ParseError(path, 0, "damaged detector header");
     const int64_t c = m[pos++];
-    if (c < 0 || pos + c > n) throw Error(path + ": damaged detector header");
+    if (c < 0 || pos + c > n) throw ParseError(path, 0, "damaged detector header");
     v->assign(m + pos, m + pos + c);
     pos += c;
   }
   if ((pos + 5 != n && pos + 6 != n && pos + 7 != n) || o.cse_hidden.empty())
-    throw Error(path + ": damaged detector header");
+    throw ParseError(path, 0, "damaged detector header");
   // pos + 6: a depth detector (session 11); pos + 7: the PD target, then the contact regions.
-  if (pos + 6 == n && m[pos + 5] != int64_t(PdTarget::Depth)) throw Error(path + ": damaged detector header (PD target)");
+  if (pos + 6 == n && m[pos + 5] != int64_t(PdTarget::Depth)) throw ParseError(path, 0, "damaged detector header (PD target)");
   if (pos + 6 <= n) {
     if (m[pos + 5] != int64_t(PdTarget::Energy) && m[pos + 5] != int64_t(PdTarget::Depth))
-      throw Error(path + ": damaged detector header (PD target)");
+      throw ParseError(path, 0, "damaged detector header (PD target)");
     o.pd_target = PdTarget(m[pos + 5]);
   }
   const int regions = pos + 7 == n ? int(m[pos + 6]) : 0;
-  if (pos + 7 == n && (regions < 1 || regions > 4096)) throw Error(path + ": damaged detector header (contact regions)");
+  if (pos + 7 == n && (regions < 1 || regions > 4096)) throw ParseError(path, 0, "damaged detector header (contact regions)");
   // The reals: 7 or 9 (+ 2 with the clearance head) (+ 1, w_contact, with the contact head).
   const int64_t nr = reals.numel() - (regions > 0 ? 1 : 0);
-  if (nr != 7 && nr != 9 && nr != 11) throw Error(path + ": unsupported detector format");
+  if (nr != 7 && nr != 9 && nr != 11) throw ParseError(path, 0, "unsupported detector format");
   o.epochs = int(m[pos]), o.batch = int(m[pos + 1]), o.seed = std::uint64_t(m[pos + 2]);
   o.total_abs = m[pos + 3] != 0;
   const auto* r = reals.data_ptr<double>();
@@ -1162,11 +1162,11 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   if (nr == 11) {
     o.w_clear = r[9];
     if (!(o.w_clear > 0) || !(r[10] > 0) || !std::isfinite(r[10]))
-      throw Error(path + ": damaged detector (clearance head)");
+      throw ParseError(path, 0, "damaged detector (clearance head)");
   }
   if (regions > 0) {
     o.w_contact = r[nr];
-    if (!(o.w_contact > 0) || !std::isfinite(o.w_contact)) throw Error(path + ": damaged detector (contact head)");
+    if (!(o.w_contact > 0) || !std::isfinite(o.w_contact)) throw ParseError(path, 0, "damaged detector (contact head)");
   }
 
   auto dp = std::make_unique<DetImpl>();
@@ -1175,21 +1175,21 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   d.n_samples = m[pos + 4];
   d.scale = r[0], d.alpha = r[1];
   if (d.has_clear()) d.clear_scale = r[10];
-  if (!(d.scale > 0) || !std::isfinite(d.scale)) throw Error(path + ": damaged detector (energy scale)");
+  if (!(d.scale > 0) || !std::isfinite(d.scale)) throw ParseError(path, 0, "damaged detector (energy scale)");
   try {
     d.read_weights(ar);
   } catch (const c10::Error& e) {
-    throw Error(path + ": damaged detector (" + e.what_without_backtrace() + ")");
+    throw ParseError(path, 0, std::string("damaged detector (") + e.what_without_backtrace() + ")");
   }
   // Optional record (detectors saved before it existed have none).
   torch::Tensor fp;
   if (ar.try_read("model_fingerprint", fp)) {
     if (fp.dtype() != torch::kInt64 || fp.dim() != 1 || fp.numel() > 64)
-      throw Error(path + ": damaged detector header (model fingerprint)");
+      throw ParseError(path, 0, "damaged detector header (model fingerprint)");
     const torch::Tensor f = fp.contiguous();
     for (int64_t i = 0; i < f.numel(); ++i) {
       const int64_t ch = f.data_ptr<int64_t>()[i];
-      if (ch < 0x20 || ch > 0x7e) throw Error(path + ": damaged detector header (model fingerprint)");
+      if (ch < 0x20 || ch > 0x7e) throw ParseError(path, 0, "damaged detector header (model fingerprint)");
       d.fingerprint.push_back(char(ch));
     }
   }
@@ -1198,7 +1198,7 @@ std::unique_ptr<DetImpl> read_records(torch::serialize::InputArchive& ar, const 
   d.val_idx.assign(vac.data_ptr<int64_t>(), vac.data_ptr<int64_t>() + vac.numel());
   for (const auto* v : {&d.train_idx, &d.val_idx})
     for (int64_t i : *v)
-      if (i < 0 || i >= d.n_samples) throw Error(path + ": damaged detector split");
+      if (i < 0 || i >= d.n_samples) throw ParseError(path, 0, "damaged detector split");
   return dp;
 }
 
@@ -1233,16 +1233,16 @@ CollisionDetectorNet CollisionDetectorNet::load(const std::string& path, int exp
     torch::Tensor size;
     if (!ar.try_read("ensemble_size", size) || size.dtype() != torch::kInt64 || size.numel() != 1 ||
         size.item<int64_t>() < 2 || size.item<int64_t>() > 1024)
-      throw Error(path + ": damaged detector ensemble (no member count)");
+      throw ParseError(path, 0, "damaged detector ensemble (no member count)");
     for (int64_t i = 1; i < size.item<int64_t>(); ++i) {
       torch::serialize::InputArchive sub;
       if (!ar.try_read(member_key(size_t(i)), sub))
-        throw Error(path + ": damaged detector ensemble (member " + std::to_string(i) + " missing)");
+        throw ParseError(path, 0, "damaged detector ensemble (member " + std::to_string(i) + " missing)");
       int64_t f = 0;
       std::shared_ptr<const DetImpl> m =
           read_records(sub, path + " member " + std::to_string(i), net.impl_->L, net.impl_->K, f);
       if (f != kFormat || m->options.variant != net.impl_->options.variant)
-        throw Error(path + ": damaged detector ensemble (member " + std::to_string(i) + ")");
+        throw ParseError(path, 0, "damaged detector ensemble (member " + std::to_string(i) + ")");
       net.impl_->members.push_back(std::move(m));
     }
   }

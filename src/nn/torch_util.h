@@ -113,23 +113,29 @@ inline std::string archive_crc_problem(const std::string& b) {
 }
 
 // Reads an archive (the file once: checked, then parsed from memory); a file that is not one
-// throws Error "PATH: not WHAT (...)", a damaged one "PATH: damaged, not readable as WHAT
-// (record ...: CRC mismatch ...)".
+// throws ParseError "PATH: not WHAT (...)", a damaged one "PATH: damaged, not readable as WHAT
+// (record ...: CRC mismatch ...)"; a folder, a special file (a FIFO would block) or an
+// unreadable file throws IoError.
 inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
                          const std::string& what) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw IoError(path, "is a folder, not " + what);
+  const auto st = std::filesystem::status(path, ec);
+  if (std::filesystem::is_directory(st)) throw IoError(path, "is a folder, not " + what);
+  if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    throw IoError(path, "not a regular file, not " + what);
   std::ifstream f(path, std::ios::binary);
   const bool opened = f.is_open();
   const std::string bytes = opened ? std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>())
                               : std::string();
   if (const std::string bad = archive_crc_problem(bytes); !bad.empty())
-    throw Error(path + ": damaged, not readable as " + what + " (" + bad + ")");
+    throw ParseError(path, 0, "damaged, not readable as " + what + " (" + bad + ")");
   try {
     if (opened) ar.load_from(bytes.data(), bytes.size());
     else ar.load_from(path);  // unreadable: libtorch's own message
   } catch (const c10::Error& e) {
-    throw Error(path + ": not " + what + " (" + e.what_without_backtrace() + ")");
+    const std::string detail = "not " + what + " (" + e.what_without_backtrace() + ")";
+    if (!opened) throw IoError(path, detail);
+    throw ParseError(path, 0, detail);
   }
 }
 

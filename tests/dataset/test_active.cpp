@@ -668,6 +668,14 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
   const nlohmann::json js = nlohmann::json::parse(r.out);
   EXPECT_EQ(js["cse_hidden"], (std::vector<int>{256, 128}));
   EXPECT_EQ(js["classifier_hidden"], (std::vector<int>{32}));
+  // The settings of the run, also those the detector does not store (session-27 audit).
+  EXPECT_EQ(js["size"], "compact");
+  EXPECT_EQ(js["distill"], 1.0);
+  EXPECT_EQ(js["batch"], DetectorNetOptions{}.batch);
+  EXPECT_EQ(js["train_fraction"], DetectorNetOptions{}.train_fraction);
+  EXPECT_EQ(js["total_abs"], false);
+  EXPECT_EQ(js["variant"], "ours");
+  EXPECT_EQ(js["activation"], "relu");
   {
     // Transfer codes of the model's box fitted to the teacher: another student than without
     // them (the same seed otherwise), and refused without a teacher.
@@ -711,7 +719,13 @@ TEST(Cli, ActiveThenTrainEvaluateDecodeTheSamples) {
     r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
                       "/all.pt --epochs 1 --size compact --train-fraction 1 --json");
     ASSERT_EQ(r.status, 0) << r.out;
-    EXPECT_TRUE(nlohmann::json::parse(r.out)["validation"].is_null()) << r.out;
+    {
+      const nlohmann::json aj = nlohmann::json::parse(r.out);
+      EXPECT_TRUE(aj["validation"].is_null()) << r.out;
+      EXPECT_EQ(aj["train_fraction"], 1.0);  // the settings are there without a validation split
+      EXPECT_EQ(aj["variant"], "ours");
+      EXPECT_TRUE(aj["distill"].is_null());  // no teacher
+    }
     r = test::run_cli("train-detector --model " + m + " --data " + samples + " --out " + dir +
                       "/all.pt --epochs 1 --size compact --train-fraction 1");
     ASSERT_EQ(r.status, 0) << r.out;

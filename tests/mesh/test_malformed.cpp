@@ -3,9 +3,14 @@
 // what was wrong, quickly and without large allocations.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <future>
 #include <new>
 
 #include "mesh/family.h"
@@ -158,4 +163,28 @@ TEST(Malformed, FamilyWithDifferentFaceListsNamesTheFile) {
 }
 
 }  // namespace
-}  // namespace lcol::test
+TEST(Malformed, FifoNamedAsAMeshIsRefusedAtOnce) {
+  // Opening a FIFO for reading waits for a writer: a reader that did so hung forever on
+  // `check y.obj` with y.obj a FIFO (session-27 audit). It must be refused without waiting.
+  const std::string path = temp_dir() + "/fifo_mesh.obj";
+  ::unlink(path.c_str());
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0);
+  auto read = std::async(std::launch::async, [&] { return read_mesh(path); });
+  if (read.wait_for(std::chrono::seconds(10)) == std::future_status::timeout) {
+    const int fd = ::open(path.c_str(), O_WRONLY | O_NONBLOCK);  // release the blocked reader
+    if (fd >= 0) ::close(fd);
+    read.wait();
+    FAIL() << "read_mesh waited for a writer on a FIFO";
+  }
+  try {
+    read.get();
+    FAIL() << "a FIFO was read as a mesh";
+  } catch (const IoError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("fifo_mesh.obj"), std::string::npos) << what;
+    EXPECT_NE(what.find("not a regular file"), std::string::npos) << what;
+  }
+  ::unlink(path.c_str());
+}
+
+}  // namespace
