@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 import lcollision
-from recipe import fit, load_typed, noisy_or, prototype_parser, silu_trunk, test_rates, trunk_options, typed_split
+from recipe import fit, load_typed, noisy_or, prototype_parser, ranking, silu_trunk, test_rates, trunk_options, typed_split
 
 
 def pair_depths(T1, T2):
@@ -236,15 +236,7 @@ def main():
         X = Xtr_t[rows].clone().requires_grad_(True)
         (gx,) = torch.autograd.grad(forward(X)[0].sum(), X)
         cos = torch.nn.functional.cosine_similarity(gx, G_t[rows], dim=1).mean().item()
-        # ranking quality, threshold-free: AUC, and the accuracy where fn is 2% (the threshold
-        # chosen on the test set itself: optimistic, the same for every mode)
-        pn, yb = p.numpy(), yte > 0.5
-        order = np.argsort(pn)
-        ranks = np.empty(len(pn)); ranks[order] = np.arange(1, len(pn) + 1)
-        npos, nneg = yb.sum(), (~yb).sum()
-        auc = (ranks[yb].sum() - npos * (npos + 1) / 2) / (npos * nneg)
-        thr = np.sort(pn[yb])[int(0.02 * npos)]
-        acc2 = ((pn >= thr) == yb).mean()
+        auc, acc2 = ranking(p.numpy(), yte)
         print(f"epoch {epoch}: test {100 * acc:.2f}% fp {100 * fp:.1f}% fn {100 * fn:.1f}% AUC {auc:.4f} "
               f"at fn 2%: {100 * acc2:.2f}%; gradient cos {cos:.3f} ({time.time() - t0:.0f} s)", flush=True)
 

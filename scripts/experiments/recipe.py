@@ -3,6 +3,8 @@ decay 0.1, cosine decay to 1% over all steps, batch 64, one seeded shuffle per e
 training rows, a test report every 5 epochs and after the last; and the loading of a training
 file with contact types and a test file that type_masks.py and unlabelled_geometry.py share."""
 import argparse
+import os
+import time
 
 import h5py
 import numpy as np
@@ -116,3 +118,34 @@ def test_rates(forward, Xte, yte):
     with torch.no_grad():
         p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000])[0]) for i in range(0, len(Xte), 2000)])
     return (p,) + rates(p, torch.tensor(yte > 0.5))
+
+
+def ranking(p, y):
+    """(AUC, accuracy at fn 2%) of probabilities p against 0/1 labels y (numpy): threshold-free
+    ranking quality, and the accuracy at the threshold that misses 2% of the colliding codes
+    (chosen on these codes themselves: optimistic, the same for every detector)."""
+    yb = y > 0.5
+    order = np.argsort(p)
+    ranks = np.empty(len(p))
+    ranks[order] = np.arange(1, len(p) + 1)
+    npos, nneg = yb.sum(), (~yb).sum()
+    auc = (ranks[yb].sum() - npos * (npos + 1) / 2) / (npos * nneg)
+    thr = np.sort(p[yb])[int(0.02 * npos)]
+    return auc, ((p >= thr) == yb).mean()
+
+
+def cached_array(cache, name, fn):
+    """fn()'s array, kept as CACHE/NAME (.npy, written atomically) when cache is a folder:
+    a later call with the same name loads it instead of computing it again."""
+    path = os.path.join(cache, name) if cache else ""
+    if path and os.path.exists(path):
+        return np.load(path)
+    t0 = time.time()
+    F = fn()
+    print(f"{name}: {len(F)} codes in {time.time() - t0:.0f} s", flush=True)
+    if path:
+        os.makedirs(cache, exist_ok=True)
+        with open(path + ".tmp", "wb") as f:
+            np.save(f, F)
+        os.replace(path + ".tmp", path)
+    return F

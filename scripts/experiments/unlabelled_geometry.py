@@ -32,7 +32,6 @@ TRAIN.h5 must carry contact types (`augment --contacts R`). Needs Debian's pytho
 python3-numpy and python3-h5py. Seeds are fixed.
 """
 import hashlib
-import os
 import time
 
 import numpy as np
@@ -41,7 +40,7 @@ import torch
 import lcollision
 from contact_types import geodesic_regions
 from key_vertex_inputs import farthest_points
-from recipe import fit, load_typed, noisy_or, prototype_parser, silu_trunk, test_rates, trunk_options, typed_split
+from recipe import cached_array, fit, load_typed, noisy_or, prototype_parser, silu_trunk, test_rates, trunk_options, typed_split
 from type_masks import region_distances
 
 
@@ -53,21 +52,9 @@ def distances_cached(a, space, Ztr, keys, vreg, R):
     With --cache DIR every 1e5 unlabelled codes are one file (keys, seed, first code), so a
     larger --unlabelled reuses the smaller runs' chunks; the training codes' distances are one
     file keyed by the keys and the file's first codes."""
-    if a.cache:
-        os.makedirs(a.cache, exist_ok=True)
 
     def cached(name, fn):
-        path = os.path.join(a.cache, name) if a.cache else ""
-        if path and os.path.exists(path):
-            return np.load(path)
-        t0 = time.time()
-        F = fn()
-        print(f"{name}: {len(F)} codes in {time.time() - t0:.0f} s", flush=True)
-        if path:
-            with open(path + ".tmp", "wb") as f:
-                np.save(f, F)
-            os.replace(path + ".tmp", path)
-        return F
+        return cached_array(a.cache, name, fn)
 
     Zu, Fu = [], []
     lo, hi = (int(x) for x in a.chunks.split(":")) if a.chunks else (0, 1 << 40)
