@@ -16,7 +16,9 @@ and with --zdist the type's coarse key-vertex distance of type_masks.py (1). Det
                  (R x 12 inputs), no per-type heads
 The decode costs a query the time of one decode (SCAPE ~0.33 ms), so these are detectors of
 the decoded mesh, not of the code alone. Same recipe and split as the other prototypes
-(recipe.py); prints test accuracy / fp / fn every 5 epochs.
+(recipe.py); prints test accuracy / fp / fn, AUC and the accuracy at fn 2% every 5 epochs.
+Measured (docs/experiments.md): trunk 91.54%, pose 92.40%, pose --zdist 92.88% (seed 1:
+92.73%), global 90.25% at 5e4 labels; trunk 93.88%, pose --zdist 94.52% at 2e5.
 
   PYTHONPATH=build/python:scripts/experiments /usr/bin/python3 \
       scripts/experiments/relative_pose.py MODEL_DIR TRAIN.h5 TEST.h5 --arch pose [--cache DIR]
@@ -105,29 +107,47 @@ def main():
     ia, ib = np.triu_indices(R)
     ta, tb = ia[types], ib[types]  # the kept types' regions; the "other" output has no head
 
-    def type_features(M):
-        """[N, R, 13] motions -> [N, K, 14] per-type features (numpy)."""
+    cref = np.stack([np.asarray(space.reference)[vreg == r].mean(0) for r in range(R)])
+
+    def type_features(M, D):
+        """[n, R, 13] motions (and [n, T] key distances or None) -> [n, K, F] float32 per-type
+        features, unnormalised."""
         Ra = M[:, ta, :9].reshape(-1, K, 3, 3)
         Rb = M[:, tb, :9].reshape(-1, K, 3, 3)
         rel = np.einsum("nkji,nkjl->nkil", Ra, Rb).reshape(-1, K, 9)
-        cref = np.stack([np.asarray(space.reference)[vreg == r].mean(0) for r in range(R)])
         dc = M[:, tb, 9:12] - M[:, ta, 9:12]
         t = (np.einsum("nkji,nkj->nki", Ra, dc) - (cref[tb] - cref[ta])[None]) / extent
-        return np.concatenate([rel, t, M[:, ta, 12:13], M[:, tb, 12:13]], 2).astype(np.float32)
+        parts = [rel, t, M[:, ta, 12:13], M[:, tb, 12:13]] + ([D[:, types, None]] if D is not None else [])
+        return np.concatenate(parts, 2).astype(np.float32)
 
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
-    Ttr = Tte = None
+    feats = False  # per-type features: Ttr, Tte [n, K, F] tensors
     if a.arch == "pose":
-        Ttr, Tte = type_features(Mtr), type_features(Mte)
+        Dtr = Dte = None
         if a.zdist:
             keys = farthest_points(np.asarray(space.reference), a.keys)
             Dtr, Dte = (cached_array(a.cache, f"zdist_k{a.keys}_{key(Z)}.npy",
-                               lambda Z=Z: region_distances(space, Z, keys, vreg, R)) for Z in (Ztr, Zte))
-            Ttr = np.concatenate([Ttr, Dtr[:, types, None]], 2)
-            Tte = np.concatenate([Tte, Dte[:, types, None]], 2)
-        fm, fs = Ttr[tri].mean(0), Ttr[tri].std(0) + 1e-6
-        Ttr, Tte = (Ttr - fm) / fs, (Tte - fm) / fs
-        Ttr, Tte = torch.tensor(Ttr), torch.tensor(Tte)
+                                     lambda Z=Z: region_distances(space, Z, keys, vreg, R)) for Z in (Ztr, Zte))
+        # Made chunk by chunk into one array per set (2e5 codes x 385 types x 15 features: 4.6 GB;
+        # whole-array numpy steps would need several times that); normalised by their mean and
+        # deviation over the training rows, accumulated in float64.
+        s1 = s2 = 0.0
+        for c in range(0, len(tri), 10000):
+            rows = tri[c:c + 10000]
+            T = type_features(Mtr[rows], Dtr[rows] if Dtr is not None else None).astype(np.float64)
+            s1, s2 = s1 + T.sum(0), s2 + (T ** 2).sum(0)
+        fm = s1 / len(tri)
+        fs = np.sqrt(np.maximum(s2 / len(tri) - fm ** 2, 0)) + 1e-6
+
+        def normalised(M, D):
+            out = np.empty((len(M), K, fm.shape[1]), np.float32)
+            for c in range(0, len(M), 10000):
+                T = type_features(M[c:c + 10000], D[c:c + 10000] if D is not None else None)
+                out[c:c + 10000] = (T - fm) / fs
+            return torch.from_numpy(out)
+
+        Ttr, Tte = normalised(Mtr, Dtr), normalised(Mte, Dte)
+        feats = True
     elif a.arch == "global":
         def frame0(M):
             R0 = M[:, 0, :9].reshape(-1, 1, 3, 3)
@@ -147,9 +167,9 @@ def main():
     mods = torch.nn.ModuleDict({"trunk": torch.nn.Sequential(trunk, torch.nn.Linear(width, K + 1))})
     if a.arch == "pose":
         h1, h2 = (int(x) for x in a.hidden.split(","))
-        mods["heads"] = TypeHeads(K, Ttr.shape[2], h1, h2)
+        mods["heads"] = TypeHeads(K, len(fm[0]), h1, h2)
     print(f"{K} types, arch {a.arch}: {sum(p.numel() for p in mods.parameters())} parameters, "
-          f"{Xtr.shape[1]} code inputs" + (f", {Ttr.shape[2]} features per type" if Ttr is not None else ""),
+          f"{Xtr.shape[1]} code inputs" + (f", {len(fm[0])} features per type" if feats else ""),
           flush=True)
 
     def forward(X, T=None):
@@ -161,7 +181,7 @@ def main():
     bce = torch.nn.BCEWithLogitsLoss()
 
     def batch_loss(j):
-        g, tl = forward(Xtr[j], Ttr[j] if Ttr is not None else None)
+        g, tl = forward(Xtr[j], Ttr[j] if feats else None)
         return bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
 
     t0 = time.time()
@@ -169,7 +189,7 @@ def main():
     def report(epoch):
         mods.eval()
         with torch.no_grad():
-            p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000], Tte[i:i + 2000] if Tte is not None else None)[0])
+            p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000], Tte[i:i + 2000] if feats else None)[0])
                            for i in range(0, len(Xte), 2000)])
         mods.train()
         acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
