@@ -18,7 +18,8 @@
 // was expected against what was found: empty files, garbage, indices 0 or out of range,
 // a face that repeats a vertex index, NaN/Inf coordinates, truncated data, lines longer than
 // 1 MiB, counts in a header that the file size cannot hold (checked before any allocation).
-// A file that cannot be opened throws IoError. Lines may end in "\n" or "\r\n".
+// A file that cannot be opened, or is not a regular file (a folder, a FIFO: refused at once,
+// never waited on), throws IoError. Lines may end in "\n" or "\r\n".
 #pragma once
 #include <array>
 #include <string>

@@ -269,8 +269,9 @@ class CollisionDetectorNet {
 
   // One file with the options, normalisation, split and weights (PATH.tmp, then rename).
   void save(const std::string& path) const;
-  // Throws IoError if unreadable, Error if not a detector, TopologyError if it was trained
-  // for another latent_dim / z0 than expected (when > 0).
+  // Throws IoError if unreadable, a folder or not a regular file (a FIFO is refused, never
+  // waited on), ParseError if not a detector or damaged (every record is checked against its
+  // CRC-32), TopologyError if it was trained for another latent_dim / z0 than expected (when > 0).
   static CollisionDetectorNet load(const std::string& path, int expected_latent_dim = 0,
                                    int expected_z0 = 0);
 
