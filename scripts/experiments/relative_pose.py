@@ -101,8 +101,9 @@ def main():
     K = len(types)
     vreg = geodesic_regions(np.asarray(space.reference), np.asarray(space.faces), R)
     key = lambda Z: hashlib.sha1(Z.tobytes()).hexdigest()[:12]
-    Mtr, Mte = (cached_array(a.cache, f"motion_R{R}_{key(Z)}.npy", lambda Z=Z: region_motions(space, Z, vreg, R))
-                for Z in (Ztr, Zte))
+    if a.arch != "trunk":  # the baseline needs no decode
+        Mtr, Mte = (cached_array(a.cache, f"motion_R{R}_{key(Z)}.npy", lambda Z=Z: region_motions(space, Z, vreg, R))
+                    for Z in (Ztr, Zte))
     extent = float(np.linalg.norm(np.ptp(np.asarray(space.reference), 0)))
     ia, ib = np.triu_indices(R)
     ta, tb = ia[types], ib[types]  # the kept types' regions; the "other" output has no head
@@ -121,7 +122,7 @@ def main():
         return np.concatenate(parts, 2).astype(np.float32)
 
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
-    feats = False  # per-type features: Ttr, Tte [n, K, F] tensors
+    Ttr = Tte = None  # per-type features [n, K, F] (--arch pose)
     if a.arch == "pose":
         Dtr = Dte = None
         if a.zdist:
@@ -147,7 +148,6 @@ def main():
             return torch.from_numpy(out)
 
         Ttr, Tte = normalised(Mtr, Dtr), normalised(Mte, Dte)
-        feats = True
     elif a.arch == "global":
         def frame0(M):
             R0 = M[:, 0, :9].reshape(-1, 1, 3, 3)
@@ -169,7 +169,7 @@ def main():
         h1, h2 = (int(x) for x in a.hidden.split(","))
         mods["heads"] = TypeHeads(K, len(fm[0]), h1, h2)
     print(f"{K} types, arch {a.arch}: {sum(p.numel() for p in mods.parameters())} parameters, "
-          f"{Xtr.shape[1]} code inputs" + (f", {len(fm[0])} features per type" if feats else ""),
+          f"{Xtr.shape[1]} code inputs" + (f", {len(fm[0])} features per type" if Ttr is not None else ""),
           flush=True)
 
     def forward(X, T=None):
@@ -181,7 +181,7 @@ def main():
     bce = torch.nn.BCEWithLogitsLoss()
 
     def batch_loss(j):
-        g, tl = forward(Xtr[j], Ttr[j] if feats else None)
+        g, tl = forward(Xtr[j], Ttr[j] if Ttr is not None else None)
         return bce(g, ytr_t[j]) + a.weight * bce(tl, Y_t[j])
 
     t0 = time.time()
@@ -189,7 +189,7 @@ def main():
     def report(epoch):
         mods.eval()
         with torch.no_grad():
-            p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000], Tte[i:i + 2000] if feats else None)[0])
+            p = torch.cat([torch.sigmoid(forward(Xte[i:i + 2000], Tte[i:i + 2000] if Tte is not None else None)[0])
                            for i in range(0, len(Xte), 2000)])
         mods.train()
         acc, fp, fn = rates(p, torch.tensor(yte > 0.5))
