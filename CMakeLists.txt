@@ -35,6 +35,7 @@ include(GNUInstallDirs)
 add_library(lcol_core
   src/mesh/errors.cpp
   src/mesh/json_file.cpp
+  src/mesh/input_file.cpp
   src/mesh/atomic_file.cpp
   src/mesh/output_lock.cpp
   src/mesh/share_dir.cpp
@@ -114,7 +115,6 @@ target_link_libraries(lcol_fcl PUBLIC lcol_core PRIVATE fcl)
 # No libtorch; CGAL (header-only) is used by src/body/decimate.cpp only.
 find_package(CGAL REQUIRED)
 add_library(lcol_body
-  src/body/util.cpp
   src/body/skeleton.cpp
   src/body/skinning.cpp
   src/body/bvh.cpp

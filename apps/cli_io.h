@@ -19,6 +19,7 @@
 #include <system_error>
 #include <vector>
 
+#include "mesh/input_file.h"
 #include "mesh/output_lock.h"
 #include "mesh/errors.h"
 
@@ -183,10 +184,8 @@ inline void check_output_file(const std::string& out, const std::string& option,
       throw InvalidArgument(out + ": " + option + " is also an input of this command; choose another " + option);
   }
   if (!magic.empty() && fs::is_regular_file(out, ec)) {
-    std::ifstream f(out, std::ios::binary);
     std::string head(magic.size(), '\0');
-    f.read(head.data(), std::streamsize(head.size()));
-    if (!f || head != magic)
+    if (InputFile(out).read(head.data(), head.size()) != head.size() || head != magic)
       throw InvalidArgument(out + ": exists and is not " + kind + "; remove it or choose another " + option);
   }
 }

@@ -38,6 +38,7 @@
 #include "cli_main.h"
 #include "commands.h"
 #include "mesh/atomic_file.h"
+#include "mesh/json_file.h"
 #include "mesh/output_lock.h"
 #include "mesh/errors.h"
 #include "mesh/family.h"
@@ -113,13 +114,9 @@ void run_stage(const std::string& stage, std::vector<std::string> args, const st
 }
 
 nlohmann::json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) return nullptr;
   try {
-    nlohmann::json j;
-    in >> j;
-    return j;
-  } catch (const nlohmann::json::exception&) {
+    return read_json_file(p.string());
+  } catch (const Error&) {  // missing, unreadable, not a regular file or not JSON
     return nullptr;
   }
 }

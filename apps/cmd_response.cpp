@@ -19,7 +19,6 @@
 #include <limits>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -33,6 +32,8 @@
 #include "mesh/errors.h"
 #include "mesh/family.h"
 #include "mesh/io.h"
+#include "mesh/json_file.h"
+#include "mesh/reader_util.h"
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "progress.h"
@@ -98,16 +99,13 @@ struct Start {
 // '#' starts a comment (to the end of the line), so blank and comment lines are skipped.
 // Numbers are parsed as double and must be finite float32 values. Ids: the row number, from 0.
 std::vector<Start> read_latent_file(const std::string& path, int L) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw IoError(path, "is a folder, not a file of codes");
-  std::ifstream in(path);
-  if (!in) throw IoError(path, "cannot open");
+  // LineReader: a special file is refused at once, a line past 1 MiB is a ParseError.
+  detail::LineReader in(path, "a file of codes");
   std::vector<Start> starts;
-  std::string line;
-  long long lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.size() > (1u << 20)) throw ParseError(path, lineno, "line longer than 1 MiB");
+  std::string_view view;
+  while (in.next_line(view)) {
+    const std::int64_t lineno = in.line();
+    std::string line(view);
     if (const size_t hash = line.find('#'); hash != std::string::npos) line.resize(hash);
     for (char& ch : line)
       if (ch == ',' || ch == '\t' || ch == '\r') ch = ' ';
@@ -137,7 +135,7 @@ std::vector<Start> read_latent_file(const std::string& path, int L) {
     s.z = Eigen::Map<const Eigen::VectorXf>(v.data(), L);
     starts.push_back(std::move(s));
   }
-  if (starts.empty()) throw ParseError(path, lineno, "no codes");
+  if (starts.empty()) throw ParseError(path, in.line(), "no codes");
   return starts;
 }
 
@@ -162,8 +160,7 @@ std::vector<std::string> listed_ids(const fs::path& index) {
   if (!fs::is_regular_file(index, ec)) return ids;
   nlohmann::json old;
   try {
-    std::ifstream in(index);
-    old = nlohmann::json::parse(in);
+    old = read_json_file(index.string());
   } catch (const std::exception&) {
     return ids;
   }
@@ -206,8 +203,7 @@ void remove_earlier_run(const std::string& dir, const std::vector<std::string>& 
   bool several = false;
   try {
     if (fs::is_regular_file(d / "summary.json", ec)) {
-      std::ifstream in(d / "summary.json");
-      const nlohmann::json sum = nlohmann::json::parse(in);
+      const nlohmann::json sum = read_json_file((d / "summary.json").string());
       several = sum.is_object() && sum.contains("detectors") && sum["detectors"].is_array();
       if (several)
         for (const auto& e : sum["detectors"]) {

@@ -148,12 +148,11 @@ struct ModelDims {
 // latent_dim and z0 from MODEL_DIR/model.json (the detector needs nothing else of the model).
 inline ModelDims model_dims(const std::string& model_dir) {
   const std::string path = model_dir + "/model.json";
-  if (!std::ifstream(path)) throw IoError(path, "cannot open (not a model folder from train-embedding?)");
   // model.json and the fingerprints are read together (read_model_consistently): a folder
   // rewritten in between would pair one model's sizes with another's fingerprint.
   ModelFingerprint fingerprint;
   ModelDims d = read_model_consistently(model_dir, fingerprint, [&] {
-    const nlohmann::json js = read_json_file(path);
+    const nlohmann::json js = read_model_json(model_dir);
     ModelDims m;
     try {
       m.latent_dim = js.at("latent_dim").get<int>();

@@ -24,7 +24,7 @@ set(sanitize -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
              -fno-omit-frame-pointer)
 
 # The readers (and what a family and `check` use), instrumented for coverage.
-add_library(lcol_fuzz_mesh STATIC ${src}/mesh/errors.cpp ${src}/mesh/io.cpp
+add_library(lcol_fuzz_mesh STATIC ${src}/mesh/errors.cpp ${src}/mesh/input_file.cpp ${src}/mesh/io.cpp
             ${src}/mesh/family.cpp ${src}/mesh/adjacency.cpp)
 add_library(lcol_fuzz_collision STATIC ${src}/collision/predicates.cpp
             ${src}/collision/tri_tri.cpp ${src}/collision/penetration.cpp

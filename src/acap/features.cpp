@@ -12,6 +12,12 @@ namespace lcol {
 
 namespace {
 
+// GCC 12 warns, falsely, that copying the singular values of a fixed-size JacobiSVD reads
+// uninitialised storage (Eigen sets them in compute()); the warning is silenced here only.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 void polar(const Eigen::Matrix3d& T, Eigen::Matrix3d& R, Eigen::Matrix3d& S) {
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(T, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d U = svd.matrixU();
@@ -24,6 +30,9 @@ void polar(const Eigen::Matrix3d& T, Eigen::Matrix3d& R, Eigen::Matrix3d& S) {
   R = U * W.transpose();
   S = W * sig.asDiagonal() * W.transpose();
 }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 
 Eigen::Vector3d rotation_log(const Eigen::Matrix3d& R) {
   const Eigen::AngleAxisd aa(R);

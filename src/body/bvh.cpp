@@ -4,8 +4,8 @@
 #include <charconv>
 #include <cmath>
 
-#include "body/util.h"
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 
 namespace lcol {
 
@@ -148,7 +148,7 @@ std::vector<Eigen::Matrix3d> BvhMotion::world_rotations(int frame) const {
 }
 
 BvhMotion read_bvh(const std::string& path) {
-  const std::string text = detail::read_text_file(path);
+  const std::string text = read_input_file(path);
   Tokens tk(path, text);
   BvhMotion m;
   m.file = path;

@@ -7,8 +7,8 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
-#include "body/util.h"
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 #include "mesh/json_file.h"
 
 namespace lcol {
@@ -16,10 +16,6 @@ namespace lcol {
 using json = nlohmann::json;
 
 namespace {
-
-json parse_json_file(const std::string& path) {
-  return parse_json_text(detail::read_text_file(path), path);
-}
 
 [[noreturn]] void bad(const std::string& path, const std::string& detail) {
   throw ParseError(path, 0, detail);
@@ -70,7 +66,7 @@ bool Skeleton::is_descendant(int b, int ancestor) const {
 }
 
 Skeleton Skeleton::from_mhskel(const std::string& path, const Vertices& base) {
-  const json j = parse_json_file(path);
+  const json j = read_json_file(path);
   if (!j.is_object()) bad(path, "expected a JSON object at the top level");
   for (const char* key : {"bones", "joints"})
     if (!j.contains(key) || !j[key].is_object())
@@ -225,7 +221,7 @@ SkinWeights SkinWeights::from_lists(int num_bones,
 }
 
 SkinWeights read_mhw(const std::string& path, const Skeleton& skeleton, int num_vertices) {
-  const json j = parse_json_file(path);
+  const json j = read_json_file(path);
   if (!j.is_object() || !j.contains("weights") || !j["weights"].is_object())
     bad(path, "expected an object with an object 'weights'");
   std::vector<std::vector<std::pair<int, double>>> lists(size_t(std::max(num_vertices, 0)));
@@ -252,7 +248,7 @@ SkinWeights read_mhw(const std::string& path, const Skeleton& skeleton, int num_
 }
 
 Vertices read_obj_vertex_positions(const std::string& path) {
-  const std::string text = detail::read_text_file(path);
+  const std::string text = read_input_file(path);
   std::vector<double> xyz;
   std::int64_t line = 0;
   size_t pos = 0;

@@ -5,9 +5,6 @@
 
 namespace lcol::detail {
 
-// Whole file as a string. Throws IoError when it cannot be opened or read (or is a folder).
-std::string read_text_file(const std::string& path);
-
 // SplitMix64 finaliser: a bijective 64-bit mix (Steele, Lea, Flood 2014).
 inline std::uint64_t splitmix64(std::uint64_t x) {
   x += 0x9E3779B97F4A7C15ull;

@@ -15,6 +15,7 @@
 #include "data/samples.h"
 #include "mesh/atomic_file.h"
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 #include "nn/pose_space.h"
 #include "response/resolve.h"
 
@@ -421,8 +422,7 @@ ActiveSummary active_learning(const std::string& model_dir, const std::string& o
   if (fs::exists(state_path, ec)) {
     json st;
     try {
-      std::ifstream f(state_path);
-      f >> st;
+      st = json::parse(read_input_file(state_path, "an active-learning state"));  // ordered: compared as written
       if (st.at("format").get<std::string>() != kStateFormat) throw ParseError(state_path, 0, "not an active-learning state");
     } catch (const json::exception& e) {
       throw ParseError(state_path, 0, std::string("damaged state: ") + e.what());

@@ -23,6 +23,7 @@
 #include "data/samples_file.h"
 #include "mesh/errors.h"
 #include "mesh/io.h"
+#include "mesh/json_file.h"
 #include "nn/pose_space.h"
 
 namespace lcol {
@@ -384,8 +385,7 @@ void decode_samples(const std::string& model_dir, const std::string& data, std::
   // that the folder never holds meshes its labels.json does not list. Nothing else is touched.
   if (const fs::path old = fs::path(out_dir) / "labels.json"; fs::is_regular_file(old, ec)) {
     try {
-      std::ifstream f(old);
-      const nlohmann::json js = nlohmann::json::parse(f);
+      const nlohmann::json js = read_json_file(old.string());
       if (js.is_object())
         for (auto it = js.begin(); it != js.end(); ++it)
           if (!it.key().empty() && it.key().find_first_not_of("0123456789") == std::string::npos)

@@ -18,6 +18,7 @@
 #include "collision/contacts.h"
 #include "data/samples_file.h"
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 
 namespace lcol {
 
@@ -189,7 +190,7 @@ namespace {
 // HDF5_USE_FILE_LOCKING=FALSE), exclusively for writing: a file another run is writing
 // cannot be opened for writing, and is busy, not damaged.
 bool locked_elsewhere(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);  // never waits on a FIFO
   if (fd < 0) return false;
   const bool busy = ::flock(fd, LOCK_SH | LOCK_NB) != 0 && errno == EWOULDBLOCK;
   ::close(fd);  // releases our lock, if we got one
@@ -275,6 +276,9 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   h5::quiet();
   std::error_code ec;
   if (!fs::exists(path, ec)) throw IoError(path, "no such file");
+  // HDF5 opens by name and would wait forever on a FIFO: a special file or a folder is
+  // refused first (mesh/input_file.h; HDF5 then opens the name again).
+  require_regular_file(path, "an HDF5 samples file");
   if (H5Fis_hdf5(path.c_str()) <= 0) throw ParseError(path, 0, "not an HDF5 file");
   SamplesFile f;
   f.path_ = path;

@@ -33,11 +33,13 @@ class ParseError : public Error {
 class IoError : public Error {
  public:
   IoError(const std::string& file, const std::string& detail)
-      : Error(file + ": " + detail), file_(file) {}
+      : Error(file + ": " + detail), file_(file), detail_(detail) {}
   const std::string& file() const { return file_; }
+  const std::string& detail() const { return detail_; }
 
  private:
   std::string file_;
+  std::string detail_;
 };
 
 // Meshes of a family disagree in topology (vertex count or face list), or a mesh does not

@@ -8,11 +8,11 @@
 #include <cctype>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <system_error>
 
 #include "mesh/errors.h"
 #include "mesh/hash.h"
+#include "mesh/input_file.h"
 #include "mesh/io.h"
 
 namespace lcol {
@@ -88,9 +88,14 @@ std::vector<std::string> list_mesh_files(const std::string& folder) {
   if (ec) throw IoError(folder, "cannot list folder: " + ec.message());
   std::vector<std::string> names;
   for (const fs::directory_entry& entry : it) {
+    if (!is_mesh_extension(entry.path())) continue;
+    // A folder is not a file of the family; any other entry named as a mesh that is no
+    // regular file (a FIFO, a socket, a dangling link) is refused, not skipped: leaving it out
+    // would silently change the family.
     std::error_code type_ec;
-    if (entry.is_regular_file(type_ec) && is_mesh_extension(entry.path()))
-      names.push_back(entry.path().filename().string());
+    if (entry.is_directory(type_ec)) continue;
+    if (!entry.is_regular_file(type_ec)) require_regular_file(entry.path().string(), "a mesh file");
+    names.push_back(entry.path().filename().string());
   }
   if (names.empty()) throw Error(folder + ": no mesh file (.obj, .ply, .off) in this folder");
   std::sort(names.begin(), names.end(), natural_less);
@@ -148,21 +153,15 @@ std::string family_files_hash(const std::vector<std::string>& files) {
   for (const std::string& f : files) {
     const std::string name = fs::path(f).filename().string();
     h.add(name.data(), name.size() + 1);  // with its terminating zero: "ab" + "c" != "a" + "bc"
-    std::ifstream in(f, std::ios::binary);
-    if (!in) throw IoError(f, "cannot open for reading (hashing the family)");
-    std::error_code ec;
-    const std::uint64_t size = fs::file_size(f, ec);
-    if (ec) throw IoError(f, "cannot read its size (hashing the family): " + ec.message());
+    InputFile in(f, "a mesh file");
+    const std::uint64_t size = in.size();
     h.add(&size, sizeof size);
     std::uint64_t read = 0;
-    while (in) {
-      in.read(buf.data(), std::streamsize(buf.size()));
-      const std::streamsize n = in.gcount();
-      if (n <= 0) break;
-      h.add(buf.data(), size_t(n));
+    for (std::size_t n; (n = in.read(buf.data(), buf.size())) > 0;) {
+      h.add(buf.data(), n);
       read += std::uint64_t(n);
     }
-    if (in.bad() || read != size)
+    if (read != size)
       throw IoError(f, "read " + std::to_string(read) + " of its " + std::to_string(size) +
                            " bytes (hashing the family; was it changed meanwhile?)");
   }

@@ -15,8 +15,10 @@ struct MeshFamily {
 };
 
 // Lists the mesh files (.obj, .ply, .off) of a folder in natural order ("2.obj" before
-// "10.obj", "mesh_0002" before "mesh_0010"). Throws IoError if the folder cannot be read
-// and Error if it holds no mesh file.
+// "10.obj", "mesh_0002" before "mesh_0010"); subfolders are not listed. Throws IoError if the
+// folder cannot be read or an entry named as a mesh is neither a folder nor a regular file (a
+// FIFO, a dangling link: refused rather than silently left out), and Error if it holds no
+// mesh file.
 std::vector<std::string> list_mesh_files(const std::string& folder);
 
 // Loads every file; the first file's face list is the family's. Throws TopologyError naming

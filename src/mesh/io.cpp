@@ -6,8 +6,6 @@
 // trusted for reserving memory only as far as the remaining file size can back them.
 #include "mesh/io.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -33,30 +31,11 @@ namespace fs = std::filesystem;
 // ======================================================================================
 namespace detail {
 
-LineReader::LineReader(std::string path) : path_(std::move(path)) {
-  // Opened without blocking, so that a FIFO (or another special file) named as a mesh is
-  // refused at once instead of waiting forever for a writer; a regular file then reads as usual.
-  const int fd = ::open(path_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) throw IoError(path_, std::string("cannot open: ") + std::strerror(errno));
-  struct stat st {};
-  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    ::close(fd);
-    throw IoError(path_,
-                  S_ISDIR(st.st_mode) ? "is a directory, not a mesh file" : "not a regular file");
-  }
-  ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
-  file_ = ::fdopen(fd, "rb");
-  if (!file_) {
-    const int err = errno;
-    ::close(fd);
-    throw IoError(path_, std::string("cannot open: ") + std::strerror(err));
-  }
-  size_ = std::uint64_t(st.st_size);
+LineReader::LineReader(std::string path, const std::string& what) : path_(std::move(path)), file_(path_, what) {
+  // InputFile opens without blocking: a FIFO (or another special file) named as a mesh is
+  // refused at once instead of waiting forever for a writer.
+  size_ = file_.size();
   buf_.resize(kChunk);
-}
-
-LineReader::~LineReader() {
-  if (file_) std::fclose(file_);
 }
 
 void LineReader::fail(const std::string& detail) const { throw ParseError(path_, line_, detail); }
@@ -77,10 +56,8 @@ bool LineReader::fill() {
     buf_.reserve(std::min(std::max(2 * buf_.size(), end_ + kChunk), kMaxLine + 2 * kChunk));
     buf_.resize(end_ + kChunk);
   }
-  const std::size_t n = std::fread(buf_.data() + end_, 1, buf_.size() - end_, file_);
+  const std::size_t n = file_.read(buf_.data() + end_, buf_.size() - end_);
   if (n == 0) {
-    if (std::ferror(file_))
-      throw IoError(path_, std::string("read error: ") + std::strerror(errno));
     eof_ = true;
     return false;
   }
@@ -139,7 +116,7 @@ std::uint64_t LineReader::skip_bytes(std::uint64_t n) {
   begin_ += std::size_t(buffered);
   consumed_ += buffered;
   if (k > buffered) {
-    if (fseeko(file_, off_t(k - buffered), SEEK_CUR) != 0)
+    if (fseeko(file_.get(), off_t(k - buffered), SEEK_CUR) != 0)
       throw IoError(path_, std::string("seek error: ") + std::strerror(errno));
     consumed_ += k - buffered;
   }

@@ -1,10 +1,9 @@
 #include "mesh/json_file.h"
 
 #include <algorithm>
-#include <fstream>
-#include <iterator>
 
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 
 namespace lcol {
 
@@ -30,11 +29,7 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& path)
 }
 
 nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw IoError(path, "cannot open");
-  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) throw IoError(path, "read failed");
-  return parse_json_text(text, path);
+  return parse_json_text(read_input_file(path, "a JSON file"), path);
 }
 
 }  // namespace lcol

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 
 namespace lcol::detail {
 
@@ -23,9 +24,10 @@ class LineReader {
   static constexpr std::size_t kMaxLine = std::size_t(1) << 20;  // 1 MiB
   static constexpr std::size_t kChunk = std::size_t(1) << 16;    // 64 KiB per fread
 
-  // Throws IoError if the file cannot be opened or is not a regular file.
-  explicit LineReader(std::string path);
-  ~LineReader();
+  // Throws IoError if the file cannot be opened or is not a regular file (InputFile: a FIFO
+  // is refused at once, never waited on).
+  // `what` names the kind of file in those messages.
+  explicit LineReader(std::string path, const std::string& what = "a mesh file");
   LineReader(const LineReader&) = delete;
   LineReader& operator=(const LineReader&) = delete;
 
@@ -56,7 +58,7 @@ class LineReader {
   bool fill();  // appends one chunk to the buffer; false at end of file
 
   std::string path_;
-  std::FILE* file_ = nullptr;
+  InputFile file_;
   std::vector<char> buf_;
   std::size_t begin_ = 0, end_ = 0;  // unread bytes are buf_[begin_, end_)
   std::uint64_t size_ = 0, consumed_ = 0;

@@ -1,9 +1,18 @@
 // Model fingerprints: which model folder (train-embedding's) a detector or a samples file
 // belongs to. Plain file hashing: no libtorch, no HDF5.
 #pragma once
+#include <nlohmann/json.hpp>
 #include <string>
 
+#include "mesh/input_file.h"
+
 namespace lcol {
+
+// MODEL_DIR/NAME opened for reading (InputFile: a special file is refused at once); its
+// IoError adds "(is MODEL_DIR a model folder from train-embedding?)".
+InputFile open_model_file(const std::string& model_dir, const std::string& name);
+// MODEL_DIR/model.json parsed: the IoError of open_model_file, or ParseError (json_file.h).
+nlohmann::json read_model_json(const std::string& model_dir);
 
 // FNV-1a 64 of MODEL_DIR/embedding.pt, scaling.bin and reference.obj, in that order, as 16
 // hex digits (the model_fingerprint attribute). The reference carries the family's units:

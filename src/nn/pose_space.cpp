@@ -10,6 +10,7 @@
 #include <random>
 
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 #include "mesh/json_file.h"
 #include "mesh/io.h"
 
@@ -95,23 +96,20 @@ void save_scaling(const std::string& path, const FeatureScaling& s) {
 }
 
 FeatureScaling load_scaling(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw IoError(path, "cannot open");
+  InputFile f(path, "a scaling file");
   char magic[8];
   std::uint64_t n = 0;
-  f.read(magic, 8);
-  f.read(reinterpret_cast<char*>(&n), 8);
-  if (!f || std::memcmp(magic, "LCOLSCAL", 8) != 0) throw ParseError(path, 0, "not a scaling file");
-  const auto size = fs::file_size(path);
+  if (f.read(magic, 8) != 8 || f.read(&n, 8) != 8 || std::memcmp(magic, "LCOLSCAL", 8) != 0)
+    throw ParseError(path, 0, "not a scaling file");
+  const std::uint64_t size = f.size();
   if (n % 9 != 0 || size != 16 + 16 * n)
     throw ParseError(path, 0, "expected " + std::to_string(16 + 16 * n) + " bytes for " +
                                   std::to_string(n) + " dimensions, file has " + std::to_string(size));
   FeatureScaling s;
   s.lo.resize(Eigen::Index(n));
   s.hi.resize(Eigen::Index(n));
-  f.read(reinterpret_cast<char*>(s.lo.data()), std::streamsize(8 * n));
-  f.read(reinterpret_cast<char*>(s.hi.data()), std::streamsize(8 * n));
-  if (!f) throw ParseError(path, 0, "truncated");
+  if (f.read(s.lo.data(), 8 * n) != 8 * n || f.read(s.hi.data(), 8 * n) != 8 * n)
+    throw ParseError(path, 0, "truncated");
   return s;
 }
 
@@ -134,8 +132,7 @@ LatentBox box_from_json(const nlohmann::json& meta, const std::string& path) {
 
 LatentBox LatentBox::load(const std::string& model_dir) {
   const std::string js = model_dir + "/model.json";
-  if (!std::ifstream(js)) throw IoError(js, "cannot open (is " + model_dir + " a model folder from train-embedding?)");
-  return box_from_json(read_json_file(js), js);
+  return box_from_json(read_model_json(model_dir), js);
 }
 
 PoseSpace PoseSpace::load(const std::string& dir, ModelFingerprint& fingerprint) {
@@ -144,8 +141,7 @@ PoseSpace PoseSpace::load(const std::string& dir, ModelFingerprint& fingerprint)
 
 PoseSpace PoseSpace::load(const std::string& dir) {
   const std::string js = dir + "/model.json";
-  if (!std::ifstream(js)) throw IoError(js, "cannot open (is " + dir + " a model folder from train-embedding?)");
-  const nlohmann::json meta = read_json_file(js);
+  const nlohmann::json meta = read_model_json(dir);
   TriMesh ref = read_obj(dir + "/reference.obj");
   FeatureScaling scaling = load_scaling(dir + "/scaling.bin");
   BilevelEmbedding emb = BilevelEmbedding::load(dir + "/embedding.pt", int(ref.V.rows()));

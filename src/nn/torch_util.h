@@ -15,6 +15,7 @@
 #include <zlib.h>
 
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 #include "nn/embedding.h"
 
 namespace lcol::nn_detail {
@@ -112,30 +113,19 @@ inline std::string archive_crc_problem(const std::string& b) {
   return "";
 }
 
-// Reads an archive (the file once: checked, then parsed from memory); a file that is not one
-// throws ParseError "PATH: not WHAT (...)", a damaged one "PATH: damaged, not readable as WHAT
-// (record ...: CRC mismatch ...)"; a folder, a special file (a FIFO would block) or an
-// unreadable file throws IoError.
+// Reads an archive (the file once, through InputFile: checked, then parsed from memory); a file
+// that is not one throws ParseError "PATH: not WHAT (...)", a damaged one "PATH: damaged, not
+// readable as WHAT (record ...: CRC mismatch ...)"; a folder, a special file (refused at once,
+// never waited on) or an unreadable file throws IoError (mesh/input_file.h).
 inline void load_archive(torch::serialize::InputArchive& ar, const std::string& path,
                          const std::string& what) {
-  std::error_code ec;
-  const auto st = std::filesystem::status(path, ec);
-  if (std::filesystem::is_directory(st)) throw IoError(path, "is a folder, not " + what);
-  if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
-    throw IoError(path, "not a regular file, not " + what);
-  std::ifstream f(path, std::ios::binary);
-  const bool opened = f.is_open();
-  const std::string bytes = opened ? std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>())
-                              : std::string();
+  const std::string bytes = read_input_file(path, what);
   if (const std::string bad = archive_crc_problem(bytes); !bad.empty())
     throw ParseError(path, 0, "damaged, not readable as " + what + " (" + bad + ")");
   try {
-    if (opened) ar.load_from(bytes.data(), bytes.size());
-    else ar.load_from(path);  // unreadable: libtorch's own message
+    ar.load_from(bytes.data(), bytes.size());
   } catch (const c10::Error& e) {
-    const std::string detail = "not " + what + " (" + e.what_without_backtrace() + ")";
-    if (!opened) throw IoError(path, detail);
-    throw ParseError(path, 0, detail);
+    throw ParseError(path, 0, "not " + what + " (" + e.what_without_backtrace() + ")");
   }
 }
 

@@ -19,6 +19,7 @@
 #include "collision/contacts.h"
 #include "collision/self_collision.h"
 #include "mesh/errors.h"
+#include "mesh/input_file.h"
 #include "mesh/hash.h"
 #include "mesh/json_file.h"
 #include "mesh/share_dir.h"
@@ -60,14 +61,7 @@ std::string base64(const void* data, size_t bytes) {
 
 namespace {
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path, "cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw IoError(path, "read failed");
-  return ss.str();
-}
+std::string read_file(const std::string& path) { return read_input_file(path); }
 
 struct PlyProperty {
   std::string name, type;   // scalar type, or the item type of a list

@@ -1,5 +1,6 @@
 // Mesh families: natural ordering, loading, topology checks.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include "mesh/family.h"
 #include "mesh/io.h"
@@ -50,6 +51,18 @@ TEST(Family, ListingErrors) {
     EXPECT_NE(std::string(e.what()).find("no mesh file"), std::string::npos) << e.what();
   }
   EXPECT_THROW(load_family(dir + "/missing.obj"), IoError);
+  // An entry named as a mesh that is no file of the family is named, not silently skipped
+  // (a folder is skipped: ListsMeshFilesInNaturalOrder).
+  const std::string odd = dir + "/odd";
+  fs::create_directories(odd);
+  write_file(odd + "/1.obj", "");
+  fs::create_symlink(odd + "/gone.obj", odd + "/2.obj");  // dangling
+  EXPECT_NE(error_of([&] { list_mesh_files(odd); }).find("2.obj: cannot open"), std::string::npos)
+      << error_of([&] { list_mesh_files(odd); });
+  fs::remove(odd + "/2.obj");
+  ASSERT_EQ(::mkfifo((odd + "/3.obj").c_str(), 0600), 0);
+  EXPECT_NE(error_of([&] { load_family(odd); }).find("3.obj: not a regular file, not a mesh file"), std::string::npos)
+      << error_of([&] { load_family(odd); });
 }
 
 // family_files_hash: FNV-1a 64 over each file's name, 0 byte, size (uint64, little-endian

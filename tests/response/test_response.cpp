@@ -4,6 +4,7 @@
 // than a gradient-ray baseline, results are deterministic, and bad input gives typed errors
 // (and one-line CLI errors).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -1426,4 +1427,45 @@ TEST(Cli, ResolveErrorsAreOneLine) {
   expect_one_line_error(base + " --latent " + dir + "/huge.txt --out " + dir + "/h");
   EXPECT_NE(h.out.find("huge.txt:1: coordinate 2 (1e300) is out of the float32 range"), std::string::npos)
       << h.out;
+}
+
+// Every input a command reads, named as a FIFO, is refused at once in one line: plain open()
+// of a FIFO waits for a writer, and commands hung forever on one (session-27 and -28 audits:
+// a mesh, the HDF5 samples, each file of a model folder, a detector, a file of codes).
+TEST(Cli, FifoInputsAreRefusedAtOnce) {
+  const World& w = world();
+  const std::string dir = temp("cli_fifo");
+  const std::string data = dir + "/d.h5";
+  const CmdResult aug = cli("augment --model " + w.model_dir + " --samples 16 --seed 3 --out " + data);
+  ASSERT_EQ(aug.status, 0) << aug.out;
+  const auto fifo = [&](const std::string& path) {
+    fs::remove(path);
+    EXPECT_EQ(::mkfifo(path.c_str(), 0600), 0) << path;
+    return path;
+  };
+  const std::string out = " --out " + dir + "/o";
+  const std::string resolve = "resolve --model " + w.model_dir + " --detector " + w.detector_path;
+  const std::string evaluate = "evaluate --model " + w.model_dir + " --detector " + w.detector_path;
+  std::vector<std::string> commands = {
+      resolve + " --input " + fifo(dir + "/pose.obj") + out,
+      resolve + " --latent " + fifo(dir + "/codes.txt") + out,
+      "resolve --model " + w.model_dir + " --detector " + fifo(dir + "/det.pt") + " --random 1" + out,
+      evaluate + " --data " + fifo(dir + "/data.h5"),
+      "merge " + fifo(dir + "/shard.h5") + " --out " + dir + "/merged.h5",
+      "train-detector --model " + w.model_dir + " --data " + data + " --epochs 1 --init " + dir + "/det.pt --out " +
+          dir + "/t.pt",
+  };
+  // Each file of a model folder in turn: what resolve (PoseSpace::load) and evaluate (the
+  // detector's sizes and the fingerprints) read.
+  for (const std::string name : {"model.json", "embedding.pt", "scaling.bin", "reference.obj"}) {
+    const std::string m = dir + "/model_" + name;
+    fs::copy(w.model_dir, m, fs::copy_options::recursive);
+    fifo(m + "/" + name);
+    commands.push_back("resolve --model " + m + " --detector " + w.detector_path + " --random 1" + out);
+    commands.push_back("evaluate --model " + m + " --detector " + w.detector_path + " --data " + data);
+  }
+  for (const std::string& c : commands) {
+    const auto r = test::expect_bounded_one_line_error(c, "a FIFO input", 30);
+    EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << c << ": " << r.err;
+  }
 }
