@@ -60,16 +60,31 @@ inline std::string unknown_command(CLI::App& app, int argc, char** argv) {
   return named.empty() ? "" : word;
 }
 
-// The first line of an error message: libtorch's c10::Error appends its C++ backtrace
-// ("Exception raised from ... frame #0 ...") after the message.
-inline std::string first_line(const char* what) {
+// An error message as one line: libtorch's c10::Error appends its C++ backtrace ("Exception
+// raised from ... frame #0 ...", on a new line) after the message, which is cut off; any
+// other control character left (a newline or tab inside a file name, say) is written as an
+// escape (\n, \t, \r, \xHH), so the line still names the file completely.
+inline std::string one_line(const char* what) {
   std::string s(what ? what : "");
-  const size_t nl = s.find('\n');
-  if (nl != std::string::npos) s.resize(nl);
-  const size_t raised = s.find(" Exception raised from ");
+  const size_t raised = s.find("Exception raised from ");
   if (raised != std::string::npos) s.resize(raised);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\r')) s.pop_back();
-  return s;
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  std::string out;
+  out.reserve(s.size());
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c != 0x7f) out += ch;
+    else if (c == '\n') out += "\\n";
+    else if (c == '\t') out += "\\t";
+    else if (c == '\r') out += "\\r";
+    else {
+      static const char* hex = "0123456789abcdef";
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    }
+  }
+  return out;
 }
 
 // Every option of `app` and its subcommands that takes a value refuses an empty one
@@ -98,13 +113,13 @@ inline int run_app(CLI::App& app, int argc, char** argv) {
     std::fprintf(stderr, "lcollision: error: %s (see --help)\n", e.what());
     return e.get_exit_code();
   } catch (const lcol::Error& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", first_line(e.what()).c_str());
+    std::fprintf(stderr, "lcollision: error: %s\n", one_line(e.what()).c_str());
     return 1;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "lcollision: error: out of memory\n");
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "lcollision: error: %s\n", first_line(e.what()).c_str());
+    std::fprintf(stderr, "lcollision: error: %s\n", one_line(e.what()).c_str());
     return 1;
   }
   return 0;

@@ -205,6 +205,19 @@ TEST_F(CliMalformed, CheckGivesOneLineOnEveryFile) {
   }
 }
 
+// A file name with a newline or a tab in it: the one-line message names it completely, with
+// the control characters escaped (it was cut at the newline, so it named no file).
+TEST_F(CliMalformed, ControlCharactersInAFileNameAreEscapedInTheOneLine) {
+  const std::string d = fresh_temp_dir("control_names");
+  write(d + "/bad\nname.obj", "v 0 0 0\nf 1 2 3\n");
+  for (const auto& [name, shown] : std::vector<std::pair<std::string, std::string>>{
+           {"bad\nname.obj", "bad\\nname.obj:"}, {"no\tsuch\x01.obj", "no\\tsuch\\x01.obj: no such file"}}) {
+    const BoundedResult r =
+        expect_bounded_one_line_error("check '" + d + "/" + name + "'", shown, kTimeout, kGeometryMb);
+    EXPECT_NE(r.err.find(d + "/" + shown), std::string::npos) << r.err;
+  }
+}
+
 TEST_F(CliMalformed, CheckJsonAndSeveralInputsGiveOneLine) {
   const std::string d = *dir_;
   expect_bounded_one_line_error("check --json " + d + "/absurd_vertices_binary.ply", "json",
