@@ -79,11 +79,13 @@ for name in ("truncated_ascii.ply", "out_of_range.ply", "bad_header.ply"):
         write("ply_ascii", "malformed_" + name, f.read())
 
 
-def binary_ply(vtype, vfmt, list_t, cfmt, ifmt, extra_v="", vextra=b"", extra_f="", fextra=b""):
-    body = b"".join(struct.pack("<3" + vfmt, *v) + vextra for v in TET_V)
-    body += b"".join(struct.pack("<" + cfmt, 3) + struct.pack("<3" + ifmt, *f) + fextra
+def binary_ply(vtype, vfmt, list_t, cfmt, ifmt, extra_v="", vextra=b"", extra_f="", fextra=b"",
+               order="<"):
+    body = b"".join(struct.pack(order + "3" + vfmt, *v) + vextra for v in TET_V)
+    body += b"".join(struct.pack(order + cfmt, 3) + struct.pack(order + "3" + ifmt, *f) + fextra
                      for f in TET_F)
-    return ply_header("binary_little_endian", 4, 4, vtype, extra_v, list_t, extra_f) + body
+    fmt = "binary_big_endian" if order == ">" else "binary_little_endian"
+    return ply_header(fmt, 4, 4, vtype, extra_v, list_t, extra_f) + body
 
 
 write("ply_binary", "tet_float.ply", binary_ply("float", "f", "uchar int", "B", "i"))
@@ -92,7 +94,8 @@ write("ply_binary", "tet_short_ushort.ply",
       binary_ply("short", "h", "ushort ushort", "H", "H", "property uchar red\n", b"\x07",
                  "property float q\n", struct.pack("<f", 1.5)))
 write("ply_binary", "tet_int8_list.ply", binary_ply("char", "b", "char int", "b", "i"))
-for name in ("truncated_binary.ply", "absurd_count.ply", "big_endian.ply", "nan.ply",
+write("ply_binary", "tet_big_endian.ply", binary_ply("double", "d", "ushort int", "H", "i", order=">"))
+for name in ("truncated_binary.ply", "absurd_count.ply", "truncated_big_endian.ply", "nan.ply",
              "negative_list_count.ply"):
     with open(os.path.join(MALFORMED, name), "rb") as f:
         write("ply_binary", "malformed_" + name, f.read())

@@ -531,35 +531,38 @@ void integer_range(PlyType t, std::int64_t& lo, std::int64_t& hi) {
   }
 }
 
-// Little-endian decoding, independent of the host's byte order.
-std::uint64_t load_le(const unsigned char* p, std::size_t n) {
+// Little- or big-endian decoding of n bytes, independent of the host's byte order.
+std::uint64_t load_bytes(const unsigned char* p, std::size_t n, bool big) {
   std::uint64_t v = 0;
-  for (std::size_t i = n; i-- > 0;) v = (v << 8) | p[i];
+  if (big)
+    for (std::size_t i = 0; i < n; ++i) v = (v << 8) | p[i];
+  else
+    for (std::size_t i = n; i-- > 0;) v = (v << 8) | p[i];
   return v;
 }
 
-double decode_double(PlyType t, const unsigned char* p) {
+double decode_double(PlyType t, const unsigned char* p, bool big) {
   switch (t) {
     case PlyType::kInt8:
       return double(std::int8_t(p[0]));
     case PlyType::kUint8:
       return double(p[0]);
     case PlyType::kInt16:
-      return double(std::int16_t(std::uint16_t(load_le(p, 2))));
+      return double(std::int16_t(std::uint16_t(load_bytes(p, 2, big))));
     case PlyType::kUint16:
-      return double(std::uint16_t(load_le(p, 2)));
+      return double(std::uint16_t(load_bytes(p, 2, big)));
     case PlyType::kInt32:
-      return double(std::int32_t(std::uint32_t(load_le(p, 4))));
+      return double(std::int32_t(std::uint32_t(load_bytes(p, 4, big))));
     case PlyType::kUint32:
-      return double(std::uint32_t(load_le(p, 4)));
+      return double(std::uint32_t(load_bytes(p, 4, big)));
     case PlyType::kFloat32: {
-      const std::uint32_t bits = std::uint32_t(load_le(p, 4));
+      const std::uint32_t bits = std::uint32_t(load_bytes(p, 4, big));
       float f;
       std::memcpy(&f, &bits, 4);
       return double(f);
     }
     case PlyType::kFloat64: {
-      const std::uint64_t bits = load_le(p, 8);
+      const std::uint64_t bits = load_bytes(p, 8, big);
       double d;
       std::memcpy(&d, &bits, 8);
       return d;
@@ -569,20 +572,20 @@ double decode_double(PlyType t, const unsigned char* p) {
 }
 
 // Only for integer types (checked when the header is read).
-std::int64_t decode_int(PlyType t, const unsigned char* p) {
+std::int64_t decode_int(PlyType t, const unsigned char* p, bool big) {
   switch (t) {
     case PlyType::kInt8:
       return std::int8_t(p[0]);
     case PlyType::kUint8:
       return p[0];
     case PlyType::kInt16:
-      return std::int16_t(std::uint16_t(load_le(p, 2)));
+      return std::int16_t(std::uint16_t(load_bytes(p, 2, big)));
     case PlyType::kUint16:
-      return std::uint16_t(load_le(p, 2));
+      return std::uint16_t(load_bytes(p, 2, big));
     case PlyType::kInt32:
-      return std::int32_t(std::uint32_t(load_le(p, 4)));
+      return std::int32_t(std::uint32_t(load_bytes(p, 4, big)));
     case PlyType::kUint32:
-      return std::uint32_t(load_le(p, 4));
+      return std::uint32_t(load_bytes(p, 4, big));
     default:
       return 0;
   }
@@ -615,7 +618,7 @@ struct PlyElement {
   }
 };
 
-enum class PlyFormat { kAscii, kBinaryLittleEndian };
+enum class PlyFormat { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
 
 struct PlyHeader {
   PlyFormat format = PlyFormat::kAscii;
@@ -651,13 +654,13 @@ PlyHeader read_ply_header(LineReader& in) {
     if (tok == "format") {
       std::string_view fmt, version;
       if (!t.next(fmt) || !t.next(version) || !t.at_end())
-        in.fail("expected 'format <ascii|binary_little_endian> 1.0'");
+        in.fail("expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
       if (fmt == "ascii")
         h.format = PlyFormat::kAscii;
       else if (fmt == "binary_little_endian")
         h.format = PlyFormat::kBinaryLittleEndian;
       else if (fmt == "binary_big_endian")
-        in.fail("unsupported format binary_big_endian (only ascii and binary_little_endian)");
+        h.format = PlyFormat::kBinaryBigEndian;
       else
         in.fail("unknown format " + quote(fmt));
       if (version != "1.0") in.fail("unsupported PLY version " + quote(version));
@@ -741,7 +744,8 @@ PlyHeader read_ply_header(LineReader& in) {
 // vertex and face, and properties other than x, y, z and the face index list, are skipped.
 class PlyBodyReader {
  public:
-  PlyBodyReader(LineReader& in, const PlyHeader& h) : in_(in), h_(h) {
+  PlyBodyReader(LineReader& in, const PlyHeader& h)
+      : in_(in), h_(h), big_(h.format == PlyFormat::kBinaryBigEndian) {
     num_vertices_ = std::int64_t(h.elements[std::size_t(h.vertex_element)].count);
   }
 
@@ -750,7 +754,7 @@ class PlyBodyReader {
       const PlyElement& e = h_.elements[ei];
       const bool is_vertex = int(ei) == h_.vertex_element;
       const bool is_face = int(ei) == h_.face_element;
-      const bool binary = h_.format == PlyFormat::kBinaryLittleEndian;
+      const bool binary = h_.format != PlyFormat::kAscii;
       if (e.count == 0) continue;
       std::size_t capacity;
       if (binary) {
@@ -802,7 +806,7 @@ class PlyBodyReader {
       if (!p.is_list) {
         read_exact(b, type_size(p.type), e, r);
         if (p.role == Role::kSkip) continue;
-        const double v = decode_double(p.type, b);
+        const double v = decode_double(p.type, b, big_);
         if (!std::isfinite(v))
           in_.fail_binary(record_name(e, r, start) + ": coordinate " + p.name + " is not finite (" +
                           (std::isnan(v) ? "nan"
@@ -813,7 +817,7 @@ class PlyBodyReader {
         continue;
       }
       read_exact(b, type_size(p.count_type), e, r);
-      const std::int64_t n = decode_int(p.count_type, b);
+      const std::int64_t n = decode_int(p.count_type, b, big_);
       if (n < 0)
         in_.fail_binary(record_name(e, r, start) + ": negative list count " + std::to_string(n));
       const std::size_t item = type_size(p.type);
@@ -828,7 +832,7 @@ class PlyBodyReader {
       corners_.clear();
       for (std::int64_t k = 0; k < n; ++k) {
         read_exact(b, item, e, r);
-        const std::int64_t v = decode_int(p.type, b);
+        const std::int64_t v = decode_int(p.type, b, big_);
         if (!index_in_range(v, num_vertices_))
           in_.fail_binary(record_name(e, r, start) + ": " + index_out_of_range(v, num_vertices_));
         corners_.push_back(int(v));
@@ -931,6 +935,7 @@ class PlyBodyReader {
 
   LineReader& in_;
   const PlyHeader& h_;
+  const bool big_;  // binary_big_endian
   std::int64_t num_vertices_ = 0;
   std::vector<int> corners_;
 };

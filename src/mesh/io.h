@@ -1,11 +1,12 @@
-// Mesh readers and writers: OBJ, PLY (ASCII and binary little-endian), OFF.
+// Mesh readers and writers: OBJ, PLY (ASCII, binary little- and big-endian; written
+// little-endian or ASCII), OFF.
 //
 // Readers return a TriMesh (V: #V x 3 double, F: #F x 3 int, 0-based). Polygons with more
 // than 3 corners are split into a fan (v0, vi, vi+1). OBJ: `v` and `f` are read, `f` corners
 // may be `i`, `i/j`, `i//k` or `i/j/k` (empty j or k, as in `i//`, are accepted), negative
 // indices count back from the last vertex defined so far; `vn`, `vt`, `g`, `o`, `s`,
 // `usemtl`, `mtllib`, other statements without triangles and comments are ignored.
-// PLY (ascii or binary_little_endian; big-endian is rejected): element `vertex` with scalar
+// PLY (ascii, binary_little_endian or binary_big_endian): element `vertex` with scalar
 // properties x, y, z of any PLY type and element `face` with an integer list property
 // `vertex_indices` or `vertex_index`; other properties and elements are skipped. In ASCII,
 // a value of an integer type (also list counts and items) must be a decimal integer within

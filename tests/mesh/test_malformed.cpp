@@ -85,7 +85,7 @@ const Case kCases[] = {
     {"truncated_binary.ply", 0, "truncated: expected 10 vertices, file ends after 4"},
     {"truncated_ascii.ply", 11, "truncated: expected 4 vertices, file ends after 2"},
     {"absurd_count.ply", 0, "truncated: expected 1000000000000 vertices, file ends after 1"},
-    {"big_endian.ply", 2, "unsupported format binary_big_endian"},
+    {"truncated_big_endian.ply", 0, "truncated: expected 3 vertices, file ends after 2"},
     {"bad_header.ply", 4, "unknown property type 'flaot'"},
     {"out_of_range.ply", 14, "vertex index 3 out of range [0, 3)"},
     {"nan.ply", 0, "vertex 1 (byte offset"},

@@ -1,6 +1,7 @@
-// PLY reader and writer (ASCII and binary little-endian).
+// PLY reader (ASCII, binary little- and big-endian) and writer (ASCII, binary little-endian).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 
 #include "mesh/io.h"
@@ -128,35 +129,66 @@ TEST(Ply, AsciiSkipsOtherPropertiesAndElements) {
   EXPECT_EQ(m.F, F);
 }
 
-TEST(Ply, BinaryAllScalarTypesAndSkippedLists) {
+// Byte string of a value in either byte order.
+template <class T>
+std::string bytes(T v, bool big) {
+  std::string s = le(v);
+  if (big) std::reverse(s.begin(), s.end());
+  return s;
+}
+
+TEST(Ply, BinaryAllScalarTypesAndSkippedListsInBothByteOrders) {
   // Face element first, vertex element later, an extra list element in between; x, y, z
-  // stored as int8, uint16 and double; indices as uint16 with an int8 count.
-  std::string header =
-      "ply\nformat binary_little_endian 1.0\n"
-      "element face 1\nproperty list char ushort vertex_indices\nproperty list uint8 int32 junk\n"
-      "element extra 2\nproperty list ushort double values\nproperty short s\n"
-      "element vertex 3\nproperty int8 x\nproperty uint16 y\nproperty double z\n"
-      "property uint w\nproperty float32 f\n"
-      "end_header\n";
-  std::string body;
-  body += le<std::int8_t>(3) + le<std::uint16_t>(2) + le<std::uint16_t>(0) + le<std::uint16_t>(1);
-  body += le<std::uint8_t>(2) + le<std::int32_t>(-1) + le<std::int32_t>(-2);
-  body += le<std::uint16_t>(1) + le<double>(9.5) + le<std::int16_t>(-3);
-  body += le<std::uint16_t>(0) + le<std::int16_t>(4);
-  const double z[3] = {0.1, -0.2, 1e-310};
-  for (int i = 0; i < 3; ++i)
-    body += le<std::int8_t>(std::int8_t(-i)) + le<std::uint16_t>(std::uint16_t(60000 + i)) +
-            le<double>(z[i]) + le<std::uint32_t>(7) + le<float>(0.5f);
-  const std::string path = write_file(temp_dir() + "/types.ply", header + body);
-  const TriMesh m = read_ply(path);
-  ASSERT_EQ(m.V.rows(), 3);
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_EQ(m.V(i, 0), -i);
-    EXPECT_EQ(m.V(i, 1), 60000 + i);
-    EXPECT_EQ(m.V(i, 2), z[i]);
+  // stored as int8, uint16 and double; indices as uint16 with an int8 count. The same data
+  // as binary_little_endian and as binary_big_endian reads to the same known values.
+  for (const bool big : {false, true}) {
+    SCOPED_TRACE(big ? "big-endian" : "little-endian");
+    const auto b = [big](auto v) { return bytes(v, big); };
+    std::string header =
+        std::string("ply\nformat ") + (big ? "binary_big_endian" : "binary_little_endian") + " 1.0\n" +
+        "element face 1\nproperty list char ushort vertex_indices\nproperty list uint8 int32 junk\n"
+        "element extra 2\nproperty list ushort double values\nproperty short s\n"
+        "element vertex 3\nproperty int8 x\nproperty uint16 y\nproperty double z\n"
+        "property uint w\nproperty float32 f\n"
+        "end_header\n";
+    std::string body;
+    body += b(std::int8_t(3)) + b(std::uint16_t(2)) + b(std::uint16_t(0)) + b(std::uint16_t(1));
+    body += b(std::uint8_t(2)) + b(std::int32_t(-1)) + b(std::int32_t(-2));
+    body += b(std::uint16_t(1)) + b(9.5) + b(std::int16_t(-3));
+    body += b(std::uint16_t(0)) + b(std::int16_t(4));
+    const double z[3] = {0.1, -0.2, 1e-310};
+    for (int i = 0; i < 3; ++i)
+      body += b(std::int8_t(-i)) + b(std::uint16_t(60000 + i)) + b(z[i]) + b(std::uint32_t(7)) + b(0.5f);
+    const std::string path = write_file(temp_dir() + "/types.ply", header + body);
+    const TriMesh m = read_ply(path);
+    ASSERT_EQ(m.V.rows(), 3);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(m.V(i, 0), -i);
+      EXPECT_EQ(m.V(i, 1), 60000 + i);
+      EXPECT_EQ(m.V(i, 2), z[i]);
+    }
+    ASSERT_EQ(m.F.rows(), 1);
+    EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(2, 0, 1));
   }
-  ASSERT_EQ(m.F.rows(), 1);
-  EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(2, 0, 1));
+}
+
+TEST(Ply, BigEndianFloatMeshEqualsItsLittleEndianTwin) {
+  // A mesh written little-endian by write_ply, its body byte-swapped value by value into a
+  // binary_big_endian file: read_ply gives the same vertices and faces, bit for bit.
+  const TriMesh m = awkward_mesh();
+  std::string header = "ply\nformat binary_big_endian 1.0\nelement vertex " + std::to_string(m.V.rows()) +
+                       "\nproperty double x\nproperty double y\nproperty double z\nelement face " +
+                       std::to_string(m.F.rows()) + "\nproperty list uchar uint vertex_indices\nend_header\n";
+  std::string body;
+  for (int i = 0; i < m.V.rows(); ++i)
+    for (int k = 0; k < 3; ++k) body += bytes(m.V(i, k), true);
+  for (int f = 0; f < m.F.rows(); ++f) {
+    body += bytes(std::uint8_t(3), true);
+    for (int k = 0; k < 3; ++k) body += bytes(std::uint32_t(m.F(f, k)), true);
+  }
+  const TriMesh r = read_ply(write_file(temp_dir() + "/be.ply", header + body));
+  EXPECT_TRUE(r.V.cwiseEqual(m.V).all());
+  EXPECT_EQ(r.F, m.F);
 }
 
 TEST(Ply, BinaryFloatCoordinatesAndPolygons) {

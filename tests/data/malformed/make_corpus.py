@@ -45,9 +45,8 @@ write("truncated_ascii.ply",
       ply_header("ascii", 4, 1) + b"0 0 0\n1 0 0\n")                            # ends at line 11
 write("absurd_count.ply",
       ply_header("binary_little_endian", 1000000000000, 1) + struct.pack("<3f", 0, 0, 0))
-write("big_endian.ply",
-      ply_header("binary_big_endian", 3, 1) + struct.pack(">9f", 0, 0, 0, 1, 0, 0, 0, 1, 0)
-      + struct.pack(">B3i", 3, 0, 1, 2))                                        # line 2
+write("truncated_big_endian.ply",
+      ply_header("binary_big_endian", 3, 1) + struct.pack(">6f", 0, 0, 0, 1, 0, 0))
 write("bad_header.ply",
       b"ply\nformat ascii 1.0\nelement vertex 3\nproperty flaot x\n"            # line 4
       b"property float y\nproperty float z\nelement face 1\n"
