@@ -27,6 +27,7 @@
 #include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
+#include "mesh/adjacency.h"
 #include "mesh/atomic_file.h"
 #include "mesh/output_lock.h"
 #include "mesh/errors.h"
@@ -58,6 +59,7 @@ struct ResolveCli {
   int threads = 1;
   double unit_mm = 1000;  // millimetres per mesh unit (drift_mm)
   bool json = false;
+  bool keep_detail = false;  // --keep-detail (with --input)
 };
 
 double median(std::vector<double> v) {
@@ -93,7 +95,66 @@ struct Start {
   // --input only: the input mesh, when it is itself exactly collision-free (then it is the
   // answer, unmoved, whatever its encoding decodes to).
   std::optional<Vertices> free_input;
+  // --input --keep-detail: the input mesh as read, and its exact check.
+  std::optional<Vertices> input;
+  ExactCheck input_check;
 };
+
+// --keep-detail: the answer as the input moved by the response's displacement. With B and A
+// the decoded start and answer in the input's frame and R = input - B what the decode misses
+// of the input, the answer is A + w R with a weight w per vertex: first w = 1 everywhere (the
+// input plus A - B). Where that mesh still collides (the input's own detail can carry the
+// penetration back), the vertices of the colliding faces are released (w = 0 there, rising
+// linearly to 1 over kRamp rings of the mesh) and the mesh is checked again, at most `steps`
+// times; if none is exactly free, the answer is A itself (w = 0). `detail` is the mean of w.
+constexpr int kDetailRamp = 4;
+struct DetailAnswer {
+  Vertices mesh;
+  ExactCheck check;
+  double detail = 1;
+  int exact_checks = 0;
+  bool found = false;  // a mesh with detail was certified
+};
+DetailAnswer keep_detail(const SelfCollisionDetector& exact, const Faces& F, const VertexAdjacency& adj,
+                         const Vertices& input, const Vertices& B, const Vertices& A, int steps) {
+  const Vertices R = input - B;
+  const int n = int(A.rows());
+  std::vector<int> hops(size_t(n), kDetailRamp);  // rings from the released vertices, capped
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
+  DetailAnswer d;
+  for (int k = 0; k <= steps; ++k) {
+    Vertices m = A + w.asDiagonal() * R;
+    ExactCheck c = exact_check(exact, m);
+    ++d.exact_checks;
+    if (!c.colliding) {
+      d.mesh = std::move(m);
+      d.check = std::move(c);
+      d.detail = w.mean();
+      d.found = true;
+      return d;
+    }
+    // Release the colliding faces' vertices (0 rings), then spread the ramp breadth first.
+    std::vector<int> frontier;
+    for (const int f : c.faces)
+      for (int j = 0; j < 3; ++j) {
+        const int v = F(f, j);
+        if (hops[size_t(v)] != 0) hops[size_t(v)] = 0, frontier.push_back(v);
+      }
+    for (int ring = 1; ring < kDetailRamp && !frontier.empty(); ++ring) {
+      std::vector<int> next;
+      for (const int v : frontier)
+        for (int e = adj.offsets[size_t(v)]; e < adj.offsets[size_t(v) + 1]; ++e) {
+          const int u = adj.vertices[size_t(e)];
+          if (hops[size_t(u)] > ring) hops[size_t(u)] = ring, next.push_back(u);
+        }
+      frontier = std::move(next);
+    }
+    for (int v = 0; v < n; ++v) w[v] = double(hops[size_t(v)]) / kDetailRamp;
+  }
+  d.mesh = A;
+  d.detail = 0;
+  return d;
+}
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
 // '#' starts a comment (to the end of the line), so blank and comment lines are skipped.
@@ -238,6 +299,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                    long long draws) {
   const CollisionDetectorNet& net = d.net;
   const Resolver resolver(space, net, exact, c.opt);
+  const VertexAdjacency adjacency =
+      c.keep_detail ? vertex_vertex_adjacency(space.faces(), int(space.reference().rows())) : VertexAdjacency{};
   make_output_folder(dir, "--out");
   remove_earlier_run(dir, run_inputs(c));
   {
@@ -246,7 +309,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     write_json((fs::path(dir) / kPendingIndex).string(), pending);
   }
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
-  std::vector<double> iters, ms, drift, decrease, change;
+  std::vector<double> iters, ms, drift, decrease, change, details;
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0, free_starts = 0;
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
@@ -261,11 +324,35 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       placed = !(r.certified && exact_check(exact, after).colliding);
       if (!placed) before = r.mesh_before, after = r.mesh_after;
     }
+    // What the pose reports: the decoded start and answer, or with --keep-detail the input
+    // and the detail-keeping answer (keep_detail above).
+    bool certified_out = r.certified;
+    double energy_before = r.energy_before, energy_after = r.energy_after, drift_mm = 0;
+    int pairs_before = r.pairs_before, pairs_after = r.pairs_after, exact_checks = r.exact_checks;
+    double detail = -1;       // --keep-detail only
+    bool from_input = false;  // before is the input itself (--keep-detail)
+    if (c.keep_detail && s.free_input) {
+      detail = 1;
+    } else if (c.keep_detail && s.input && placed) {
+      const DetailAnswer a = keep_detail(exact, space.faces(), adjacency, *s.input, before, after, c.opt.refine_steps);
+      before = *s.input;
+      after = a.mesh;
+      detail = a.detail;
+      energy_before = s.input_check.energy, pairs_before = s.input_check.pairs;
+      if (a.found) {
+        certified_out = true;
+        energy_after = a.check.energy, pairs_after = a.check.pairs;
+      }
+      exact_checks += a.exact_checks;
+      from_input = true;
+    } else if (c.keep_detail) {
+      detail = 0;  // the answer stayed where it was decoded (see `placed`): no detail added
+    }
     write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), before, space.faces());
     write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), after, space.faces());
-    const double drift_mm = c.unit_mm * mean_displacement(r.mesh_before, r.mesh_after);
+    drift_mm = c.unit_mm * (from_input ? mean_displacement(before, after) : mean_displacement(r.mesh_before, r.mesh_after));
     nlohmann::ordered_json p = {{"id", s.id},
-                                {"certified", r.certified},
+                                {"certified", certified_out},
                                 {"fallback", r.fallback},
                                 {"fallback_domains", r.fallback_domains},
                                 {"pushed", r.pushed},
@@ -276,16 +363,17 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"iterations", r.iterations},
                                 {"ms", r.milliseconds},
                                 {"rounds", r.rounds},
-                                {"exact_checks", r.exact_checks},
+                                {"exact_checks", exact_checks},
                                 {"threshold", r.threshold},
                                 {"probability_before", net.probability(s.z.data())},
                                 {"probability_after", r.constraint},
                                 {"distance", r.distance},
-                                {"energy_before", r.energy_before},
-                                {"energy_after", r.energy_after},
-                                {"pairs_before", r.pairs_before},
-                                {"pairs_after", r.pairs_after},
+                                {"energy_before", energy_before},
+                                {"energy_after", energy_after},
+                                {"pairs_before", pairs_before},
+                                {"pairs_after", pairs_after},
                                 {"drift_mm", drift_mm}};
+    if (detail >= 0) p["detail"] = detail;
     // 0 inside the latent box the detector was trained on; else how far outside, in box widths.
     p["box_excess"] = s.box_excess;
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
@@ -294,16 +382,17 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     poses.push_back(p);
     solved += r.solver_success;
     free_starts += r.solver_status == "free_start";
-    certified += r.certified;
+    certified += certified_out;
     classified += r.classifier_success;
     fallback += r.fallback;
     pushed += r.pushed;
     iters.push_back(r.iterations);
     ms.push_back(r.milliseconds);
     drift.push_back(drift_mm);
-    if (r.energy_before > 0) {
-      decrease.push_back((r.energy_before - r.energy_after) / r.energy_before);
-      change.push_back((r.energy_after - r.energy_before) / r.energy_before);
+    if (detail >= 0) details.push_back(detail);
+    if (energy_before > 0) {
+      decrease.push_back((energy_before - energy_after) / energy_before);
+      change.push_back((energy_after - energy_before) / energy_before);
     }
     prog.add();
     prog.draw();
@@ -347,6 +436,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"local_fallback", c.opt.local_fallback},
       {"push_fallback", c.opt.push_fallback},
       {"exact_refine", c.opt.exact_refine},
+      {"keep_detail", c.keep_detail},
       {"activation", to_string(net.activation())},
       {"latent_dim", space.latent_dim()},
       // Starts outside the latent box (poses.json's box_excess > 0): the detector's answers
@@ -359,6 +449,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     sum["embedding_rms"] = worst;
     if (starts.size() > 1) sum["embedding_rms_mean"] = total / double(starts.size());
   }
+  // --keep-detail: the mean share of the inputs' own geometry kept (poses.json "detail").
+  if (c.keep_detail) sum["detail_mean"] = mean(details);
   if (c.random > 0) {
     sum["seed"] = c.seed;
     sum["draws"] = draws;
@@ -421,6 +513,8 @@ void run_resolve(ResolveCli c) {
   const int sources = int(!c.inputs.empty()) + int(!c.latent.empty()) + int(c.random > 0);
   if (sources != 1)
     throw InvalidArgument("resolve: give exactly one of --input MESH|FOLDER..., --latent FILE or --random N (N >= 1)");
+  if (c.keep_detail && c.inputs.empty())
+    throw InvalidArgument("resolve: --keep-detail needs --input (a code has no mesh of its own to keep the detail of)");
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
   std::map<std::pair<dev_t, ino_t>, std::string> input_nodes;  // each input file once, by inode
@@ -531,7 +625,9 @@ void run_resolve(ResolveCli c) {
       s.embedding_rms = std::sqrt((back - m.V).rowwise().squaredNorm().mean());
       s.at_input = true;
       s.offset = (m.V.colwise().mean() - space.reference().colwise().mean()).transpose();
-      if (!exact_check(*exact, m.V).colliding) s.free_input = m.V;
+      const ExactCheck input_check = exact_check(*exact, m.V);
+      if (!input_check.colliding) s.free_input = m.V;
+      if (c.keep_detail) s.input = m.V, s.input_check = input_check;
       // An input the pose space cannot represent (scaled, rotated, another body) comes back as
       // a pose of the model near it: say so rather than answer quietly.
       if (s.embedding_rms > 0.02 * size)
@@ -686,6 +782,13 @@ void register_response(CLI::App& app) {
       ->capture_default_str()
       ->check(cli::positive_number());
   r->add_flag("--json", c->json, "print the summary as one JSON object");
+  r->add_flag("--keep-detail", c->keep_detail,
+              "with --input: the answer is the input moved by the response's displacement (input + "
+              "decode(Z) - decode(Z*)), so the input keeps its own geometry (not its decode's, which is the "
+              "embedding error away); where that still collides, the colliding faces' vertices fall back "
+              "to the decoded answer, blended over 4 rings, rechecked up to --refine-steps times (poses.json "
+              "\"detail\": the mean share of the input's detail kept, 0..1). _in.obj is then the input itself, "
+              "and drift_mm, energy_before and pairs_before are the input's");
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "
               "bounded to the box, widened to contain Z*)");

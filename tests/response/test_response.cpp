@@ -1226,6 +1226,65 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
   EXPECT_FALSE(fs::exists(out + "/resf/poses.pending.json"));
 }
 
+// --keep-detail: the answer is the input moved by the response's displacement, A + w R per
+// vertex (A, B: the decoded answer and start, R = input - B), w = 1 wherever that keeps the
+// mesh exactly free; the plain run's A and B (the same solve) give every w back, their mean is
+// poses.json's "detail", and the mesh written is certified by a brute-force check.
+TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
+  const World& w = world();
+  const std::string out = temp("cli_detail");
+  // A colliding decoded pose with detail the decoder cannot give back: a small smooth ripple.
+  Vertices input = decode(w.colliding.row(1).transpose());
+  for (int v = 0; v < input.rows(); ++v)
+    input.row(v) += 0.01 * Eigen::RowVector3d(std::sin(7.0 * v), std::cos(5.0 * v), std::sin(3.0 * v + 1));
+  const ExactCheck before = exact_check(*w.exact, input);
+  ASSERT_TRUE(before.colliding);
+  write_obj(out + "/pose.obj", input, w.space->faces());
+  const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path + " --input " +
+                           out + "/pose.obj --json --out " + out;
+  const test::BoundedResult plain = test::run_cli_bounded(base + "/plain"),
+                            kept = test::run_cli_bounded(base + "/kept --keep-detail");
+  ASSERT_EQ(plain.status, 0) << plain.out << plain.err;
+  ASSERT_EQ(kept.status, 0) << kept.out << kept.err;
+  const nlohmann::json pp = read_json(out + "/plain/poses.json")[0], kp = read_json(out + "/kept/poses.json")[0];
+  ASSERT_TRUE(pp["certified"].get<bool>());
+  EXPECT_FALSE(pp.contains("detail"));
+  EXPECT_FALSE(nlohmann::json::parse(plain.out)["keep_detail"].get<bool>());
+  EXPECT_TRUE(nlohmann::json::parse(kept.out)["keep_detail"].get<bool>());
+  const Vertices A = read_mesh(out + "/plain/pose_out.obj").V, B = read_mesh(out + "/plain/pose_in.obj").V;
+  const Vertices in = read_mesh(out + "/kept/pose_in.obj").V, res = read_mesh(out + "/kept/pose_out.obj").V;
+  EXPECT_EQ(in, input);  // _in.obj is the input itself
+  ASSERT_TRUE(kp["certified"].get<bool>());
+  EXPECT_EQ(test::brute_force_pairs(res, w.space->faces()), 0);
+  // w per vertex from res = A + w (input - B); w = 1 where the vertex is the input moved by A - B.
+  const double detail = kp["detail"];
+  double sum_w = 0;
+  int whole = 0;
+  for (int v = 0; v < res.rows(); ++v) {
+    const Eigen::RowVector3d R = input.row(v) - B.row(v), dev = res.row(v) - A.row(v);
+    const double wv = dev.dot(R) / R.squaredNorm();
+    EXPECT_LT((dev - wv * R).norm(), 1e-9) << "vertex " << v << " is off the segment from A to A + R";
+    EXPECT_GE(wv, -1e-9);
+    EXPECT_LE(wv, 1 + 1e-9);
+    sum_w += wv;
+    whole += std::abs(wv - 1) < 1e-9;
+  }
+  EXPECT_NEAR(sum_w / double(res.rows()), detail, 1e-6);
+  // Some of the input's detail is kept (on this 82-vertex tube the 4-ring blend around the
+  // contact covers much of the mesh; on SCAPE 97-98% of the vertices keep theirs).
+  EXPECT_GT(detail, 0.1);
+  EXPECT_GT(whole, 0);
+  EXPECT_LT(whole, res.rows());  // the ripple collides: some vertices fell back
+  // The input's figures, not the decoded start's; drift from the input.
+  EXPECT_EQ(kp["pairs_before"], before.pairs);
+  EXPECT_EQ(kp["pairs_after"], 0);
+  EXPECT_NEAR(kp["drift_mm"].get<double>(), 1000 * (res - input).rowwise().norm().mean(), 1e-9);
+  EXPECT_GT(kp["exact_checks"].get<int>(), pp["exact_checks"].get<int>());
+  // Only with --input.
+  expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                        " --random 1 --keep-detail --out " + out + "/r");
+}
+
 // --input with folders and several files (an animation's frames): every mesh resolved in one
 // run, in natural order, each exactly as a run of its own would; ids from the file names,
 // longer where stems clash; one file given twice or a folder without meshes is refused.
