@@ -43,6 +43,7 @@ write("obj", "quad_slashes.obj",
       "vt 0 0\nvn 0 0 1\ng g1\nusemtl m\ns off\nf 1/1/1 2/1/1 3//1 4/1\n")
 write("obj", "negative.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\r\nv 0 0 1\nf 1 2 -1\n")
 write("obj", "forward.obj", "f 1 2 3\nv 0 0 0\nv 1e-300 0 0\nv 0 1E+3 .5\n")
+write("obj", "continued.obj", "v 0 \\\n0 0\nv 1 0 0 \\ # c\n\nv 0 1 0\nf 1 \\\r\n2 3\n")
 copy_malformed("obj", ".obj")
 
 # ---- OFF ----

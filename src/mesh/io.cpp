@@ -294,6 +294,12 @@ std::int64_t parse_obj_corner(std::string_view corner, const LineReader& in) {
 
 }  // namespace
 
+// True when the last character other than blanks is a backslash.
+static bool ends_with_backslash(std::string_view line) {
+  const std::size_t last = line.find_last_not_of(" \t\r\v\f");
+  return last != std::string_view::npos && line[last] == '\\';
+}
+
 TriMesh read_obj(const std::string& path) {
   LineReader in(path);
   require_not_empty(in);
@@ -306,8 +312,26 @@ TriMesh read_obj(const std::string& path) {
   std::vector<std::pair<std::int64_t, std::int64_t>> forward_refs;
 
   std::string_view line, tok;
+  std::string joined;  // a statement continued over several lines
   while (in.next_line(line)) {
-    Tokenizer t(strip_comment(line));
+    line = strip_comment(line);
+    // A backslash at the end of a line (before any comment) continues the statement on the
+    // next line, as the OBJ specification allows; errors name the line where it ends.
+    if (ends_with_backslash(line)) {
+      joined.assign(line.substr(0, line.find_last_of('\\')));
+      std::string_view more;
+      for (bool go = true; go;) {
+        if (!in.next_line(more)) break;
+        more = strip_comment(more);
+        go = ends_with_backslash(more);
+        joined += ' ';
+        joined.append(go ? more.substr(0, more.find_last_of('\\')) : more);
+        if (joined.size() > LineReader::kMaxLine)
+          in.fail("statement continued with '\\' longer than " + std::to_string(LineReader::kMaxLine) + " bytes");
+      }
+      line = joined;
+    }
+    Tokenizer t(line);
     if (!t.next(tok)) continue;  // blank or comment
     if (tok == "v") {
       double xyz[3];

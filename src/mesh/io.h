@@ -5,7 +5,8 @@
 // than 3 corners are split into a fan (v0, vi, vi+1). OBJ: `v` and `f` are read, `f` corners
 // may be `i`, `i/j`, `i//k` or `i/j/k` (empty j or k, as in `i//`, are accepted), negative
 // indices count back from the last vertex defined so far; `vn`, `vt`, `g`, `o`, `s`,
-// `usemtl`, `mtllib`, other statements without triangles and comments are ignored.
+// `usemtl`, `mtllib`, other statements without triangles and comments are ignored; a
+// backslash ending a line continues its statement on the next line.
 // PLY (ascii, binary_little_endian or binary_big_endian): element `vertex` with scalar
 // properties x, y, z of any PLY type and element `face` with an integer list property
 // `vertex_indices` or `vertex_index`; other properties and elements are skipped. In ASCII,

@@ -74,6 +74,29 @@ TEST(Obj, LineOfExactlyOneMebibyteIsAccepted) {
   expect_parse_error([&] { read_obj(bad); }, {"bad.obj:5:", "line longer than 1048576 bytes"}, 5);
 }
 
+// A backslash at the end of a line continues the statement (OBJ specification), also after
+// blanks, with CRLF and before a comment; it reads as the joined line would.
+TEST(Obj, BackslashContinuesAStatementOnTheNextLine) {
+  const std::string dir = temp_dir();
+  const std::string one = write_file(dir + "/one.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3 4\n");
+  const std::string cont = write_file(
+      dir + "/cont.obj", "v 0 \\\n0 0\nv 1\\\r\n 0 0 # x\nv 0 1 \\  # comment after the backslash\n0\nv 0 0 1\n"
+                         "f 1 \\\n2 \\\n3 4\n");
+  const TriMesh a = read_obj(one), b = read_obj(cont);
+  EXPECT_EQ(b.V, a.V);
+  EXPECT_EQ(b.F, a.F);
+  // Errors name the line where the statement ends.
+  const std::string bad = write_file(dir + "/bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 \\\nzz\nf 1 2 3\n");
+  expect_parse_error([&] { read_obj(bad); }, {"bad.obj:4:", "expected a number, found 'zz'"}, 4);
+  // A continuation may not grow past the 1 MiB line limit.
+  std::string longer;
+  for (int k = 0; k < 3; ++k) longer += "#" + std::string(1 << 19, 'x') + "\n";  // comments do not count
+  std::string huge = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3";
+  for (int k = 0; k < 5; ++k) huge += " \\\n" + std::string(1 << 18, ' ') + "1";
+  const std::string big = write_file(dir + "/big.obj", longer + huge + "\n");
+  expect_parse_error([&] { read_obj(big); }, {"big.obj:", "longer than 1048576 bytes"});
+}
+
 TEST(Obj, RelativeIndexBeforeFirstVertex) {
   const std::string path =
       write_file(temp_dir() + "/rel.obj", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n");
