@@ -27,7 +27,6 @@
 #include "cli_io.h"
 #include "commands.h"
 #include "detector_cli.h"
-#include "mesh/adjacency.h"
 #include "mesh/atomic_file.h"
 #include "mesh/output_lock.h"
 #include "mesh/errors.h"
@@ -40,6 +39,7 @@
 #include "progress.h"
 #include "report/plots.h"
 #include "response/exact.h"
+#include "response/keep_detail.h"
 #include "response/resolve.h"
 
 namespace fs = std::filesystem;
@@ -99,62 +99,6 @@ struct Start {
   std::optional<Vertices> input;
   ExactCheck input_check;
 };
-
-// --keep-detail: the answer as the input moved by the response's displacement. With B and A
-// the decoded start and answer in the input's frame and R = input - B what the decode misses
-// of the input, the answer is A + w R with a weight w per vertex: first w = 1 everywhere (the
-// input plus A - B). Where that mesh still collides (the input's own detail can carry the
-// penetration back), the vertices of the colliding faces are released (w = 0 there, rising
-// linearly to 1 over kRamp rings of the mesh) and the mesh is checked again, at most `steps`
-// times; if none is exactly free, the answer is A itself (w = 0). `detail` is the mean of w.
-constexpr int kDetailRamp = 4;
-struct DetailAnswer {
-  Vertices mesh;
-  ExactCheck check;
-  double detail = 1;
-  int exact_checks = 0;
-  bool found = false;  // a mesh with detail was certified
-};
-DetailAnswer keep_detail(const SelfCollisionDetector& exact, const Faces& F, const VertexAdjacency& adj,
-                         const Vertices& input, const Vertices& B, const Vertices& A, int steps) {
-  const Vertices R = input - B;
-  const int n = int(A.rows());
-  std::vector<int> hops(size_t(n), kDetailRamp);  // rings from the released vertices, capped
-  Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
-  DetailAnswer d;
-  for (int k = 0; k <= steps; ++k) {
-    Vertices m = A + w.asDiagonal() * R;
-    ExactCheck c = exact_check(exact, m);
-    ++d.exact_checks;
-    if (!c.colliding) {
-      d.mesh = std::move(m);
-      d.check = std::move(c);
-      d.detail = w.mean();
-      d.found = true;
-      return d;
-    }
-    // Release the colliding faces' vertices (0 rings), then spread the ramp breadth first.
-    std::vector<int> frontier;
-    for (const int f : c.faces)
-      for (int j = 0; j < 3; ++j) {
-        const int v = F(f, j);
-        if (hops[size_t(v)] != 0) hops[size_t(v)] = 0, frontier.push_back(v);
-      }
-    for (int ring = 1; ring < kDetailRamp && !frontier.empty(); ++ring) {
-      std::vector<int> next;
-      for (const int v : frontier)
-        for (int e = adj.offsets[size_t(v)]; e < adj.offsets[size_t(v) + 1]; ++e) {
-          const int u = adj.vertices[size_t(e)];
-          if (hops[size_t(u)] > ring) hops[size_t(u)] = ring, next.push_back(u);
-        }
-      frontier = std::move(next);
-    }
-    for (int v = 0; v < n; ++v) w[v] = double(hops[size_t(v)]) / kDetailRamp;
-  }
-  d.mesh = A;
-  d.detail = 0;
-  return d;
-}
 
 // --latent FILE: one code per line, latent_dim numbers separated by spaces, tabs or commas;
 // '#' starts a comment (to the end of the line), so blank and comment lines are skipped.
@@ -299,8 +243,6 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                    long long draws) {
   const CollisionDetectorNet& net = d.net;
   const Resolver resolver(space, net, exact, c.opt);
-  const VertexAdjacency adjacency =
-      c.keep_detail ? vertex_vertex_adjacency(space.faces(), int(space.reference().rows())) : VertexAdjacency{};
   make_output_folder(dir, "--out");
   remove_earlier_run(dir, run_inputs(c));
   {
@@ -325,7 +267,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       if (!placed) before = r.mesh_before, after = r.mesh_after;
     }
     // What the pose reports: the decoded start and answer, or with --keep-detail the input
-    // and the detail-keeping answer (keep_detail above).
+    // and the answer that keeps its detail (response/keep_detail.h).
     bool certified_out = r.certified;
     double energy_before = r.energy_before, energy_after = r.energy_after, drift_mm = 0;
     int pairs_before = r.pairs_before, pairs_after = r.pairs_after, exact_checks = r.exact_checks;
@@ -334,7 +276,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     if (c.keep_detail && s.free_input) {
       detail = 1;
     } else if (c.keep_detail && s.input && placed) {
-      const DetailAnswer a = keep_detail(exact, space.faces(), adjacency, *s.input, before, after, c.opt.refine_steps);
+      const DetailAnswer a = keep_input_detail(exact, space.faces(), *s.input, before, after, c.opt.refine_steps);
       before = *s.input;
       after = a.mesh;
       detail = a.detail;
@@ -787,7 +729,7 @@ void register_response(CLI::App& app) {
               "decode(Z) - decode(Z*)), so the input keeps its own geometry (not its decode's, which is the "
               "embedding error away); where that still collides, the colliding faces' vertices fall back "
               "to the decoded answer, blended over 4 rings, rechecked up to --refine-steps times (poses.json "
-              "\"detail\": the mean share of the input's detail kept, 0..1). _in.obj is then the input itself, "
+              "\"detail\": the share of the input's detail kept, 0..1). _in.obj is then the input itself, "
               "and drift_mm, energy_before and pairs_before are the input's");
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "

@@ -1228,8 +1228,9 @@ TEST(Cli, ResolveInputReportsTheEmbeddingError) {
 
 // --keep-detail: the answer is the input moved by the response's displacement, A + w R per
 // vertex (A, B: the decoded answer and start, R = input - B), w = 1 wherever that keeps the
-// mesh exactly free; the plain run's A and B (the same solve) give every w back, their mean is
-// poses.json's "detail", and the mesh written is certified by a brute-force check.
+// mesh exactly free; the plain run's A and B (the same solve) give every w back, their mean
+// weighted by |R| is poses.json's "detail", and the mesh written is certified by a brute-force
+// check.
 TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
   const World& w = world();
   const std::string out = temp("cli_detail");
@@ -1258,7 +1259,7 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
   EXPECT_EQ(test::brute_force_pairs(res, w.space->faces()), 0);
   // w per vertex from res = A + w (input - B); w = 1 where the vertex is the input moved by A - B.
   const double detail = kp["detail"];
-  double sum_w = 0;
+  double kept_r = 0, total_r = 0;
   int whole = 0;
   for (int v = 0; v < res.rows(); ++v) {
     const Eigen::RowVector3d R = input.row(v) - B.row(v), dev = res.row(v) - A.row(v);
@@ -1266,10 +1267,10 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
     EXPECT_LT((dev - wv * R).norm(), 1e-9) << "vertex " << v << " is off the segment from A to A + R";
     EXPECT_GE(wv, -1e-9);
     EXPECT_LE(wv, 1 + 1e-9);
-    sum_w += wv;
+    kept_r += wv * R.norm(), total_r += R.norm();
     whole += std::abs(wv - 1) < 1e-9;
   }
-  EXPECT_NEAR(sum_w / double(res.rows()), detail, 1e-6);
+  EXPECT_NEAR(kept_r / total_r, detail, 1e-6);
   // Some of the input's detail is kept (on this 82-vertex tube the 4-ring blend around the
   // contact covers much of the mesh; on SCAPE 97-98% of the vertices keep theirs).
   EXPECT_GT(detail, 0.1);

@@ -1,0 +1,70 @@
+#include "response/keep_detail.h"
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "mesh/adjacency.h"
+#include "mesh/errors.h"
+
+namespace lcol {
+
+namespace {
+// sum_v w_v |R_v| / sum_v |R_v|: the share of the input's detail kept (1 when it has none).
+double share_kept(const Eigen::VectorXd& w, const Vertices& R) {
+  const Eigen::VectorXd r = R.rowwise().norm();
+  const double total = r.sum();
+  return total > 0 ? w.dot(r) / total : 1.0;
+}
+}  // namespace
+
+DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const Vertices& input,
+                               const Vertices& start, const Vertices& answer, int max_rechecks) {
+  const int n = int(answer.rows());
+  if (input.rows() != n || start.rows() != n)
+    throw InvalidArgument("keep_input_detail: input, start and answer have " + std::to_string(input.rows()) + ", " +
+                          std::to_string(start.rows()) + " and " + std::to_string(n) + " vertices, expected one count");
+  if (F.size() > 0 && F.maxCoeff() >= n)
+    throw InvalidArgument("keep_input_detail: the faces name vertex " + std::to_string(F.maxCoeff()) + " of " +
+                          std::to_string(n));
+  if (max_rechecks < 0) throw InvalidArgument("keep_input_detail: max_rechecks must be >= 0");
+  const Vertices R = input - start;
+  const VertexAdjacency adj = vertex_vertex_adjacency(F, n);
+  std::vector<int> hops(size_t(n), kDetailRamp);  // rings from the released vertices, capped
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
+  DetailAnswer d;
+  for (int round = 0; round <= max_rechecks; ++round) {
+    Vertices m = answer + w.asDiagonal() * R;
+    ExactCheck c = exact_check(exact, m);
+    ++d.exact_checks;
+    if (!c.colliding) {
+      d.mesh = std::move(m);
+      d.check = std::move(c);
+      d.detail = share_kept(w, R);
+      d.found = true;
+      return d;
+    }
+    // Release the colliding faces' vertices (0 rings), then spread the ramp breadth first.
+    std::vector<int> frontier;
+    for (const int f : c.faces)
+      for (int j = 0; j < 3; ++j) {
+        const int v = F(f, j);
+        if (hops[size_t(v)] != 0) hops[size_t(v)] = 0, frontier.push_back(v);
+      }
+    for (int ring = 1; ring < kDetailRamp && !frontier.empty(); ++ring) {
+      std::vector<int> next;
+      for (const int v : frontier)
+        for (int e = adj.offsets[size_t(v)]; e < adj.offsets[size_t(v) + 1]; ++e) {
+          const int u = adj.vertices[size_t(e)];
+          if (hops[size_t(u)] > ring) hops[size_t(u)] = ring, next.push_back(u);
+        }
+      frontier = std::move(next);
+    }
+    for (int v = 0; v < n; ++v) w[v] = double(hops[size_t(v)]) / kDetailRamp;
+  }
+  d.mesh = answer;
+  d.detail = 0;
+  return d;
+}
+
+}  // namespace lcol

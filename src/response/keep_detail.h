@@ -1,0 +1,38 @@
+// Keeping an input mesh's own geometry in a collision response (`resolve --keep-detail`).
+//
+// The response works on codes: its answer decode(Z) lies the embedding error away from the
+// input everywhere, also where the response did not move the body. keep_input_detail gives
+// the input moved by the response's displacement instead, certified by the exact detector.
+//
+// With `start` = decode(Z*) and `answer` = decode(Z) (#V x 3, in the input's frame: the same
+// centroid translation as the input, e.g. resolve's mesh_before / mesh_after moved there) and
+// R = input - start (what the decode misses of the input), the mesh is answer + w R with one
+// weight w_v in [0, 1] per vertex:
+//   1. w = 1 everywhere: input + answer - start. If the exact detector finds it free, done.
+//   2. Else the vertices of the colliding faces are released (w = 0 there), w rising linearly
+//      back to 1 over kDetailRamp rings of the mesh's vertex adjacency; checked again. Released
+//      vertices stay released; at most `max_rechecks` such rounds.
+//   3. If no round is free: the answer itself (w = 0 everywhere), found = false.
+// `answer` should be certified (exactly free) for 3 to be a certified fallback; the function
+// does not check it.
+#pragma once
+#include "mesh/mesh.h"
+#include "response/exact.h"
+
+namespace lcol {
+
+constexpr int kDetailRamp = 4;  // rings from a released vertex to full detail
+
+struct DetailAnswer {
+  Vertices mesh;        // #V x 3: answer + w R
+  ExactCheck check;     // of `mesh` when found (colliding = false); empty otherwise
+  double detail = 0;    // sum w_v |R_v| / sum |R_v|: the share of the input's detail kept (1: all)
+  int exact_checks = 0; // exact detector calls made
+  bool found = false;   // a mesh with w != 0 somewhere was certified
+};
+
+// Throws InvalidArgument when the three meshes do not have F's vertex count or max_rechecks < 0.
+DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const Vertices& input,
+                               const Vertices& start, const Vertices& answer, int max_rechecks = 10);
+
+}  // namespace lcol
