@@ -64,9 +64,9 @@ TEST(KeepDetail, ACollidingBumpIsReleasedAroundTheContactOnly) {
   const int centre = n * n + (n / 2) * n + n / 2;
   for (int v = n * n; v < 2 * n * n; ++v) {
     const double r2 = (A.row(v) - A.row(centre)).head<2>().squaredNorm();
-    input(v, 2) -= 1.5 * std::exp(-r2 / 1.5);
+    input(v, 2) -= 1.5 * std::exp(-r2 / 0.3);
   }
-  ASSERT_GT(test::brute_force_pairs(input, F), 0);
+  ASSERT_TRUE(exact_check(*exact, input).colliding);
   const DetailAnswer d = keep_input_detail(*exact, F, input, B, A);
   ASSERT_TRUE(d.found);
   EXPECT_EQ(test::brute_force_pairs(d.mesh, F), 0);
@@ -75,9 +75,10 @@ TEST(KeepDetail, ACollidingBumpIsReleasedAroundTheContactOnly) {
   EXPECT_GT(d.detail, 0.0);  // most of this input's detail is the bump that collides
   EXPECT_LT(d.detail, 1.0);
   // Every vertex lies on its segment from the answer to the input; those far from the bump
-  // (more than 3 + kDetailRamp grid steps) are the input exactly; `detail` is the weights'
-  // mean weighted by |R|.
+  // (2 + kDetailRamp grid steps or more: the bump's colliding faces reach 1 step) are the
+  // input exactly; `detail` is the weights' mean weighted by |R|.
   double kept = 0, total = 0;
+  int far = 0;
   for (int v = 0; v < A.rows(); ++v) {
     const double R = input(v, 2) - B(v, 2);
     const double w = R == 0 ? 1.0 : (d.mesh(v, 2) - A(v, 2)) / R;
@@ -86,8 +87,12 @@ TEST(KeepDetail, ACollidingBumpIsReleasedAroundTheContactOnly) {
     EXPECT_LE(w, 1.0);
     kept += w * std::abs(R), total += std::abs(R);
     const double grid = (A.row(v) - A.row(centre)).head<2>().lpNorm<Eigen::Infinity>();
-    if (grid > 3 + kDetailRamp) EXPECT_EQ(d.mesh.row(v), input.row(v)) << v;
+    if (grid >= 2 + kDetailRamp) {
+      EXPECT_EQ(d.mesh.row(v), input.row(v)) << v;
+      ++far;
+    }
   }
+  EXPECT_GT(far, 100);  // the upper sheet's outer rings (and the lower sheet's)
   EXPECT_NEAR(kept / total, d.detail, 1e-12);
 }
 
