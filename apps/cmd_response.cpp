@@ -15,6 +15,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <cstdio>
@@ -271,12 +272,15 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     bool certified_out = r.certified;
     double energy_before = r.energy_before, energy_after = r.energy_after, drift_mm = 0;
     int pairs_before = r.pairs_before, pairs_after = r.pairs_after, exact_checks = r.exact_checks;
+    double milliseconds = r.milliseconds;  // with --keep-detail's checks
     double detail = -1;       // --keep-detail only
     bool from_input = false;  // before is the input itself (--keep-detail)
     if (c.keep_detail && s.free_input) {
       detail = 1;
     } else if (c.keep_detail && s.input && placed) {
+      const auto t0 = std::chrono::steady_clock::now();
       const DetailAnswer a = keep_input_detail(exact, space.faces(), *s.input, before, after, c.opt.refine_steps);
+      milliseconds += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       before = *s.input;
       after = a.mesh;
       detail = a.detail;
@@ -303,7 +307,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"classifier_success", r.classifier_success},
                                 {"solver_status", r.solver_status},
                                 {"iterations", r.iterations},
-                                {"ms", r.milliseconds},
+                                {"ms", milliseconds},
                                 {"rounds", r.rounds},
                                 {"exact_checks", exact_checks},
                                 {"threshold", r.threshold},
@@ -329,7 +333,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     fallback += r.fallback;
     pushed += r.pushed;
     iters.push_back(r.iterations);
-    ms.push_back(r.milliseconds);
+    ms.push_back(milliseconds);
     drift.push_back(drift_mm);
     if (detail >= 0) details.push_back(detail);
     if (energy_before > 0) {
