@@ -1524,8 +1524,16 @@ TEST(Cli, FifoInputsAreRefusedAtOnce) {
     commands.push_back("resolve --model " + m + " --detector " + w.detector_path + " --random 1" + out);
     commands.push_back("evaluate --model " + m + " --detector " + w.detector_path + " --data " + data);
   }
+  // Sanitizer builds start slower and hold shadow memory (as in test_cli_malformed.cpp).
+#if defined(__SANITIZE_ADDRESS__)
+  const double timeout_s = 120;
+  const long max_mb = 2048;
+#else
+  const double timeout_s = 30;
+  const long max_mb = 512;
+#endif
   for (const std::string& c : commands) {
-    const auto r = test::expect_bounded_one_line_error(c, "a FIFO input", 30);
+    const auto r = test::expect_bounded_one_line_error(c, "a FIFO input", timeout_s, max_mb);
     EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << c << ": " << r.err;
   }
 }
