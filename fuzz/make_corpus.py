@@ -54,6 +54,8 @@ write("off", "coff.off",
       "COFF # colours\n\n4 1 4\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n1 1 0 0 0 255 255\n"
       "0 1 0 9 9 9 255\n4 0 1 2 3 0.5 0.5 0.5\n")
 write("off", "counts_same_line.off", "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+write("off", "counts_split.off", "OFF\n3\n1\n0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+write("off", "counts_glued.off", "OFF3 1\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
 copy_malformed("off", ".off")
 
 

@@ -418,30 +418,64 @@ TriMesh read_off(const std::string& path) {
   std::string_view kw = tok;
   for (std::string_view prefix : {"ST", "C", "N"})
     if (kw.substr(0, prefix.size()) == prefix) kw.remove_prefix(prefix.size());
+  // Some files (the Princeton Shape Benchmark's among them) run the vertex count into the
+  // keyword: "OFF490 976 0".
+  std::string_view glued;
+  if (kw.size() > 3 && kw.substr(0, 3) == "OFF" &&
+      kw.find_first_not_of("0123456789", 3) == std::string_view::npos) {
+    glued = kw.substr(3);
+    kw = kw.substr(0, 3);
+  }
   if (kw != "OFF") {
     if (tok.size() >= 3 && tok.substr(tok.size() - 3) == "OFF")
       in.fail("unsupported OFF variant " + quote(tok) + " (only [ST][C][N]OFF in 3D)");
     in.fail("not an OFF file: expected 'OFF', found " + quote(tok));
   }
 
-  // The counts follow on the header line or on the next content line.
-  Tokenizer counts = header;
-  if (counts.at_end()) {
-    if (!next_content_line(in, line)) in.fail("missing vertex and face counts");
-    counts = Tokenizer(line);
+  // The counts "V F [E]" follow the keyword, on its line or on the lines after it, in any
+  // split ("V F E", "V\nF\nE"). A vertex line holds at least three numbers, so a line of
+  // one number after "V F" is the edge count and anything else is the first vertex.
+  static const char* const kCountNames[] = {"vertex count", "face count", "edge count"};
+  std::uint64_t count[3] = {0, 0, 0};
+  int counts = 0;
+  auto take_counts = [&](Tokenizer t, std::string_view first) {
+    std::string_view c = first;
+    while (!c.empty() || t.next(c)) {
+      if (counts == 0 && c == "BINARY") in.fail("unsupported OFF variant (binary)");
+      if (counts == 3) in.fail("unexpected value after the edge count");
+      count[counts] = parse_count(c, kCountNames[counts], in);
+      ++counts;
+      c = {};
+    }
+  };
+  take_counts(header, glued);
+  while (counts < 2) {
+    if (!next_content_line(in, line))
+      in.fail(counts == 0 ? "missing vertex and face counts"
+                          : "expected vertex, face and edge counts");
+    take_counts(Tokenizer(line), {});
   }
-  std::string_view nv_tok, nf_tok, ne_tok;
-  if (counts.next(nv_tok) && nv_tok == "BINARY") in.fail("unsupported OFF variant (binary)");
-  if (nv_tok.empty() || !counts.next(nf_tok)) in.fail("expected vertex, face and edge counts");
-  const std::uint64_t nv = parse_count(nv_tok, "vertex count", in);
-  const std::uint64_t nf = parse_count(nf_tok, "face count", in);
-  if (counts.next(ne_tok)) parse_count(ne_tok, "edge count", in);
-  if (!counts.at_end()) in.fail("unexpected value after the edge count");
+  // A content line read past the counts that belongs to the body (the first vertex).
+  bool pending = false;
+  if (counts == 2 && next_content_line(in, line)) {
+    Tokenizer t(line);
+    std::string_view a, b;
+    if (t.next(a) && !t.next(b))
+      take_counts(Tokenizer(line), {});
+    else
+      pending = true;
+  }
+  auto next_body_line = [&](std::string_view& l) {
+    if (pending) return pending = false, true;  // `line` still holds it
+    return next_content_line(in, l);
+  };
+  const std::uint64_t nv = count[0];
+  const std::uint64_t nf = count[1];
 
   std::vector<double> coords;
   coords.reserve(3 * detail::safe_reserve(nv, in.bytes_left()));
   for (std::uint64_t i = 0; i < nv; ++i) {
-    if (!next_content_line(in, line)) in.fail(truncated(nv, "vertices", i));
+    if (!next_body_line(line)) in.fail(truncated(nv, "vertices", i));
     Tokenizer t(line);
     int n = 0;
     while (t.next(tok)) {
@@ -463,7 +497,7 @@ TriMesh read_off(const std::string& path) {
   tris.reserve(3 * detail::safe_reserve(nf, in.bytes_left()));
   std::vector<int> corners;
   for (std::uint64_t f = 0; f < nf; ++f) {
-    if (!next_content_line(in, line)) in.fail(truncated(nf, "faces", f));
+    if (!next_body_line(line)) in.fail(truncated(nf, "faces", f));
     Tokenizer t(line);
     t.next(tok);
     const std::uint64_t n = parse_count(tok, "corner count", in);
@@ -482,7 +516,7 @@ TriMesh read_off(const std::string& path) {
       in.fail(repeated_corner_message(r, 0));
     detail::append_fan(tris, corners.data(), corners.size());
   }
-  if (next_content_line(in, line)) in.fail("unexpected content after the last face");
+  if (next_body_line(line)) in.fail("unexpected content after the last face");
   return finish_mesh(in, coords, tris);
 }
 

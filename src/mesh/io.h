@@ -13,8 +13,10 @@
 // a value of an integer type (also list counts and items) must be a decimal integer within
 // the type's range ('1.5' or '300' for a uchar is a ParseError), as binary data is by its type.
 // OFF: `OFF` (also `COFF`, `NOFF`, `STOFF`... whose extra per-vertex values are ignored),
-// optional `#` comments, one vertex or face per line, optional face colours ignored. A vertex
-// line of plain `OFF` holds exactly 3 numbers (x y z); more is a ParseError.
+// optional `#` comments, one vertex or face per line, optional face colours ignored. The
+// counts `V F [E]` may follow the keyword on its line, be split over the lines after it, or
+// run into it (`OFF490 976 0`). A vertex line of plain `OFF` holds exactly 3 numbers (x y z);
+// more is a ParseError.
 //
 // Every malformed input throws ParseError naming the file, the line (ASCII formats) and what
 // was expected against what was found: empty files, garbage, indices 0 or out of range,

@@ -18,6 +18,32 @@ TEST(Off, RoundTripIsBitwiseExact) {
   EXPECT_EQ(r.F, m.F);
 }
 
+// The counts may be split over lines in every way, and run into the keyword ("OFF3 1 0");
+// each spelling reads as the same mesh, and the line numbers of later errors stay right.
+TEST(Off, CountsSplitOverLinesOrGluedToTheKeyword) {
+  const std::string body = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  const std::vector<std::string> heads = {
+      "OFF\n3 1 0\n",  "OFF 3\n1 0\n",       "OFF\n3\n1\n0\n",         "OFF\n3 1\n0\n",
+      "OFF\n3 1\n",    "OFF 3 1\n",          "OFF3 1 0\n",               "OFF3\n1\n",
+      "COFF3 1\n",      "OFF\n# c\n3 # v\n\n1 # f\n0\n"};
+  for (std::size_t i = 0; i < heads.size(); ++i) {
+    SCOPED_TRACE(heads[i]);
+    const std::string text =
+        heads[i] + (heads[i][0] == 'C' ? "0 0 0 1 1 1\n1 0 0 1 1 1\n0 1 0 1 1 1\n3 0 1 2\n" : body);
+    const TriMesh m = read_off(write_file(temp_dir() + "/s" + std::to_string(i) + ".off", text));
+    ASSERT_EQ(m.V.rows(), 3);
+    EXPECT_EQ(m.V.row(1), Eigen::RowVector3d(1, 0, 0));
+    ASSERT_EQ(m.F.rows(), 1);
+    EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(0, 1, 2));
+  }
+  // A bad vertex after split counts is reported on its own line (6), not on a count's.
+  const std::string bad = write_file(temp_dir() + "/sbad.off", "OFF\n3\n1\n0\n0 0 0\n1 0\n");
+  expect_parse_error([&] { read_off(bad); }, {"sbad.off:6: ", "expected 3 coordinates, found 2"}, 6);
+  const std::string bad2 = write_file(temp_dir() + "/sbad2.off", "OFF\n3\n1\n0 0 0\n1 0 0\n");
+  expect_parse_error([&] { read_off(bad2); },
+                     {"sbad2.off:5: ", "truncated: expected 3 vertices, file ends after 2"}, 5);
+}
+
 TEST(Off, CommentsPolygonsAndCountsOnHeaderLine) {
   const std::string path = write_file(temp_dir() + "/p.off",
                                       "# leading comment\n"
@@ -67,6 +93,11 @@ TEST(Off, DataErrors) {
       {"OFF\n3 x 0\n", "invalid face count 'x'", 2},
       {"OFF BINARY\n", "unsupported OFF variant (binary)", 1},
       {"OFF\n3\n", "expected vertex, face and edge counts", 2},
+      {"OFF\n", "missing vertex and face counts", 1},
+      {"OFF\n3\n1 0 7\n", "unexpected value after the edge count", 3},
+      {"OFF\n3\n1\n0\n7\n", "expected 3 coordinates, found 1", 5},
+      {"OFF\n3 1\nx\n", "invalid edge count 'x'", 3},
+      {"OFFx 1 0\n", "not an OFF file: expected 'OFF', found 'OFFx'", 1},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n", "truncated: expected 3 vertices, file ends after 2", 4},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n", "truncated: expected 1 faces, file ends after 0", 5},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1\n3 0 1 2\n", "expected 3 coordinates, found 2", 5},
