@@ -276,19 +276,24 @@ SamplesFile SamplesFile::open(const std::string& path, bool write) {
   h5::quiet();
   std::error_code ec;
   if (!fs::exists(path, ec)) throw IoError(path, "no such file");
-  // HDF5 opens by name and would wait forever on a FIFO: a special file or a folder is
-  // refused first (mesh/input_file.h; HDF5 then opens the name again).
-  require_regular_file(path, "an HDF5 samples file");
-  if (H5Fis_hdf5(path.c_str()) <= 0) throw ParseError(path, 0, "not an HDF5 file");
+  // HDF5 opens by name and would wait forever on a FIFO. The file is opened without blocking
+  // and checked on that descriptor first (mesh/input_file.h: a special file or a folder is
+  // refused), and HDF5 then opens that same file through /proc/self/fd/N, so another file
+  // swapped in under the name in between is never what gets read.
+  const InputFile checked(path, "an HDF5 samples file");
+  const std::string by_fd = "/proc/self/fd/" + std::to_string(::fileno(checked.get()));
+  std::error_code proc_ec;
+  const std::string& name = fs::exists(by_fd, proc_ec) ? by_fd : path;  // no /proc: the name
+  if (H5Fis_hdf5(name.c_str()) <= 0) throw ParseError(path, 0, "not an HDF5 file");
   SamplesFile f;
   f.path_ = path;
-  f.file_ = h5::Id(H5Fopen(path.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  f.file_ = h5::Id(H5Fopen(name.c_str(), write ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (!f.file_) {
     // A file another process is writing (its writer holds the lock) is busy, not damaged.
-    if (locked_elsewhere(path))
+    if (locked_elsewhere(name))
       throw IoError(path, "in use by another process (another run writing it?); wait for it to end");
     // A file HDF5 cannot even read is damaged (typically truncated), not busy.
-    const h5::Id probe(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    const h5::Id probe(H5Fopen(name.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!probe)
       throw ParseError(path, 0, write ? "damaged HDF5 file (truncated or overwritten?); remove it to start over"
                                       : "damaged HDF5 file (truncated or overwritten?)");

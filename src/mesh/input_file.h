@@ -4,9 +4,10 @@
 // open() of a FIFO blocks until a writer appears, which hung commands forever.
 //
 // The file is opened with O_NONBLOCK and checked with fstat on that descriptor, then read
-// through it: no other file can be swapped in between the check and the read. Only
-// require_regular_file, for libraries that open a file by name themselves (HDF5), checks a
-// name that the library opens again afterwards.
+// through it: no other file can be swapped in between the check and the read. A library that
+// opens files by name itself (HDF5) is given "/proc/self/fd/N" of a checked InputFile, which
+// reopens that same file (data/samples.cpp). require_regular_file checks a name only (a
+// family's listing, where the file is read later through an InputFile anyway).
 //
 // Errors (IoError, what() "PATH: DETAIL"):
 //   "cannot open: <strerror>"                 missing or unreadable
