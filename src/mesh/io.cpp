@@ -414,7 +414,6 @@ TriMesh read_off(const std::string& path) {
   // [ST][C][N]OFF: texture coordinates, colours and normals follow each vertex's x y z and
   // are ignored. Plain OFF has exactly x y z per vertex. 4OFF/nOFF (other dimensions) and
   // the binary variant are not supported.
-  const bool plain = tok == "OFF";
   std::string_view kw = tok;
   for (std::string_view prefix : {"ST", "C", "N"})
     if (kw.substr(0, prefix.size()) == prefix) kw.remove_prefix(prefix.size());
@@ -426,6 +425,8 @@ TriMesh read_off(const std::string& path) {
     glued = kw.substr(3);
     kw = kw.substr(0, 3);
   }
+  // Plain OFF (no prefix) has exactly x y z per vertex, also as "OFF490 976 0".
+  const bool plain = tok.substr(0, tok.size() - glued.size()) == "OFF";
   if (kw != "OFF") {
     if (tok.size() >= 3 && tok.substr(tok.size() - 3) == "OFF")
       in.fail("unsupported OFF variant " + quote(tok) + " (only [ST][C][N]OFF in 3D)");
@@ -471,6 +472,12 @@ TriMesh read_off(const std::string& path) {
   };
   const std::uint64_t nv = count[0];
   const std::uint64_t nf = count[1];
+  // A vertex count beyond the bytes left (a vertex line takes at least 6) is refused here,
+  // not at the first face line read as a vertex ("expected 3 numbers ..., found 4" for plain
+  // OFF). Smaller shortfalls get the line-by-line message ("file ends after ...").
+  if (nv - (pending && nv > 0 ? 1 : 0) > in.bytes_left())
+    in.fail("truncated: expected " + std::to_string(nv) + " vertices, the " +
+            std::to_string(in.bytes_left()) + " bytes left in the file cannot hold them");
 
   std::vector<double> coords;
   coords.reserve(3 * detail::safe_reserve(nv, in.bytes_left()));
@@ -1010,6 +1017,18 @@ TriMesh read_ply(const std::string& path) {
     std::string_view line;
     while (in.next_line(line))
       if (!Tokenizer(line).at_end()) in.fail("unexpected content after the last element");
+  } else {
+    // Binary data ends with the last element. Trailing blanks (a newline some writers add)
+    // are accepted; any other byte means the header's counts miss part of the file (its
+    // faces read as far as the counts say would be a silently smaller mesh).
+    const std::uint64_t extra = in.bytes_left();
+    char buf[4096];
+    std::size_t n;
+    while ((n = in.read_bytes(buf, sizeof buf)) > 0)
+      for (std::size_t k = 0; k < n; ++k)
+        if (!Tokenizer::is_blank(buf[k]) && buf[k] != '\n')
+          in.fail_binary("unexpected " + std::to_string(extra) +
+                         " bytes after the last element (counts in the header too small?)");
   }
   return finish_mesh(in, coords, tris);
 }

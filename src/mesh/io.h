@@ -12,6 +12,8 @@
 // `vertex_indices` or `vertex_index`; other properties and elements are skipped. In ASCII,
 // a value of an integer type (also list counts and items) must be a decimal integer within
 // the type's range ('1.5' or '300' for a uchar is a ParseError), as binary data is by its type.
+// Binary data must end with the last element (trailing blanks or newlines are accepted; any
+// other byte is a ParseError: the header's counts would leave part of the file unread).
 // OFF: `OFF` (also `COFF`, `NOFF`, `STOFF`... whose extra per-vertex values are ignored),
 // optional `#` comments, one vertex or face per line, optional face colours ignored. The
 // counts `V F [E]` may follow the keyword on its line, be split over the lines after it, or

@@ -80,7 +80,7 @@ const Case kCases[] = {
     {"short_face.obj", 5, "face has 2 corners, expected at least 3"},
     {"no_faces.obj", 0, "no faces"},
     {"inf.off", 4, "coordinate is not finite (inf)"},
-    {"absurd_count.off", 3, "truncated: expected 1000000000000 vertices, file ends after 1"},
+    {"absurd_count.off", 2, "truncated: expected 1000000000000 vertices, the 6 bytes left in the file cannot hold them"},
     {"negative_count.off", 2, "negative vertex count -3"},
     {"truncated_binary.ply", 0, "truncated: expected 10 vertices, file ends after 4"},
     {"truncated_ascii.ply", 11, "truncated: expected 4 vertices, file ends after 2"},

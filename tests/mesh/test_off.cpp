@@ -95,9 +95,18 @@ TEST(Off, DataErrors) {
       {"OFF\n3\n", "expected vertex, face and edge counts", 2},
       {"OFF\n", "missing vertex and face counts", 1},
       {"OFF\n3\n1 0 7\n", "unexpected value after the edge count", 3},
-      {"OFF\n3\n1\n0\n7\n", "expected 3 coordinates, found 1", 5},
+      {"OFF\n3\n1\n0\n7\n", "truncated: expected 3 vertices, the 2 bytes left in the file cannot hold them", 4},
+      {"OFF\n3\n1\n0\n7\n7\n7\n", "expected 3 coordinates, found 1", 5},
       {"OFF\n3 1\nx\n", "invalid edge count 'x'", 3},
       {"OFFx 1 0\n", "not an OFF file: expected 'OFF', found 'OFFx'", 1},
+      // Glued counts are plain OFF too: a wrong vertex count is caught on the first face line
+      // (it was read as a vertex: 6 vertices, 2 faces, exit 0), and 4 numbers are refused.
+      {"OFF6 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n",
+       "plain OFF, found 4", 6},
+      {"OFF3 1 0\n0 0 0 1\n1 0 0\n0 1 0\n3 0 1 2\n", "plain OFF, found 4", 2},
+      // A vertex count the file cannot hold is named as such (it blamed the face lines).
+      {"OFF\n999999999999 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n",
+       "truncated: expected 999999999999 vertices, the 56 bytes left in the file cannot hold them", 2},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n", "truncated: expected 3 vertices, file ends after 2", 4},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n", "truncated: expected 1 faces, file ends after 0", 5},
       {"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1\n3 0 1 2\n", "expected 3 coordinates, found 2", 5},

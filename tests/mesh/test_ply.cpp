@@ -189,6 +189,15 @@ TEST(Ply, BigEndianFloatMeshEqualsItsLittleEndianTwin) {
   const TriMesh r = read_ply(write_file(temp_dir() + "/be.ply", header + body));
   EXPECT_TRUE(r.V.cwiseEqual(m.V).all());
   EXPECT_EQ(r.F, m.F);
+  // A newline after the data is accepted; other trailing bytes (here a face more than the
+  // header counts, which would be left out silently) are refused.
+  const TriMesh nl = read_ply(write_file(temp_dir() + "/be_nl.ply", header + body + "\n"));
+  EXPECT_EQ(nl.F, m.F);
+  std::string face = bytes(std::uint8_t(3), true);
+  for (int k = 0; k < 3; ++k) face += bytes(std::uint32_t(k), true);
+  const std::string more = write_file(temp_dir() + "/be_more.ply", header + body + face);
+  expect_parse_error([&] { read_ply(more); },
+                     {"be_more.ply: ", "unexpected 13 bytes after the last element"}, 0);
 }
 
 TEST(Ply, BinaryFloatCoordinatesAndPolygons) {
