@@ -254,6 +254,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   nlohmann::ordered_json poses = nlohmann::ordered_json::array();
   std::vector<double> iters, ms, drift, decrease, change, details;
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0, free_starts = 0;
+  long long free_decodes = 0;  // --keep-detail: colliding inputs whose decoded start is free
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
     const ResolveResult r = s.free_input ? resolver.as_is(s.z.data(), *s.free_input) : resolver.solve(s.z.data());
@@ -294,6 +295,10 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     } else if (c.keep_detail) {
       detail = 0;  // the answer stayed where it was decoded (see `placed`): no detail added
     }
+    // With --keep-detail a colliding input whose decoded start is already free ran no round:
+    // its answer is the input released around its own collisions, not a start "free as given".
+    const bool free_decode = from_input && pairs_before > 0 && r.solver_status == "free_start";
+    const std::string status = free_decode ? "free_decode" : r.solver_status;
     write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), before, space.faces());
     write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), after, space.faces());
     drift_mm = c.unit_mm * (from_input ? mean_displacement(before, after) : mean_displacement(r.mesh_before, r.mesh_after));
@@ -305,7 +310,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"refine_t", r.refine_t},
                                 {"solver_success", r.solver_success},
                                 {"classifier_success", r.classifier_success},
-                                {"solver_status", r.solver_status},
+                                {"solver_status", status},
                                 {"iterations", r.iterations},
                                 {"ms", milliseconds},
                                 {"rounds", r.rounds},
@@ -327,7 +332,8 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     if (s.at_input) p["frame"] = placed ? "input" : "reference";
     poses.push_back(p);
     solved += r.solver_success;
-    free_starts += r.solver_status == "free_start";
+    free_starts += status == "free_start";
+    free_decodes += free_decode;
     certified += certified_out;
     classified += r.classifier_success;
     fallback += r.fallback;
@@ -352,11 +358,13 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       {"poses", starts.size()},
       {"solver_success_rate", solved / n},
       {"certified_rate", certified / n},
-      // Certified by a round (the learned constraint alone), by the exact fallback, or free as
-      // given (solver_status free_start: returned unmoved, no round run).
-      {"certified_by_rounds_rate", (certified - fallback - free_starts) / n},
+      // Certified by a round (the learned constraint alone), by the exact fallback, free as
+      // given (solver_status free_start: returned unmoved, no round run), or with --keep-detail
+      // by the detail's release alone (free_decode: the input collides, its decode does not).
+      {"certified_by_rounds_rate", (certified - fallback - free_starts - free_decodes) / n},
       {"fallback_rate", fallback / n},
       {"free_start_rate", free_starts / n},
+      {"free_decode_rate", free_decodes / n},
       // Of those, the poses whose answer is the push fallback's (nearer than the anchor's).
       {"pushed_rate", pushed / n},
       {"classifier_success_rate", classified / n},
@@ -425,15 +433,18 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
 }
 
 void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
+  std::string parts;
+  if (sum["free_start_rate"].get<double>() > 0)
+    parts += ", " + percent_text(sum["free_start_rate"].get<double>(), 1) + " free as given";
+  if (sum["free_decode_rate"].get<double>() > 0)
+    parts += ", " + percent_text(sum["free_decode_rate"].get<double>(), 1) + " by releasing the input's detail (decode already free)";
   std::printf("resolved %d poses into %s: certified %.1f%% (%.1f%% by the learned constraint, "
               "%.1f%% by the exact fallback%s), solver success %.1f%%, energy decrease %s, "
               "drift %.3g mm, median %.0f iterations, %.3g ms\n",
               sum["poses"].get<int>(), dir.c_str(), 100 * sum["certified_rate"].get<double>(),
               100 * sum["certified_by_rounds_rate"].get<double>(),
               100 * sum["fallback_rate"].get<double>(),
-              sum["free_start_rate"].get<double>() > 0
-                  ? (", " + percent_text(sum["free_start_rate"].get<double>(), 1) + " free as given").c_str()
-                  : "",
+              parts.c_str(),
               100 * sum["solver_success_rate"].get<double>(),
               percent_text(sum["energy_decrease"].get<double>(), 1).c_str(), sum["drift_mm"].get<double>(),
               sum["median_iterations"].get<double>(), sum["median_ms"].get<double>());

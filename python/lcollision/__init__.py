@@ -18,6 +18,8 @@ Learned side (model folders written by ``lcollision train-embedding`` / ``train-
     z = torch.zeros(space.latent_dim, requires_grad=True)
     p = lcollision.collision_probability(z, net)     # torch scalar, differentiable in z
     r = lcollision.resolve(space, net, z.detach())   # certified collision response
+    a = lcollision.keep_input_detail(space, V, lcollision.resolve(space, net, space.encode(V)))
+    a["mesh"]                                        # the mesh V itself, moved by the response
 
 Arrays: vertices float64 C-contiguous [#V, 3] or [B, #V, 3]; faces integer [F, 3];
 codes float32 (float64 is converted) [L] or [B, L]. Bad arguments raise ValueError naming
@@ -31,6 +33,7 @@ from ._lcollision import (  # noqa: F401
     PoseSpace,
     ResolveResult,
     SelfCollisionDetector,
+    keep_input_detail,
     load_family,
     read_mesh,
     set_threads,
@@ -46,6 +49,7 @@ __all__ = [
     "SelfCollisionDetector",
     "collision_logit",
     "collision_probability",
+    "keep_input_detail",
     "load_family",
     "read_mesh",
     "resolve",

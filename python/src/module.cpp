@@ -33,6 +33,7 @@
 #include "nn/fingerprint.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
+#include "response/keep_detail.h"
 #include "response/resolve.h"
 
 namespace py = pybind11;
@@ -472,6 +473,75 @@ ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle
   return resolve(*s.space, *n.net, s.exact_detector(), Z.data(), o);
 }
 
+
+// resolve --input --keep-detail for Python: the input moved by the response's displacement
+// (response/keep_detail.h), in the input's frame, as the CLI answers it.
+py::dict keep_detail(const PyPoseSpace& s, const py::handle& vertices, const ResolveResult& r, int max_rechecks) {
+  bool batch = false;
+  const Eigen::Index nv = s.space->reference().rows();
+  const std::vector<Vertices> in = vertices_from(as_array(vertices, "vertices"), "vertices", batch, nv);
+  if (batch) bad("vertices", "keep_input_detail takes one mesh [#V, 3]; loop over a batch");
+  if (r.mesh_before.rows() != nv || r.mesh_after.rows() != nv)
+    bad("result", "has meshes of " + std::to_string(r.mesh_after.rows()) + " vertices, expected " +
+                      std::to_string(nv) + " (a response of another pose space?)");
+  if (max_rechecks < 0) bad("max_rechecks", "must be >= 0");
+  const Vertices& input = in[0];
+  py::dict d;
+  Vertices mesh;
+  bool certified = false;
+  double detail = 0;
+  int checks = 0;
+  std::string frame = "input";
+  ExactCheck out;
+  {
+    py::gil_scoped_release nogil;
+    const SelfCollisionDetector& exact = s.exact_detector();
+    const ExactCheck input_check = exact_check(exact, input);
+    ++checks;
+    if (!input_check.colliding) {  // a free input is its own answer
+      mesh = input, certified = true, detail = 1, out = input_check;
+    } else {
+      // decode places meshes at the reference's centroid; the answer goes where the input is.
+      const Eigen::RowVector3d offset = input.colwise().mean() - s.space->reference().colwise().mean();
+      Vertices before = r.mesh_before, after = r.mesh_after;
+      before.rowwise() += offset;
+      after.rowwise() += offset;
+      ExactCheck moved;  // of `after` moved to the input, when r is certified
+      bool placed = true;
+      if (r.certified) {
+        moved = exact_check(exact, after);
+        ++checks;
+        placed = !moved.colliding;  // the translation's rounding made it touch: stays decoded
+      }
+      if (!placed) {
+        mesh = r.mesh_after, certified = true, frame = "reference";
+        out.pairs = r.pairs_after, out.energy = r.energy_after;
+      } else {
+        const DetailAnswer a = keep_input_detail(exact, s.space->faces(), input, before, after, max_rechecks);
+        checks += a.exact_checks;
+        mesh = a.mesh, detail = a.detail;
+        certified = a.found || r.certified;
+        if (a.found) {
+          out = a.check;
+        } else if (r.certified) {
+          out = moved;
+        } else {
+          out = exact_check(exact, mesh);
+          ++checks;
+        }
+      }
+    }
+  }
+  d["mesh"] = vertices_to_numpy(mesh);
+  d["certified"] = certified;
+  d["detail"] = detail;
+  d["frame"] = frame;
+  d["pairs"] = out.pairs;
+  d["energy"] = out.energy;
+  d["exact_checks"] = checks;
+  return d;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_lcollision, m) {
@@ -722,4 +792,14 @@ PYBIND11_MODULE(_lcollision, m) {
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
       py::arg("push_fallback") = true);
+  m.def("keep_input_detail", &keep_detail, py::arg("space"), py::arg("vertices"), py::arg("result"),
+        py::arg("max_rechecks") = 10,
+        "The input mesh moved by a response's displacement (the CLI's resolve --input --keep-detail).\n"
+        "vertices: float64 [#V, 3], the mesh whose code was resolved (z* = space.encode(vertices));\n"
+        "result: lcollision.resolve(space, detector, z*). Returns a dict: mesh float64 [#V, 3] in the\n"
+        "input's frame (input + decode(z) - decode(z*), released towards decode(z) around what still\n"
+        "collides, at most max_rechecks times; the input itself when it is collision-free), certified\n"
+        "(exact detector), detail (sum w|R| / sum |R|, R = input - decode(z*): the share of the input's\n"
+        "own detail kept, 1 = all), frame ('input'; 'reference' in the rare case the translation's\n"
+        "rounding made the answer touch), pairs, energy (of mesh), exact_checks.");
 }

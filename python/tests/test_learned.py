@@ -287,6 +287,78 @@ def test_resolve_agrees_with_cli(cli, net, space, model, tmp_path):
         assert res.energy_after == pytest.approx(p["energy_after"], rel=1e-9, abs=1e-300)
 
 
+def _read_obj_vertices(path):
+    return np.array([[float(t) for t in line.split()[1:4]]
+                     for line in open(path) if line.startswith("v ")], dtype=np.float64)
+
+
+def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
+    lcollision.set_threads(1)  # as the CLI (--threads 1): same float32 sums
+    det = lcollision.SelfCollisionDetector(space.faces, space.reference)
+    extent = np.ptp(space.reference, axis=0).max()
+    rng = np.random.default_rng(5)
+    inputs = tmp_path / "walk"
+    inputs.mkdir()
+    cases = []
+    for i, zs in enumerate(model[2][:4]):
+        # The input: a colliding decoded pose with detail the decoder cannot give back, away
+        # from the reference.
+        base = space.decode(zs)
+        V = base + 0.01 * extent * rng.standard_normal(base.shape) + np.array([0.4, -0.3, 0.2]) * extent
+        assert det.check(V).colliding
+        with open(inputs / f"w{i}.obj", "w") as f:
+            f.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V)
+            f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in space.faces)
+        r = lcollision.resolve(space, net, space.encode(V))
+        a = lcollision.keep_input_detail(space, V, r)
+        assert a["certified"] and a["frame"] == "input"
+        assert not det.check(a["mesh"]).colliding and a["pairs"] == 0 and a["energy"] == 0
+        # Every vertex is A + w R (A the answer, R = input - start, both moved to the input),
+        # w in [0, 1]; detail is the |R|-weighted mean of w.
+        offset = V.mean(axis=0) - space.reference.mean(axis=0)
+        A, R = r.mesh_after + offset, V - (r.mesh_before + offset)
+        D = a["mesh"] - A
+        w = (D * R).sum(axis=1) / np.maximum((R * R).sum(axis=1), 1e-300)
+        np.testing.assert_allclose(D, w[:, None] * R, atol=1e-9 * extent)
+        assert (w > -1e-9).all() and (w < 1 + 1e-9).all()
+        norms = np.linalg.norm(R, axis=1)
+        assert a["detail"] == pytest.approx((w * norms).sum() / norms.sum(), abs=1e-6)
+        assert 0 < a["detail"] <= 1
+        cases.append((V, r, a))
+    # The CLI's resolve --input --keep-detail gives the same meshes and figures. A colliding
+    # input whose decode is already free ran no round: "free_decode", not a free start.
+    out = tmp_path / "resp"
+    p = subprocess.run([cli, "resolve", "--model", model[0], "--detector", model[1], "--input", str(inputs),
+                        "--keep-detail", "--out", str(out), "--json"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    poses = json.loads((out / "poses.json").read_text())
+    poses = poses["poses"] if isinstance(poses, dict) else poses
+    summary = json.loads((out / "summary.json").read_text())
+    assert [q["id"] for q in poses] == [f"w{i}" for i in range(len(cases))]
+    for q, (V, r, a) in zip(poses, cases):
+        assert q["certified"] and q["frame"] == "input"
+        assert q["detail"] == pytest.approx(a["detail"], rel=1e-9)
+        assert q["solver_status"] == ("free_decode" if r.solver_status == "free_start" else r.solver_status)
+        np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_out.obj"), a["mesh"])
+        np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_in.obj"), V)
+    free_decodes = sum(r.solver_status == "free_start" for _, r, _ in cases)
+    assert 0 < free_decodes < len(cases)  # both kinds are exercised
+    assert summary["free_decode_rate"] == pytest.approx(free_decodes / len(cases))
+    assert summary["free_start_rate"] == 0
+    assert summary["certified_by_rounds_rate"] + summary["fallback_rate"] + summary["free_decode_rate"] == \
+        pytest.approx(summary["certified_rate"])
+    V, r, _ = cases[0]
+    # A collision-free input is its own answer.
+    free = lcollision.keep_input_detail(space, space.reference, r)
+    assert free["certified"] and free["detail"] == 1 and free["exact_checks"] == 1
+    np.testing.assert_array_equal(free["mesh"], space.reference)
+    # Argument errors name the argument.
+    with pytest.raises(ValueError, match="vertices"):
+        lcollision.keep_input_detail(space, V[:-1], r)
+    with pytest.raises(ValueError, match="max_rechecks"):
+        lcollision.keep_input_detail(space, V, r, max_rechecks=-1)
+
+
 def test_learned_errors(net, space, model, tmp_path):
     L = space.latent_dim
     with pytest.raises(ValueError, match=rf"z: has {L + 1} coordinates, expected the latent size {L}"):
