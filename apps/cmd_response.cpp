@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <optional>
 #include <cmath>
 #include <limits>
 #include <cstdio>
@@ -255,12 +256,22 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   std::vector<double> iters, ms, drift, decrease, change, details;
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0, free_starts = 0;
   long long free_decodes = 0;  // --keep-detail: colliding inputs whose decoded start is free
+  long long by_residual = 0;   // --keep-detail: answers of the residual response
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
-    const ResolveResult r = s.free_input ? resolver.as_is(s.z.data(), *s.free_input) : resolver.solve(s.z.data());
+    // --keep-detail with a colliding input: the residual and the plain response, the one that
+    // moves the input less (response/keep_detail.h).
+    std::optional<InputResponse> kept;
+    if (c.keep_detail && s.input && !s.free_input)
+      kept = resolve_keeping_detail(resolver, space, exact, *s.input, s.z.data(), c.opt.refine_steps);
+    const ResolveResult r = kept ? kept->result
+                            : s.free_input ? resolver.as_is(s.z.data(), *s.free_input)
+                                           : resolver.solve(s.z.data());
     Vertices before = r.mesh_before, after = r.mesh_after;
     bool placed = s.free_input.has_value();  // the input itself, in its own frame
-    if (s.at_input && !placed) {
+    if (kept) {
+      placed = kept->placed;
+    } else if (s.at_input && !placed) {
       before.rowwise() += s.offset.transpose();
       after.rowwise() += s.offset.transpose();
       // The translation rounds the coordinates: the file written is the one certified. Should
@@ -278,22 +289,19 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     bool from_input = false;  // before is the input itself (--keep-detail)
     if (c.keep_detail && s.free_input) {
       detail = 1;
-    } else if (c.keep_detail && s.input && placed) {
-      const auto t0 = std::chrono::steady_clock::now();
-      const DetailAnswer a = keep_input_detail(exact, space.faces(), *s.input, before, after, c.opt.refine_steps);
-      milliseconds += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    } else if (kept && placed) {
       before = *s.input;
-      after = a.mesh;
-      detail = a.detail;
+      after = kept->mesh;
+      detail = kept->detail;
       energy_before = s.input_check.energy, pairs_before = s.input_check.pairs;
-      if (a.found) {
-        certified_out = true;
-        energy_after = a.check.energy, pairs_after = a.check.pairs;
-      }
-      exact_checks += a.exact_checks;
+      certified_out = kept->certified;
+      if (kept->certified) energy_after = kept->check.energy, pairs_after = kept->check.pairs;
+      exact_checks = kept->exact_checks;
       from_input = true;
-    } else if (c.keep_detail) {
-      detail = 0;  // the answer stayed where it was decoded (see `placed`): no detail added
+    } else if (kept) {
+      // The answer stayed where it was decoded (see `placed`): no detail added.
+      before = r.mesh_before, after = kept->mesh, detail = 0;
+      exact_checks = kept->exact_checks;
     }
     // With --keep-detail a colliding input whose decoded start is already free ran no round:
     // its answer is the input released around its own collisions, not a start "free as given".
@@ -325,6 +333,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                 {"pairs_after", pairs_after},
                                 {"drift_mm", drift_mm}};
     if (detail >= 0) p["detail"] = detail;
+    if (c.keep_detail) p["by_residual"] = kept && kept->by_residual;
     // 0 inside the latent box the detector was trained on; else how far outside, in box widths.
     p["box_excess"] = s.box_excess;
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
@@ -334,6 +343,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     solved += r.solver_success;
     free_starts += status == "free_start";
     free_decodes += free_decode;
+    by_residual += kept && kept->by_residual;
     certified += certified_out;
     classified += r.classifier_success;
     fallback += r.fallback;
@@ -405,6 +415,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   }
   // --keep-detail: the mean share of the inputs' own geometry kept (poses.json "detail").
   if (c.keep_detail) sum["detail_mean"] = mean(details);
+  if (c.keep_detail) sum["by_residual_rate"] = by_residual / n;
   if (c.random > 0) {
     sum["seed"] = c.seed;
     sum["draws"] = draws;
@@ -742,10 +753,13 @@ void register_response(CLI::App& app) {
   r->add_flag("--keep-detail", c->keep_detail,
               "with --input: the answer is the input moved by the response's displacement (input + "
               "decode(Z) - decode(Z*)), so the input keeps its own geometry (not its decode's, which is the "
-              "embedding error away); where that still collides, the colliding faces' vertices fall back "
-              "to the decoded answer, blended over 4 rings, rechecked up to --refine-steps times (poses.json "
-              "\"detail\": the share of the input's detail kept, 0..1). _in.obj is then the input itself, "
-              "and drift_mm, energy_before and pairs_before are the input's");
+              "embedding error away). Two responses, the one moving the input less kept (about twice the "
+              "time): the residual one certifies decode(Z) + (input - decode(Z*)) itself (all detail kept, "
+              "poses.json \"by_residual\": true); the plain one, where input + decode(Z) - decode(Z*) still "
+              "collides, lets the colliding faces' vertices fall back to the decoded answer, blended over 4 "
+              "rings, rechecked up to --refine-steps times (\"detail\": the share of the input's detail "
+              "kept, 0..1). _in.obj is then the input itself, and drift_mm, energy_before and pairs_before "
+              "are the input's");
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "
               "bounded to the box, widened to contain Z*)");

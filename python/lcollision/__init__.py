@@ -18,7 +18,7 @@ Learned side (model folders written by ``lcollision train-embedding`` / ``train-
     z = torch.zeros(space.latent_dim, requires_grad=True)
     p = lcollision.collision_probability(z, net)     # torch scalar, differentiable in z
     r = lcollision.resolve(space, net, z.detach())   # certified collision response
-    a = lcollision.keep_input_detail(space, V, lcollision.resolve(space, net, space.encode(V)))
+    a = lcollision.keep_input_detail(space, net, V)   # resolve --input V --keep-detail
     a["mesh"]                                        # the mesh V itself, moved by the response
 
 Arrays: vertices float64 C-contiguous [#V, 3] or [B, #V, 3]; faces integer [F, 3];

@@ -474,71 +474,44 @@ ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle
 }
 
 
-// resolve --input --keep-detail for Python: the input moved by the response's displacement
-// (response/keep_detail.h), in the input's frame, as the CLI answers it.
-py::dict keep_detail(const PyPoseSpace& s, const py::handle& vertices, const ResolveResult& r, int max_rechecks) {
+// resolve --input --keep-detail for Python (response/keep_detail.h: resolve_keeping_detail,
+// with the CLI's default options): the input moved by the response's displacement, in the
+// input's frame, as the CLI answers it.
+py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& vertices, int max_rechecks) {
   bool batch = false;
   const Eigen::Index nv = s.space->reference().rows();
   const std::vector<Vertices> in = vertices_from(as_array(vertices, "vertices"), "vertices", batch, nv);
   if (batch) bad("vertices", "keep_input_detail takes one mesh [#V, 3]; loop over a batch");
-  if (r.mesh_before.rows() != nv || r.mesh_after.rows() != nv)
-    bad("result", "has meshes of " + std::to_string(r.mesh_after.rows()) + " vertices, expected " +
-                      std::to_string(nv) + " (a response of another pose space?)");
   if (max_rechecks < 0) bad("max_rechecks", "must be >= 0");
+  if (n.net->latent_dim() != s.space->latent_dim())
+    bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
+                        " differs from the pose space's " + std::to_string(s.space->latent_dim()));
   const Vertices& input = in[0];
   py::dict d;
-  Vertices mesh;
-  bool certified = false;
-  double detail = 0;
-  int checks = 0;
-  std::string frame = "input";
-  ExactCheck out;
+  InputResponse ir;
   {
     py::gil_scoped_release nogil;
     const SelfCollisionDetector& exact = s.exact_detector();
     const ExactCheck input_check = exact_check(exact, input);
-    ++checks;
     if (!input_check.colliding) {  // a free input is its own answer
-      mesh = input, certified = true, detail = 1, out = input_check;
+      ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check, ir.exact_checks = 0;
+      ir.result.solver_status = "free_start";
     } else {
-      // decode places meshes at the reference's centroid; the answer goes where the input is.
-      const Eigen::RowVector3d offset = input.colwise().mean() - s.space->reference().colwise().mean();
-      Vertices before = r.mesh_before, after = r.mesh_after;
-      before.rowwise() += offset;
-      after.rowwise() += offset;
-      ExactCheck moved;  // of `after` moved to the input, when r is certified
-      bool placed = true;
-      if (r.certified) {
-        moved = exact_check(exact, after);
-        ++checks;
-        placed = !moved.colliding;  // the translation's rounding made it touch: stays decoded
-      }
-      if (!placed) {
-        mesh = r.mesh_after, certified = true, frame = "reference";
-        out.pairs = r.pairs_after, out.energy = r.energy_after;
-      } else {
-        const DetailAnswer a = keep_input_detail(exact, s.space->faces(), input, before, after, max_rechecks);
-        checks += a.exact_checks;
-        mesh = a.mesh, detail = a.detail;
-        certified = a.found || r.certified;
-        if (a.found) {
-          out = a.check;
-        } else if (r.certified) {
-          out = moved;
-        } else {
-          out = exact_check(exact, mesh);
-          ++checks;
-        }
-      }
+      const MatrixXfR Z = s.space->encode({input});
+      const Resolver resolver(*s.space, *n.net, exact);
+      ir = resolve_keeping_detail(resolver, *s.space, exact, input, Z.data(), max_rechecks);
     }
   }
-  d["mesh"] = vertices_to_numpy(mesh);
-  d["certified"] = certified;
-  d["detail"] = detail;
-  d["frame"] = frame;
-  d["pairs"] = out.pairs;
-  d["energy"] = out.energy;
-  d["exact_checks"] = checks;
+  d["mesh"] = vertices_to_numpy(ir.mesh);
+  d["certified"] = ir.certified;
+  d["detail"] = ir.detail;
+  d["by_residual"] = ir.by_residual;
+  d["frame"] = ir.placed ? "input" : "reference";
+  d["pairs"] = ir.certified ? ir.check.pairs : -1;
+  d["energy"] = ir.certified ? ir.check.energy : -1.0;
+  d["exact_checks"] = ir.exact_checks;
+  d["solver_status"] = ir.result.solver_status;
+  d["z"] = floats_to_numpy(ir.result.Z.data(), 1, ir.result.Z.size(), false);
   return d;
 }
 
@@ -792,14 +765,19 @@ PYBIND11_MODULE(_lcollision, m) {
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
       py::arg("push_fallback") = true);
-  m.def("keep_input_detail", &keep_detail, py::arg("space"), py::arg("vertices"), py::arg("result"),
-        py::arg("max_rechecks") = 10,
-        "The input mesh moved by a response's displacement (the CLI's resolve --input --keep-detail).\n"
-        "vertices: float64 [#V, 3], the mesh whose code was resolved (z* = space.encode(vertices));\n"
-        "result: lcollision.resolve(space, detector, z*). Returns a dict: mesh float64 [#V, 3] in the\n"
-        "input's frame (input + decode(z) - decode(z*), released towards decode(z) around what still\n"
-        "collides, at most max_rechecks times; the input itself when it is collision-free), certified\n"
-        "(exact detector), detail (sum w|R| / sum |R|, R = input - decode(z*): the share of the input's\n"
-        "own detail kept, 1 = all), frame ('input'; 'reference' in the rare case the translation's\n"
-        "rounding made the answer touch), pairs, energy (of mesh), exact_checks.");
+  m.def("keep_input_detail", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& v,
+                                               int max_rechecks) {
+        check_same_model(s, n);
+        return keep_detail(s, n, v, max_rechecks);
+      }, py::arg("space"), py::arg("detector"), py::arg("vertices"), py::arg("max_rechecks") = 10,
+        "The CLI's resolve --input MESH --keep-detail (its default options): the mesh moved by the\n"
+        "response's displacement, with its own detail. vertices: float64 [#V, 3]. A collision-free\n"
+        "mesh is its own answer. Otherwise two responses of its code z* = space.encode(vertices) are\n"
+        "tried and the one moving the mesh less is kept: the residual response (decode(z) + R certified,\n"
+        "R = vertices - decode(z*): all the detail kept, by_residual) and the plain one with the detail\n"
+        "released around what still collides (at most max_rechecks rounds). Returns a dict: mesh float64\n"
+        "[#V, 3] in the input's frame, certified, detail (sum w|R| / sum |R|, 1 = all), by_residual,\n"
+        "frame ('input'; 'reference' in the rare case the translation's rounding made the answer\n"
+        "touch), pairs, energy (of mesh; -1 when not certified), exact_checks (as poses.json: the\n"
+        "responses' and the answers', not the input's own check), solver_status, z.");
 }

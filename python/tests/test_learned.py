@@ -309,24 +309,36 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
         with open(inputs / f"w{i}.obj", "w") as f:
             f.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V)
             f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in space.faces)
-        r = lcollision.resolve(space, net, space.encode(V))
-        a = lcollision.keep_input_detail(space, V, r)
+        a = lcollision.keep_input_detail(space, net, V)
         assert a["certified"] and a["frame"] == "input"
         assert not det.check(a["mesh"]).colliding and a["pairs"] == 0 and a["energy"] == 0
-        # Every vertex is A + w R (A the answer, R = input - start, both moved to the input),
-        # w in [0, 1]; detail is the |R|-weighted mean of w.
+        # The plain response's answer with the detail released (the other candidate): every
+        # vertex is A + w R, w in [0, 1], detail the |R|-weighted mean of w.
+        z_star = space.encode(V)
+        r = lcollision.resolve(space, net, z_star)
         offset = V.mean(axis=0) - space.reference.mean(axis=0)
         A, R = r.mesh_after + offset, V - (r.mesh_before + offset)
-        D = a["mesh"] - A
-        w = (D * R).sum(axis=1) / np.maximum((R * R).sum(axis=1), 1e-300)
-        np.testing.assert_allclose(D, w[:, None] * R, atol=1e-9 * extent)
-        assert (w > -1e-9).all() and (w < 1 + 1e-9).all()
         norms = np.linalg.norm(R, axis=1)
-        assert a["detail"] == pytest.approx((w * norms).sum() / norms.sum(), abs=1e-6)
+        drift = lambda m: np.linalg.norm(m - V, axis=1).mean()
+        if a["by_residual"]:
+            # All the detail kept: the input moved by decode(z) - decode(z*), and it moves the
+            # input no more than the plain response does.
+            assert a["detail"] == 1
+            moved = space.decode(a["z"]) + offset - (r.mesh_before + offset)
+            np.testing.assert_allclose(a["mesh"], V + moved, atol=1e-9 * extent)
+            assert drift(a["mesh"]) <= drift(A) + 1e-12
+        else:
+            D = a["mesh"] - A
+            w = (D * R).sum(axis=1) / np.maximum((R * R).sum(axis=1), 1e-300)
+            np.testing.assert_allclose(D, w[:, None] * R, atol=1e-9 * extent)
+            assert (w > -1e-9).all() and (w < 1 + 1e-9).all()
+            assert a["detail"] == pytest.approx((w * norms).sum() / norms.sum(), abs=1e-6)
+            np.testing.assert_array_equal(a["z"], r.z)
         assert 0 < a["detail"] <= 1
         cases.append((V, r, a))
+    assert any(a["by_residual"] for _, _, a in cases)
     # The CLI's resolve --input --keep-detail gives the same meshes and figures. A colliding
-    # input whose decode is already free ran no round: "free_decode", not a free start.
+    # input whose decode is already free and whose answer is the plain one's: "free_decode".
     out = tmp_path / "resp"
     p = subprocess.run([cli, "resolve", "--model", model[0], "--detector", model[1], "--input", str(inputs),
                         "--keep-detail", "--out", str(out), "--json"], capture_output=True, text=True, timeout=300)
@@ -338,25 +350,28 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
     for q, (V, r, a) in zip(poses, cases):
         assert q["certified"] and q["frame"] == "input"
         assert q["detail"] == pytest.approx(a["detail"], rel=1e-9)
-        assert q["solver_status"] == ("free_decode" if r.solver_status == "free_start" else r.solver_status)
+        assert q["by_residual"] == a["by_residual"]
+        assert q["exact_checks"] == a["exact_checks"]
+        status = a["solver_status"]
+        assert q["solver_status"] == ("free_decode" if status == "free_start" else status)
         np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_out.obj"), a["mesh"])
         np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_in.obj"), V)
-    free_decodes = sum(r.solver_status == "free_start" for _, r, _ in cases)
-    assert 0 < free_decodes < len(cases)  # both kinds are exercised
-    assert summary["free_decode_rate"] == pytest.approx(free_decodes / len(cases))
+    n = len(cases)
+    assert summary["by_residual_rate"] == pytest.approx(sum(a["by_residual"] for _, _, a in cases) / n)
+    assert summary["free_decode_rate"] == pytest.approx(sum(q["solver_status"] == "free_decode" for q in poses) / n)
     assert summary["free_start_rate"] == 0
     assert summary["certified_by_rounds_rate"] + summary["fallback_rate"] + summary["free_decode_rate"] == \
         pytest.approx(summary["certified_rate"])
-    V, r, _ = cases[0]
+    V = cases[0][0]
     # A collision-free input is its own answer.
-    free = lcollision.keep_input_detail(space, space.reference, r)
-    assert free["certified"] and free["detail"] == 1 and free["exact_checks"] == 1
+    free = lcollision.keep_input_detail(space, net, space.reference)
+    assert free["certified"] and free["detail"] == 1 and free["exact_checks"] == 0
     np.testing.assert_array_equal(free["mesh"], space.reference)
     # Argument errors name the argument.
     with pytest.raises(ValueError, match="vertices"):
-        lcollision.keep_input_detail(space, V[:-1], r)
+        lcollision.keep_input_detail(space, net, V[:-1])
     with pytest.raises(ValueError, match="max_rechecks"):
-        lcollision.keep_input_detail(space, V, r, max_rechecks=-1)
+        lcollision.keep_input_detail(space, net, V, max_rechecks=-1)
 
 
 def test_learned_errors(net, space, model, tmp_path):

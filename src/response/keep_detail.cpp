@@ -1,11 +1,14 @@
 #include "response/keep_detail.h"
 
+#include <chrono>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "mesh/adjacency.h"
 #include "mesh/errors.h"
+#include "nn/pose_space.h"
 
 namespace lcol {
 
@@ -65,6 +68,72 @@ DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& 
   d.mesh = answer;
   d.detail = 0;
   return d;
+}
+
+InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
+                                     const SelfCollisionDetector& exact, const Vertices& input,
+                                     const float* z_star, int max_rechecks) {
+  const Eigen::Index nv = space.reference().rows();
+  if (input.rows() != nv)
+    throw InvalidArgument("resolve_keeping_detail: the input has " + std::to_string(input.rows()) +
+                          " vertices, expected " + std::to_string(nv));
+  const auto t0 = std::chrono::steady_clock::now();
+  const Eigen::RowVector3d offset = input.colwise().mean() - space.reference().colwise().mean();
+  Vertices start = space.decode_one(z_star);
+  Vertices R = input;
+  R.rowwise() -= offset;
+  R -= start;
+
+  // a. The residual response.
+  std::optional<InputResponse> a;
+  ResolveResult ra = resolver.solve(z_star, &R);
+  int checks = ra.exact_checks;
+  if (ra.certified) {
+    Vertices m = ra.mesh_after;
+    m.rowwise() += offset;
+    ExactCheck c = exact_check(exact, m);
+    ++checks;
+    if (!c.colliding) {
+      a.emplace();
+      a->mesh = std::move(m);
+      a->check = std::move(c);
+      a->certified = true;
+      a->detail = 1;
+      a->by_residual = true;
+      a->result = std::move(ra);
+    }
+  }
+
+  // b. The plain response, the input's detail released where it still collides.
+  InputResponse b;
+  b.result = resolver.solve(z_star);
+  checks += b.result.exact_checks;
+  Vertices before = b.result.mesh_before, after = b.result.mesh_after;
+  before.rowwise() += offset;
+  after.rowwise() += offset;
+  if (b.result.certified) {
+    ++checks;
+    b.placed = !exact_collides(exact, after);
+  }
+  if (!b.placed) {
+    b.mesh = b.result.mesh_after;
+    b.certified = true;
+    b.check.energy = b.result.energy_after, b.check.pairs = b.result.pairs_after;
+  } else {
+    const DetailAnswer d = keep_input_detail(exact, space.faces(), input, before, after, max_rechecks);
+    checks += d.exact_checks;
+    b.mesh = d.mesh;
+    b.detail = d.detail;
+    b.certified = d.found || b.result.certified;
+    if (d.found) b.check = d.check;
+  }
+
+  InputResponse out = b;
+  if (a && (!b.certified || mean_displacement(a->mesh, input) <= mean_displacement(b.mesh, input)))
+    out = std::move(*a);
+  out.exact_checks = checks;
+  out.result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return out;
 }
 
 }  // namespace lcol

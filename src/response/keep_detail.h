@@ -18,6 +18,7 @@
 #pragma once
 #include "mesh/mesh.h"
 #include "response/exact.h"
+#include "response/resolve.h"
 
 namespace lcol {
 
@@ -34,5 +35,31 @@ struct DetailAnswer {
 // Throws InvalidArgument when the three meshes do not have F's vertex count or max_rechecks < 0.
 DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const Vertices& input,
                                const Vertices& start, const Vertices& answer, int max_rechecks = 10);
+
+// The whole response of `resolve --input MESH --keep-detail` for a colliding input (#V x 3, in
+// its own frame; z_star its code, space.encode(input)). Two answers are tried and the one that
+// moves the input less (mean vertex displacement) is kept, the first on a tie:
+//   a. the residual response: R = input - decode(Z*) (in the decode's frame) rides along every
+//      exact check of the solve (Resolver::solve(z_star, &R)), so what is certified is
+//      decode(Z) + R, the input moved by the response's displacement with all its detail
+//      (detail 1, by_residual);
+//   b. the plain response of decode(Z*), its answer given the input's detail by
+//      keep_input_detail (released around what still collides; at most max_rechecks rounds).
+// Meshes are moved to the input's frame by the centroid offset (input's minus the
+// reference's); should the translation's rounding make b's certified decode touch itself,
+// b is its decode in the reference frame (placed = false, detail 0).
+struct InputResponse {
+  ResolveResult result;   // the response kept (its milliseconds: the whole call's)
+  Vertices mesh;          // the answer (#V x 3)
+  ExactCheck check;       // of `mesh` (when certified)
+  bool certified = false; // `mesh` is exactly free
+  double detail = 0;      // sum w|R| / sum |R| (1: all of the input's detail)
+  bool by_residual = false;
+  bool placed = true;     // `mesh` is in the input's frame
+  int exact_checks = 0;   // every exact check made: both responses' and the answers' own
+};
+InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
+                                     const SelfCollisionDetector& exact, const Vertices& input,
+                                     const float* z_star, int max_rechecks = 10);
 
 }  // namespace lcol

@@ -323,7 +323,13 @@ void Resolver::set_anchor(const float* z) {
   anchor_mesh_ = std::move(m);
 }
 
-Eigen::MatrixXd Resolver::decode_jacobian(const Eigen::VectorXf& z, const Vertices& V) const {
+Vertices Resolver::decoded(const float* z, const Vertices* R) const {
+  Vertices m = space_.decode_one(z);
+  if (R) m += *R;
+  return m;
+}
+
+Eigen::MatrixXd Resolver::decode_jacobian(const Eigen::VectorXf& z, const Vertices& V, const Vertices* R) const {
   // Forward differences of decode at z, steps of 1e-3 of the box's width per coordinate, the
   // L stepped codes decoded as one batch (in parallel; each row's mesh is the one decode_one
   // gives).
@@ -334,7 +340,9 @@ Eigen::MatrixXd Resolver::decode_jacobian(const Eigen::VectorXf& z, const Vertic
     Zs.row(j) = z.transpose();
     Zs(j, j) += 1e-3f * std::max(space_.box().hi[j] - space_.box().lo[j], 1e-6f);
   }
-  const std::vector<Vertices> Vs = space_.decode(Zs);
+  std::vector<Vertices> Vs = space_.decode(Zs);
+  if (R)
+    for (Vertices& m : Vs) m += *R;
   Eigen::MatrixXd J(n, L);
   for (int j = 0; j < L; ++j) {
     const double hd = double(Zs(j, j)) - double(z[j]);  // the step the floats took
@@ -344,9 +352,9 @@ Eigen::MatrixXd Resolver::decode_jacobian(const Eigen::VectorXf& z, const Vertic
   return J;
 }
 
-Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const {
+Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& V, const Vertices* R) const {
   const int L = space_.latent_dim();
-  const Eigen::MatrixXd J = decode_jacobian(z, V);
+  const Eigen::MatrixXd J = decode_jacobian(z, V, R);
   Eigen::MatrixXd G = J.transpose() * J;
   // J^T J scaled to a mean eigenvalue of 1, plus the identity (the latent metric, of the same
   // size): the linearisation holds near Z* only, and without the second term the solve runs
@@ -361,9 +369,9 @@ Eigen::MatrixXd Resolver::mesh_metric(const Eigen::VectorXf& z, const Vertices& 
 
 bool Resolver::push(const Eigen::VectorXf& zr, Vertices V, const std::vector<double>& lo,
                     const std::vector<double>& hi, Eigen::VectorXf& z_out, Vertices& mesh_out,
-                    ResolveResult& r) const {
+                    ResolveResult& r, const Vertices* R) const {
   const int L = space_.latent_dim();
-  const Eigen::MatrixXd J = decode_jacobian(zr, V);
+  const Eigen::MatrixXd J = decode_jacobian(zr, V, R);
   Eigen::MatrixXd A = J.transpose() * J;
   const double tr = A.trace();
   if (!(tr > 0) || !std::isfinite(tr)) return false;  // decode does not move: nothing to follow
@@ -392,14 +400,14 @@ bool Resolver::push(const Eigen::VectorXf& zr, Vertices V, const std::vector<dou
     int worse = 0;
     for (double step = 1; step <= 65536; step *= 2) {
       const Eigen::VectorXf zt = clamp(z + float(step) * dz);
-      Vertices Vt = space_.decode_one(zt.data());
+      Vertices Vt = decoded(zt.data(), R);
       PushField ft = exact_push_field(exact_, Vt);
       ++r.exact_checks;
       if (!ft.colliding) {
         // Bisect [prev, step] (prev's point collides) with yes / no checks.
         Eigen::VectorXf zb = zt;
         bisect_path([&](double t) { return clamp(z + float(t) * dz); }, prev, step,
-                    options_.push_bisect_steps, zb, Vt, r);
+                    options_.push_bisect_steps, zb, Vt, r, R);
         z_out = zb;
         mesh_out = std::move(Vt);
         return true;
@@ -433,7 +441,8 @@ void Resolver::copy_block(int k, const Eigen::VectorXf& from, Eigen::VectorXf& t
   to.segment(z0_ + k * z2_, z2_) = from.segment(z0_ + k * z2_, z2_);
 }
 
-void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, ResolveResult& r) const {
+void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Vertices& anchor_mesh,
+                        ResolveResult& r, const Vertices* R) const {
   r.fallback = true;
   if (options_.local_fallback) {
     std::vector<char> moved(static_cast<size_t>(z0_), 0);
@@ -445,29 +454,29 @@ void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, Resol
         if (!moved[size_t(k)] && (best < 0 || w[k] > w[best])) best = k;
       moved[size_t(best)] = 1;
       copy_block(best, anchor_, zs);
-      Vertices m = space_.decode_one(zs.data());
+      Vertices m = decoded(zs.data(), R);
       ++r.exact_checks;
       faces = exact_colliding_faces(exact_, m);
       if (faces.empty()) {
         r.fallback_domains = n;
-        exact_bisect(zr, zs, std::move(m), options_.fallback_steps, r);
+        exact_bisect(zr, zs, std::move(m), options_.fallback_steps, r, R);
         return;
       }
     }
   }
   // Every domain (or the local search off): the whole segment to the anchor.
   r.fallback_domains = z0_;
-  exact_bisect(zr, anchor_, anchor_mesh_, options_.fallback_steps, r);
+  exact_bisect(zr, anchor_, anchor_mesh, options_.fallback_steps, r, R);
 }
 
 double Resolver::bisect_path(const std::function<Eigen::VectorXf(double)>& path, double a,
                              double b, int steps, Eigen::VectorXf& zb, Vertices& mb,
-                             ResolveResult& r) const {
+                             ResolveResult& r, const Vertices* R) const {
   // Invariant: path(a) collides, path(b) = zb is free (exactly checked; mb its mesh).
   for (int k = 0; k < steps; ++k) {
     const double m = 0.5 * (a + b);
     const Eigen::VectorXf zm = path(m);
-    Vertices mm = space_.decode_one(zm.data());
+    Vertices mm = decoded(zm.data(), R);
     ++r.exact_checks;
     if (exact_collides(exact_, mm)) {
       a = m;
@@ -481,12 +490,12 @@ double Resolver::bisect_path(const std::function<Eigen::VectorXf(double)>& path,
 }
 
 double Resolver::exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
-                              Vertices free_mesh, int steps, ResolveResult& r) const {
+                              Vertices free_mesh, int steps, ResolveResult& r, const Vertices* R) const {
   Eigen::VectorXf zb = free;
   Vertices mb = std::move(free_mesh);
   const double b = bisect_path(
       [&](double t) { return Eigen::VectorXf(colliding + float(t) * (free - colliding)); }, 0, 1,
-      steps, zb, mb, r);
+      steps, zb, mb, r, R);
   r.Z = zb;
   r.mesh_after = std::move(mb);
   r.energy_after = 0;
@@ -510,7 +519,7 @@ ResolveResult Resolver::as_is(const float* z_star, Vertices mesh) const {
   return r;
 }
 
-ResolveResult Resolver::solve(const float* z_star) const {
+ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) const {
   const auto t0 = std::chrono::steady_clock::now();
   const ResolveOptions& options = options_;
   const PoseSpace& space = space_;
@@ -521,9 +530,14 @@ ResolveResult Resolver::solve(const float* z_star) const {
     if (!std::isfinite(z_star[i]))
       throw InvalidArgument("resolve: coordinate " + std::to_string(i) + " of the code is not finite");
 
+  const Vertices* R = residual;
+  if (R && (R->rows() != space.reference().rows() || !R->allFinite()))
+    throw InvalidArgument("resolve: the residual has " + std::to_string(R->rows()) +
+                          " rows or a non-finite value; expected " +
+                          std::to_string(space.reference().rows()) + " finite rows");
   ResolveResult r;
   const Eigen::Map<const Eigen::VectorXf> zs(z_star, L);
-  r.mesh_before = space.decode_one(z_star);
+  r.mesh_before = decoded(z_star, R);
   const ExactCheck before = exact_check(exact_, r.mesh_before);
   r.energy_before = before.energy;
   r.pairs_before = before.pairs;
@@ -546,7 +560,7 @@ ResolveResult Resolver::solve(const float* z_star) const {
     }
   }
   std::optional<Whitening> white;  // the mesh metric at Z*, factored (options.metric == Mesh)
-  if (options.metric == ResolveMetric::Mesh) white = whitening(mesh_metric(zs, r.mesh_before));
+  if (options.metric == ResolveMetric::Mesh) white = whitening(mesh_metric(zs, r.mesh_before, R));
   std::vector<int> faces_after;  // the colliding faces of the last round's point
   double t = options.threshold;
   for (int round = 1; round <= options.max_rounds; ++round) {
@@ -558,7 +572,7 @@ ResolveResult Resolver::solve(const float* z_star) const {
     for (int i = 0; i < L; ++i) r.Z[i] = float(x[i]);
     r.constraint = classifier.probability(r.Z.data());
     r.solver_success = r.constraint <= t;
-    r.mesh_after = space.decode_one(r.Z.data());
+    r.mesh_after = decoded(r.Z.data(), R);
     ExactCheck after = exact_check(exact_, r.mesh_after);
     ++r.exact_checks;
     r.energy_after = after.energy;
@@ -577,7 +591,7 @@ ResolveResult Resolver::solve(const float* z_star) const {
   auto refine = [&](ResolveResult& c) {
     if (!c.certified || !options.exact_refine) return;
     const Eigen::VectorXf zc = c.Z;
-    c.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, std::move(c.mesh_after), options.refine_steps, c);
+    c.refine_t = exact_bisect(Eigen::VectorXf(zs), zc, std::move(c.mesh_after), options.refine_steps, c, R);
   };
   if (!r.certified && options.exact_fallback) {
     const Eigen::VectorXf zr = r.Z;  // Z_R, colliding
@@ -587,7 +601,7 @@ ResolveResult Resolver::solve(const float* z_star) const {
       p.exact_checks = 0;
       Eigen::VectorXf zp;
       Vertices mp;
-      if (push(zr, r.mesh_after, lo, hi, zp, mp, p)) {
+      if (push(zr, r.mesh_after, lo, hi, zp, mp, p, R)) {
         p.Z = zp;
         p.mesh_after = std::move(mp);
         p.energy_after = 0;
@@ -599,9 +613,20 @@ ResolveResult Resolver::solve(const float* z_star) const {
       }
       pushed = std::move(p);
     }
+    // The anchor's mesh as this solve sees it (with the residual: checked, once per solve).
+    std::optional<Vertices> anchor_mesh;
     if (has_anchor()) {
+      if (!R) {
+        anchor_mesh = anchor_mesh_;
+      } else {
+        Vertices a = anchor_mesh_ + *R;
+        ++r.exact_checks;
+        if (!exact_collides(exact_, a)) anchor_mesh = std::move(a);
+      }
+    }
+    if (anchor_mesh) {
       // Bisection towards the anchor (exactly free) from Z_R (colliding).
-      fallback(zr, std::move(faces_after), r);
+      fallback(zr, std::move(faces_after), *anchor_mesh, r, R);
       refine(r);
     }
     if (pushed) {

@@ -170,7 +170,12 @@ class Resolver {
   Resolver(const PoseSpace& space, const CollisionDetectorNet& classifier,
            const SelfCollisionDetector& exact, const ResolveOptions& options = {});
   // z_star: latent_dim() floats. Throws InvalidArgument for a null or non-finite code.
-  ResolveResult solve(const float* z_star) const;
+  // residual (#V x 3, optional): added to every decoded mesh before its exact check, so that
+  // what is certified is decode(Z) + residual (mesh_before / mesh_after include it; the
+  // classifier still judges Z alone). With residual = input - decode(Z*) the answer is the
+  // input moved by the response's displacement (`resolve --input --keep-detail`). The anchor
+  // fallback runs only when decode(anchor) + residual is free; the push fallback always.
+  ResolveResult solve(const float* z_star, const Vertices* residual = nullptr) const;
   // The answer for a start already known to be exactly collision-free: `mesh` itself (#V x 3,
   // the start's mesh: decode(z_star), or the input mesh z_star encodes), certified, Z = z_star,
   // solver_status free_start, no round run (solve() returns this for a free decode(z_star)).
@@ -187,22 +192,28 @@ class Resolver {
   // mesh): steps yes / no checks, always keeping the free end; zb / mb become the free end
   // found, whose t is returned.
   double bisect_path(const std::function<Eigen::VectorXf(double)>& path, double a, double b,
-                     int steps, Eigen::VectorXf& zb, Vertices& mb, ResolveResult& r) const;
+                     int steps, Eigen::VectorXf& zb, Vertices& mb, ResolveResult& r,
+                     const Vertices* R) const;
   // Bisection with the exact detector on [colliding, free] (free_mesh: decode(free)); sets
   // r.Z / mesh_after / certified to the free end found and returns its parameter in (0, 1].
   double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
-                      Vertices free_mesh, int steps, ResolveResult& r) const;
+                      Vertices free_mesh, int steps, ResolveResult& r, const Vertices* R) const;
   // The fallback from the last round's point zr (colliding; faces: its colliding faces).
-  void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, ResolveResult& r) const;
+  // anchor_mesh: decode(anchor) (+ R), free.
+  void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Vertices& anchor_mesh,
+                ResolveResult& r, const Vertices* R) const;
   // The push fallback from zr (colliding, V = decode(zr)) within [lo, hi] (empty: no box):
   // true and z / mesh set to an exactly free point, or false; counts its checks in r.
   bool push(const Eigen::VectorXf& zr, Vertices V, const std::vector<double>& lo,
             const std::vector<double>& hi, Eigen::VectorXf& z, Vertices& mesh,
-            ResolveResult& r) const;
-  // J (3#V x L, row-major vertex order) of decode at z (V = decode(z)), forward differences.
-  Eigen::MatrixXd decode_jacobian(const Eigen::VectorXf& z, const Vertices& V) const;
-  // G of ResolveMetric::Mesh at z (V = decode(z)).
-  Eigen::MatrixXd mesh_metric(const Eigen::VectorXf& z, const Vertices& V) const;
+            ResolveResult& r, const Vertices* R) const;
+  // J (3#V x L, row-major vertex order) of decode at z (V = decode(z) (+ R)), forward
+  // differences.
+  Eigen::MatrixXd decode_jacobian(const Eigen::VectorXf& z, const Vertices& V, const Vertices* R) const;
+  // decode(z) (+ R when R is non-null): the mesh every exact check of a solve sees.
+  Vertices decoded(const float* z, const Vertices* R) const;
+  // G of ResolveMetric::Mesh at z (V = decode(z) (+ R)).
+  Eigen::MatrixXd mesh_metric(const Eigen::VectorXf& z, const Vertices& V, const Vertices* R) const;
   // Involvement of each domain in a set of faces (z0 numbers, see above).
   Eigen::VectorXd involvement(const std::vector<int>& faces) const;
   // The coordinates of domain k: Z0[k] and the k-th level-2 block.

@@ -26,6 +26,7 @@
 #include "nn/detector.h"
 #include "nn/pose_space.h"
 #include "response/exact.h"
+#include "response/keep_detail.h"
 #include "response/resolve.h"
 
 using namespace lcol;
@@ -725,6 +726,38 @@ TEST(Resolve, FreeStartIsReturnedUnmoved) {
   EXPECT_EQ(tried, 3);
 }
 
+// Resolver::solve with a residual: a zero residual gives the plain response's point; a
+// ripple rides along every exact check, so what is certified (and reported) is
+// decode(Z) + R, free by the brute force, with decode(Z*) + R as the start.
+TEST(Resolve, ResidualRidesAlongEveryExactCheck) {
+  const World& w = world();
+  const Resolver resolver(*w.space, *w.net, *w.exact);
+  const Eigen::Index nv = w.space->reference().rows();
+  Vertices ripple(nv, 3);
+  for (Eigen::Index v = 0; v < nv; ++v)
+    ripple.row(v) = 0.01 * Eigen::RowVector3d(std::sin(7.0 * v), std::cos(5.0 * v), std::sin(3.0 * v + 1));
+  int certified = 0;
+  for (Eigen::Index i = 0; i < std::min<Eigen::Index>(3, w.colliding.rows()); ++i) {
+    const float* z = w.colliding.row(i).data();
+    const ResolveResult plain = resolver.solve(z);
+    const Vertices zero = Vertices::Zero(nv, 3);
+    const ResolveResult same = resolver.solve(z, &zero);
+    EXPECT_EQ(same.Z, plain.Z);
+    EXPECT_EQ(same.mesh_after, plain.mesh_after);
+    EXPECT_EQ(same.certified, plain.certified);
+    const ResolveResult r = resolver.solve(z, &ripple);
+    EXPECT_EQ(r.mesh_before, Vertices(decode(w.colliding.row(i).transpose()) + ripple));
+    EXPECT_EQ(r.mesh_after, Vertices(decode(r.Z) + ripple));
+    if (r.certified) {
+      ++certified;
+      EXPECT_EQ(test::brute_force_pairs(r.mesh_after, w.space->faces()), 0);
+    }
+  }
+  EXPECT_GE(certified, 1);
+  const Vertices bad = Vertices::Zero(nv - 1, 3);
+  EXPECT_THROW(resolver.solve(w.colliding.row(0).data(), &bad), InvalidArgument);
+}
+
 TEST(Resolve, Deterministic) {
   for (int i = 0; i < 2; ++i) {
     const ResolveResult a = run(i), b = run(i);
@@ -1257,25 +1290,26 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
   EXPECT_EQ(in, input);  // _in.obj is the input itself
   ASSERT_TRUE(kp["certified"].get<bool>());
   EXPECT_EQ(test::brute_force_pairs(res, w.space->faces()), 0);
-  // w per vertex from res = A + w (input - B); w = 1 where the vertex is the input moved by A - B.
-  const double detail = kp["detail"];
-  double kept_r = 0, total_r = 0;
-  int whole = 0;
-  for (int v = 0; v < res.rows(); ++v) {
-    const Eigen::RowVector3d R = input.row(v) - B.row(v), dev = res.row(v) - A.row(v);
-    const double wv = dev.dot(R) / R.squaredNorm();
-    EXPECT_LT((dev - wv * R).norm(), 1e-9) << "vertex " << v << " is off the segment from A to A + R";
-    EXPECT_GE(wv, -1e-9);
-    EXPECT_LE(wv, 1 + 1e-9);
-    kept_r += wv * R.norm(), total_r += R.norm();
-    whole += std::abs(wv - 1) < 1e-9;
+  // The plain response's answer with the input's detail released where it still collides
+  // (A, B: that run's decoded answer and start in the input's frame).
+  const DetailAnswer released = keep_input_detail(*w.exact, w.space->faces(), input, B, A, 10);
+  ASSERT_TRUE(released.found);
+  const auto drift = [&](const Vertices& m) { return (m - input).rowwise().norm().mean(); };
+  // The answer kept is that one or the residual response's, whichever moves the input less.
+  EXPECT_LE(drift(res), drift(released.mesh) + 1e-12);
+  if (kp["by_residual"].get<bool>()) {
+    EXPECT_EQ(kp["detail"].get<double>(), 1.0);
+  } else {
+    EXPECT_EQ(res, released.mesh);
+    EXPECT_NEAR(kp["detail"].get<double>(), released.detail, 1e-12);
   }
-  EXPECT_NEAR(kept_r / total_r, detail, 1e-6);
-  // Some of the input's detail is kept (on this 82-vertex tube the 4-ring blend around the
-  // contact covers much of the mesh; on SCAPE 97-98% of the vertices keep theirs).
-  EXPECT_GT(detail, 0.1);
-  EXPECT_GT(whole, 0);
-  EXPECT_LT(whole, res.rows());  // the ripple collides: some vertices fell back
+  // The library function is what the command ran.
+  const Resolver resolver(*w.space, *w.net, *w.exact);
+  const MatrixXfR zs = w.space->encode({input});
+  const InputResponse ir = resolve_keeping_detail(resolver, *w.space, *w.exact, input, zs.data(), 10);
+  EXPECT_EQ(ir.mesh, res);
+  EXPECT_EQ(ir.by_residual, kp["by_residual"].get<bool>());
+  EXPECT_EQ(ir.exact_checks, kp["exact_checks"].get<int>());
   // The input's figures, not the decoded start's; drift from the input.
   EXPECT_EQ(kp["pairs_before"], before.pairs);
   EXPECT_EQ(kp["pairs_after"], 0);
