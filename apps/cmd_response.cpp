@@ -62,6 +62,7 @@ struct ResolveCli {
   double unit_mm = 1000;  // millimetres per mesh unit (drift_mm)
   bool json = false;
   bool keep_detail = false;  // --keep-detail (with --input)
+  int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
 };
 
 double median(std::vector<double> v) {
@@ -263,7 +264,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     // moves the input less (response/keep_detail.h).
     std::optional<InputResponse> kept;
     if (c.keep_detail && s.input && !s.free_input)
-      kept = resolve_keeping_detail(resolver, space, exact, *s.input, s.z.data(), c.opt.refine_steps);
+      kept = resolve_keeping_detail(resolver, space, exact, *s.input, s.z.data(), c.detail_rechecks);
     const ResolveResult r = kept ? kept->result
                             : s.free_input ? resolver.as_is(s.z.data(), *s.free_input)
                                            : resolver.solve(s.z.data());
@@ -449,10 +450,11 @@ void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
     parts += ", " + percent_text(sum["free_start_rate"].get<double>(), 1) + " free as given";
   if (sum["free_decode_rate"].get<double>() > 0)
     parts += ", " + percent_text(sum["free_decode_rate"].get<double>(), 1) + " by releasing the input's detail (decode already free)";
-  std::printf("resolved %d poses into %s: certified %.1f%% (%.1f%% by the learned constraint, "
+  std::printf("resolved %d pose%s into %s: certified %.1f%% (%.1f%% by the learned constraint, "
               "%.1f%% by the exact fallback%s), solver success %.1f%%, energy decrease %s, "
               "drift %.3g mm, median %.0f iterations, %.3g ms\n",
-              sum["poses"].get<int>(), dir.c_str(), 100 * sum["certified_rate"].get<double>(),
+              sum["poses"].get<int>(), sum["poses"].get<int>() == 1 ? "" : "s", dir.c_str(),
+              100 * sum["certified_rate"].get<double>(),
               100 * sum["certified_by_rounds_rate"].get<double>(),
               100 * sum["fallback_rate"].get<double>(),
               parts.c_str(),
@@ -757,9 +759,14 @@ void register_response(CLI::App& app) {
               "time): the residual one certifies decode(Z) + (input - decode(Z*)) itself (all detail kept, "
               "poses.json \"by_residual\": true); the plain one, where input + decode(Z) - decode(Z*) still "
               "collides, lets the colliding faces' vertices fall back to the decoded answer, blended over 4 "
-              "rings, rechecked up to --refine-steps times (\"detail\": the share of the input's detail "
+              "rings, rechecked up to --detail-rechecks times (\"detail\": the share of the input's detail "
               "kept, 0..1). _in.obj is then the input itself, and drift_mm, energy_before and pairs_before "
               "are the input's");
+  r->add_option("--detail-rechecks", c->detail_rechecks,
+                "with --keep-detail: release rounds of the plain answer (each releases the vertices "
+                "around what still collides and checks again; none left: the decoded answer)")
+      ->capture_default_str()
+      ->check(cli::integer_from_to(0, 60));
   r->add_flag("--no-box", [c](std::int64_t) { c->opt.keep_in_box = false; },
               "let the code leave the latent box the detector was trained on (default: Z is "
               "bounded to the box, widened to contain Z*)");

@@ -489,11 +489,13 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
   const Vertices& input = in[0];
   py::dict d;
   InputResponse ir;
+  bool free = false;
   {
     py::gil_scoped_release nogil;
     const SelfCollisionDetector& exact = s.exact_detector();
     const ExactCheck input_check = exact_check(exact, input);
     if (!input_check.colliding) {  // a free input is its own answer
+      free = true;
       ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check, ir.exact_checks = 0;
       ir.result.solver_status = "free_start";
     } else {
@@ -510,7 +512,9 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
   d["pairs"] = ir.certified ? ir.check.pairs : -1;
   d["energy"] = ir.certified ? ir.check.energy : -1.0;
   d["exact_checks"] = ir.exact_checks;
-  d["solver_status"] = ir.result.solver_status;
+  // As the CLI: a colliding input whose decode is free and whose answer is the released one.
+  const bool free_decode = !free && ir.placed && ir.result.solver_status == "free_start";
+  d["solver_status"] = free_decode ? std::string("free_decode") : ir.result.solver_status;
   d["z"] = floats_to_numpy(ir.result.Z.data(), 1, ir.result.Z.size(), false);
   return d;
 }
@@ -770,7 +774,8 @@ PYBIND11_MODULE(_lcollision, m) {
         check_same_model(s, n);
         return keep_detail(s, n, v, max_rechecks);
       }, py::arg("space"), py::arg("detector"), py::arg("vertices"), py::arg("max_rechecks") = 10,
-        "The CLI's resolve --input MESH --keep-detail (its default options): the mesh moved by the\n"
+        "The CLI's resolve --input MESH --keep-detail (its default options; bit for bit after\n"
+        "set_threads(1), the CLI's --threads 1): the mesh moved by the\n"
         "response's displacement, with its own detail. vertices: float64 [#V, 3]. A collision-free\n"
         "mesh is its own answer. Otherwise two responses of its code z* = space.encode(vertices) are\n"
         "tried and the one moving the mesh less is kept: the residual response (decode(z) + R certified,\n"

@@ -352,8 +352,7 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
         assert q["detail"] == pytest.approx(a["detail"], rel=1e-9)
         assert q["by_residual"] == a["by_residual"]
         assert q["exact_checks"] == a["exact_checks"]
-        status = a["solver_status"]
-        assert q["solver_status"] == ("free_decode" if status == "free_start" else status)
+        assert q["solver_status"] == a["solver_status"] != "free_start"
         np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_out.obj"), a["mesh"])
         np.testing.assert_array_equal(_read_obj_vertices(out / f"{q['id']}_in.obj"), V)
     n = len(cases)

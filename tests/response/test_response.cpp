@@ -14,6 +14,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iterator>
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include "../common/cli.h"
@@ -1310,6 +1311,19 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
   EXPECT_EQ(ir.mesh, res);
   EXPECT_EQ(ir.by_residual, kp["by_residual"].get<bool>());
   EXPECT_EQ(ir.exact_checks, kp["exact_checks"].get<int>());
+  // --detail-rechecks, not --refine-steps, bounds the release rounds (they were one option).
+  for (const auto& [flags, refine, rechecks] :
+       {std::tuple<std::string, int, int>{" --refine-steps 1", 1, 10}, {" --detail-rechecks 0", 10, 0}}) {
+    SCOPED_TRACE(flags);
+    const test::BoundedResult k = test::run_cli_bounded(base + "/k --keep-detail" + flags);
+    ASSERT_EQ(k.status, 0) << k.out << k.err;
+    ResolveOptions o;
+    o.refine_steps = refine;
+    const Resolver rs(*w.space, *w.net, *w.exact, o);
+    const InputResponse want = resolve_keeping_detail(rs, *w.space, *w.exact, input, zs.data(), rechecks);
+    EXPECT_EQ(read_mesh(out + "/k/pose_out.obj").V, want.mesh);
+    EXPECT_DOUBLE_EQ(read_json(out + "/k/poses.json")[0]["detail"].get<double>(), want.detail);
+  }
   // The input's figures, not the decoded start's; drift from the input.
   EXPECT_EQ(kp["pairs_before"], before.pairs);
   EXPECT_EQ(kp["pairs_after"], 0);
