@@ -496,7 +496,7 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
     const ExactCheck input_check = exact_check(exact, input);
     if (!input_check.colliding) {  // a free input is its own answer
       free = true;
-      ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check, ir.exact_checks = 0;
+      ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check;
       ir.result.solver_status = "free_start";
     } else {
       const MatrixXfR Z = s.space->encode({input});

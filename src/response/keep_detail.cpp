@@ -79,10 +79,9 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
                           " vertices, expected " + std::to_string(nv));
   const auto t0 = std::chrono::steady_clock::now();
   const Eigen::RowVector3d offset = input.colwise().mean() - space.reference().colwise().mean();
-  Vertices start = space.decode_one(z_star);
   Vertices R = input;
   R.rowwise() -= offset;
-  R -= start;
+  R -= space.decode_one(z_star);
 
   // a. The residual response.
   std::optional<InputResponse> a;
@@ -128,9 +127,9 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
     if (d.found) b.check = d.check;
   }
 
-  InputResponse out = b;
-  if (a && (!b.certified || mean_displacement(a->mesh, input) <= mean_displacement(b.mesh, input)))
-    out = std::move(*a);
+  const bool take_a =
+      a && (!b.certified || mean_displacement(a->mesh, input) <= mean_displacement(b.mesh, input));
+  InputResponse out = take_a ? std::move(*a) : std::move(b);
   out.exact_checks = checks;
   out.result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
