@@ -270,21 +270,20 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                            : resolver.solve(s.z.data());
     Vertices before = r.mesh_before, after = r.mesh_after;
     bool placed = s.free_input.has_value();  // the input itself, in its own frame
+    int exact_checks = r.exact_checks;
     if (kept) {
       placed = kept->placed;
     } else if (s.at_input && !placed) {
-      before.rowwise() += s.offset.transpose();
-      after.rowwise() += s.offset.transpose();
-      // The translation rounds the coordinates: the file written is the one certified. Should
-      // rounding make a certified mesh touch itself, it stays where it was decoded.
-      placed = !(r.certified && exact_check(exact, after).colliding);
-      if (!placed) before = r.mesh_before, after = r.mesh_after;
+      // The file written is the one certified, in the input's frame (response/keep_detail.h).
+      PlacedResponse pl = place_in_input_frame(exact, r, s.offset.transpose());
+      before = std::move(pl.before), after = std::move(pl.after), placed = pl.placed;
+      exact_checks += pl.exact_checks;
     }
     // What the pose reports: the decoded start and answer, or with --keep-detail the input
     // and the answer that keeps its detail (response/keep_detail.h).
     bool certified_out = r.certified;
     double energy_before = r.energy_before, energy_after = r.energy_after, drift_mm = 0;
-    int pairs_before = r.pairs_before, pairs_after = r.pairs_after, exact_checks = r.exact_checks;
+    int pairs_before = r.pairs_before, pairs_after = r.pairs_after;
     double milliseconds = r.milliseconds;  // with --keep-detail's checks
     double detail = -1;       // --keep-detail only
     bool from_input = false;  // before is the input itself (--keep-detail)
@@ -305,9 +304,10 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       exact_checks = kept->exact_checks;
     }
     // With --keep-detail a colliding input whose decoded start is already free ran no round:
-    // its answer is the input released around its own collisions, not a start "free as given".
-    const bool free_decode = from_input && pairs_before > 0 && r.solver_status == "free_start";
-    const std::string status = free_decode ? "free_decode" : r.solver_status;
+    // its answer is the input released around its own collisions (free_decode), not a start
+    // "free as given".
+    const std::string status = kept ? kept->solver_status : r.solver_status;
+    const bool free_decode = status == "free_decode";
     write_obj((fs::path(dir) / (s.id + "_in.obj")).string(), before, space.faces());
     write_obj((fs::path(dir) / (s.id + "_out.obj")).string(), after, space.faces());
     drift_mm = c.unit_mm * (from_input ? mean_displacement(before, after) : mean_displacement(r.mesh_before, r.mesh_after));

@@ -489,15 +489,13 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
   const Vertices& input = in[0];
   py::dict d;
   InputResponse ir;
-  bool free = false;
   {
     py::gil_scoped_release nogil;
     const SelfCollisionDetector& exact = s.exact_detector();
     const ExactCheck input_check = exact_check(exact, input);
     if (!input_check.colliding) {  // a free input is its own answer
-      free = true;
       ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check;
-      ir.result.solver_status = "free_start";
+      ir.result.solver_status = ir.solver_status = "free_start";
     } else {
       const MatrixXfR Z = s.space->encode({input});
       const Resolver resolver(*s.space, *n.net, exact);
@@ -512,9 +510,7 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
   d["pairs"] = ir.certified ? ir.check.pairs : -1;
   d["energy"] = ir.certified ? ir.check.energy : -1.0;
   d["exact_checks"] = ir.exact_checks;
-  // As the CLI: a colliding input whose decode is free and whose answer is the released one.
-  const bool free_decode = !free && ir.placed && ir.result.solver_status == "free_start";
-  d["solver_status"] = free_decode ? std::string("free_decode") : ir.result.solver_status;
+  d["solver_status"] = ir.solver_status;  // as the CLI's, free_decode included
   d["z"] = floats_to_numpy(ir.result.Z.data(), 1, ir.result.Z.size(), false);
   return d;
 }

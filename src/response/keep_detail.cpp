@@ -70,6 +70,24 @@ DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& 
   return d;
 }
 
+PlacedResponse place_in_input_frame(const SelfCollisionDetector& exact, const ResolveResult& r,
+                                    const Eigen::RowVector3d& offset) {
+  PlacedResponse p;
+  p.before = r.mesh_before;
+  p.after = r.mesh_after;
+  p.before.rowwise() += offset;
+  p.after.rowwise() += offset;
+  if (r.certified) {
+    p.exact_checks = 1;
+    if (exact_collides(exact, p.after)) {
+      p.placed = false;
+      p.before = r.mesh_before;
+      p.after = r.mesh_after;
+    }
+  }
+  return p;
+}
+
 InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
                                      const SelfCollisionDetector& exact, const Vertices& input,
                                      const float* z_star, int max_rechecks) {
@@ -107,19 +125,15 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
   InputResponse b;
   b.result = resolver.solve(z_star);
   checks += b.result.exact_checks;
-  Vertices before = b.result.mesh_before, after = b.result.mesh_after;
-  before.rowwise() += offset;
-  after.rowwise() += offset;
-  if (b.result.certified) {
-    ++checks;
-    b.placed = !exact_collides(exact, after);
-  }
+  const PlacedResponse pl = place_in_input_frame(exact, b.result, offset);
+  checks += pl.exact_checks;
+  b.placed = pl.placed;
   if (!b.placed) {
-    b.mesh = b.result.mesh_after;
+    b.mesh = pl.after;
     b.certified = true;
     b.check.energy = b.result.energy_after, b.check.pairs = b.result.pairs_after;
   } else {
-    const DetailAnswer d = keep_input_detail(exact, space.faces(), input, before, after, max_rechecks);
+    const DetailAnswer d = keep_input_detail(exact, space.faces(), input, pl.before, pl.after, max_rechecks);
     checks += d.exact_checks;
     b.mesh = d.mesh;
     b.detail = d.detail;
@@ -131,6 +145,9 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
       a && (!b.certified || mean_displacement(a->mesh, input) <= mean_displacement(b.mesh, input));
   InputResponse out = take_a ? std::move(*a) : std::move(b);
   out.exact_checks = checks;
+  out.solver_status = !out.by_residual && out.placed && out.result.solver_status == "free_start"
+                          ? "free_decode"
+                          : out.result.solver_status;
   out.result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

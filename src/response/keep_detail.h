@@ -16,11 +16,26 @@
 // `answer` should be certified (exactly free) for 3 to be a certified fallback; the function
 // does not check it.
 #pragma once
+#include <string>
+
 #include "mesh/mesh.h"
 #include "response/exact.h"
 #include "response/resolve.h"
 
 namespace lcol {
+
+// A response's decoded start and answer (r.mesh_before / r.mesh_after, #V x 3, reference
+// frame) moved into an input's frame by `offset` (the input's centroid minus the
+// reference's). The translation rounds the coordinates, so a certified answer is checked
+// again where it lands (one exact check): should rounding make it touch itself, both meshes
+// stay in the reference frame (placed = false). An uncertified answer is placed unchecked.
+struct PlacedResponse {
+  Vertices before, after;  // #V x 3
+  bool placed = true;      // both are in the input's frame
+  int exact_checks = 0;    // 1 when r is certified, else 0
+};
+PlacedResponse place_in_input_frame(const SelfCollisionDetector& exact, const ResolveResult& r,
+                                    const Eigen::RowVector3d& offset);
 
 constexpr int kDetailRamp = 4;  // rings from a released vertex to full detail
 
@@ -46,8 +61,8 @@ DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& 
 //   b. the plain response of decode(Z*), its answer given the input's detail by
 //      keep_input_detail (released around what still collides; at most max_rechecks rounds).
 // Meshes are moved to the input's frame by the centroid offset (input's minus the
-// reference's); should the translation's rounding make b's certified decode touch itself,
-// b is its decode in the reference frame (placed = false, detail 0).
+// reference's, place_in_input_frame); should the translation's rounding make b's certified
+// decode touch itself, b is its decode in the reference frame (placed = false, detail 0).
 struct InputResponse {
   ResolveResult result;   // the response kept (its milliseconds: the whole call's)
   Vertices mesh;          // the answer (#V x 3)
@@ -57,7 +72,11 @@ struct InputResponse {
   bool by_residual = false;
   bool placed = true;     // `mesh` is in the input's frame
   int exact_checks = 0;   // every exact check made: both responses' and the answers' own
+  // result.solver_status, except "free_decode" where b was kept and its decoded start was
+  // already free (so b's answer is the input released around its own collisions).
+  std::string solver_status;
 };
+// The caller's contract: `input` collides (a free input is its own answer).
 InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
                                      const SelfCollisionDetector& exact, const Vertices& input,
                                      const float* z_star, int max_rechecks = 10);

@@ -112,4 +112,43 @@ TEST(KeepDetail, NoFreeRoundFallsBackToTheAnswer) {
   EXPECT_THROW(keep_input_detail(*exact, F, input, A, A, -1), InvalidArgument);
 }
 
+// place_in_input_frame: the decoded meshes moved by the centroid offset, a certified answer
+// checked again where it lands. Sheets 1e-9 apart are free at the origin; moved 1e8 up (the
+// spacing of doubles there is 1.5e-8) they round onto one plane and overlap, so that answer
+// must stay where it was decoded.
+TEST(KeepDetail, PlacingInTheInputFrameKeepsARoundedAnswerWhereItWasCertified) {
+  Vertices A;
+  Faces F;
+  two_sheets(5, 1e-9, A, F);
+  const auto exact = make_exact_detector(F, A);
+  ASSERT_EQ(test::brute_force_pairs(A, F), 0);
+  ResolveResult r;
+  r.mesh_before = A;
+  r.mesh_before.col(0).array() += 0.25;
+  r.mesh_after = A;
+  r.certified = true;
+
+  const Eigen::RowVector3d small(3, -2, 0.5);
+  PlacedResponse p = place_in_input_frame(*exact, r, small);
+  EXPECT_TRUE(p.placed);
+  EXPECT_EQ(p.exact_checks, 1);
+  EXPECT_EQ(p.after, (r.mesh_after.rowwise() + small).eval());
+  EXPECT_EQ(p.before, (r.mesh_before.rowwise() + small).eval());
+
+  const Eigen::RowVector3d far(0, 0, 1e8);
+  ASSERT_GT(test::brute_force_pairs((A.rowwise() + far).eval(), F), 0);
+  p = place_in_input_frame(*exact, r, far);
+  EXPECT_FALSE(p.placed);
+  EXPECT_EQ(p.exact_checks, 1);
+  EXPECT_EQ(p.after, r.mesh_after);
+  EXPECT_EQ(p.before, r.mesh_before);
+
+  // An answer that is not certified is placed without a check (there is nothing to keep).
+  r.certified = false;
+  p = place_in_input_frame(*exact, r, far);
+  EXPECT_TRUE(p.placed);
+  EXPECT_EQ(p.exact_checks, 0);
+  EXPECT_EQ(p.after, (r.mesh_after.rowwise() + far).eval());
+}
+
 }  // namespace
