@@ -75,7 +75,8 @@ target_link_libraries(lcol_data PUBLIC lcol_nn lcol_core TBB::tbb PRIVATE ${HDF5
 
 # --- collision response: nearest classifier-free code, certified by the exact detector ---
 pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt_cxx)
-add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp src/response/keep_detail.cpp)
+add_library(lcol_response src/response/resolve.cpp src/response/exact.cpp src/response/keep_detail.cpp
+            src/response/sequence.cpp)
 target_link_libraries(lcol_response PUBLIC lcol_nn lcol_core PRIVATE PkgConfig::NLOPT)
 
 # --- active learning of the collision boundary (labels, detector, response rays) ---

@@ -42,6 +42,7 @@
 #include "report/plots.h"
 #include "response/exact.h"
 #include "response/keep_detail.h"
+#include "response/sequence.h"
 #include "response/resolve.h"
 
 namespace fs = std::filesystem;
@@ -62,6 +63,7 @@ struct ResolveCli {
   double unit_mm = 1000;  // millimetres per mesh unit (drift_mm)
   bool json = false;
   bool keep_detail = false;  // --keep-detail (with --input)
+  bool sequence = false;     // --sequence: the starts are the frames of one animation, in order
   int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
 };
 
@@ -258,16 +260,22 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   long long solved = 0, certified = 0, classified = 0, fallback = 0, pushed = 0, free_starts = 0;
   long long free_decodes = 0;  // --keep-detail: colliding inputs whose decoded start is free
   long long by_residual = 0;   // --keep-detail: answers of the residual response
+  // --sequence: the previous frame's answer code (the next frame's fallback anchor when its
+  // mesh is free) and what its meshes were, for the frame-to-frame figures.
+  Eigen::VectorXf previous;
+  SequenceMotion motion;
+  long long given_anchors = 0;
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
+    const float* anchor = c.sequence && previous.size() > 0 ? previous.data() : nullptr;
     // --keep-detail with a colliding input: the residual and the plain response, the one that
     // moves the input less (response/keep_detail.h).
     std::optional<InputResponse> kept;
     if (c.keep_detail && s.input && !s.free_input)
-      kept = resolve_keeping_detail(resolver, space, exact, *s.input, s.z.data(), c.detail_rechecks);
+      kept = resolve_keeping_detail(resolver, space, exact, *s.input, s.z.data(), c.detail_rechecks, anchor);
     const ResolveResult r = kept ? kept->result
                             : s.free_input ? resolver.as_is(s.z.data(), *s.free_input)
-                                           : resolver.solve(s.z.data());
+                                           : resolver.solve(s.z.data(), nullptr, anchor);
     Vertices before = r.mesh_before, after = r.mesh_after;
     bool placed = s.free_input.has_value();  // the input itself, in its own frame
     int exact_checks = r.exact_checks;
@@ -340,7 +348,15 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     if (s.embedding_rms >= 0) p["embedding_rms"] = s.embedding_rms;
     if (!s.file.empty()) p["file"] = s.file;
     if (s.at_input) p["frame"] = placed ? "input" : "reference";
+    if (c.sequence) p["given_anchor"] = r.given_anchor;
     poses.push_back(p);
+    if (c.sequence) {
+      motion.add(before, after);
+      given_anchors += r.given_anchor;
+      // An uncertified answer is no anchor; a free frame's code is (its decode is checked).
+      if (certified_out) previous = r.Z;
+      else previous.resize(0);
+    }
     solved += r.solver_success;
     free_starts += status == "free_start";
     free_decodes += free_decode;
@@ -421,6 +437,21 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     sum["seed"] = c.seed;
     sum["draws"] = draws;
   }
+  if (c.sequence) {
+    // response/sequence.h: the correction's change between frames and the second differences
+    // of the written meshes (<id>_in.obj, <id>_out.obj), in mm.
+    const SequenceMotion::Summary m = motion.summary();
+    sum["sequence"] = {
+        {"frames", m.frames},
+        {"given_anchor_rate", given_anchors / n},
+        {"correction_jump_mm", c.unit_mm * m.jump_mean},
+        {"correction_jump_mm_median", c.unit_mm * m.jump_median},
+        {"correction_jump_mm_max", c.unit_mm * m.jump_max},
+        {"correction_jump_max_id", m.jump_max_frame >= 0 ? nlohmann::ordered_json(starts[size_t(m.jump_max_frame)].id)
+                                                         : nlohmann::ordered_json(nullptr)},
+        {"acceleration_in_mm", c.unit_mm * m.acceleration_in},
+        {"acceleration_out_mm", c.unit_mm * m.acceleration_out}};
+  }
   write_json((fs::path(dir) / "poses.json").string(), poses);
   write_json((fs::path(dir) / "summary.json").string(), sum);
   std::error_code ec;
@@ -461,6 +492,15 @@ void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
               100 * sum["solver_success_rate"].get<double>(),
               percent_text(sum["energy_decrease"].get<double>(), 1).c_str(), sum["drift_mm"].get<double>(),
               sum["median_iterations"].get<double>(), sum["median_ms"].get<double>());
+  if (sum.contains("sequence")) {
+    const auto& q = sum["sequence"];
+    std::printf("  sequence of %d frames: the correction changes %.3g mm per frame (median %.3g, most %.3g "
+                "mm into %s), acceleration %.3g mm per frame^2 out against %.3g in\n",
+                q["frames"].get<int>(), q["correction_jump_mm"].get<double>(),
+                q["correction_jump_mm_median"].get<double>(), q["correction_jump_mm_max"].get<double>(),
+                q["correction_jump_max_id"].is_null() ? "-" : q["correction_jump_max_id"].get<std::string>().c_str(),
+                q["acceleration_out_mm"].get<double>(), q["acceleration_in_mm"].get<double>());
+  }
 }
 
 // The folder name of a detector's results with several --detector: its file stem ("detector"
@@ -485,6 +525,8 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: give exactly one of --input MESH|FOLDER..., --latent FILE or --random N (N >= 1)");
   if (c.keep_detail && c.inputs.empty())
     throw InvalidArgument("resolve: --keep-detail needs --input (a code has no mesh of its own to keep the detail of)");
+  if (c.sequence && c.random > 0)
+    throw InvalidArgument("resolve: --sequence needs the frames of an animation (--input or --latent), not --random draws");
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
   std::map<std::pair<dev_t, ino_t>, std::string> input_nodes;  // each input file once, by inode
@@ -762,6 +804,13 @@ void register_response(CLI::App& app) {
               "rings, rechecked up to --detail-rechecks times (\"detail\": the share of the input's detail "
               "kept, 0..1). _in.obj is then the input itself, and drift_mm, energy_before and pairs_before "
               "are the input's");
+  r->add_flag("--sequence", c->sequence,
+              "the inputs are the frames of one animation, in order (a folder's meshes in natural "
+              "order, several --input as given, --latent lines top to bottom): a colliding frame's "
+              "fallback heads for the previous frame's answer (when its mesh is free; poses.json "
+              "\"given_anchor\") instead of the reference pose, so consecutive answers stay "
+              "together; summary.json \"sequence\" says how much the correction out - in changes "
+              "from frame to frame");
   r->add_option("--detail-rechecks", c->detail_rechecks,
                 "with --keep-detail: release rounds of the plain answer (each releases the vertices "
                 "around what still collides and checks again; none left: the decoded answer)")

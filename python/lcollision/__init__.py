@@ -59,14 +59,15 @@ __all__ = [
 
 def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
             max_iterations=200, algorithm="slsqp", keep_in_box=True, exact_fallback=True,
-            exact_refine=True, local_fallback=True, metric="latent", push_fallback=True):
+            exact_refine=True, local_fallback=True, metric="latent", push_fallback=True,
+            anchor=None):
     """Collision response: the nearest code to ``z`` (float [L]; a torch tensor is detached)
     that the classifier calls collision-free (probability <= threshold, tightened over up to
     ``max_rounds`` rounds towards ``min_threshold``), certified by the exact detector.
 
     Returns a ResolveResult: certified, solver_success, classifier_success, solver_status,
     iterations, ms, probability, threshold, distance, rounds, energy_before/_after,
-    pairs_before/_after, fallback, fallback_domains, pushed, refine_t, exact_checks, z
+    pairs_before/_after, fallback, fallback_domains, pushed, given_anchor, refine_t, exact_checks, z
     (float32 [L]), mesh_before/mesh_after (float64 [#V, 3]). ``exact_fallback``: when no round
     certifies, bisect the segment towards a collision-free anchor code with the exact detector
     (``fallback`` = True on the result); off, such a pose is returned with certified = False.
@@ -80,6 +81,10 @@ def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
     ``metric``: "latent" (the rounds minimise ||z - z*||^2, the paper's) or "mesh" (the decoded
     mesh's squared displacement to first order plus the latent distance; 25-34% less mean
     drift for 1.5-2.1x the time on SCAPE, vlasic-samba and the built-in body).
+    ``anchor`` (float [L], optional): the code the exact fallback heads for, when its decoded
+    mesh is collision-free (one exact check; ``given_anchor`` on the result), instead of the
+    reference pose's code (or the box centre); a colliding one is passed over. For the frames
+    of an animation, the previous frame's answer (``resolve --sequence``).
     ``algorithm``: "slsqp" or "auglag". ``keep_in_box``: bound z to the latent box the
     detector was trained on (widened to contain z*; the CLI's default, ``--no-box`` lifts it).
     Releases the GIL while it runs.
@@ -87,7 +92,7 @@ def resolve(space, detector, z, threshold=0.5, min_threshold=0.05, max_rounds=2,
     return _lcollision._resolve(space, detector, _as_numpy_code(z, "z"), threshold,
                                 min_threshold, max_rounds, max_iterations, algorithm, keep_in_box,
                                 exact_fallback, exact_refine, local_fallback, metric,
-                                push_fallback)
+                                push_fallback, None if anchor is None else _as_numpy_code(anchor, "anchor"))
 
 
 def _as_numpy_code(z, arg):

@@ -462,15 +462,21 @@ py::dict cascade_detect(const PyCascade& c, const py::handle& z) {
 }
 
 ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle& z,
-                          const ResolveOptions& o) {
+                          const ResolveOptions& o, const py::handle& anchor) {
   bool batch = false;
   const MatrixXfR Z = codes_from(z, "z", s.space->latent_dim(), batch);
   if (batch) bad("z", "resolve takes one code [L]; loop over a batch");
   if (n.net->latent_dim() != s.space->latent_dim())
     bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
                         " differs from the pose space's " + std::to_string(s.space->latent_dim()));
+  MatrixXfR A;
+  if (!anchor.is_none()) {
+    A = codes_from(anchor, "anchor", s.space->latent_dim(), batch);
+    if (batch) bad("anchor", "takes one code [L]");
+  }
   py::gil_scoped_release nogil;
-  return resolve(*s.space, *n.net, s.exact_detector(), Z.data(), o);
+  const Resolver resolver(*s.space, *n.net, s.exact_detector(), o);
+  return resolver.solve(Z.data(), nullptr, A.size() > 0 ? A.data() : nullptr);
 }
 
 
@@ -730,6 +736,8 @@ PYBIND11_MODULE(_lcollision, m) {
                     "domains whose latent blocks the fallback moved (0: no fallback)")
       .def_readonly("pushed", &ResolveResult::pushed,
                     "the fallback's answer is the push fallback's (nearer than the anchor's)")
+      .def_readonly("given_anchor", &ResolveResult::given_anchor,
+                    "the fallback headed for resolve's anchor argument (its mesh free)")
       .def_property_readonly("z", [](const ResolveResult& r) {
         return floats_to_numpy(r.Z.data(), 1, r.Z.size(), false);
       })
@@ -745,7 +753,7 @@ PYBIND11_MODULE(_lcollision, m) {
   m.def("_resolve", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& z, double threshold,
                        double min_threshold, int max_rounds, int max_iterations, const std::string& algorithm,
                        bool keep_in_box, bool exact_fallback, bool exact_refine, bool local_fallback,
-                       const std::string& metric, bool push_fallback) {
+                       const std::string& metric, bool push_fallback, const py::object& anchor) {
         check_same_model(s, n);
         ResolveOptions o;
         o.threshold = threshold;
@@ -759,12 +767,12 @@ PYBIND11_MODULE(_lcollision, m) {
         o.local_fallback = local_fallback;
         o.push_fallback = push_fallback;
         o.metric = parse_resolve_metric(metric);
-        return run_resolve(s, n, z, o);
+        return run_resolve(s, n, z, o, anchor);
       }, py::arg("space"), py::arg("detector"), py::arg("z"), py::arg("threshold") = 0.5,
       py::arg("min_threshold") = 0.05, py::arg("max_rounds") = 2, py::arg("max_iterations") = 200,
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
-      py::arg("push_fallback") = true);
+      py::arg("push_fallback") = true, py::arg("anchor") = py::none());
   m.def("keep_input_detail", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& v,
                                                int max_rechecks) {
         check_same_model(s, n);

@@ -259,6 +259,30 @@ def test_resolve_is_certified(net, space, model):
         assert moved(on) <= moved(nopush) + 1e-12
         if not on.pushed:
             assert np.array_equal(on.z, nopush.z)
+    # anchor: a free code takes the default anchor's place in the fallback (the answer on the
+    # segment from the rounds' point to it), a colliding one is passed over.
+    Z = space.sample_box(31, 0, 200)
+    free = next(z for z in Z if not det.check(space.decode(z)).colliding)
+    opts = dict(max_iterations=1, max_rounds=1, exact_refine=False, local_fallback=False,
+                push_fallback=False)
+    anchored = 0
+    for zs in starts[:3]:
+        rounds = lcollision.resolve(space, net, zs, exact_fallback=False, **opts)
+        plain = lcollision.resolve(space, net, zs, **opts)
+        a = lcollision.resolve(space, net, zs, anchor=free, **opts)
+        assert a.certified and not det.check(a.mesh_after).colliding
+        assert a.given_anchor == a.fallback and not plain.given_anchor
+        if a.fallback:
+            anchored += 1
+            d = free.astype(np.float64) - rounds.z
+            t = np.dot(a.z - rounds.z, d) / np.dot(d, d)
+            assert 0 < t <= 1 + 1e-6
+            assert np.linalg.norm(a.z - (rounds.z + t * d)) < 1e-4 * (1 + np.linalg.norm(d))
+        c = lcollision.resolve(space, net, zs, anchor=starts[-1], **opts)
+        assert not c.given_anchor and np.array_equal(c.z, plain.z)
+    assert anchored >= 1
+    with pytest.raises(ValueError):
+        lcollision.resolve(space, net, starts[0], anchor=np.full(space.latent_dim, np.nan, np.float32))
     # The mesh metric is accepted, certifies, and another name is a ValueError.
     m = lcollision.resolve(space, net, starts[0], metric="mesh")
     assert m.certified == (not det.check(m.mesh_after).colliding)

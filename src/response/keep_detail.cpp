@@ -90,7 +90,7 @@ PlacedResponse place_in_input_frame(const SelfCollisionDetector& exact, const Re
 
 InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
                                      const SelfCollisionDetector& exact, const Vertices& input,
-                                     const float* z_star, int max_rechecks) {
+                                     const float* z_star, int max_rechecks, const float* anchor) {
   const Eigen::Index nv = space.reference().rows();
   if (input.rows() != nv)
     throw InvalidArgument("resolve_keeping_detail: the input has " + std::to_string(input.rows()) +
@@ -103,7 +103,7 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
 
   // a. The residual response.
   std::optional<InputResponse> a;
-  ResolveResult ra = resolver.solve(z_star, &R);
+  ResolveResult ra = resolver.solve(z_star, &R, anchor);
   int checks = ra.exact_checks;
   if (ra.certified) {
     Vertices m = ra.mesh_after;
@@ -123,7 +123,7 @@ InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& 
 
   // b. The plain response, the input's detail released where it still collides.
   InputResponse b;
-  b.result = resolver.solve(z_star);
+  b.result = resolver.solve(z_star, nullptr, anchor);
   checks += b.result.exact_checks;
   const PlacedResponse pl = place_in_input_frame(exact, b.result, offset);
   checks += pl.exact_checks;

@@ -76,9 +76,11 @@ struct InputResponse {
   // already free (so b's answer is the input released around its own collisions).
   std::string solver_status;
 };
-// The caller's contract: `input` collides (a free input is its own answer).
+// The caller's contract: `input` collides (a free input is its own answer). anchor
+// (optional): both responses' fallback anchor, as Resolver::solve's (`resolve --sequence`).
 InputResponse resolve_keeping_detail(const Resolver& resolver, const PoseSpace& space,
                                      const SelfCollisionDetector& exact, const Vertices& input,
-                                     const float* z_star, int max_rechecks = 10);
+                                     const float* z_star, int max_rechecks = 10,
+                                     const float* anchor = nullptr);
 
 }  // namespace lcol

@@ -441,8 +441,8 @@ void Resolver::copy_block(int k, const Eigen::VectorXf& from, Eigen::VectorXf& t
   to.segment(z0_ + k * z2_, z2_) = from.segment(z0_ + k * z2_, z2_);
 }
 
-void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Vertices& anchor_mesh,
-                        ResolveResult& r, const Vertices* R) const {
+void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Eigen::VectorXf& anchor,
+                        const Vertices& anchor_mesh, ResolveResult& r, const Vertices* R) const {
   r.fallback = true;
   if (options_.local_fallback) {
     std::vector<char> moved(static_cast<size_t>(z0_), 0);
@@ -453,7 +453,7 @@ void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const
       for (int k = 0; k < z0_; ++k)
         if (!moved[size_t(k)] && (best < 0 || w[k] > w[best])) best = k;
       moved[size_t(best)] = 1;
-      copy_block(best, anchor_, zs);
+      copy_block(best, anchor, zs);
       Vertices m = decoded(zs.data(), R);
       ++r.exact_checks;
       faces = exact_colliding_faces(exact_, m);
@@ -466,7 +466,7 @@ void Resolver::fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const
   }
   // Every domain (or the local search off): the whole segment to the anchor.
   r.fallback_domains = z0_;
-  exact_bisect(zr, anchor_, anchor_mesh, options_.fallback_steps, r, R);
+  exact_bisect(zr, anchor, anchor_mesh, options_.fallback_steps, r, R);
 }
 
 double Resolver::bisect_path(const std::function<Eigen::VectorXf(double)>& path, double a,
@@ -519,7 +519,7 @@ ResolveResult Resolver::as_is(const float* z_star, Vertices mesh) const {
   return r;
 }
 
-ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) const {
+ResolveResult Resolver::solve(const float* z_star, const Vertices* residual, const float* given_anchor) const {
   const auto t0 = std::chrono::steady_clock::now();
   const ResolveOptions& options = options_;
   const PoseSpace& space = space_;
@@ -530,6 +530,10 @@ ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) con
     if (!std::isfinite(z_star[i]))
       throw InvalidArgument("resolve: coordinate " + std::to_string(i) + " of the code is not finite");
 
+  if (given_anchor)
+    for (int i = 0; i < L; ++i)
+      if (!std::isfinite(given_anchor[i]))
+        throw InvalidArgument("resolve: coordinate " + std::to_string(i) + " of the anchor is not finite");
   const Vertices* R = residual;
   if (R && (R->rows() != space.reference().rows() || !R->allFinite()))
     throw InvalidArgument("resolve: the residual has " + std::to_string(R->rows()) +
@@ -613,9 +617,20 @@ ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) con
       }
       pushed = std::move(p);
     }
-    // The anchor's mesh as this solve sees it (with the residual: checked, once per solve).
+    // The anchor's mesh as this solve sees it (with the residual: checked, once per solve);
+    // the given anchor first, when it is free.
     std::optional<Vertices> anchor_mesh;
-    if (has_anchor()) {
+    Eigen::VectorXf anchor = anchor_;
+    if (given_anchor) {
+      Vertices a = decoded(given_anchor, R);
+      ++r.exact_checks;
+      if (!exact_collides(exact_, a)) {
+        anchor = Eigen::Map<const Eigen::VectorXf>(given_anchor, L);
+        anchor_mesh = std::move(a);
+        r.given_anchor = true;
+      }
+    }
+    if (!anchor_mesh && has_anchor()) {
       if (!R) {
         anchor_mesh = anchor_mesh_;
       } else {
@@ -626,7 +641,7 @@ ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) con
     }
     if (anchor_mesh) {
       // Bisection towards the anchor (exactly free) from Z_R (colliding).
-      fallback(zr, std::move(faces_after), *anchor_mesh, r, R);
+      fallback(zr, std::move(faces_after), anchor, *anchor_mesh, r, R);
       refine(r);
     }
     if (pushed) {
@@ -635,9 +650,11 @@ ResolveResult Resolver::solve(const float* z_star, const Vertices* residual) con
           (!r.certified || mean_displacement(pushed->mesh_after, r.mesh_before) <
                                mean_displacement(r.mesh_after, r.mesh_before))) {
         const int checks = r.exact_checks, domains = r.fallback_domains;
+        const bool given = r.given_anchor;
         r = std::move(*pushed);
         r.exact_checks = checks;
         r.fallback_domains = domains;
+        r.given_anchor = given;
       }
     }
   } else {

@@ -154,6 +154,7 @@ struct ResolveResult {
   int fallback_domains = 0;     // domains whose blocks the fallback moved (z0: all; 0: none;
                                 // a pushed answer keeps the anchor fallback's count)
   bool pushed = false;          // the fallback's answer is the push fallback's
+  bool given_anchor = false;    // the fallback headed for solve()'s anchor argument (free there)
   int exact_checks = 0;         // exact checks of candidate points (rounds, fallback, refinement)
   Eigen::VectorXf Z;            // the final code
   Vertices mesh_before, mesh_after;  // decode(Z*), decode(Z)
@@ -175,7 +176,14 @@ class Resolver {
   // classifier still judges Z alone). With residual = input - decode(Z*) the answer is the
   // input moved by the response's displacement (`resolve --input --keep-detail`). The anchor
   // fallback runs only when decode(anchor) + residual is free; the push fallback always.
-  ResolveResult solve(const float* z_star, const Vertices* residual = nullptr) const;
+  // anchor (latent_dim() floats, optional): takes the Resolver's anchor's place in this
+  // solve's fallback when its mesh decode(anchor) (+ residual) is exactly free (one exact
+  // check, counted, made only when a fallback runs; given_anchor = true); otherwise the
+  // Resolver's own anchor serves. `resolve --sequence` passes the previous frame's answer,
+  // so a frame's fallback heads for where the body was one frame before. InvalidArgument
+  // when it is not finite.
+  ResolveResult solve(const float* z_star, const Vertices* residual = nullptr,
+                      const float* anchor = nullptr) const;
   // The answer for a start already known to be exactly collision-free: `mesh` itself (#V x 3,
   // the start's mesh: decode(z_star), or the input mesh z_star encodes), certified, Z = z_star,
   // solver_status free_start, no round run (solve() returns this for a free decode(z_star)).
@@ -198,10 +206,10 @@ class Resolver {
   // r.Z / mesh_after / certified to the free end found and returns its parameter in (0, 1].
   double exact_bisect(const Eigen::VectorXf& colliding, const Eigen::VectorXf& free,
                       Vertices free_mesh, int steps, ResolveResult& r, const Vertices* R) const;
-  // The fallback from the last round's point zr (colliding; faces: its colliding faces).
-  // anchor_mesh: decode(anchor) (+ R), free.
-  void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Vertices& anchor_mesh,
-                ResolveResult& r, const Vertices* R) const;
+  // The fallback from the last round's point zr (colliding; faces: its colliding faces)
+  // towards `anchor`, whose mesh anchor_mesh = decode(anchor) (+ R) is free.
+  void fallback(const Eigen::VectorXf& zr, std::vector<int> faces, const Eigen::VectorXf& anchor,
+                const Vertices& anchor_mesh, ResolveResult& r, const Vertices* R) const;
   // The push fallback from zr (colliding, V = decode(zr)) within [lo, hi] (empty: no box):
   // true and z / mesh set to an exactly free point, or false; counts its checks in r.
   bool push(const Eigen::VectorXf& zr, Vertices V, const std::vector<double>& lo,

@@ -29,6 +29,7 @@
 #include "response/exact.h"
 #include "response/keep_detail.h"
 #include "response/resolve.h"
+#include "response/sequence.h"
 
 using namespace lcol;
 namespace fs = std::filesystem;
@@ -304,6 +305,67 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
   EXPECT_THROW(r2.set_anchor(nan.data()), InvalidArgument);
   r2.set_anchor(resolver.anchor().data());
   EXPECT_EQ(r2.anchor(), resolver.anchor());
+}
+
+// solve()'s anchor argument (resolve --sequence passes the previous frame's answer): when its
+// mesh is free it takes the Resolver's anchor's place, so the fallback ends on the segment
+// to it; when its mesh collides the Resolver's own anchor serves, as without it. Either way
+// its check is one exact check more; a non-finite anchor is an error.
+TEST(Resolve, GivenAnchorTakesTheAnchorsPlaceWhenItsMeshIsFree) {
+  const World& w = world();
+  ResolveOptions o;
+  o.max_iterations = 1;
+  o.max_rounds = 1;
+  o.exact_refine = false;
+  o.local_fallback = false;
+  o.push_fallback = false;
+  ResolveOptions off = o;
+  off.exact_fallback = false;
+  const Resolver with(*w.space, *w.net, *w.exact, o), without(*w.space, *w.net, *w.exact, off);
+  // A free code other than the Resolver's anchor (brute-force checked).
+  const MatrixXfR cand = w.space->box().sample(31, 0, 200);
+  Eigen::VectorXf given;
+  for (Eigen::Index i = 0; i < cand.rows() && given.size() == 0; ++i)
+    if (test::brute_force_pairs(decode(cand.row(i).transpose()), w.space->faces()) == 0)
+      given = cand.row(i).transpose();
+  ASSERT_GT(given.size(), 0);
+  ASSERT_GT((given - with.anchor()).norm(), 1e-3);
+  int fell_back = 0;
+  for (int i = 0; i < w.colliding.rows(); ++i) {
+    const float* z = w.colliding.row(i).data();
+    const ResolveResult b = without.solve(z);
+    const ResolveResult a = with.solve(z, nullptr, given.data());
+    const ResolveResult plain = with.solve(z);
+    EXPECT_TRUE(a.certified) << i;
+    EXPECT_EQ(test::brute_force_pairs(a.mesh_after, w.space->faces()), 0) << i;
+    EXPECT_FALSE(plain.given_anchor) << i;
+    if (!a.fallback) {
+      EXPECT_FALSE(a.given_anchor) << i;  // no fallback ran: the anchor was not even checked
+      EXPECT_EQ(a.Z, plain.Z) << i;
+      EXPECT_EQ(a.exact_checks, plain.exact_checks) << i;
+      continue;
+    }
+    ++fell_back;
+    EXPECT_TRUE(a.given_anchor) << i;
+    EXPECT_EQ(a.exact_checks, b.exact_checks + 1 + o.fallback_steps) << i;
+    // Z = Z_R + t (given - Z_R), t in (0, 1], a multiple of 2^-steps.
+    const Eigen::VectorXf d = given - b.Z;
+    const double t = double((a.Z - b.Z).dot(d) / d.squaredNorm());
+    EXPECT_GT(t, 0) << i;
+    EXPECT_LE(t, 1 + 1e-6) << i;
+    EXPECT_LT((a.Z - (b.Z + float(t) * d)).norm(), 1e-4 * (1 + d.norm())) << i;
+    const double k = t * double(1 << o.fallback_steps);
+    EXPECT_NEAR(k, std::round(k), 1e-2) << i;
+    // A colliding anchor is passed over: the Resolver's anchor's answer, one check more.
+    const ResolveResult c = with.solve(z, nullptr, w.colliding.row((i + 1) % w.colliding.rows()).data());
+    EXPECT_FALSE(c.given_anchor) << i;
+    EXPECT_EQ(c.Z, plain.Z) << i;
+    EXPECT_EQ(c.exact_checks, plain.exact_checks + 1) << i;
+  }
+  EXPECT_GE(fell_back, 1);
+  Eigen::VectorXf nan = given;
+  nan[1] = std::nanf("");
+  EXPECT_THROW(with.solve(w.colliding.row(0).data(), nullptr, nan.data()), InvalidArgument);
 }
 
 // The response's exact queries: the faces of the colliding pairs (with and without depths)
@@ -1332,6 +1394,80 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
   // Only with --input.
   expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
                         " --random 1 --keep-detail --out " + out + "/r");
+}
+
+// resolve --sequence: the frames in order, each colliding frame's fallback heading for the
+// previous frame's answer when that mesh is free. The command's answers are the library's
+// chain (Resolver::solve(z_t, nullptr, Z_{t-1})) mesh for mesh, poses.json says which frames
+// used the given anchor, and summary.json's "sequence" figures are SequenceMotion's of the
+// meshes written. Rounds that cannot succeed (one evaluation) make every colliding frame
+// fall back.
+TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
+  const World& w = world();
+  const std::string dir = temp("cli_sequence");
+  ResolveOptions o;
+  o.max_rounds = 1;
+  o.max_iterations = 1;
+  const Resolver resolver(*w.space, *w.net, *w.exact, o);
+  // Frame 0 the anchor (free), then a path between two colliding codes.
+  std::vector<Eigen::VectorXf> frames{resolver.anchor()};
+  const Eigen::VectorXf c0 = w.colliding.row(0).transpose(), c1 = w.colliding.row(1).transpose();
+  for (int k = 0; k <= 5; ++k) frames.push_back(c0 + (float(k) / 5) * (c1 - c0));
+  {
+    std::ofstream f(dir + "/codes.txt");
+    for (const Eigen::VectorXf& z : frames) {
+      for (int k = 0; k < z.size(); ++k) f << (k ? " " : "") << std::setprecision(9) << z[k];
+      f << "\n";
+    }
+  }
+  const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path + " --latent " +
+                           dir + "/codes.txt --rounds 1 --max-iterations 1 --json";
+  const test::BoundedResult r = test::run_cli_bounded(base + " --sequence --out " + dir + "/seq");
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  const nlohmann::json sum = nlohmann::json::parse(r.out);
+  const nlohmann::json poses = read_json(dir + "/seq/poses.json");
+  ASSERT_EQ(poses.size(), frames.size());
+  Eigen::VectorXf previous;
+  SequenceMotion motion;
+  int given = 0;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    SCOPED_TRACE(t);
+    // The codes as the command read them (float32 through 9 digits: exact).
+    const ResolveResult want = resolver.solve(frames[t].data(), nullptr, previous.size() ? previous.data() : nullptr);
+    const Vertices in = read_mesh(dir + "/seq/" + std::to_string(t) + "_in.obj").V;
+    const Vertices out = read_mesh(dir + "/seq/" + std::to_string(t) + "_out.obj").V;
+    EXPECT_EQ(out, want.mesh_after);
+    EXPECT_EQ(poses[t]["given_anchor"].get<bool>(), want.given_anchor);
+    EXPECT_EQ(poses[t]["exact_checks"].get<int>(), want.exact_checks);
+    ASSERT_TRUE(want.certified);
+    EXPECT_EQ(test::brute_force_pairs(out, w.space->faces()), 0);
+    given += want.given_anchor;
+    previous = want.Z;
+    motion.add(in, out);
+  }
+  EXPECT_FALSE(poses[0]["given_anchor"].get<bool>());  // no frame before it
+  EXPECT_GE(given, 2);
+  const nlohmann::json& q = sum["sequence"];
+  const SequenceMotion::Summary m = motion.summary();
+  EXPECT_EQ(q["frames"], int(frames.size()));
+  EXPECT_DOUBLE_EQ(q["given_anchor_rate"].get<double>(), double(given) / double(frames.size()));
+  EXPECT_NEAR(q["correction_jump_mm"].get<double>(), 1000 * m.jump_mean, 1e-9);
+  EXPECT_NEAR(q["correction_jump_mm_median"].get<double>(), 1000 * m.jump_median, 1e-9);
+  EXPECT_NEAR(q["correction_jump_mm_max"].get<double>(), 1000 * m.jump_max, 1e-9);
+  EXPECT_EQ(q["correction_jump_max_id"], std::to_string(m.jump_max_frame));
+  EXPECT_NEAR(q["acceleration_in_mm"].get<double>(), 1000 * m.acceleration_in, 1e-9);
+  EXPECT_NEAR(q["acceleration_out_mm"].get<double>(), 1000 * m.acceleration_out, 1e-9);
+  EXPECT_GT(m.jump_mean, 0);
+  // Without --sequence: no "sequence", no "given_anchor", every frame on its own.
+  const test::BoundedResult alone = test::run_cli_bounded(base + " --out " + dir + "/alone");
+  ASSERT_EQ(alone.status, 0) << alone.out << alone.err;
+  EXPECT_FALSE(nlohmann::json::parse(alone.out).contains("sequence"));
+  const nlohmann::json ap = read_json(dir + "/alone/poses.json");
+  EXPECT_FALSE(ap[0].contains("given_anchor"));
+  EXPECT_EQ(read_mesh(dir + "/alone/6_out.obj").V, resolver.solve(frames[6].data()).mesh_after);
+  // Random draws are no sequence.
+  expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
+                        " --random 2 --sequence --out " + dir + "/r");
 }
 
 // --input with folders and several files (an animation's frames): every mesh resolved in one
