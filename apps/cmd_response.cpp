@@ -229,7 +229,8 @@ void remove_earlier_run(const std::string& dir, const std::vector<std::string>& 
   }
   // Only a resolve run's own files go: a summary.json or poses.json of something else stays.
   if (ids.empty() && !several) return;
-  for (const char* f : {"poses.json", kPendingIndex, "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg"})
+  for (const char* f : {"poses.json", kPendingIndex, "summary.json", "fig4_iterations_time.svg", "fig5_energy_change.svg",
+                        "fig_sequence.svg"})
     remove(d / f);
 }
 
@@ -456,6 +457,22 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   write_json((fs::path(dir) / "summary.json").string(), sum);
   std::error_code ec;
   fs::remove(fs::path(dir) / kPendingIndex, ec);
+  if (c.sequence && motion.frames() > 0) {
+    // Per frame: the correction's size and its change from the frame before (mm).
+    LineSeries size{"correction |out - in| (mean over the vertices)", "#4a7bd0", {}, {}};
+    LineSeries jump{"its change from the previous frame", "#d0704a", {}, {}};
+    for (int t = 0; t < motion.frames(); ++t) {
+      size.x.push_back(t);
+      size.y.push_back(c.unit_mm * motion.corrections()[size_t(t)]);
+      if (t > 0) jump.x.push_back(t), jump.y.push_back(c.unit_mm * motion.jumps()[size_t(t) - 1]);
+    }
+    jump.dashed = true;
+    LinePlotOptions po;
+    po.title = "The response along the sequence (" + std::to_string(motion.frames()) + " frames)";
+    po.xlabel = "frame";
+    po.ylabel = "mm";
+    write_text_atomic((fs::path(dir) / "fig_sequence.svg").string(), line_plot_svg({size, jump}, po));
+  }
   // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
   if (!iters.empty()) {
     const double imax = *std::max_element(iters.begin(), iters.end());

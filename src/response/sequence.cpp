@@ -32,6 +32,7 @@ void SequenceMotion::add(const Vertices& in, const Vertices& out) {
   if (frames_ > 0 && in.rows() != in1_.rows())
     throw InvalidArgument("sequence: frame " + std::to_string(frames_) + " has " + std::to_string(in.rows()) +
                           " vertices, the earlier frames " + std::to_string(in1_.rows()));
+  corrections_.push_back(mean_norm(out - in));
   if (frames_ >= 1) jumps_.push_back(mean_norm((out - in) - (out1_ - in1_)));
   if (frames_ >= 2) {
     acc_in_.push_back(mean_norm(in - 2 * in1_ + in2_));

@@ -3,6 +3,7 @@
 // Frame t has what went in, I_t, and the answer, A_t (#V x 3 double, one topology, mesh
 // units); C_t = A_t - I_t is the response's correction (0 for a frame left as it was). With
 // |.| the per-vertex Euclidean norm and means over the vertices:
+//   correction_t   = mean_v |C_t|                             (t = 0 .. T-1)
 //   jump_t         = mean_v |C_t - C_{t-1}|                   (t = 1 .. T-1)
 //       how much the response itself moves the body between two frames, beyond the input's
 //       own motion: 0 for a correction that stays put; a correction that switches on or off
@@ -25,6 +26,7 @@ class SequenceMotion {
   void add(const Vertices& in, const Vertices& out);
 
   int frames() const { return frames_; }
+  const std::vector<double>& corrections() const { return corrections_; }    // T values
   const std::vector<double>& jumps() const { return jumps_; }                  // T-1 values
   const std::vector<double>& acceleration_in() const { return acc_in_; }      // T-2 values
   const std::vector<double>& acceleration_out() const { return acc_out_; }    // T-2 values
@@ -40,7 +42,7 @@ class SequenceMotion {
  private:
   int frames_ = 0;
   Vertices in1_, in2_, out1_, out2_;  // frames t-1 and t-2
-  std::vector<double> jumps_, acc_in_, acc_out_;
+  std::vector<double> corrections_, jumps_, acc_in_, acc_out_;
 };
 
 }  // namespace lcol

@@ -1458,12 +1458,19 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
   EXPECT_NEAR(q["acceleration_in_mm"].get<double>(), 1000 * m.acceleration_in, 1e-9);
   EXPECT_NEAR(q["acceleration_out_mm"].get<double>(), 1000 * m.acceleration_out, 1e-9);
   EXPECT_GT(m.jump_mean, 0);
+  // The per-frame figure: both series, one marker per frame (jumps from frame 1).
+  std::ifstream svg_in(dir + "/seq/fig_sequence.svg");
+  const std::string svg((std::istreambuf_iterator<char>(svg_in)), {});
+  size_t markers = 0;
+  for (size_t at = svg.find("class=\"pt\""); at != std::string::npos; at = svg.find("class=\"pt\"", at + 1)) ++markers;
+  EXPECT_EQ(markers, 2 * frames.size() - 1);
   // Without --sequence: no "sequence", no "given_anchor", every frame on its own.
   const test::BoundedResult alone = test::run_cli_bounded(base + " --out " + dir + "/alone");
   ASSERT_EQ(alone.status, 0) << alone.out << alone.err;
   EXPECT_FALSE(nlohmann::json::parse(alone.out).contains("sequence"));
   const nlohmann::json ap = read_json(dir + "/alone/poses.json");
   EXPECT_FALSE(ap[0].contains("given_anchor"));
+  EXPECT_FALSE(fs::exists(dir + "/alone/fig_sequence.svg"));
   EXPECT_EQ(read_mesh(dir + "/alone/6_out.obj").V, resolver.solve(frames[6].data()).mesh_after);
   // Random draws are no sequence.
   expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +

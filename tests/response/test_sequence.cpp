@@ -33,6 +33,11 @@ TEST(SequenceMotion, KnownJumpsAndAccelerations) {
   m.add(square(0.4), square(0.4));                // 4: off again: |lift + half| per vertex
   ASSERT_EQ(m.frames(), 5);
   ASSERT_EQ(m.jumps().size(), 4u);
+  ASSERT_EQ(m.corrections().size(), 5u);
+  EXPECT_EQ(m.corrections()[0], 0.0);
+  EXPECT_NEAR(m.corrections()[1], 0.5, 1e-15);
+  EXPECT_NEAR(m.corrections()[3], 1.0, 1e-15);  // three vertices 0.5, one 2.5
+  EXPECT_NEAR(m.corrections()[4], 0.0, 1e-15);
   EXPECT_NEAR(m.jumps()[0], 0.5, 1e-15);
   EXPECT_NEAR(m.jumps()[1], 0.0, 1e-15);
   EXPECT_NEAR(m.jumps()[2], 0.5, 1e-15);
