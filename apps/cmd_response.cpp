@@ -43,6 +43,7 @@
 #include "response/exact.h"
 #include "response/keep_detail.h"
 #include "response/sequence.h"
+#include "mesh/stats.h"
 #include "response/resolve.h"
 
 namespace fs = std::filesystem;
@@ -66,19 +67,6 @@ struct ResolveCli {
   bool sequence = false;     // --sequence: the starts are the frames of one animation, in order
   int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
 };
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? 0.0 : s / double(v.size());
-}
 
 // Atomically; ids from file names that are not UTF-8 get U+FFFD (json_text).
 void write_json(const std::string& path, const nlohmann::ordered_json& js) {

@@ -5,24 +5,12 @@
 #include <utility>
 
 #include "mesh/errors.h"
+#include "mesh/stats.h"
 
 namespace lcol {
 
 namespace {
 double mean_norm(const Vertices& d) { return d.rows() > 0 ? d.rowwise().norm().mean() : 0.0; }
-
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double mean_of(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? 0.0 : s / double(v.size());
-}
 }  // namespace
 
 void SequenceMotion::add(const Vertices& in, const Vertices& out) {
@@ -48,15 +36,15 @@ void SequenceMotion::add(const Vertices& in, const Vertices& out) {
 SequenceMotion::Summary SequenceMotion::summary() const {
   Summary s;
   s.frames = frames_;
-  s.jump_mean = mean_of(jumps_);
-  s.jump_median = median_of(jumps_);
+  s.jump_mean = mean(jumps_);
+  s.jump_median = median(jumps_);
   if (!jumps_.empty()) {
     const auto it = std::max_element(jumps_.begin(), jumps_.end());
     s.jump_max = *it;
     s.jump_max_frame = int(it - jumps_.begin()) + 1;
   }
-  s.acceleration_in = mean_of(acc_in_);
-  s.acceleration_out = mean_of(acc_out_);
+  s.acceleration_in = mean(acc_in_);
+  s.acceleration_out = mean(acc_out_);
   return s;
 }
 

@@ -118,6 +118,19 @@ ResolveResult run(int i, const ResolveOptions& o = {}) {
   return resolve(*w.space, *w.net, *w.exact, w.colliding.row(i).data(), o);
 }
 
+// z = from + t (to - from) with t in (0, 1] a multiple of 2^-steps: the free end of a
+// bisection of `steps` checks on the segment from `from` (colliding) to `to` (free).
+void expect_bisected_towards(const Eigen::VectorXf& z, const Eigen::VectorXf& from, const Eigen::VectorXf& to,
+                             int steps) {
+  const Eigen::VectorXf d = to - from;
+  const double t = double((z - from).dot(d) / d.squaredNorm());
+  EXPECT_GT(t, 0);
+  EXPECT_LE(t, 1 + 1e-6);
+  EXPECT_LT((z - (from + float(t) * d)).norm(), 1e-4 * (1 + d.norm()));
+  const double k = t * double(1 << steps);
+  EXPECT_NEAR(k, std::round(k), 1e-2);
+}
+
 using lcol::test::CmdResult;
 using lcol::test::expect_one_line_error;
 CmdResult cli(const std::string& args) { return lcol::test::run_cli(args); }
@@ -286,13 +299,10 @@ TEST(Resolve, ExactFallbackCertifiesOnTheSegmentToTheAnchor) {
     EXPECT_EQ(b.fallback_domains, 0) << i;
     EXPECT_EQ(a.exact_checks, b.exact_checks + o.fallback_steps) << i;
     // Z = Z_R + t (anchor - Z_R), t in (0, 1], and t a multiple of 2^-steps.
-    const Eigen::VectorXf d = resolver.anchor() - b.Z;
-    const double t = double((a.Z - b.Z).dot(d) / d.squaredNorm());
-    EXPECT_GT(t, 0) << i;
-    EXPECT_LE(t, 1 + 1e-6) << i;
-    EXPECT_LT((a.Z - (b.Z + float(t) * d)).norm(), 1e-4 * (1 + d.norm())) << i;
-    const double k = t * double(1 << o.fallback_steps);
-    EXPECT_NEAR(k, std::round(k), 1e-2) << i;
+    {
+      SCOPED_TRACE(i);
+      expect_bisected_towards(a.Z, b.Z, resolver.anchor(), o.fallback_steps);
+    }
     EXPECT_EQ(a.energy_after, 0);
     EXPECT_EQ(a.pairs_after, 0);
   }
@@ -349,13 +359,10 @@ TEST(Resolve, GivenAnchorTakesTheAnchorsPlaceWhenItsMeshIsFree) {
     EXPECT_TRUE(a.given_anchor) << i;
     EXPECT_EQ(a.exact_checks, b.exact_checks + 1 + o.fallback_steps) << i;
     // Z = Z_R + t (given - Z_R), t in (0, 1], a multiple of 2^-steps.
-    const Eigen::VectorXf d = given - b.Z;
-    const double t = double((a.Z - b.Z).dot(d) / d.squaredNorm());
-    EXPECT_GT(t, 0) << i;
-    EXPECT_LE(t, 1 + 1e-6) << i;
-    EXPECT_LT((a.Z - (b.Z + float(t) * d)).norm(), 1e-4 * (1 + d.norm())) << i;
-    const double k = t * double(1 << o.fallback_steps);
-    EXPECT_NEAR(k, std::round(k), 1e-2) << i;
+    {
+      SCOPED_TRACE(i);
+      expect_bisected_towards(a.Z, b.Z, given, o.fallback_steps);
+    }
     // A colliding anchor is passed over: the Resolver's anchor's answer, one check more.
     const ResolveResult c = with.solve(z, nullptr, w.colliding.row((i + 1) % w.colliding.rows()).data());
     EXPECT_FALSE(c.given_anchor) << i;
