@@ -483,7 +483,8 @@ ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle
 // resolve --input --keep-detail for Python (response/keep_detail.h: resolve_keeping_detail,
 // with the CLI's default options): the input moved by the response's displacement, in the
 // input's frame, as the CLI answers it.
-py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& vertices, int max_rechecks) {
+py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& vertices, int max_rechecks,
+                     const py::handle& anchor) {
   bool batch = false;
   const Eigen::Index nv = s.space->reference().rows();
   const std::vector<Vertices> in = vertices_from(as_array(vertices, "vertices"), "vertices", batch, nv);
@@ -493,6 +494,11 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
     bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
                         " differs from the pose space's " + std::to_string(s.space->latent_dim()));
   const Vertices& input = in[0];
+  MatrixXfR A;
+  if (!anchor.is_none()) {
+    A = codes_from(anchor, "anchor", s.space->latent_dim(), batch);
+    if (batch) bad("anchor", "takes one code [L]");
+  }
   py::dict d;
   InputResponse ir;
   {
@@ -502,10 +508,12 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
     if (!input_check.colliding) {  // a free input is its own answer
       ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check;
       ir.result.solver_status = ir.solver_status = "free_start";
+      ir.result.Z = s.space->encode({input}).row(0).transpose();  // its code, as the CLI's chain
     } else {
       const MatrixXfR Z = s.space->encode({input});
       const Resolver resolver(*s.space, *n.net, exact);
-      ir = resolve_keeping_detail(resolver, *s.space, exact, input, Z.data(), max_rechecks);
+      ir = resolve_keeping_detail(resolver, *s.space, exact, input, Z.data(), max_rechecks,
+                                  A.size() > 0 ? A.data() : nullptr);
     }
   }
   d["mesh"] = vertices_to_numpy(ir.mesh);
@@ -774,10 +782,11 @@ PYBIND11_MODULE(_lcollision, m) {
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
       py::arg("push_fallback") = true, py::arg("anchor") = py::none());
   m.def("keep_input_detail", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& v,
-                                               int max_rechecks) {
+                                               int max_rechecks, const py::object& anchor) {
         check_same_model(s, n);
-        return keep_detail(s, n, v, max_rechecks);
+        return keep_detail(s, n, v, max_rechecks, anchor);
       }, py::arg("space"), py::arg("detector"), py::arg("vertices"), py::arg("max_rechecks") = 10,
+        py::arg("anchor") = py::none(),
         "The CLI's resolve --input MESH --keep-detail (its default options; bit for bit after\n"
         "set_threads(1), the CLI's --threads 1): the mesh moved by the\n"
         "response's displacement, with its own detail. vertices: float64 [#V, 3]. A collision-free\n"
@@ -788,5 +797,7 @@ PYBIND11_MODULE(_lcollision, m) {
         "[#V, 3] in the input's frame, certified, detail (sum w|R| / sum |R|, 1 = all), by_residual,\n"
         "frame ('input'; 'reference' in the rare case the translation's rounding made the answer\n"
         "touch), pairs, energy (of mesh; -1 when not certified), exact_checks (as poses.json: the\n"
-        "responses' and the answers', not the input's own check), solver_status, z.");
+        "responses' and the answers', not the input's own check), solver_status, z. anchor (float [L],\n"
+        "optional): both responses' fallback anchor when its mesh is free, as resolve(anchor=...);\n"
+        "the previous frame's z for an animation (the CLI's --keep-detail --sequence).");
 }

@@ -385,11 +385,27 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
     assert summary["free_start_rate"] == 0
     assert summary["certified_by_rounds_rate"] + summary["fallback_rate"] + summary["free_decode_rate"] == \
         pytest.approx(summary["certified_rate"])
+    # --sequence: each frame's fallback anchored at the previous frame's answer; a Python loop
+    # passing each answer's z on as the next one's anchor is the same chain.
+    seq = tmp_path / "seq"
+    p = subprocess.run([cli, "resolve", "--model", model[0], "--detector", model[1], "--input", str(inputs),
+                        "--keep-detail", "--sequence", "--out", str(seq), "--json"], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    seq_poses = json.loads((seq / "poses.json").read_text())
+    prev = None
+    for q, (V, _, _) in zip(seq_poses, cases):
+        a = lcollision.keep_input_detail(space, net, V, anchor=prev)
+        np.testing.assert_array_equal(_read_obj_vertices(seq / f"{q['id']}_out.obj"), a["mesh"])
+        assert q["exact_checks"] == a["exact_checks"] and q["by_residual"] == a["by_residual"]
+        prev = a["z"] if a["certified"] else None
+    assert json.loads(p.stdout)["sequence"]["frames"] == len(cases)
     V = cases[0][0]
     # A collision-free input is its own answer.
     free = lcollision.keep_input_detail(space, net, space.reference)
     assert free["certified"] and free["detail"] == 1 and free["exact_checks"] == 0
     np.testing.assert_array_equal(free["mesh"], space.reference)
+    np.testing.assert_array_equal(free["z"], space.encode(space.reference))  # its code
     # Argument errors name the argument.
     with pytest.raises(ValueError, match="vertices"):
         lcollision.keep_input_detail(space, net, V[:-1])
