@@ -429,17 +429,21 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   if (c.sequence) {
     // response/sequence.h: the correction's change between frames and the second differences
     // of the written meshes (<id>_in.obj, <id>_out.obj), in mm.
+    // A figure with no frame to be taken over (jumps: 2 frames or more; accelerations: 3) is null.
     const SequenceMotion::Summary m = motion.summary();
+    const auto mm = [&](double v, int need) {
+      return m.frames >= need ? nlohmann::ordered_json(c.unit_mm * v) : nlohmann::ordered_json(nullptr);
+    };
     sum["sequence"] = {
         {"frames", m.frames},
         {"given_anchor_rate", given_anchors / n},
-        {"correction_jump_mm", c.unit_mm * m.jump_mean},
-        {"correction_jump_mm_median", c.unit_mm * m.jump_median},
-        {"correction_jump_mm_max", c.unit_mm * m.jump_max},
+        {"correction_jump_mm", mm(m.jump_mean, 2)},
+        {"correction_jump_mm_median", mm(m.jump_median, 2)},
+        {"correction_jump_mm_max", mm(m.jump_max, 2)},
         {"correction_jump_max_id", m.jump_max_frame >= 0 ? nlohmann::ordered_json(starts[size_t(m.jump_max_frame)].id)
                                                          : nlohmann::ordered_json(nullptr)},
-        {"acceleration_in_mm", c.unit_mm * m.acceleration_in},
-        {"acceleration_out_mm", c.unit_mm * m.acceleration_out}};
+        {"acceleration_in_mm", mm(m.acceleration_in, 3)},
+        {"acceleration_out_mm", mm(m.acceleration_out, 3)}};
   }
   write_json((fs::path(dir) / "poses.json").string(), poses);
   write_json((fs::path(dir) / "summary.json").string(), sum);
@@ -499,12 +503,19 @@ void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
               sum["median_iterations"].get<double>(), sum["median_ms"].get<double>());
   if (sum.contains("sequence")) {
     const auto& q = sum["sequence"];
-    std::printf("  sequence of %d frames: the correction changes %.3g mm per frame (median %.3g, most %.3g "
-                "mm into %s), acceleration %.3g mm per frame^2 out against %.3g in\n",
-                q["frames"].get<int>(), q["correction_jump_mm"].get<double>(),
-                q["correction_jump_mm_median"].get<double>(), q["correction_jump_mm_max"].get<double>(),
-                q["correction_jump_max_id"].is_null() ? "-" : q["correction_jump_max_id"].get<std::string>().c_str(),
-                q["acceleration_out_mm"].get<double>(), q["acceleration_in_mm"].get<double>());
+    char buf[512] = "";
+    if (!q["correction_jump_mm"].is_null())
+      std::snprintf(buf, sizeof buf, ": the correction changes %.3g mm per frame (median %.3g, most %.3g mm into %s)",
+                    q["correction_jump_mm"].get<double>(), q["correction_jump_mm_median"].get<double>(),
+                    q["correction_jump_mm_max"].get<double>(), q["correction_jump_max_id"].get<std::string>().c_str());
+    std::string line = "  sequence of " + std::to_string(q["frames"].get<int>()) + " frame" +
+                       (q["frames"].get<int>() == 1 ? "" : "s") + buf;
+    if (!q["acceleration_out_mm"].is_null()) {
+      std::snprintf(buf, sizeof buf, ", acceleration %.3g mm per frame^2 out against %.3g in",
+                    q["acceleration_out_mm"].get<double>(), q["acceleration_in_mm"].get<double>());
+      line += buf;
+    }
+    std::printf("%s\n", line.c_str());
   }
 }
 
@@ -810,12 +821,16 @@ void register_response(CLI::App& app) {
               "kept, 0..1). _in.obj is then the input itself, and drift_mm, energy_before and pairs_before "
               "are the input's");
   r->add_flag("--sequence", c->sequence,
-              "the inputs are the frames of one animation, in order (a folder's meshes in natural "
-              "order, several --input as given, --latent lines top to bottom): a colliding frame's "
-              "fallback heads for the previous frame's answer (when its mesh is free; poses.json "
-              "\"given_anchor\") instead of the reference pose, so consecutive answers stay "
-              "together; summary.json \"sequence\" says how much the correction out - in changes "
-              "from frame to frame");
+              "with --input or --latent (not --random): the inputs are the frames of one animation, in "
+              "order (a folder's meshes in natural order, several --input as given, --latent lines top to "
+              "bottom). A colliding frame's exact fallback heads for the previous frame's answer code "
+              "instead of the reference pose's, when that code's decoded mesh (+ the residual with "
+              "--keep-detail) is exactly free (one check; else the reference anchor, as for the first "
+              "frame; poses.json \"given_anchor\"), so consecutive answers stay together. summary.json "
+              "\"sequence\", in mm, with C = out - in per frame (the meshes written): correction_jump_mm "
+              "(mean over frames of the mean vertex |C_t - C_t-1|; _median, _max, correction_jump_max_id), "
+              "acceleration_in_mm / _out_mm (mean vertex |X_t+1 - 2 X_t + X_t-1|), given_anchor_rate; "
+              "fig_sequence.svg plots |C| and its change per frame");
   r->add_option("--detail-rechecks", c->detail_rechecks,
                 "with --keep-detail: release rounds of the plain answer (each releases the vertices "
                 "around what still collides and checks again; none left: the decoded answer)")

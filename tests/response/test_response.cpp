@@ -1479,6 +1479,29 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
   EXPECT_FALSE(ap[0].contains("given_anchor"));
   EXPECT_FALSE(fs::exists(dir + "/alone/fig_sequence.svg"));
   EXPECT_EQ(read_mesh(dir + "/alone/6_out.obj").V, resolver.solve(frames[6].data()).mesh_after);
+  // Figures with nothing to be taken over are null: jumps need 2 frames, accelerations 3.
+  for (int count : {1, 2}) {
+    SCOPED_TRACE(count);
+    const std::string few = dir + "/few" + std::to_string(count);
+    {
+      std::ofstream f(few + ".txt");
+      for (int t = 0; t < count; ++t) {
+        for (int k = 0; k < frames[size_t(t) + 1].size(); ++k) f << (k ? " " : "") << std::setprecision(9) << frames[size_t(t) + 1][k];
+        f << "\n";
+      }
+    }
+    const test::BoundedResult fr = test::run_cli_bounded("resolve --model " + w.model_dir + " --detector " +
+                                                         w.detector_path + " --latent " + few + ".txt --sequence --out " + few);
+    ASSERT_EQ(fr.status, 0) << fr.out << fr.err;
+    const nlohmann::json fq = read_json(few + "/summary.json")["sequence"];
+    EXPECT_EQ(fq["frames"], count);
+    EXPECT_EQ(fq["correction_jump_mm"].is_null(), count < 2);
+    EXPECT_EQ(fq["correction_jump_max_id"].is_null(), count < 2);
+    EXPECT_TRUE(fq["acceleration_out_mm"].is_null());
+    EXPECT_TRUE(fq["acceleration_in_mm"].is_null());
+    EXPECT_NE(fr.out.find("sequence of " + std::to_string(count) + " frame"), std::string::npos) << fr.out;
+    EXPECT_EQ(fr.out.find("acceleration"), std::string::npos) << fr.out;
+  }
   // Random draws are no sequence.
   expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +
                         " --random 2 --sequence --out " + dir + "/r");
