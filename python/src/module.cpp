@@ -461,6 +461,15 @@ py::dict cascade_detect(const PyCascade& c, const py::handle& z) {
   return d;
 }
 
+// An optional anchor argument: None -> an empty matrix, else one code [L] (1 x L).
+MatrixXfR optional_code(const py::handle& anchor, const PyPoseSpace& s) {
+  if (anchor.is_none()) return {};
+  bool batch = false;
+  MatrixXfR A = codes_from(anchor, "anchor", s.space->latent_dim(), batch);
+  if (batch) bad("anchor", "takes one code [L]");
+  return A;
+}
+
 ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle& z,
                           const ResolveOptions& o, const py::handle& anchor) {
   bool batch = false;
@@ -469,11 +478,7 @@ ResolveResult run_resolve(const PyPoseSpace& s, const PyNet& n, const py::handle
   if (n.net->latent_dim() != s.space->latent_dim())
     bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
                         " differs from the pose space's " + std::to_string(s.space->latent_dim()));
-  MatrixXfR A;
-  if (!anchor.is_none()) {
-    A = codes_from(anchor, "anchor", s.space->latent_dim(), batch);
-    if (batch) bad("anchor", "takes one code [L]");
-  }
+  const MatrixXfR A = optional_code(anchor, s);
   py::gil_scoped_release nogil;
   const Resolver resolver(*s.space, *n.net, s.exact_detector(), o);
   return resolver.solve(Z.data(), nullptr, A.size() > 0 ? A.data() : nullptr);
@@ -494,23 +499,19 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
     bad("detector", "latent size " + std::to_string(n.net->latent_dim()) +
                         " differs from the pose space's " + std::to_string(s.space->latent_dim()));
   const Vertices& input = in[0];
-  MatrixXfR A;
-  if (!anchor.is_none()) {
-    A = codes_from(anchor, "anchor", s.space->latent_dim(), batch);
-    if (batch) bad("anchor", "takes one code [L]");
-  }
+  const MatrixXfR A = optional_code(anchor, s);
   py::dict d;
   InputResponse ir;
   {
     py::gil_scoped_release nogil;
     const SelfCollisionDetector& exact = s.exact_detector();
     const ExactCheck input_check = exact_check(exact, input);
-    if (!input_check.colliding) {  // a free input is its own answer
+    const MatrixXfR Z = s.space->encode({input});
+    if (!input_check.colliding) {  // a free input is its own answer; z its code, as the CLI's chain
       ir.mesh = input, ir.certified = true, ir.detail = 1, ir.check = input_check;
       ir.result.solver_status = ir.solver_status = "free_start";
-      ir.result.Z = s.space->encode({input}).row(0).transpose();  // its code, as the CLI's chain
+      ir.result.Z = Z.row(0).transpose();
     } else {
-      const MatrixXfR Z = s.space->encode({input});
       const Resolver resolver(*s.space, *n.net, exact);
       ir = resolve_keeping_detail(resolver, *s.space, exact, input, Z.data(), max_rechecks,
                                   A.size() > 0 ? A.data() : nullptr);

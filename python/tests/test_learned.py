@@ -399,6 +399,7 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
         np.testing.assert_array_equal(_read_obj_vertices(seq / f"{q['id']}_out.obj"), a["mesh"])
         assert q["exact_checks"] == a["exact_checks"] and q["by_residual"] == a["by_residual"]
         prev = a["z"] if a["certified"] else None
+    assert any(q["given_anchor"] for q in seq_poses)  # the chain's anchor was used
     assert json.loads(p.stdout)["sequence"]["frames"] == len(cases)
     V = cases[0][0]
     # A collision-free input is its own answer.

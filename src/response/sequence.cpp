@@ -20,8 +20,10 @@ void SequenceMotion::add(const Vertices& in, const Vertices& out) {
   if (frames_ > 0 && in.rows() != in1_.rows())
     throw InvalidArgument("sequence: frame " + std::to_string(frames_) + " has " + std::to_string(in.rows()) +
                           " vertices, the earlier frames " + std::to_string(in1_.rows()));
-  corrections_.push_back(mean_norm(out - in));
-  if (frames_ >= 1) jumps_.push_back(mean_norm((out - in) - (out1_ - in1_)));
+  Vertices C = out - in;
+  corrections_.push_back(mean_norm(C));
+  if (frames_ >= 1) jumps_.push_back(mean_norm(C - c1_));
+  c1_ = std::move(C);
   if (frames_ >= 2) {
     acc_in_.push_back(mean_norm(in - 2 * in1_ + in2_));
     acc_out_.push_back(mean_norm(out - 2 * out1_ + out2_));

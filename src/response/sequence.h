@@ -42,6 +42,7 @@ class SequenceMotion {
  private:
   int frames_ = 0;
   Vertices in1_, in2_, out1_, out2_;  // frames t-1 and t-2
+  Vertices c1_;                       // out1_ - in1_
   std::vector<double> corrections_, jumps_, acc_in_, acc_out_;
 };
 
