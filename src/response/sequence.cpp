@@ -1,6 +1,9 @@
 #include "response/sequence.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <utility>
 
@@ -48,6 +51,79 @@ SequenceMotion::Summary SequenceMotion::summary() const {
   s.acceleration_in = mean(acc_in_);
   s.acceleration_out = mean(acc_out_);
   return s;
+}
+
+SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const std::vector<Vertices>& inputs,
+                                    const std::vector<Vertices>& answers, const std::vector<bool>& certified,
+                                    const SmoothOptions& options) {
+  const size_t T = inputs.size();
+  if (answers.size() != T || certified.size() != T)
+    throw InvalidArgument("smooth_corrections: " + std::to_string(T) + " inputs, " + std::to_string(answers.size()) +
+                          " answers and " + std::to_string(certified.size()) + " certified flags (expected one each per frame)");
+  if (!std::isfinite(options.sigma) || options.sigma <= 0)
+    throw InvalidArgument("smooth_corrections: sigma must be a finite number of frames > 0, got " +
+                          std::to_string(options.sigma));
+  if (options.passes < 1)
+    throw InvalidArgument("smooth_corrections: passes must be >= 1, got " + std::to_string(options.passes));
+  if (options.shares.empty()) throw InvalidArgument("smooth_corrections: no shares to try");
+  for (double a : options.shares)
+    if (!(a > 0 && a <= 1))
+      throw InvalidArgument("smooth_corrections: every share must be in (0, 1], got " + std::to_string(a));
+  const int nv = exact.num_vertices();
+  for (size_t t = 0; t < T; ++t)
+    if (inputs[t].rows() != nv || answers[t].rows() != nv)
+      throw InvalidArgument("smooth_corrections: frame " + std::to_string(t) + " has " +
+                            std::to_string(inputs[t].rows()) + " input and " + std::to_string(answers[t].rows()) +
+                            " answer vertices, expected " + std::to_string(nv) + " x 3");
+
+  const int r = int(std::ceil(3 * options.sigma));
+  std::vector<double> g(size_t(2 * r + 1));
+  for (int k = -r; k <= r; ++k) g[size_t(k + r)] = std::exp(-0.5 * (k / options.sigma) * (k / options.sigma));
+
+  std::vector<Vertices> C(T);
+  for (size_t t = 0; t < T; ++t) C[t] = answers[t] - inputs[t];
+  SmoothedSequence out;
+  out.exact_checks.assign(T, 0);
+  std::vector<char> accepted(T, 0);  // a change of frame t was certified in some pass
+  for (int pass = 0; pass < options.passes; ++pass) {
+    std::vector<Vertices> next(T);
+    tbb::parallel_for(size_t(0), T, [&](size_t t) {
+      next[t] = C[t];
+      if (!certified[t]) return;
+      const long lo = std::max(0L, long(t) - r), hi = std::min(long(T) - 1, long(t) + r);
+      Vertices S = Vertices::Zero(nv, 3);
+      double wsum = 0;
+      for (long u = lo; u <= hi; ++u) {
+        const double w = g[size_t(u - long(t) + r)];
+        S += w * C[size_t(u)];
+        wsum += w;
+      }
+      S /= wsum;
+      const Vertices D = S - C[t];
+      if (D.cwiseAbs().maxCoeff() == 0) return;
+      for (double a : options.shares) {
+        Vertices Ct = C[t] + a * D;
+        ++out.exact_checks[t];
+        if (!exact.collides(inputs[t] + Ct)) {
+          next[t] = std::move(Ct);
+          accepted[t] = 1;
+          return;
+        }
+      }
+    });
+    C = std::move(next);
+  }
+  out.answers.resize(T);
+  out.changed.assign(T, 0);
+  for (size_t t = 0; t < T; ++t) {
+    // The mesh checked is I_t + C_t, computed the same way here; a frame never changed keeps
+    // its answer as given (I_t + (A_t - I_t) may round away from A_t).
+    out.answers[t] = accepted[t] ? Vertices(inputs[t] + C[t]) : answers[t];
+    out.changed[t] = accepted[t] && (out.answers[t].array() != answers[t].array()).any();
+    out.frames_changed += out.changed[t];
+    out.total_checks += out.exact_checks[t];
+  }
+  return out;
 }
 
 }  // namespace lcol

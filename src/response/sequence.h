@@ -12,9 +12,13 @@
 //       the second difference: jitter the response adds shows as out > in.
 // SequenceMotion takes the frames one at a time (memory: the last two frames) and keeps the
 // per-frame figures.
+//
+// smooth_corrections (below) filters the corrections over the frames, keeping every answer
+// that was exactly free exactly free.
 #pragma once
 #include <vector>
 
+#include "collision/self_collision.h"
 #include "mesh/mesh.h"
 
 namespace lcol {
@@ -45,5 +49,43 @@ class SequenceMotion {
   Vertices c1_;                       // out1_ - in1_
   std::vector<double> corrections_, jumps_, acc_in_, acc_out_;
 };
+
+// Smoothing an animation's corrections over time (`resolve --sequence --smooth SIGMA`).
+//
+// The response answers each frame on its own: its correction C_t = A_t - I_t switches on in
+// the one frame where contact begins, off where it ends, and two colliding neighbours may be
+// corrected differently (jumps and the second differences above). One pass low-pass filters
+// the corrections and keeps each change only where the exact detector certifies it:
+//   S_t = sum_k g_k C_{t+k} / sum_k g_k over the frames t+k within r = ceil(3 sigma) of t
+//         (the window cut at the ends), g_k = exp(-k^2 / (2 sigma^2));
+//   every S_t from the corrections before the pass (so frames are independent within a pass,
+//   run in parallel, and the result does not depend on the thread count);
+//   an eligible frame (certified[t]) with S_t != C_t takes C_t + a (S_t - C_t) for the first
+//   share a of `shares` whose answer I_t + C is exactly free (SelfCollisionDetector::collides,
+//   one check each), else keeps C_t.
+// So an answer that was free stays free, and an uncertified answer (certified[t] false) is
+// left as it is (its correction still enters its neighbours' averages). A free frame near a
+// corrected one takes part of its correction where that stays free: the correction eases in
+// before contact and out after it, and the answer then differs from the input by that part.
+struct SmoothOptions {
+  double sigma = 1.0;                         // frames; finite, > 0
+  int passes = 3;                             // >= 1
+  std::vector<double> shares = {1.0, 0.5, 0.25};  // each in (0, 1], tried in order; not empty
+};
+
+struct SmoothedSequence {
+  std::vector<Vertices> answers;  // T frames (#V x 3): I_t + C_t after the passes
+  std::vector<char> changed;      // T: answers[t] differs from the answer given
+  std::vector<int> exact_checks;  // T: exact checks made for frame t over all passes
+  int frames_changed = 0;
+  long long total_checks = 0;
+};
+
+// inputs, answers: T frames each (#V x 3, one topology: exact's); certified: T flags, true
+// where answers[t] is exactly free (a free input answered by itself included). Throws
+// InvalidArgument on different frame counts or vertex counts, or options out of range.
+SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const std::vector<Vertices>& inputs,
+                                    const std::vector<Vertices>& answers, const std::vector<bool>& certified,
+                                    const SmoothOptions& options = {});
 
 }  // namespace lcol

@@ -1,9 +1,16 @@
 // SequenceMotion (response/sequence.h) on small hand-made frames with known figures: a
 // correction that stays put jumps 0, one switching on jumps by its size, uniform motion has
 // no acceleration and a jittered answer does; the summary picks the largest jump's frame.
+// smooth_corrections on a square sheet and a vertical card that dips through it in one
+// frame: the filter's values by hand where every change is free, the colliding frame's own
+// correction kept where the filtered one would not separate the two, every answer free by
+// the brute-force triangle test, and the same answers on one thread and on two.
 #include "response/sequence.h"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
 
 #include "mesh/errors.h"
 
@@ -65,6 +72,154 @@ TEST(SequenceMotion, FramesOfAnotherSizeAreRefused) {
   m.add(square(0), square(0));
   EXPECT_THROW(m.add(Vertices::Zero(5, 3), Vertices::Zero(5, 3)), InvalidArgument);
   EXPECT_EQ(m.frames(), 1);
+}
+
+// A unit sheet at z = 0 (vertices 0-3) and a vertical card (vertices 4-7) centred at height h
+// over the sheet's middle, half a unit tall: it crosses the sheet for |h| < 0.5.
+Faces sheet_and_card_faces() {
+  Faces F(4, 3);
+  F << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7;
+  return F;
+}
+Vertices sheet_and_card(double h) {
+  Vertices V(8, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0,  //
+      0.25, 0.5, h - 0.5, 0.75, 0.5, h - 0.5, 0.75, 0.5, h + 0.5, 0.25, 0.5, h + 0.5;
+  return V;
+}
+bool free_by_brute_force(const Vertices& V) {
+  return !brute_force_self_collisions(V, sheet_and_card_faces()).colliding();
+}
+
+// Frames 0-6: the card at h = 1.5 except frame 3, where it dips to 0.3 through the sheet; the
+// answer of frame 3 lifts the card by 0.3 (bottom at 0.1), the others are their inputs.
+struct Dip {
+  std::vector<Vertices> in, out;
+  std::vector<bool> certified = std::vector<bool>(7, true);
+  Vertices lift = Vertices::Zero(8, 3);
+  Dip() {
+    for (int r = 4; r < 8; ++r) lift(r, 2) = 0.3;
+    for (int t = 0; t < 7; ++t) {
+      in.push_back(sheet_and_card(t == 3 ? 0.3 : 1.5));
+      out.push_back(t == 3 ? Vertices(in.back() + lift) : in.back());
+    }
+  }
+};
+
+TEST(SmoothCorrections, FiltersTheCorrectionsWhereTheChangeIsFree) {
+  const Dip d;
+  const SelfCollisionDetector exact(sheet_and_card_faces(), d.in[0]);
+  ASSERT_TRUE(exact.collides(d.in[3]));
+  ASSERT_FALSE(exact.collides(d.out[3]));
+  SmoothOptions o;
+  o.sigma = 1.0, o.passes = 1, o.shares = {1.0};
+  const SmoothedSequence s = smooth_corrections(exact, d.in, d.out, d.certified, o);
+  ASSERT_EQ(s.answers.size(), 7u);
+  // The window is 3 frames either side, cut at the ends: frame t's weight sum is over
+  // max(0, t-3) .. min(6, t+3).
+  const auto g = [](int k) { return std::exp(-0.5 * k * k); };
+  for (int t = 0; t < 7; ++t) {
+    if (t == 3) continue;
+    double wsum = 0;
+    for (int u = std::max(0, t - 3); u <= std::min(6, t + 3); ++u) wsum += g(u - t);
+    const Vertices want = d.in[size_t(t)] + g(t - 3) / wsum * d.lift;
+    EXPECT_LT((s.answers[size_t(t)] - want).cwiseAbs().maxCoeff(), 1e-15) << "frame " << t;
+    EXPECT_TRUE(s.changed[size_t(t)]);
+    EXPECT_EQ(s.exact_checks[size_t(t)], 1);
+  }
+  // Frame 3's filtered lift (0.3 / 2.5) leaves the card through the sheet: its own correction
+  // stays, bit for bit.
+  EXPECT_FALSE(s.changed[3]);
+  EXPECT_EQ(s.exact_checks[3], 1);
+  EXPECT_TRUE((s.answers[3].array() == d.out[3].array()).all());
+  EXPECT_EQ(s.frames_changed, 6);
+  EXPECT_EQ(s.total_checks, 7);
+  for (const Vertices& A : s.answers) EXPECT_TRUE(free_by_brute_force(A));
+}
+
+TEST(SmoothCorrections, EveryAnswerStaysFreeAndUncertifiedFramesStayAsTheyWere) {
+  Dip d;
+  const SelfCollisionDetector exact(sheet_and_card_faces(), d.in[0]);
+  // One pass with the default shares 1, 1/2, 1/4: frame 3's filtered lift 0.3 / w (w = the
+  // window's weight sum, 0.12) leaves the card through the sheet; half the way there keeps
+  // its bottom 0.0099 above it.
+  SmoothOptions one;
+  one.passes = 1;
+  const SmoothedSequence p = smooth_corrections(exact, d.in, d.out, d.certified, one);
+  const double w = 1 + 2 * (std::exp(-0.5) + std::exp(-2.0) + std::exp(-4.5));
+  EXPECT_EQ(p.exact_checks[3], 2);
+  EXPECT_TRUE(p.changed[3]);
+  EXPECT_NEAR(p.answers[3](4, 2) - d.in[3](4, 2), 0.3 + 0.5 * (0.3 / w - 0.3), 1e-15);
+  // Defaults (sigma 1, 3 passes).
+  const SmoothedSequence s = smooth_corrections(exact, d.in, d.out, d.certified);
+  for (size_t t = 0; t < 7; ++t) EXPECT_TRUE(free_by_brute_force(s.answers[t])) << "frame " << t;
+  // The ease: the lift falls off with the distance from frame 3, symmetrically.
+  const auto lift_of = [&](size_t t) { return s.answers[t](4, 2) - d.in[t](4, 2); };
+  EXPECT_GT(lift_of(3), lift_of(2));
+  EXPECT_GT(lift_of(2), lift_of(1));
+  EXPECT_GT(lift_of(1), lift_of(0));
+  EXPECT_GT(lift_of(0), 0.0);
+  EXPECT_NEAR(lift_of(2), lift_of(4), 1e-15);
+  EXPECT_NEAR(lift_of(0), lift_of(6), 1e-15);
+  // Frame 3 uncertified (its answer: the colliding input): left unchanged and unchecked;
+  // its correction (0) enters its neighbours' averages, which then stay 0.
+  d.out[3] = d.in[3];
+  d.certified[3] = false;
+  const SmoothedSequence u = smooth_corrections(exact, d.in, d.out, d.certified);
+  EXPECT_EQ(u.frames_changed, 0);
+  EXPECT_EQ(u.total_checks, 0);
+  for (size_t t = 0; t < 7; ++t) EXPECT_TRUE((u.answers[t].array() == d.out[t].array()).all());
+}
+
+TEST(SmoothCorrections, OneThreadAndTwoGiveTheSameAnswers) {
+  Dip d;
+  // Two dips, so that the windows overlap and later passes see changed neighbours.
+  d.in.push_back(sheet_and_card(0.2));
+  d.out.push_back(d.in.back() + d.lift + d.lift);
+  d.certified.push_back(true);
+  const SelfCollisionDetector exact(sheet_and_card_faces(), d.in[0]);
+  SmoothOptions o;
+  o.passes = 4;
+  SmoothedSequence one, two;
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+    one = smooth_corrections(exact, d.in, d.out, d.certified, o);
+  }
+  {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+    two = smooth_corrections(exact, d.in, d.out, d.certified, o);
+  }
+  ASSERT_EQ(one.answers.size(), 8u);
+  for (size_t t = 0; t < 8; ++t) {
+    EXPECT_TRUE((one.answers[t].array() == two.answers[t].array()).all()) << "frame " << t;
+    EXPECT_TRUE(free_by_brute_force(one.answers[t]));
+  }
+  EXPECT_EQ(one.exact_checks, two.exact_checks);
+}
+
+TEST(SmoothCorrections, BadArgumentsAreRefused) {
+  const Dip d;
+  const SelfCollisionDetector exact(sheet_and_card_faces(), d.in[0]);
+  std::vector<bool> six(6, true);
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, six), InvalidArgument);
+  for (double sigma : {0.0, -1.0, std::nan("")}) {
+    SmoothOptions o;
+    o.sigma = sigma;
+    EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  }
+  SmoothOptions o;
+  o.passes = 0;
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  o = {};
+  o.shares = {1.0, 0.0};
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  o.shares = {};
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  std::vector<Vertices> small = d.out;
+  small[5] = Vertices::Zero(4, 3);
+  EXPECT_THROW(smooth_corrections(exact, d.in, small, d.certified), InvalidArgument);
+  // No frames: nothing to do.
+  EXPECT_TRUE(smooth_corrections(exact, {}, {}, {}).answers.empty());
 }
 
 }  // namespace
