@@ -65,6 +65,8 @@ struct ResolveCli {
   bool json = false;
   bool keep_detail = false;  // --keep-detail (with --input)
   bool sequence = false;     // --sequence: the starts are the frames of one animation, in order
+  double smooth = 0;         // --smooth SIGMA (frames; 0: off): smooth_corrections after the frames
+  int smooth_passes = 10;    // --smooth-passes
   int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
 };
 
@@ -254,6 +256,10 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
   Eigen::VectorXf previous;
   SequenceMotion motion;
   long long given_anchors = 0;
+  // --smooth: every frame's written meshes and whether its answer is exactly free.
+  const bool smoothing = c.sequence && c.smooth > 0;
+  std::vector<Vertices> frames_in, frames_out;
+  std::vector<bool> frames_free;
   Progress prog("resolve " + d.label, (long long)starts.size(), "poses");
   for (const Start& s : starts) {
     const float* anchor = c.sequence && previous.size() > 0 ? previous.data() : nullptr;
@@ -342,6 +348,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     if (c.sequence) {
       motion.add(before, after);
       given_anchors += r.given_anchor;
+      if (smoothing) frames_in.push_back(before), frames_out.push_back(after), frames_free.push_back(certified_out);
       // An uncertified answer is no anchor; a free frame's code is (its decode is checked).
       if (certified_out) previous = r.Z;
       else previous.resize(0);
@@ -366,6 +373,32 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     prog.draw();
   }
   prog.finish();
+  // --smooth (response/sequence.h): the corrections filtered over the frames where the exact
+  // detector certifies it; the frames changed get their _out.obj again.
+  std::optional<SmoothedSequence> smoothed;
+  SequenceMotion motion_smoothed;
+  double smooth_ms = 0;
+  if (smoothing) {
+    const auto t0 = std::chrono::steady_clock::now();
+    SmoothOptions so;
+    so.sigma = c.smooth;
+    so.passes = c.smooth_passes;
+    smoothed = smooth_corrections(exact, frames_in, frames_out, frames_free, so);
+    smooth_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    for (size_t t = 0; t < starts.size(); ++t) {
+      const Vertices& A = smoothed->answers[t];
+      nlohmann::ordered_json& p = poses[t];
+      p["smoothed"] = bool(smoothed->changed[t]);
+      p["exact_checks"] = p["exact_checks"].get<int>() + smoothed->exact_checks[t];
+      if (smoothed->changed[t]) {
+        write_obj((fs::path(dir) / (starts[t].id + "_out.obj")).string(), A, space.faces());
+        drift[t] = c.unit_mm * mean_displacement(frames_in[t], A);
+        p["drift_mm"] = drift[t];
+      }
+      motion_smoothed.add(frames_in[t], A);
+    }
+  }
+  const SequenceMotion& motion_out = smoothed ? motion_smoothed : motion;
   const double n = double(starts.size());
   long long outside = 0;
   for (const Start& s : starts) outside += s.box_excess > 0;
@@ -430,7 +463,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     // response/sequence.h: the correction's change between frames and the second differences
     // of the written meshes (<id>_in.obj, <id>_out.obj), in mm.
     // A figure with no frame to be taken over (jumps: 2 frames or more; accelerations: 3) is null.
-    const SequenceMotion::Summary m = motion.summary();
+    const SequenceMotion::Summary m = motion_out.summary();
     const auto mm = [&](double v, int need) {
       return m.frames >= need ? nlohmann::ordered_json(c.unit_mm * v) : nlohmann::ordered_json(nullptr);
     };
@@ -444,26 +477,45 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
                                                          : nlohmann::ordered_json(nullptr)},
         {"acceleration_in_mm", mm(m.acceleration_in, 3)},
         {"acceleration_out_mm", mm(m.acceleration_out, 3)}};
+    if (smoothed) {
+      const SequenceMotion::Summary u = motion.summary();
+      sum["sequence"]["smooth"] = {{"sigma_frames", c.smooth},
+                                   {"passes", c.smooth_passes},
+                                   {"frames_changed", smoothed->frames_changed},
+                                   {"exact_checks", smoothed->total_checks},
+                                   {"ms", smooth_ms},
+                                   {"correction_jump_mm_unsmoothed", mm(u.jump_mean, 2)},
+                                   {"correction_jump_mm_max_unsmoothed", mm(u.jump_max, 2)},
+                                   {"acceleration_out_mm_unsmoothed", mm(u.acceleration_out, 3)}};
+    }
   }
   write_json((fs::path(dir) / "poses.json").string(), poses);
   write_json((fs::path(dir) / "summary.json").string(), sum);
   std::error_code ec;
   fs::remove(fs::path(dir) / kPendingIndex, ec);
-  if (c.sequence && motion.frames() > 0) {
-    // Per frame: the correction's size and its change from the frame before (mm).
+  if (c.sequence && motion_out.frames() > 0) {
+    // Per frame: the correction's size and its change from the frame before (mm); with
+    // --smooth also the correction before smoothing.
     LineSeries size{"correction |out - in| (mean over the vertices)", "#4a7bd0", {}, {}};
     LineSeries jump{"its change from the previous frame", "#d0704a", {}, {}};
-    for (int t = 0; t < motion.frames(); ++t) {
+    LineSeries raw{"the correction before --smooth", "#9a9a9a", {}, {}};
+    for (int t = 0; t < motion_out.frames(); ++t) {
       size.x.push_back(t);
-      size.y.push_back(c.unit_mm * motion.corrections()[size_t(t)]);
-      if (t > 0) jump.x.push_back(t), jump.y.push_back(c.unit_mm * motion.jumps()[size_t(t) - 1]);
+      size.y.push_back(c.unit_mm * motion_out.corrections()[size_t(t)]);
+      raw.x.push_back(t);
+      raw.y.push_back(c.unit_mm * motion.corrections()[size_t(t)]);
+      if (t > 0) jump.x.push_back(t), jump.y.push_back(c.unit_mm * motion_out.jumps()[size_t(t) - 1]);
     }
     jump.dashed = true;
+    raw.dashed = true;
     LinePlotOptions po;
-    po.title = "The response along the sequence (" + std::to_string(motion.frames()) + " frames)";
+    po.title = "The response along the sequence (" + std::to_string(motion_out.frames()) + " frames" +
+               (smoothed ? ", smoothed" : "") + ")";
     po.xlabel = "frame";
     po.ylabel = "mm";
-    write_text_atomic((fs::path(dir) / "fig_sequence.svg").string(), line_plot_svg({size, jump}, po));
+    std::vector<LineSeries> series = {size, jump};
+    if (smoothed) series.push_back(raw);
+    write_text_atomic((fs::path(dir) / "fig_sequence.svg").string(), line_plot_svg(series, po));
   }
   // The paper's Figures 4 and 5: iterations x time per solve, relative energy change.
   if (!iters.empty()) {
@@ -515,6 +567,16 @@ void print_summary(const nlohmann::ordered_json& sum, const std::string& dir) {
                     q["acceleration_out_mm"].get<double>(), q["acceleration_in_mm"].get<double>());
       line += buf;
     }
+    if (q.contains("smooth")) {
+      const auto& m = q["smooth"];
+      std::snprintf(buf, sizeof buf, "; --smooth changed %d frame%s", m["frames_changed"].get<int>(),
+                    m["frames_changed"].get<int>() == 1 ? "" : "s");
+      line += buf;
+      if (!m["correction_jump_mm_unsmoothed"].is_null()) {
+        std::snprintf(buf, sizeof buf, " (change per frame %.3g mm before)", m["correction_jump_mm_unsmoothed"].get<double>());
+        line += buf;
+      }
+    }
     std::printf("%s\n", line.c_str());
   }
 }
@@ -543,6 +605,8 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: --keep-detail needs --input (a code has no mesh of its own to keep the detail of)");
   if (c.sequence && c.random > 0)
     throw InvalidArgument("resolve: --sequence needs the frames of an animation (--input or --latent), not --random draws");
+  if (c.smooth > 0 && !c.sequence)
+    throw InvalidArgument("resolve: --smooth needs --sequence (it filters the corrections of an animation's frames)");
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
   std::map<std::pair<dev_t, ino_t>, std::string> input_nodes;  // each input file once, by inode
@@ -831,6 +895,21 @@ void register_response(CLI::App& app) {
               "(mean over frames of the mean vertex |C_t - C_t-1|; _median, _max, correction_jump_max_id), "
               "acceleration_in_mm / _out_mm (mean vertex |X_t+1 - 2 X_t + X_t-1|), given_anchor_rate; "
               "fig_sequence.svg plots |C| and its change per frame");
+  r->add_option("--smooth", c->smooth,
+                "with --sequence: after the frames, filter the corrections C = out - in over time with a "
+                "Gaussian window of SIGMA frames (3 SIGMA either side) and keep each frame's change only "
+                "where the exact detector finds the answer free (the full change, else 1/2, else 1/4 of it, "
+                "else none; one check each), --smooth-passes times. Every answer that was free stays free, "
+                "an uncertified one is left as it is, and a free frame next to a corrected one may take "
+                "part of its correction (it eases in before contact and out after it). Changed frames get "
+                "a new _out.obj and drift_mm, poses.json \"smoothed\"; summary.json \"sequence\" figures "
+                "are of the smoothed answers, \"sequence\".\"smooth\" has the figures before. Holds every "
+                "frame's two meshes in memory. 0: off")
+      ->capture_default_str()
+      ->check(cli::non_negative_number());
+  r->add_option("--smooth-passes", c->smooth_passes, "with --smooth: filter passes")
+      ->capture_default_str()
+      ->check(cli::integer_from_to(1, 100));
   r->add_option("--detail-rechecks", c->detail_rechecks,
                 "with --keep-detail: release rounds of the plain answer (each releases the vertices "
                 "around what still collides and checks again; none left: the decoded answer)")

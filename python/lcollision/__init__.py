@@ -20,6 +20,7 @@ Learned side (model folders written by ``lcollision train-embedding`` / ``train-
     r = lcollision.resolve(space, net, z.detach())   # certified collision response
     a = lcollision.keep_input_detail(space, net, V)   # resolve --input V --keep-detail
     a["mesh"]                                        # the mesh V itself, moved by the response
+    s = lcollision.smooth_corrections(det, I, A, ok)  # resolve --sequence --smooth 1 (frames [T, #V, 3])
 
 Arrays: vertices float64 C-contiguous [#V, 3] or [B, #V, 3]; faces integer [F, 3];
 codes float32 (float64 is converted) [L] or [B, L]. Bad arguments raise ValueError naming
@@ -37,6 +38,7 @@ from ._lcollision import (  # noqa: F401
     load_family,
     read_mesh,
     set_threads,
+    smooth_corrections,
 )
 from . import _lcollision
 
@@ -54,6 +56,7 @@ __all__ = [
     "read_mesh",
     "resolve",
     "set_threads",
+    "smooth_corrections",
 ]
 
 

@@ -35,6 +35,7 @@
 #include "response/exact.h"
 #include "response/keep_detail.h"
 #include "response/resolve.h"
+#include "response/sequence.h"
 
 namespace py = pybind11;
 using namespace lcol;
@@ -530,6 +531,42 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
   return d;
 }
 
+// resolve --sequence --smooth for Python (response/sequence.h: smooth_corrections).
+py::dict smooth(PyDetector& d, const py::handle& inputs, const py::handle& answers, const py::handle& certified,
+                double sigma, int passes) {
+  bool b1 = false, b2 = false;
+  const std::vector<Vertices> in = poses_for(d, inputs, b1);
+  if (!b1) bad("inputs", "takes the frames [T, #V, 3]");
+  const std::vector<Vertices> out = vertices_from(as_array(answers, "answers"), "answers", b2, d.nv);
+  if (!b2 || out.size() != in.size())
+    bad("answers", "must be [T, #V, 3] with the inputs' T = " + std::to_string(in.size()) + ", got " +
+                       shape_str(as_array(answers, "answers")));
+  const py::array c = as_array(certified, "certified");
+  if (!c.dtype().is(py::dtype::of<bool>()) || c.ndim() != 1 || size_t(c.shape(0)) != in.size())
+    bad("certified", "must be a bool array [T] with T = " + std::to_string(in.size()) + ", got " +
+                         std::string(py::str(c.dtype())) + " " + shape_str(c));
+  std::vector<bool> free(in.size());
+  const py::array_t<bool> cb = py::reinterpret_borrow<py::array_t<bool>>(c);
+  for (size_t t = 0; t < in.size(); ++t) free[t] = cb.at(py::ssize_t(t));
+  SmoothOptions o;
+  o.sigma = sigma;
+  o.passes = passes;
+  SmoothedSequence r;
+  {
+    py::gil_scoped_release nogil;
+    r = smooth_corrections(d.get(in[0]), in, out, free, o);
+  }
+  py::dict res;
+  res["answers"] = vertices_to_numpy(r.answers, d.nv);
+  py::array_t<bool> changed(py::ssize_t(r.changed.size()));
+  py::array_t<int> checks(py::ssize_t(r.changed.size()));
+  for (size_t t = 0; t < r.changed.size(); ++t)
+    changed.mutable_data()[t] = r.changed[t] != 0, checks.mutable_data()[t] = r.exact_checks[t];
+  res["changed"] = changed;
+  res["exact_checks"] = checks;
+  return res;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_lcollision, m) {
@@ -782,6 +819,14 @@ PYBIND11_MODULE(_lcollision, m) {
       py::arg("algorithm") = "slsqp", py::arg("keep_in_box") = true, py::arg("exact_fallback") = true,
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
       py::arg("push_fallback") = true, py::arg("anchor") = py::none());
+  m.def("smooth_corrections", &smooth, py::arg("detector"), py::arg("inputs"), py::arg("answers"),
+        py::arg("certified"), py::arg("sigma") = 1.0, py::arg("passes") = 10,
+        "The CLI's resolve --sequence --smooth SIGMA on an animation's frames: the corrections\n"
+        "answers - inputs filtered over the frames with a Gaussian window of sigma frames, each frame's\n"
+        "change kept only where detector (a SelfCollisionDetector) finds the answer free (the full\n"
+        "change, else 1/2, else 1/4), passes times. inputs, answers: float64 [T, #V, 3]; certified:\n"
+        "bool [T], True where answers[t] is exactly free (a frame with False is left as it is).\n"
+        "Returns a dict: answers float64 [T, #V, 3], changed bool [T], exact_checks int32 [T].");
   m.def("keep_input_detail", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& v,
                                                int max_rechecks, const py::object& anchor) {
         check_same_model(s, n);

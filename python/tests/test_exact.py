@@ -214,3 +214,54 @@ def test_io_errors(tmp_path):
         lcollision.read_mesh(str(bad) + "\0.txt")
     with pytest.raises(ValueError, match="folder: contains a NUL byte"):
         lcollision.load_family(str(tmp_path) + "\0x")
+
+
+# A unit sheet at z = 0 and a vertical card over its middle centred at height h, half a unit
+# tall: they cross for |h| < 0.5 (the C++ test's scene, tests/response/test_sequence.cpp).
+def sheet_and_card(h):
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                  [0.25, 0.5, h - 0.5], [0.75, 0.5, h - 0.5], [0.75, 0.5, h + 0.5], [0.25, 0.5, h + 0.5]],
+                 dtype=np.float64)
+    F = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], dtype=np.int32)
+    return V, F
+
+
+def test_smooth_corrections_known_values_and_errors():
+    frames = [sheet_and_card(0.3 if t == 3 else 1.5)[0] for t in range(7)]
+    F = sheet_and_card(0)[1]
+    I = np.stack(frames)
+    A = I.copy()
+    A[3, 4:, 2] += 0.3  # frame 3's answer lifts the card clear of the sheet
+    ok = np.ones(7, dtype=bool)
+    det = lcollision.SelfCollisionDetector(F, I[0])
+    assert det.collides(I[3]) and not det.collides(A[3])
+    s = lcollision.smooth_corrections(det, I, A, ok, sigma=1.0, passes=1)
+    assert s["answers"].shape == (7, 8, 3) and s["changed"].dtype == bool
+    # One pass: frame t != 3 takes g(t-3) / (its window's weight sum) of the lift, frame 3
+    # half the way from its lift to the filtered 0.3 / w (the full way collides).
+    g = lambda k: np.exp(-0.5 * k * k)
+    for t in range(7):
+        w = sum(g(u - t) for u in range(max(0, t - 3), min(6, t + 3) + 1))
+        lift = 0.3 + 0.5 * (0.3 / w - 0.3) if t == 3 else 0.3 * g(t - 3) / w
+        np.testing.assert_allclose(s["answers"][t, 4:, 2] - I[t, 4:, 2], lift, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(s["answers"][t, :4], I[t, :4])  # the sheet is not moved
+    assert s["changed"].all()
+    assert s["exact_checks"].tolist() == [1, 1, 1, 2, 1, 1, 1]
+    assert not det.collides(s["answers"]).any()
+    # An uncertified frame is left as it is.
+    ok[3] = False
+    u = lcollision.smooth_corrections(det, I, A, ok)
+    np.testing.assert_array_equal(u["answers"][3], A[3])
+    assert not u["changed"][3] and u["exact_checks"][3] == 0
+    with pytest.raises(ValueError, match="certified"):
+        lcollision.smooth_corrections(det, I, A, np.ones(6, dtype=bool))
+    with pytest.raises(ValueError, match="certified"):
+        lcollision.smooth_corrections(det, I, A, np.ones(7))
+    with pytest.raises(ValueError, match="answers"):
+        lcollision.smooth_corrections(det, I, A[:5], np.ones(7, dtype=bool))
+    with pytest.raises(ValueError, match="inputs"):
+        lcollision.smooth_corrections(det, I[0], A, np.ones(7, dtype=bool))
+    with pytest.raises(ValueError, match="sigma"):
+        lcollision.smooth_corrections(det, I, A, np.ones(7, dtype=bool), sigma=0)
+    with pytest.raises(ValueError, match="passes"):
+        lcollision.smooth_corrections(det, I, A, np.ones(7, dtype=bool), passes=0)

@@ -69,7 +69,7 @@ class SequenceMotion {
 // before contact and out after it, and the answer then differs from the input by that part.
 struct SmoothOptions {
   double sigma = 1.0;                         // frames; finite, > 0
-  int passes = 3;                             // >= 1
+  int passes = 10;                            // >= 1
   std::vector<double> shares = {1.0, 0.5, 0.25};  // each in (0, 1], tried in order; not empty
 };
 

@@ -1408,7 +1408,7 @@ TEST(Cli, ResolveKeepDetailMovesTheInputByTheResponse) {
 // chain (Resolver::solve(z_t, nullptr, Z_{t-1})) mesh for mesh, poses.json says which frames
 // used the given anchor, and summary.json's "sequence" figures are SequenceMotion's of the
 // meshes written. Rounds that cannot succeed (one evaluation) make every colliding frame
-// fall back.
+// fall back. With --smooth the answers are smooth_corrections' of those meshes.
 TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
   const World& w = world();
   const std::string dir = temp("cli_sequence");
@@ -1501,6 +1501,55 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
     EXPECT_TRUE(fq["acceleration_in_mm"].is_null());
     EXPECT_NE(fr.out.find("sequence of " + std::to_string(count) + " frame"), std::string::npos) << fr.out;
     EXPECT_EQ(fr.out.find("acceleration"), std::string::npos) << fr.out;
+  }
+  // --smooth: the library's filter (response/sequence.h) of the meshes the plain --sequence run
+  // wrote, every answer free by brute force; poses.json and summary.json of the smoothed
+  // answers, the figures before smoothing those of the run above.
+  {
+    const test::BoundedResult sr = test::run_cli_bounded(base + " --sequence --smooth 1 --out " + dir + "/smooth");
+    ASSERT_EQ(sr.status, 0) << sr.out << sr.err;
+    std::vector<Vertices> ins, outs;
+    for (size_t t = 0; t < frames.size(); ++t) {
+      ins.push_back(read_mesh(dir + "/seq/" + std::to_string(t) + "_in.obj").V);
+      outs.push_back(read_mesh(dir + "/seq/" + std::to_string(t) + "_out.obj").V);
+    }
+    const SmoothedSequence want = smooth_corrections(*w.exact, ins, outs, std::vector<bool>(frames.size(), true));
+    ASSERT_GE(want.frames_changed, 1);
+    const nlohmann::json sp = read_json(dir + "/smooth/poses.json");
+    SequenceMotion smoothed;
+    for (size_t t = 0; t < frames.size(); ++t) {
+      SCOPED_TRACE(t);
+      const Vertices out = read_mesh(dir + "/smooth/" + std::to_string(t) + "_out.obj").V;
+      EXPECT_EQ(out, want.answers[t]);
+      EXPECT_EQ(test::brute_force_pairs(out, w.space->faces()), 0);
+      EXPECT_EQ(sp[t]["smoothed"].get<bool>(), bool(want.changed[t]));
+      EXPECT_EQ(sp[t]["exact_checks"].get<int>(), poses[t]["exact_checks"].get<int>() + want.exact_checks[t]);
+      EXPECT_NEAR(sp[t]["drift_mm"].get<double>(), 1000 * mean_displacement(ins[t], out), 1e-9);
+      EXPECT_TRUE(sp[t]["certified"].get<bool>());
+      smoothed.add(ins[t], out);
+    }
+    const nlohmann::json ss = nlohmann::json::parse(sr.out);
+    const nlohmann::json& sq = ss["sequence"];
+    EXPECT_NEAR(sq["correction_jump_mm"].get<double>(), 1000 * smoothed.summary().jump_mean, 1e-9);
+    EXPECT_NEAR(sq["acceleration_out_mm"].get<double>(), 1000 * smoothed.summary().acceleration_out, 1e-9);
+    EXPECT_EQ(sq["smooth"]["frames_changed"], want.frames_changed);
+    EXPECT_EQ(sq["smooth"]["exact_checks"], want.total_checks);
+    EXPECT_EQ(sq["smooth"]["passes"], 10);
+    EXPECT_DOUBLE_EQ(sq["smooth"]["correction_jump_mm_unsmoothed"].get<double>(), q["correction_jump_mm"].get<double>());
+    EXPECT_DOUBLE_EQ(sq["smooth"]["acceleration_out_mm_unsmoothed"].get<double>(), q["acceleration_out_mm"].get<double>());
+    double total = 0;
+    for (size_t t = 0; t < frames.size(); ++t) total += sp[t]["drift_mm"].get<double>();
+    EXPECT_NEAR(ss["drift_mm"].get<double>(), total / double(frames.size()), 1e-9);
+    // The figure gets the correction before smoothing as a third series.
+    std::ifstream sv(dir + "/smooth/fig_sequence.svg");
+    const std::string svg3((std::istreambuf_iterator<char>(sv)), {});
+    size_t m3 = 0;
+    for (size_t at = svg3.find("class=\"pt\""); at != std::string::npos; at = svg3.find("class=\"pt\"", at + 1)) ++m3;
+    EXPECT_EQ(m3, 3 * frames.size() - 1);
+    // Only with --sequence, and SIGMA >= 0.
+    expect_one_line_error(base + " --smooth 1 --out " + dir + "/r");
+    expect_one_line_error(base + " --sequence --smooth -1 --out " + dir + "/r");
+    expect_one_line_error(base + " --sequence --smooth 1 --smooth-passes 0 --out " + dir + "/r");
   }
   // Random draws are no sequence.
   expect_one_line_error("resolve --model " + w.model_dir + " --detector " + w.detector_path +

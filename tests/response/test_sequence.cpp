@@ -150,7 +150,7 @@ TEST(SmoothCorrections, EveryAnswerStaysFreeAndUncertifiedFramesStayAsTheyWere) 
   EXPECT_EQ(p.exact_checks[3], 2);
   EXPECT_TRUE(p.changed[3]);
   EXPECT_NEAR(p.answers[3](4, 2) - d.in[3](4, 2), 0.3 + 0.5 * (0.3 / w - 0.3), 1e-15);
-  // Defaults (sigma 1, 3 passes).
+  // Defaults (sigma 1, 10 passes).
   const SmoothedSequence s = smooth_corrections(exact, d.in, d.out, d.certified);
   for (size_t t = 0; t < 7; ++t) EXPECT_TRUE(free_by_brute_force(s.answers[t])) << "frame " << t;
   // The ease: the lift falls off with the distance from frame 3, symmetrically.
