@@ -20,7 +20,8 @@ The collision probability is the noisy OR of the type probabilities (types seen 
 unmasked small MLP for --arch masked). Loss: BCE on the collision bit + W x mean BCE of the
 types. Same recipe as the other prototypes (AdamW 1e-3, decay 0.1, cosine to 1%, batch 64, a
 seeded 70% of the training file, --train-share). Prints test accuracy / fp / fn every 5 epochs.
-Regularisers of the trunk (session 16): --dropout P after each hidden layer, --input-noise S
+--fourier N appends random Fourier features of the normalised codes (session 31; B seeded,
+std --fourier-scale). Regularisers of the trunk (session 16): --dropout P after each hidden layer, --input-noise S
 (Gaussian noise of std S added to the normalised codes of each batch), --ema D (the test
 reports use an exponential moving average of the weights with decay D per step).
 
@@ -130,6 +131,9 @@ def main():
     ap.add_argument("--dropout", type=float, default=0.0)
     ap.add_argument("--input-noise", type=float, default=0.0)
     ap.add_argument("--ema", type=float, default=0.0)
+    ap.add_argument("--fourier", type=int, default=0,
+                    help="append N random Fourier features sin/cos(X B) of the normalised codes (session 31)")
+    ap.add_argument("--fourier-scale", type=float, default=1.0, help="std of B's entries")
     a = ap.parse_args()
     torch.set_num_threads(1)
     lcollision.set_threads(1)
@@ -153,6 +157,11 @@ def main():
           flush=True)
 
     Xtr, Xte = (Ztr - mu) / sd, (Zte - mu) / sd
+    if a.fourier > 0:
+        B = np.random.default_rng(1).normal(0, a.fourier_scale, (Xtr.shape[1], a.fourier))
+        Xtr, Xte = ([X, np.sin(X @ B), np.cos(X @ B)] for X in (Xtr, Xte))
+        Xtr, Xte = np.concatenate(Xtr, 1), np.concatenate(Xte, 1)
+        mask = np.concatenate([mask, np.ones((K, 2 * a.fourier), bool)], 1)
     if a.inputs == "zdist":
         t0 = time.time()
         keys = farthest_points(np.asarray(space.reference), a.keys)

@@ -76,7 +76,8 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
                             std::to_string(inputs[t].rows()) + " input and " + std::to_string(answers[t].rows()) +
                             " answer vertices, expected " + std::to_string(nv) + " x 3");
 
-  const int r = int(std::ceil(3 * options.sigma));
+  // The window's half width, at most the frames there are (a wider one adds nothing).
+  const int r = int(std::min(std::ceil(3 * options.sigma), double(std::max<size_t>(T, 1))));
   std::vector<double> g(size_t(2 * r + 1));
   for (int k = -r; k <= r; ++k) g[size_t(k + r)] = std::exp(-0.5 * (k / options.sigma) * (k / options.sigma));
 

@@ -135,6 +135,13 @@ TEST(SmoothCorrections, FiltersTheCorrectionsWhereTheChangeIsFree) {
   EXPECT_EQ(s.frames_changed, 6);
   EXPECT_EQ(s.total_checks, 7);
   for (const Vertices& A : s.answers) EXPECT_TRUE(free_by_brute_force(A));
+  // A window wider than the sequence (its half width is cut at the frame count): the plain
+  // mean of the 7 corrections.
+  o.sigma = 1e300;
+  const SmoothedSequence wide = smooth_corrections(exact, d.in, d.out, d.certified, o);
+  for (size_t t = 0; t < 7; ++t)
+    if (t != 3) EXPECT_LT((wide.answers[t] - (d.in[t] + d.lift / 7)).cwiseAbs().maxCoeff(), 1e-15) << t;
+  EXPECT_FALSE(wide.changed[3]);
 }
 
 TEST(SmoothCorrections, EveryAnswerStaysFreeAndUncertifiedFramesStayAsTheyWere) {
