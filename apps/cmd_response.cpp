@@ -67,6 +67,7 @@ struct ResolveCli {
   bool sequence = false;     // --sequence: the starts are the frames of one animation, in order
   double smooth = 0;         // --smooth SIGMA (frames; 0: off): smooth_corrections after the frames
   int smooth_passes = 10;    // --smooth-passes
+  int smooth_release = 3;    // --smooth-release
   int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
 };
 
@@ -383,6 +384,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     SmoothOptions so;
     so.sigma = c.smooth;
     so.passes = c.smooth_passes;
+    so.release_rechecks = c.smooth_release;
     smoothed = smooth_corrections(exact, frames_in, frames_out, frames_free, so);
     smooth_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     for (size_t t = 0; t < starts.size(); ++t) {
@@ -481,6 +483,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
       const SequenceMotion::Summary u = motion.summary();
       sum["sequence"]["smooth"] = {{"sigma_frames", c.smooth},
                                    {"passes", c.smooth_passes},
+                                   {"release_rechecks", c.smooth_release},
                                    {"frames_changed", smoothed->frames_changed},
                                    {"exact_checks", smoothed->total_checks},
                                    {"ms", smooth_ms},
@@ -898,8 +901,9 @@ void register_response(CLI::App& app) {
   r->add_option("--smooth", c->smooth,
                 "with --sequence: after the frames, filter the corrections C = out - in over time with a "
                 "Gaussian window of SIGMA frames (3 SIGMA either side) and keep each frame's change only "
-                "where the exact detector finds the answer free (the full change, else 1/2, else 1/4 of it, "
-                "else none; one check each), --smooth-passes times. Every answer that was free stays free, "
+                "where the exact detector finds the answer free (the full change, else released around "
+                "what collides (--smooth-release), else 1/2, else 1/4 of it, else none), --smooth-passes "
+                "times. Every answer that was free stays free, "
                 "an uncertified one is left as it is, and a free frame next to a corrected one may take "
                 "part of its correction (it eases in before contact and out after it). Changed frames get "
                 "a new _out.obj and drift_mm, poses.json \"smoothed\"; summary.json \"sequence\" figures "
@@ -910,6 +914,13 @@ void register_response(CLI::App& app) {
   r->add_option("--smooth-passes", c->smooth_passes, "with --smooth: filter passes")
       ->capture_default_str()
       ->check(cli::integer_from_to(1, 100));
+  r->add_option("--smooth-release", c->smooth_release,
+                "with --smooth: where a frame's full change collides, release it around the faces that "
+                "collide (they keep the frame's own correction, blended back over 4 rings of the mesh, as "
+                "--keep-detail releases the detail; one check a round, at most this many rounds) before "
+                "trying 1/2 and 1/4 of it (0: the shares alone)")
+      ->capture_default_str()
+      ->check(cli::integer_from_to(0, 60));
   r->add_option("--detail-rechecks", c->detail_rechecks,
                 "with --keep-detail: release rounds of the plain answer (each releases the vertices "
                 "around what still collides and checks again; none left: the decoded answer)")

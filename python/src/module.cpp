@@ -533,7 +533,7 @@ py::dict keep_detail(const PyPoseSpace& s, const PyNet& n, const py::handle& ver
 
 // resolve --sequence --smooth for Python (response/sequence.h: smooth_corrections).
 py::dict smooth(PyDetector& d, const py::handle& inputs, const py::handle& answers, const py::handle& certified,
-                double sigma, int passes) {
+                double sigma, int passes, int release_rechecks) {
   bool b1 = false, b2 = false;
   const std::vector<Vertices> in = poses_for(d, inputs, b1);
   if (!b1) bad("inputs", "takes the frames [T, #V, 3]");
@@ -551,6 +551,7 @@ py::dict smooth(PyDetector& d, const py::handle& inputs, const py::handle& answe
   SmoothOptions o;
   o.sigma = sigma;
   o.passes = passes;
+  o.release_rechecks = release_rechecks;
   SmoothedSequence r;
   {
     py::gil_scoped_release nogil;
@@ -820,11 +821,12 @@ PYBIND11_MODULE(_lcollision, m) {
       py::arg("exact_refine") = true, py::arg("local_fallback") = true, py::arg("metric") = "latent",
       py::arg("push_fallback") = true, py::arg("anchor") = py::none());
   m.def("smooth_corrections", &smooth, py::arg("detector"), py::arg("inputs"), py::arg("answers"),
-        py::arg("certified"), py::arg("sigma") = 1.0, py::arg("passes") = 10,
+        py::arg("certified"), py::arg("sigma") = 1.0, py::arg("passes") = 10, py::arg("release_rechecks") = 3,
         "The CLI's resolve --sequence --smooth SIGMA on an animation's frames: the corrections\n"
         "answers - inputs filtered over the frames with a Gaussian window of sigma frames, each frame's\n"
         "change kept only where detector (a SelfCollisionDetector) finds the answer free (the full\n"
-        "change, else 1/2, else 1/4), passes times. inputs, answers: float64 [T, #V, 3]; certified:\n"
+        "change, else released around what collides in at most release_rechecks rounds, else 1/2,\n"
+        "else 1/4), passes times. inputs, answers: float64 [T, #V, 3]; certified:\n"
         "bool [T], True where answers[t] is exactly free (a frame with False is left as it is).\n"
         "Returns a dict: answers float64 [T, #V, 3], changed bool [T], exact_checks int32 [T].");
   m.def("keep_input_detail", [check_same_model](const PyPoseSpace& s, const PyNet& n, const py::handle& v,

@@ -238,7 +238,8 @@ def test_smooth_corrections_known_values_and_errors():
     s = lcollision.smooth_corrections(det, I, A, ok, sigma=1.0, passes=1)
     assert s["answers"].shape == (7, 8, 3) and s["changed"].dtype == bool
     # One pass: frame t != 3 takes g(t-3) / (its window's weight sum) of the lift, frame 3
-    # half the way from its lift to the filtered 0.3 / w (the full way collides).
+    # half the way from its lift to the filtered 0.3 / w (the full way collides, and releasing
+    # its colliding faces releases every vertex: 2 checks, then 1 for the half).
     g = lambda k: np.exp(-0.5 * k * k)
     for t in range(7):
         w = sum(g(u - t) for u in range(max(0, t - 3), min(6, t + 3) + 1))
@@ -246,7 +247,7 @@ def test_smooth_corrections_known_values_and_errors():
         np.testing.assert_allclose(s["answers"][t, 4:, 2] - I[t, 4:, 2], lift, rtol=0, atol=1e-15)
         np.testing.assert_array_equal(s["answers"][t, :4], I[t, :4])  # the sheet is not moved
     assert s["changed"].all()
-    assert s["exact_checks"].tolist() == [1, 1, 1, 2, 1, 1, 1]
+    assert s["exact_checks"].tolist() == [1, 1, 1, 3, 1, 1, 1]
     assert not det.collides(s["answers"]).any()
     # An uncertified frame is left as it is.
     ok[3] = False
@@ -263,5 +264,7 @@ def test_smooth_corrections_known_values_and_errors():
         lcollision.smooth_corrections(det, I[0], A, np.ones(7, dtype=bool))
     with pytest.raises(ValueError, match="sigma"):
         lcollision.smooth_corrections(det, I, A, np.ones(7, dtype=bool), sigma=0)
+    with pytest.raises(ValueError, match="release_rechecks"):
+        lcollision.smooth_corrections(det, I, A, np.ones(7, dtype=bool), release_rechecks=-1)
     with pytest.raises(ValueError, match="passes"):
         lcollision.smooth_corrections(det, I, A, np.ones(7, dtype=bool), passes=0)

@@ -9,6 +9,7 @@
 
 #include "mesh/errors.h"
 #include "mesh/stats.h"
+#include "response/keep_detail.h"
 
 namespace lcol {
 
@@ -65,6 +66,9 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
                           std::to_string(options.sigma));
   if (options.passes < 1)
     throw InvalidArgument("smooth_corrections: passes must be >= 1, got " + std::to_string(options.passes));
+  if (options.release_rechecks < 0)
+    throw InvalidArgument("smooth_corrections: release_rechecks must be >= 0, got " +
+                          std::to_string(options.release_rechecks));
   if (options.shares.empty()) throw InvalidArgument("smooth_corrections: no shares to try");
   for (double a : options.shares)
     if (!(a > 0 && a <= 1))
@@ -81,15 +85,15 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
   std::vector<double> g(size_t(2 * r + 1));
   for (int k = -r; k <= r; ++k) g[size_t(k + r)] = std::exp(-0.5 * (k / options.sigma) * (k / options.sigma));
 
-  std::vector<Vertices> C(T);
-  for (size_t t = 0; t < T; ++t) C[t] = answers[t] - inputs[t];
+  // A: the answers so far; a pass computes every frame's S_t from the corrections A - I before it.
+  std::vector<Vertices> A = answers;
   SmoothedSequence out;
   out.exact_checks.assign(T, 0);
-  std::vector<char> accepted(T, 0);  // a change of frame t was certified in some pass
   for (int pass = 0; pass < options.passes; ++pass) {
-    std::vector<Vertices> next(T);
+    std::vector<Vertices> C(T);
+    tbb::parallel_for(size_t(0), T, [&](size_t t) { C[t] = A[t] - inputs[t]; });
+    std::vector<Vertices> next(T);  // the frames changed in this pass (empty: unchanged)
     tbb::parallel_for(size_t(0), T, [&](size_t t) {
-      next[t] = C[t];
       if (!certified[t]) return;
       const long lo = std::max(0L, long(t) - r), hi = std::min(long(T) - 1, long(t) + r);
       Vertices S = Vertices::Zero(nv, 3);
@@ -102,25 +106,35 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
       S /= wsum;
       const Vertices D = S - C[t];
       if (D.cwiseAbs().maxCoeff() == 0) return;
-      for (double a : options.shares) {
-        Vertices Ct = C[t] + a * D;
+      size_t first_share = 0;
+      if (options.release_rechecks > 0) {
+        // The full change, then released around the faces where it collides (keep_detail.h).
+        const DetailAnswer d = keep_input_detail(exact, exact.faces(), Vertices(inputs[t] + S), A[t], A[t],
+                                                 options.release_rechecks);
+        out.exact_checks[t] += d.exact_checks;
+        if (d.found && d.detail > 0) {  // some of the change kept (detail 0: all of it released)
+          next[t] = d.mesh;
+          return;
+        }
+        while (first_share < options.shares.size() && options.shares[first_share] == 1) ++first_share;
+      }
+      for (size_t k = first_share; k < options.shares.size(); ++k) {
+        Vertices M = inputs[t] + (C[t] + options.shares[k] * D);
         ++out.exact_checks[t];
-        if (!exact.collides(inputs[t] + Ct)) {
-          next[t] = std::move(Ct);
-          accepted[t] = 1;
+        if (!exact.collides(M)) {
+          next[t] = std::move(M);
           return;
         }
       }
     });
-    C = std::move(next);
+    for (size_t t = 0; t < T; ++t)
+      if (next[t].rows() > 0) A[t] = std::move(next[t]);
   }
-  out.answers.resize(T);
+  // Every answer is a mesh as it was checked (or the one given).
+  out.answers = std::move(A);
   out.changed.assign(T, 0);
   for (size_t t = 0; t < T; ++t) {
-    // The mesh checked is I_t + C_t, computed the same way here; a frame never changed keeps
-    // its answer as given (I_t + (A_t - I_t) may round away from A_t).
-    out.answers[t] = accepted[t] ? Vertices(inputs[t] + C[t]) : answers[t];
-    out.changed[t] = accepted[t] && (out.answers[t].array() != answers[t].array()).any();
+    out.changed[t] = (out.answers[t].array() != answers[t].array()).any();
     out.frames_changed += out.changed[t];
     out.total_checks += out.exact_checks[t];
   }

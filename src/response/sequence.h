@@ -60,9 +60,11 @@ class SequenceMotion {
 //         (the window cut at the ends), g_k = exp(-k^2 / (2 sigma^2));
 //   every S_t from the corrections before the pass (so frames are independent within a pass,
 //   run in parallel, and the result does not depend on the thread count);
-//   an eligible frame (certified[t]) with S_t != C_t takes C_t + a (S_t - C_t) for the first
-//   share a of `shares` whose answer I_t + C is exactly free (SelfCollisionDetector::collides,
-//   one check each), else keeps C_t.
+//   an eligible frame (certified[t]) with S_t != C_t takes the full change S_t if its answer
+//   I_t + S_t is exactly free; else the change released around the faces where it collides
+//   (release_rechecks, below: the frame keeps its own correction there and the filtered one
+//   elsewhere); else C_t + a (S_t - C_t) for the first share a < 1 of `shares` whose answer
+//   is exactly free (SelfCollisionDetector::collides, one check each); else keeps C_t.
 // So an answer that was free stays free, and an uncertified answer (certified[t] false) is
 // left as it is (its correction still enters its neighbours' averages). A free frame near a
 // corrected one takes part of its correction where that stays free: the correction eases in
@@ -71,6 +73,12 @@ struct SmoothOptions {
   double sigma = 1.0;                         // frames; finite, > 0
   int passes = 10;                            // >= 1
   std::vector<double> shares = {1.0, 0.5, 0.25};  // each in (0, 1], tried in order; not empty
+  // > 0: before the shares, the full change, then released around the faces where it
+  // collides (keep_input_detail with input I_t + S_t, start = answer = the frame's answer:
+  // the vertices of the colliding faces keep their correction, their neighbours blend over
+  // kDetailRamp rings; at most this many release rounds, one exact check each). Kept when
+  // some of the change stays; else the shares below 1. 0: the shares alone.
+  int release_rechecks = 3;
 };
 
 struct SmoothedSequence {

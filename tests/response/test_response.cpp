@@ -1535,6 +1535,7 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
     EXPECT_EQ(sq["smooth"]["frames_changed"], want.frames_changed);
     EXPECT_EQ(sq["smooth"]["exact_checks"], want.total_checks);
     EXPECT_EQ(sq["smooth"]["passes"], 10);
+    EXPECT_EQ(sq["smooth"]["release_rechecks"], 3);
     EXPECT_DOUBLE_EQ(sq["smooth"]["correction_jump_mm_unsmoothed"].get<double>(), q["correction_jump_mm"].get<double>());
     EXPECT_DOUBLE_EQ(sq["smooth"]["acceleration_out_mm_unsmoothed"].get<double>(), q["acceleration_out_mm"].get<double>());
     double total = 0;

@@ -3,8 +3,9 @@
 // no acceleration and a jittered answer does; the summary picks the largest jump's frame.
 // smooth_corrections on a square sheet and a vertical card that dips through it in one
 // frame: the filter's values by hand where every change is free, the colliding frame's own
-// correction kept where the filtered one would not separate the two, every answer free by
-// the brute-force triangle test, and the same answers on one thread and on two.
+// correction kept where the filtered one would not separate the two (released around the
+// colliding faces, or a share of it), every answer free by the brute-force triangle test,
+// and the same answers on one thread and on two.
 #include "response/sequence.h"
 
 #include <gtest/gtest.h>
@@ -112,7 +113,7 @@ TEST(SmoothCorrections, FiltersTheCorrectionsWhereTheChangeIsFree) {
   ASSERT_TRUE(exact.collides(d.in[3]));
   ASSERT_FALSE(exact.collides(d.out[3]));
   SmoothOptions o;
-  o.sigma = 1.0, o.passes = 1, o.shares = {1.0};
+  o.sigma = 1.0, o.passes = 1, o.shares = {1.0}, o.release_rechecks = 0;
   const SmoothedSequence s = smooth_corrections(exact, d.in, d.out, d.certified, o);
   ASSERT_EQ(s.answers.size(), 7u);
   // The window is 3 frames either side, cut at the ends: frame t's weight sum is over
@@ -147,14 +148,15 @@ TEST(SmoothCorrections, FiltersTheCorrectionsWhereTheChangeIsFree) {
 TEST(SmoothCorrections, EveryAnswerStaysFreeAndUncertifiedFramesStayAsTheyWere) {
   Dip d;
   const SelfCollisionDetector exact(sheet_and_card_faces(), d.in[0]);
-  // One pass with the default shares 1, 1/2, 1/4: frame 3's filtered lift 0.3 / w (w = the
-  // window's weight sum, 0.12) leaves the card through the sheet; half the way there keeps
-  // its bottom 0.0099 above it.
+  // One pass with the default release and shares: frame 3's filtered lift 0.3 / w (w = the
+  // window's weight sum, 0.12) leaves the card through the sheet; releasing the colliding
+  // faces releases every vertex (nothing of the change kept: 2 checks); half the way there
+  // keeps the card's bottom 0.0099 above the sheet (1 check).
   SmoothOptions one;
   one.passes = 1;
   const SmoothedSequence p = smooth_corrections(exact, d.in, d.out, d.certified, one);
   const double w = 1 + 2 * (std::exp(-0.5) + std::exp(-2.0) + std::exp(-4.5));
-  EXPECT_EQ(p.exact_checks[3], 2);
+  EXPECT_EQ(p.exact_checks[3], 3);
   EXPECT_TRUE(p.changed[3]);
   EXPECT_NEAR(p.answers[3](4, 2) - d.in[3](4, 2), 0.3 + 0.5 * (0.3 / w - 0.3), 1e-15);
   // Defaults (sigma 1, 10 passes).
@@ -176,6 +178,47 @@ TEST(SmoothCorrections, EveryAnswerStaysFreeAndUncertifiedFramesStayAsTheyWere) 
   EXPECT_EQ(u.frames_changed, 0);
   EXPECT_EQ(u.total_checks, 0);
   for (size_t t = 0; t < 7; ++t) EXPECT_TRUE((u.answers[t].array() == d.out[t].array()).all());
+}
+
+// The release: a second card far from the sheet (vertices 8-11, 3 units away in x) is moved
+// sideways by frame 3's answer too. Frame 3's filtered change collides where the first card
+// crosses the sheet; released there, the first card and the sheet keep frame 3's own
+// correction and the second card takes its filtered one: free, and kept.
+TEST(SmoothCorrections, ACollidingChangeIsReleasedWhereItCollides) {
+  Faces F(6, 3);
+  F << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7, 8, 9, 10, 8, 10, 11;
+  const auto scene = [](double h) {
+    Vertices V(12, 3);
+    V.topRows(8) = sheet_and_card(h);
+    V.bottomRows(4) = sheet_and_card(h).middleRows(4, 4);
+    V.bottomRows(4).col(0).array() += 3;
+    return V;
+  };
+  std::vector<Vertices> in, out;
+  Vertices corr = Vertices::Zero(12, 3);
+  for (int r = 4; r < 8; ++r) corr(r, 2) = 0.3;   // the first card lifted clear
+  for (int r = 8; r < 12; ++r) corr(r, 1) = 0.6;  // the second moved sideways
+  for (int t = 0; t < 7; ++t) {
+    in.push_back(scene(t == 3 ? 0.3 : 1.5));
+    out.push_back(t == 3 ? Vertices(in.back() + corr) : in.back());
+  }
+  const SelfCollisionDetector exact(F, in[0]);
+  SmoothOptions o;
+  o.passes = 1;
+  const SmoothedSequence s = smooth_corrections(exact, in, out, std::vector<bool>(7, true), o);
+  const double w = 1 + 2 * (std::exp(-0.5) + std::exp(-2.0) + std::exp(-4.5));
+  ASSERT_TRUE(s.changed[3]);
+  EXPECT_EQ(s.exact_checks[3], 2);  // the full change, then released once
+  // The sheet and the first card (the colliding faces' vertices) as frame 3's answer had them.
+  EXPECT_TRUE((s.answers[3].topRows(8).array() == out[3].topRows(8).array()).all());
+  // The second card, more than 4 rings away (another component): the filtered shift.
+  for (int r = 8; r < 12; ++r) EXPECT_NEAR(s.answers[3](r, 1) - in[3](r, 1), 0.6 / w, 1e-15);
+  for (const Vertices& A : s.answers) EXPECT_FALSE(brute_force_self_collisions(A, F).colliding());
+  // Without the release the half share is the best: the whole change halved.
+  o.release_rechecks = 0;
+  const SmoothedSequence h = smooth_corrections(exact, in, out, std::vector<bool>(7, true), o);
+  EXPECT_EQ(h.exact_checks[3], 2);
+  for (int r = 8; r < 12; ++r) EXPECT_NEAR(h.answers[3](r, 1) - in[3](r, 1), 0.6 + 0.5 * (0.6 / w - 0.6), 1e-15);
 }
 
 TEST(SmoothCorrections, OneThreadAndTwoGiveTheSameAnswers) {
@@ -216,6 +259,9 @@ TEST(SmoothCorrections, BadArgumentsAreRefused) {
   }
   SmoothOptions o;
   o.passes = 0;
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  o = {};
+  o.release_rechecks = -1;
   EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
   o = {};
   o.shares = {1.0, 0.0};
