@@ -65,7 +65,8 @@ struct ResolveCli {
   bool json = false;
   bool keep_detail = false;  // --keep-detail (with --input)
   bool sequence = false;     // --sequence: the starts are the frames of one animation, in order
-  double smooth = 0;         // --smooth SIGMA (frames; 0: off): smooth_corrections after the frames
+  double smooth = 1;         // --smooth SIGMA (frames; 0: off): smooth_corrections after --sequence's frames
+  bool smooth_given = false; // --smooth was on the command line
   int smooth_passes = 10;    // --smooth-passes
   int smooth_release = 3;    // --smooth-release
   int detail_rechecks = 10;  // --detail-rechecks: release rounds of --keep-detail's plain answer
@@ -608,7 +609,7 @@ void run_resolve(ResolveCli c) {
     throw InvalidArgument("resolve: --keep-detail needs --input (a code has no mesh of its own to keep the detail of)");
   if (c.sequence && c.random > 0)
     throw InvalidArgument("resolve: --sequence needs the frames of an animation (--input or --latent), not --random draws");
-  if (c.smooth > 0 && !c.sequence)
+  if (c.smooth_given && c.smooth > 0 && !c.sequence)
     throw InvalidArgument("resolve: --smooth needs --sequence (it filters the corrections of an animation's frames)");
   // The files of --input (a folder: its mesh files), each once, and their ids, before any work.
   std::vector<std::string> input_ids;
@@ -898,7 +899,7 @@ void register_response(CLI::App& app) {
               "(mean over frames of the mean vertex |C_t - C_t-1|; _median, _max, correction_jump_max_id), "
               "acceleration_in_mm / _out_mm (mean vertex |X_t+1 - 2 X_t + X_t-1|), given_anchor_rate; "
               "fig_sequence.svg plots |C| and its change per frame");
-  r->add_option("--smooth", c->smooth,
+  CLI::Option* smooth = r->add_option("--smooth", c->smooth,
                 "with --sequence: after the frames, filter the corrections C = out - in over time with a "
                 "Gaussian window of SIGMA frames (3 SIGMA either side) and keep each frame's change only "
                 "where the exact detector finds the answer free (the full change, else released around "
@@ -908,7 +909,7 @@ void register_response(CLI::App& app) {
                 "part of its correction (it eases in before contact and out after it). Changed frames get "
                 "a new _out.obj and drift_mm, poses.json \"smoothed\"; summary.json \"sequence\" figures "
                 "are of the smoothed answers, \"sequence\".\"smooth\" has the figures before. Holds every "
-                "frame's two meshes in memory. 0: off")
+                "frame's two meshes in memory. 0: off (the answers of the frames as they were resolved)")
       ->capture_default_str()
       ->check(cli::non_negative_number());
   r->add_option("--smooth-passes", c->smooth_passes, "with --smooth: filter passes")
@@ -949,7 +950,10 @@ void register_response(CLI::App& app) {
   r->add_option("--refine-steps", c->opt.refine_steps, "exact checks of the refinement")
       ->capture_default_str()
       ->check(cli::integer_from_to(1, 60));
-  r->callback([c] { run_resolve(*c); });
+  r->callback([c, smooth] {
+    c->smooth_given = smooth->count() > 0;
+    run_resolve(*c);
+  });
 }
 
 }  // namespace lcol::cli

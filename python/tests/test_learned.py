@@ -385,22 +385,32 @@ def test_keep_input_detail_agrees_with_cli(cli, net, space, model, tmp_path):
     assert summary["free_start_rate"] == 0
     assert summary["certified_by_rounds_rate"] + summary["fallback_rate"] + summary["free_decode_rate"] == \
         pytest.approx(summary["certified_rate"])
-    # --sequence: each frame's fallback anchored at the previous frame's answer; a Python loop
-    # passing each answer's z on as the next one's anchor is the same chain.
+    # --sequence: each frame's fallback anchored at the previous frame's answer, then the
+    # corrections smoothed over the frames (--smooth 1, the default); a Python loop passing each
+    # answer's z on as the next one's anchor, then smooth_corrections, is the same.
     seq = tmp_path / "seq"
     p = subprocess.run([cli, "resolve", "--model", model[0], "--detector", model[1], "--input", str(inputs),
                         "--keep-detail", "--sequence", "--out", str(seq), "--json"], capture_output=True,
                        text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     seq_poses = json.loads((seq / "poses.json").read_text())
-    prev = None
+    prev, chain = None, []
     for q, (V, _, _) in zip(seq_poses, cases):
         a = lcollision.keep_input_detail(space, net, V, anchor=prev)
-        np.testing.assert_array_equal(_read_obj_vertices(seq / f"{q['id']}_out.obj"), a["mesh"])
-        assert q["exact_checks"] == a["exact_checks"] and q["by_residual"] == a["by_residual"]
+        assert q["by_residual"] == a["by_residual"]
+        chain.append(a)
         prev = a["z"] if a["certified"] else None
     assert any(q["given_anchor"] for q in seq_poses)  # the chain's anchor was used
+    ins = np.stack([_read_obj_vertices(seq / f"{q['id']}_in.obj") for q in seq_poses])
+    det = lcollision.SelfCollisionDetector(space.faces, space.reference)
+    sm = lcollision.smooth_corrections(det, ins, np.stack([a["mesh"] for a in chain]),
+                                       np.array([a["certified"] for a in chain]), sigma=1.0)
+    for t, q in enumerate(seq_poses):
+        np.testing.assert_array_equal(_read_obj_vertices(seq / f"{q['id']}_out.obj"), sm["answers"][t])
+        assert q["exact_checks"] == chain[t]["exact_checks"] + sm["exact_checks"][t]
+        assert q["smoothed"] == sm["changed"][t]
     assert json.loads(p.stdout)["sequence"]["frames"] == len(cases)
+    assert json.loads(p.stdout)["sequence"]["smooth"]["frames_changed"] == sm["changed"].sum() > 0
     V = cases[0][0]
     # A collision-free input is its own answer.
     free = lcollision.keep_input_detail(space, net, space.reference)

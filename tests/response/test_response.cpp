@@ -1429,7 +1429,7 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
   }
   const std::string base = "resolve --model " + w.model_dir + " --detector " + w.detector_path + " --latent " +
                            dir + "/codes.txt --rounds 1 --max-iterations 1 --json";
-  const test::BoundedResult r = test::run_cli_bounded(base + " --sequence --out " + dir + "/seq");
+  const test::BoundedResult r = test::run_cli_bounded(base + " --sequence --smooth 0 --out " + dir + "/seq");
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const nlohmann::json sum = nlohmann::json::parse(r.out);
   const nlohmann::json poses = read_json(dir + "/seq/poses.json");
@@ -1502,11 +1502,14 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
     EXPECT_NE(fr.out.find("sequence of " + std::to_string(count) + " frame"), std::string::npos) << fr.out;
     EXPECT_EQ(fr.out.find("acceleration"), std::string::npos) << fr.out;
   }
-  // --smooth: the library's filter (response/sequence.h) of the meshes the plain --sequence run
+  EXPECT_FALSE(q.contains("smooth"));
+  EXPECT_FALSE(poses[0].contains("smoothed"));
+  // --smooth: the library's filter (response/sequence.h) of the meshes the --smooth 0 run
   // wrote, every answer free by brute force; poses.json and summary.json of the smoothed
   // answers, the figures before smoothing those of the run above.
   {
-    const test::BoundedResult sr = test::run_cli_bounded(base + " --sequence --smooth 1 --out " + dir + "/smooth");
+    // --smooth 1 is --sequence's default.
+    const test::BoundedResult sr = test::run_cli_bounded(base + " --sequence --out " + dir + "/smooth");
     ASSERT_EQ(sr.status, 0) << sr.out << sr.err;
     std::vector<Vertices> ins, outs;
     for (size_t t = 0; t < frames.size(); ++t) {
@@ -1547,8 +1550,9 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
     size_t m3 = 0;
     for (size_t at = svg3.find("class=\"pt\""); at != std::string::npos; at = svg3.find("class=\"pt\"", at + 1)) ++m3;
     EXPECT_EQ(m3, 3 * frames.size() - 1);
-    // Only with --sequence, and SIGMA >= 0.
+    // Only with --sequence (--smooth 0 alone is accepted), and SIGMA >= 0.
     expect_one_line_error(base + " --smooth 1 --out " + dir + "/r");
+    EXPECT_EQ(test::run_cli_bounded(base + " --smooth 0 --out " + dir + "/r0").status, 0);
     expect_one_line_error(base + " --sequence --smooth -1 --out " + dir + "/r");
     expect_one_line_error(base + " --sequence --smooth 1 --smooth-passes 0 --out " + dir + "/r");
   }
