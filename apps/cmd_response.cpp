@@ -898,9 +898,10 @@ void register_response(CLI::App& app) {
               "\"sequence\", in mm, with C = out - in per frame (the meshes written): correction_jump_mm "
               "(mean over frames of the mean vertex |C_t - C_t-1|; _median, _max, correction_jump_max_id), "
               "acceleration_in_mm / _out_mm (mean vertex |X_t+1 - 2 X_t + X_t-1|), given_anchor_rate; "
-              "fig_sequence.svg plots |C| and its change per frame");
+              "fig_sequence.svg plots |C| and its change per frame. Then the corrections are smoothed over "
+              "the frames (--smooth, on by default)");
   CLI::Option* smooth = r->add_option("--smooth", c->smooth,
-                "with --sequence: after the frames, filter the corrections C = out - in over time with a "
+                "with --sequence (on by default): after the frames, filter the corrections C = out - in over time with a "
                 "Gaussian window of SIGMA frames (3 SIGMA either side) and keep each frame's change only "
                 "where the exact detector finds the answer free (the full change, else released around "
                 "what collides (--smooth-release), else 1/2, else 1/4 of it, else none), --smooth-passes "
