@@ -69,6 +69,9 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
   if (options.release_rechecks < 0)
     throw InvalidArgument("smooth_corrections: release_rechecks must be >= 0, got " +
                           std::to_string(options.release_rechecks));
+  if (!(options.min_change >= 0) || !std::isfinite(options.min_change))
+    throw InvalidArgument("smooth_corrections: min_change must be a finite number >= 0, got " +
+                          std::to_string(options.min_change));
   if (options.shares.empty()) throw InvalidArgument("smooth_corrections: no shares to try");
   for (double a : options.shares)
     if (!(a > 0 && a <= 1))
@@ -85,6 +88,10 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
   std::vector<double> g(size_t(2 * r + 1));
   for (int k = -r; k <= r; ++k) g[size_t(k + r)] = std::exp(-0.5 * (k / options.sigma) * (k / options.sigma));
 
+  // The smallest change made (mesh units): min_change of inputs[0]'s bounding-box diagonal.
+  const double tiny = T > 0 && nv > 0
+                          ? options.min_change * (inputs[0].colwise().maxCoeff() - inputs[0].colwise().minCoeff()).norm()
+                          : 0.0;
   // A: the answers so far; a pass computes every frame's S_t from the corrections A - I before it.
   std::vector<Vertices> A = answers;
   SmoothedSequence out;
@@ -105,7 +112,7 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
       }
       S /= wsum;
       const Vertices D = S - C[t];
-      if (D.cwiseAbs().maxCoeff() == 0) return;
+      if (D.rowwise().norm().maxCoeff() <= tiny) return;
       size_t first_share = 0;
       if (options.release_rechecks > 0) {
         // The full change, then released around the faces where it collides (keep_detail.h).

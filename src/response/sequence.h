@@ -60,7 +60,7 @@ class SequenceMotion {
 //         (the window cut at the ends), g_k = exp(-k^2 / (2 sigma^2));
 //   every S_t from the corrections before the pass (so frames are independent within a pass,
 //   run in parallel, and the result does not depend on the thread count);
-//   an eligible frame (certified[t]) with S_t != C_t takes the full change S_t if its answer
+//   an eligible frame (certified[t]) with S_t != C_t (by more than min_change) takes the full change S_t if its answer
 //   I_t + S_t is exactly free; else the change released around the faces where it collides
 //   (release_rechecks, below: the frame keeps its own correction there and the filtered one
 //   elsewhere); else C_t + a (S_t - C_t) for the first share a < 1 of `shares` whose answer
@@ -79,6 +79,10 @@ struct SmoothOptions {
   // kDetailRamp rings; at most this many release rounds, one exact check each). Kept when
   // some of the change stays; else the shares below 1. 0: the shares alone.
   int release_rechecks = 3;
+  // A change below min_change x the diagonal of inputs[0]'s bounding box at every vertex is
+  // not made (nor checked): frames far from any correction stay as given, bit for bit, rather
+  // than take the Gaussian's tails. >= 0 (0: every change is tried).
+  double min_change = 1e-6;
 };
 
 struct SmoothedSequence {

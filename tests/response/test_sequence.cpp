@@ -221,6 +221,47 @@ TEST(SmoothCorrections, ACollidingChangeIsReleasedWhereItCollides) {
   for (int r = 8; r < 12; ++r) EXPECT_NEAR(h.answers[3](r, 1) - in[3](r, 1), 0.6 + 0.5 * (0.6 / w - 0.6), 1e-15);
 }
 
+// Frames far from any correction get only the Gaussian's tails: below min_change (of the
+// first input's bounding-box diagonal) they are not made, so those frames stay as given.
+TEST(SmoothCorrections, FramesFarFromAnyCorrectionStayAsGiven) {
+  std::vector<Vertices> in, out;
+  Vertices lift = Vertices::Zero(8, 3);
+  for (int r = 4; r < 8; ++r) lift(r, 2) = 0.3;
+  for (int t = 0; t < 41; ++t) {
+    in.push_back(sheet_and_card(t == 20 ? 0.3 : 1.5));
+    out.push_back(t == 20 ? Vertices(in.back() + lift) : in.back());
+  }
+  const SelfCollisionDetector exact(sheet_and_card_faces(), in[0]);
+  const std::vector<bool> ok(41, true);
+  const SmoothedSequence s = smooth_corrections(exact, in, out, ok);  // 10 passes, min_change 1e-6
+  const double tiny = 1e-6 * std::sqrt(1.0 + 1.0 + 4.0);             // the diagonal: 1 x 1 x 2
+  int unchanged = 0;
+  for (size_t t = 0; t < 41; ++t) {
+    const double moved = (s.answers[t] - out[t]).rowwise().norm().maxCoeff();
+    if (!s.changed[t]) {
+      ++unchanged;
+      EXPECT_TRUE((s.answers[t].array() == out[t].array()).all());
+    }
+    // Every frame that changed moved by more than the threshold in some pass.
+    if (s.changed[t]) EXPECT_GT(moved, 0.0);
+    if (moved > 10 * tiny) EXPECT_TRUE(s.changed[t]);
+  }
+  EXPECT_FALSE(s.changed[0]);
+  EXPECT_FALSE(s.changed[40]);
+  EXPECT_EQ(s.exact_checks[0], 0);
+  EXPECT_TRUE(s.changed[19] && s.changed[21]);
+  EXPECT_GE(unchanged, 10);
+  // min_change 0: the tails reach the ends too (10 passes of 3 frames each way) and are
+  // checked there, though what they add may round away.
+  SmoothOptions all;
+  all.min_change = 0;
+  const SmoothedSequence a = smooth_corrections(exact, in, out, ok, all);
+  EXPECT_GT(a.exact_checks[0], 0);
+  EXPECT_GT(a.exact_checks[40], 0);
+  EXPECT_GT(a.total_checks, s.total_checks);
+  EXPECT_LT((a.answers[0] - out[0]).cwiseAbs().maxCoeff(), 10 * tiny);
+}
+
 TEST(SmoothCorrections, OneThreadAndTwoGiveTheSameAnswers) {
   Dip d;
   // Two dips, so that the windows overlap and later passes see changed neighbours.
@@ -259,6 +300,9 @@ TEST(SmoothCorrections, BadArgumentsAreRefused) {
   }
   SmoothOptions o;
   o.passes = 0;
+  EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
+  o = {};
+  o.min_change = -1;
   EXPECT_THROW(smooth_corrections(exact, d.in, d.out, d.certified, o), InvalidArgument);
   o = {};
   o.release_rechecks = -1;
