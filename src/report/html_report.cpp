@@ -385,6 +385,7 @@ struct Run {
   bool has_run = false, has_eval = false, has_tables = false, has_bench = false,
        has_summary = false, has_poses = false;
   std::string fig4, fig5;
+  std::string fig_sequence;  // resolve/fig_sequence.svg of a `resolve --sequence` run (optional)
   std::vector<ActiveRun> active;
   std::vector<UniformBaseline> uniform;
 
@@ -721,6 +722,23 @@ std::string response_section(const Run& run, const std::vector<ShownPose>& shown
     b += "<tr><th>time per pose (mean / median)</th>" +
          vs(fmt_s(num(s, "mean_ms", f) / 1e3) + " / " + fmt_s(num(s, "median_ms", f) / 1e3), "0.25 s") + "</tr>";
     b += "<tr><th>mean vertex drift</th>" + vs(fmt_g(num(s, "drift_mm", f)) + " mm", kDash) + "</tr>";
+    // `resolve --sequence`: the response along an animation's frames (response/sequence.h).
+    const json& q = member(s, "sequence");
+    if (!q.empty()) {
+      b += "<tr><th>frames of one animation</th>" + vs(fmt_int(num(q, "frames", f)), kDash) + "</tr>";
+      b += "<tr><th>the correction's change per frame (mean / largest)</th>" +
+           vs(fmt_g(num(q, "correction_jump_mm", f)) + " / " + fmt_g(num(q, "correction_jump_mm_max", f)) + " mm", kDash) +
+           "</tr>";
+      b += "<tr><th>acceleration out / in (mean per frame&sup2;)</th>" +
+           vs(fmt_g(num(q, "acceleration_out_mm", f)) + " / " + fmt_g(num(q, "acceleration_in_mm", f)) + " mm", kDash) +
+           "</tr>";
+      const json& m = member(q, "smooth");
+      if (!m.empty())
+        b += "<tr><th>smoothed over the frames (frames changed; change per frame before)</th>" +
+             vs(fmt_int(num(m, "frames_changed", f)) + "; " + fmt_g(num(m, "correction_jump_mm_unsmoothed", f)) + " mm",
+                kDash) +
+             "</tr>";
+    }
     b += "</tbody></table>";
   } else {
     b += missing_note("resolve/summary.json");
@@ -730,6 +748,10 @@ std::string response_section(const Run& run, const std::vector<ShownPose>& shown
        "<figcaption>Figure 4: iterations and time per solve.</figcaption></figure>";
   b += "<figure>" + (run.fig5.empty() ? missing_note("resolve/fig5_energy_change.svg") : run.fig5) +
        "<figcaption>Figure 5: relative change of the penetration energy.</figcaption></figure>";
+  if (!run.fig_sequence.empty())
+    b += "<figure>" + run.fig_sequence +
+         "<figcaption>Along the animation (resolve --sequence): the correction's size per frame and its "
+         "change from the frame before.</figcaption></figure>";
   b += "</div>";
   if (run.has_poses) {
     const std::string f = run.path("resolve/poses.json");
@@ -1192,6 +1214,11 @@ ReportSummary write_report(const ReportOptions& o) {
     }
   }
 
+  if (run.exists("resolve/fig_sequence.svg")) {  // only a --sequence run has it: never missing
+    run.fig_sequence = inline_svg(run.path("resolve/fig_sequence.svg"));
+    run.found.push_back("resolve/fig_sequence.svg");
+  }
+
   // Active-learning state files: the options' and RUN/*.active.json (each once).
   {
     std::vector<std::string> files = o.active;
@@ -1269,6 +1296,13 @@ ReportSummary write_report(const ReportOptions& o) {
       std::sort(ids.begin(), ids.end());
       for (const std::string& id : ids) candidates.push_back({id, json::object()});
     }
+    // The poses that collided before first (in their order): an animation's free frames,
+    // answered as they are, have nothing to show.
+    std::stable_partition(candidates.begin(), candidates.end(), [](const std::pair<std::string, json>& c) {
+      const json& p = c.second;
+      return p.is_object() && p.contains("pairs_before") && p["pairs_before"].is_number() &&
+             p["pairs_before"].get<double>() > 0;
+    });
     int missing_meshes = 0;
     for (const auto& [id, stats] : candidates) {
       if (int(shown.size()) >= o.max_poses) break;

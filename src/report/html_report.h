@@ -9,7 +9,9 @@
 //   tables.json       {"rows": [{"dataset", "variant", "samples", "mse", "rank", "classify", ...}]}
 //   bench_detect.json learned vs exact detection timing (Table 3)
 //   resolve/          `lcollision resolve --out`: summary.json, poses.json, <id>_in.obj,
-//                     <id>_out.obj, fig4_iterations_time.svg, fig5_energy_change.svg
+//                     <id>_out.obj, fig4_iterations_time.svg, fig5_energy_change.svg, and of a
+//                     `resolve --sequence` run fig_sequence.svg and summary.json "sequence"
+//                     (shown when there, never listed as missing)
 //   *.active.json     `lcollision active` state files (also ReportOptions::active): the
 //                     "Active learning" section (test accuracy and the cascade's exact share
 //                     against labels per round, beside ReportOptions::uniform baselines); it

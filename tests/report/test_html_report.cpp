@@ -330,6 +330,52 @@ TEST(Report, FullRunHasEverySection) {
 
 // The contact regions need the model's reference: without it a note says so; with more
 // regions than the reference has vertices, a warning (and no view); never a crash.
+// A `resolve --sequence` run in RUN/resolve: its figures beside the response's and its
+// fig_sequence.svg; a run without them shows neither and does not miss them.
+TEST(Report, ASequenceRunShowsItsFramesFigures) {
+  const Fixture plain = make_run("report_no_sequence");
+  const ReportSummary ps = write_report(options_for(plain));
+  const std::string ph = slurp(plain.dir + "/report/index.html");
+  EXPECT_FALSE(has(ph, "frames of one animation"));
+  EXPECT_FALSE(has(ph, "Along the animation"));
+  for (const std::string& m : ps.missing) EXPECT_EQ(m.find("fig_sequence"), std::string::npos) << m;
+
+  const Fixture fx = make_run("report_sequence");
+  json sum = json::parse(slurp(fx.dir + "/resolve/summary.json"));
+  sum["sequence"] = {{"frames", 7}, {"given_anchor_rate", 0.25}, {"correction_jump_mm", 1.25},
+                     {"correction_jump_mm_median", 1.0}, {"correction_jump_mm_max", 3.5},
+                     {"correction_jump_max_id", "4"}, {"acceleration_in_mm", 5.5}, {"acceleration_out_mm", 5.75},
+                     {"smooth", {{"frames_changed", 6}, {"correction_jump_mm_unsmoothed", 2.5}}}};
+  write_text_atomic(fx.dir + "/resolve/summary.json", sum.dump());
+  LineSeries size{"correction", "#4a7bd0", {0, 1, 2}, {0.0, 2.0, 0.5}};
+  write_text_atomic(fx.dir + "/resolve/fig_sequence.svg", line_plot_svg({size}, LinePlotOptions{}));
+  // A free frame before the colliding ones, answered as it is: the 3D view shows the
+  // colliding frames first.
+  json poses = json::parse(slurp(fx.dir + "/resolve/poses.json"));
+  json free_frame = poses[0];
+  free_frame["id"] = "free", free_frame["pairs_before"] = 0, free_frame["energy_before"] = 0.0;
+  poses.insert(poses.begin(), free_frame);
+  write_text_atomic(fx.dir + "/resolve/poses.json", poses.dump());
+  const std::string out0 = slurp(fx.dir + "/resolve/" + fx.ids[0] + "_out.obj");
+  write_text_atomic(fx.dir + "/resolve/free_in.obj", out0);
+  write_text_atomic(fx.dir + "/resolve/free_out.obj", out0);
+  ReportOptions o = options_for(fx);
+  o.max_poses = int(fx.ids.size());
+  const ReportSummary s = write_report(o);
+  EXPECT_EQ(s.poses_shown, int(fx.ids.size()));
+  const std::string h = slurp(fx.dir + "/report/index.html");
+  EXPECT_TRUE(has(h, "frames of one animation"));
+  EXPECT_TRUE(has(h, "1.25 / 3.5 mm"));
+  EXPECT_TRUE(has(h, "5.75 / 5.5 mm"));
+  EXPECT_TRUE(has(h, "6; 2.5 mm"));
+  EXPECT_TRUE(has(h, "Along the animation"));
+  EXPECT_TRUE(has(h, "alt=\"fig_sequence.svg\""));  // the figure, inlined as a data URL
+  EXPECT_NE(std::find(s.found.begin(), s.found.end(), "resolve/fig_sequence.svg"), s.found.end());
+  EXPECT_EQ(std::find(s.found.begin(), s.found.end(), "resolve/free_in.obj"), s.found.end());
+  for (const std::string& id : fx.ids)
+    EXPECT_NE(std::find(s.found.begin(), s.found.end(), "resolve/" + id + "_in.obj"), s.found.end()) << id;
+}
+
 TEST(Report, ContactRegionsWithoutTheirReference) {
   Fixture fx = make_run("report_regions");
   fs::remove(fx.dir + "/model/reference.obj");
