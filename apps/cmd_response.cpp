@@ -506,8 +506,7 @@ nlohmann::ordered_json resolve_all(const ResolveCli& c, const PoseSpace& space,
     for (int t = 0; t < motion_out.frames(); ++t) {
       size.x.push_back(t);
       size.y.push_back(c.unit_mm * motion_out.corrections()[size_t(t)]);
-      raw.x.push_back(t);
-      raw.y.push_back(c.unit_mm * motion.corrections()[size_t(t)]);
+      if (smoothed) raw.x.push_back(t), raw.y.push_back(c.unit_mm * motion.corrections()[size_t(t)]);
       if (t > 0) jump.x.push_back(t), jump.y.push_back(c.unit_mm * motion_out.jumps()[size_t(t) - 1]);
     }
     jump.dashed = true;

@@ -23,16 +23,25 @@ double share_kept(const Eigen::VectorXd& w, const Vertices& R) {
 
 DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const Vertices& input,
                                const Vertices& start, const Vertices& answer, int max_rechecks) {
+  // The sizes and max_rechecks are checked by the overload; the faces before the adjacency.
   const int n = int(answer.rows());
-  if (input.rows() != n || start.rows() != n)
-    throw InvalidArgument("keep_input_detail: input, start and answer have " + std::to_string(input.rows()) + ", " +
-                          std::to_string(start.rows()) + " and " + std::to_string(n) + " vertices, expected one count");
   if (F.size() > 0 && F.maxCoeff() >= n)
     throw InvalidArgument("keep_input_detail: the faces name vertex " + std::to_string(F.maxCoeff()) + " of " +
                           std::to_string(n));
+  return keep_input_detail(exact, F, vertex_vertex_adjacency(F, n), input, start, answer, max_rechecks);
+}
+
+DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const VertexAdjacency& adj,
+                               const Vertices& input, const Vertices& start, const Vertices& answer,
+                               int max_rechecks) {
+  const int n = int(answer.rows());
+  if (input.rows() != n || start.rows() != n || adj.offsets.size() != size_t(n) + 1)
+    throw InvalidArgument("keep_input_detail: input, start, answer and the adjacency have " +
+                          std::to_string(input.rows()) + ", " + std::to_string(start.rows()) + ", " +
+                          std::to_string(n) + " and " + std::to_string(int(adj.offsets.size()) - 1) +
+                          " vertices, expected one count");
   if (max_rechecks < 0) throw InvalidArgument("keep_input_detail: max_rechecks must be >= 0");
   const Vertices R = input - start;
-  const VertexAdjacency adj = vertex_vertex_adjacency(F, n);
   std::vector<int> hops(size_t(n), kDetailRamp);  // rings from the released vertices, capped
   Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
   DetailAnswer d;

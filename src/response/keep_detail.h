@@ -18,6 +18,7 @@
 #pragma once
 #include <string>
 
+#include "mesh/adjacency.h"
 #include "mesh/mesh.h"
 #include "response/exact.h"
 #include "response/resolve.h"
@@ -44,12 +45,17 @@ struct DetailAnswer {
   ExactCheck check;     // of `mesh` when found (colliding = false); empty otherwise
   double detail = 0;    // sum w_v |R_v| / sum |R_v|: the share of the input's detail kept (1: all)
   int exact_checks = 0; // exact detector calls made
-  bool found = false;   // a mesh with w != 0 somewhere was certified
+  bool found = false;   // a round's mesh was certified (detail 0 if every vertex was released)
 };
 
 // Throws InvalidArgument when the three meshes do not have F's vertex count or max_rechecks < 0.
 DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const Vertices& input,
                                const Vertices& start, const Vertices& answer, int max_rechecks = 10);
+// The same with F's vertex adjacency built once by the caller (vertex_vertex_adjacency(F, #V)),
+// for many calls on one topology (smooth_corrections).
+DetailAnswer keep_input_detail(const SelfCollisionDetector& exact, const Faces& F, const VertexAdjacency& adjacency,
+                               const Vertices& input, const Vertices& start, const Vertices& answer,
+                               int max_rechecks = 10);
 
 // The whole response of `resolve --input MESH --keep-detail` for a colliding input (#V x 3, in
 // its own frame; z_star its code, space.encode(input)). Two answers are tried and the one that

@@ -94,6 +94,8 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
                           : 0.0;
   // A: the answers so far; a pass computes every frame's S_t from the corrections A - I before it.
   std::vector<Vertices> A = answers;
+  const VertexAdjacency adjacency =
+      options.release_rechecks > 0 ? vertex_vertex_adjacency(exact.faces(), nv) : VertexAdjacency{};
   SmoothedSequence out;
   out.exact_checks.assign(T, 0);
   for (int pass = 0; pass < options.passes; ++pass) {
@@ -116,8 +118,8 @@ SmoothedSequence smooth_corrections(const SelfCollisionDetector& exact, const st
       size_t first_share = 0;
       if (options.release_rechecks > 0) {
         // The full change, then released around the faces where it collides (keep_detail.h).
-        const DetailAnswer d = keep_input_detail(exact, exact.faces(), Vertices(inputs[t] + S), A[t], A[t],
-                                                 options.release_rechecks);
+        const DetailAnswer d = keep_input_detail(exact, exact.faces(), adjacency, Vertices(inputs[t] + S), A[t],
+                                                 A[t], options.release_rechecks);
         out.exact_checks[t] += d.exact_checks;
         if (d.found && d.detail > 0) {  // some of the change kept (detail 0: all of it released)
           next[t] = d.mesh;

@@ -86,7 +86,7 @@ struct SmoothOptions {
 };
 
 struct SmoothedSequence {
-  std::vector<Vertices> answers;  // T frames (#V x 3): I_t + C_t after the passes
+  std::vector<Vertices> answers;  // T frames (#V x 3): the meshes as checked (or as given)
   std::vector<char> changed;      // T: answers[t] differs from the answer given
   std::vector<int> exact_checks;  // T: exact checks made for frame t over all passes
   int frames_changed = 0;

@@ -1466,11 +1466,15 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
   EXPECT_NEAR(q["acceleration_out_mm"].get<double>(), 1000 * m.acceleration_out, 1e-9);
   EXPECT_GT(m.jump_mean, 0);
   // The per-frame figure: both series, one marker per frame (jumps from frame 1).
-  std::ifstream svg_in(dir + "/seq/fig_sequence.svg");
-  const std::string svg((std::istreambuf_iterator<char>(svg_in)), {});
-  size_t markers = 0;
-  for (size_t at = svg.find("class=\"pt\""); at != std::string::npos; at = svg.find("class=\"pt\"", at + 1)) ++markers;
-  EXPECT_EQ(markers, 2 * frames.size() - 1);
+  // The markers (class="pt") of an SVG file.
+  const auto markers_in = [](const std::string& path) {
+    std::ifstream in(path);
+    const std::string svg((std::istreambuf_iterator<char>(in)), {});
+    size_t n = 0;
+    for (size_t at = svg.find("class=\"pt\""); at != std::string::npos; at = svg.find("class=\"pt\"", at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(markers_in(dir + "/seq/fig_sequence.svg"), 2 * frames.size() - 1);
   // Without --sequence: no "sequence", no "given_anchor", every frame on its own.
   const test::BoundedResult alone = test::run_cli_bounded(base + " --out " + dir + "/alone");
   ASSERT_EQ(alone.status, 0) << alone.out << alone.err;
@@ -1545,11 +1549,7 @@ TEST(Cli, ResolveSequenceAnchorsEachFrameAtThePreviousAnswer) {
     for (size_t t = 0; t < frames.size(); ++t) total += sp[t]["drift_mm"].get<double>();
     EXPECT_NEAR(ss["drift_mm"].get<double>(), total / double(frames.size()), 1e-9);
     // The figure gets the correction before smoothing as a third series.
-    std::ifstream sv(dir + "/smooth/fig_sequence.svg");
-    const std::string svg3((std::istreambuf_iterator<char>(sv)), {});
-    size_t m3 = 0;
-    for (size_t at = svg3.find("class=\"pt\""); at != std::string::npos; at = svg3.find("class=\"pt\"", at + 1)) ++m3;
-    EXPECT_EQ(m3, 3 * frames.size() - 1);
+    EXPECT_EQ(markers_in(dir + "/smooth/fig_sequence.svg"), 3 * frames.size() - 1);
     // Only with --sequence (--smooth 0 alone is accepted), and SIGMA >= 0.
     expect_one_line_error(base + " --smooth 1 --out " + dir + "/r");
     EXPECT_EQ(test::run_cli_bounded(base + " --smooth 0 --out " + dir + "/r0").status, 0);

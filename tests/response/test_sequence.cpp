@@ -141,7 +141,9 @@ TEST(SmoothCorrections, FiltersTheCorrectionsWhereTheChangeIsFree) {
   o.sigma = 1e300;
   const SmoothedSequence wide = smooth_corrections(exact, d.in, d.out, d.certified, o);
   for (size_t t = 0; t < 7; ++t)
-    if (t != 3) EXPECT_LT((wide.answers[t] - (d.in[t] + d.lift / 7)).cwiseAbs().maxCoeff(), 1e-15) << t;
+    if (t != 3) {
+      EXPECT_LT((wide.answers[t] - (d.in[t] + d.lift / 7)).cwiseAbs().maxCoeff(), 1e-15) << t;
+    }
   EXPECT_FALSE(wide.changed[3]);
 }
 
@@ -235,16 +237,26 @@ TEST(SmoothCorrections, FramesFarFromAnyCorrectionStayAsGiven) {
   const std::vector<bool> ok(41, true);
   const SmoothedSequence s = smooth_corrections(exact, in, out, ok);  // 10 passes, min_change 1e-6
   const double tiny = 1e-6 * std::sqrt(1.0 + 1.0 + 4.0);             // the diagonal: 1 x 1 x 2
-  int unchanged = 0;
-  for (size_t t = 0; t < 41; ++t) {
-    const double moved = (s.answers[t] - out[t]).rowwise().norm().maxCoeff();
-    if (!s.changed[t]) {
+  // The frames changed are one block around the dip (the tails fade with the distance); each
+  // moved by more than the threshold; the frames outside it were not even checked.
+  int unchanged = 0, first = -1, last = -1;
+  for (int t = 0; t < 41; ++t) {
+    if (s.changed[size_t(t)]) {
+      if (first < 0) first = t;
+      last = t;
+      EXPECT_GT((s.answers[size_t(t)] - out[size_t(t)]).rowwise().norm().maxCoeff(), tiny) << t;
+    } else {
       ++unchanged;
-      EXPECT_TRUE((s.answers[t].array() == out[t].array()).all());
     }
-    // Every frame that changed moved by more than the threshold in some pass.
-    if (s.changed[t]) EXPECT_GT(moved, 0.0);
-    if (moved > 10 * tiny) EXPECT_TRUE(s.changed[t]);
+  }
+  ASSERT_GE(first, 0);
+  EXPECT_EQ(last - first + 1, 41 - unchanged);  // no gap in the block
+  EXPECT_LT(first, 20);
+  EXPECT_GT(last, 20);
+  for (int t = 0; t < 41; ++t) {
+    if (t < first || t > last) {
+      EXPECT_EQ(s.exact_checks[size_t(t)], 0) << t;
+    }
   }
   EXPECT_FALSE(s.changed[0]);
   EXPECT_FALSE(s.changed[40]);
